@@ -1,0 +1,1 @@
+"""One module per ``deepcov`` subcommand (see ``deepcov.cli``)."""

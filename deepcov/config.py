@@ -1,0 +1,212 @@
+"""Typed settings, loaded from YAML and validated at load time.
+
+Every number of SPEC.md is a field here (the "paper" preset is the default). Learner
+settings live beside their learner and are registered into ``RunConfig`` by name.
+Unknown keys, wrong types and out-of-range values raise ``ConfigError`` with a one-line
+message.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+
+class ConfigError(ValueError):
+    """A config file or override that cannot be used (one-line message)."""
+
+
+class Strict(BaseModel):
+    """Base of every settings group: unknown keys are errors, values are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+Shape = tuple[float, float, float]
+
+
+class ShapeRanges(Strict):
+    """Uniform ranges of random objects (SPEC §2)."""
+
+    a: tuple[float, float] = (1.0, 18.0)
+    b: tuple[float, float] = (5.0, 15.0)
+    c: tuple[float, float] = (1.0, 4.0)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        for name in ("a", "b", "c"):
+            lo, hi = getattr(self, name)
+            if not lo <= hi:
+                raise ValueError(f"shape_ranges.{name}: low {lo} is above high {hi}")
+        if self.a[0] <= 0 or self.c[0] <= 0:
+            raise ValueError("shape_ranges: a and c must be positive")
+        return self
+
+
+class WorldConfig(Strict):
+    """The world of SPEC.md; defaults are the paper's setup."""
+
+    workspace: float = Field(20.0, gt=0, description="side of the square workspace W, metres (§1)")
+    grid: int = Field(10, ge=2, le=64, description="cells per side (§1)")
+    n_points: int = Field(11, ge=3, le=31, description="boundary points |P| (§2)")
+    n_samples: int = Field(2001, ge=11, description="x samples for the arc-length rule (§2)")
+    fov_deg: float = Field(40.0, gt=0, lt=180, description="angle of view phi (§5)")
+    range_m: float = Field(10.0, gt=0, description="sensing range h (§5)")
+    cameras_deg: tuple[float, ...] = Field((-85.0, -42.5, 0.0, 42.5, 85.0), min_length=1)
+    n_rays: int = Field(5, ge=2, le=64, description="rays per view (§6)")
+    step_m: float = Field(2.0, gt=0, description="radial step Delta_R of continuous kinematics (§4)")
+    kinematics: Literal["grid", "continuous"] = "grid"
+    w1: float = Field(1.0, description="time penalty (§7)")
+    w2: float = Field(100.0, description="collision penalty (§7)")
+    w3: float = Field(2.0, description="reward per newly covered point (§7)")
+    max_steps: int = Field(100, ge=1, description="truncation horizon (§7)")
+    shapes: list[Shape] | None = Field(
+        None, description="fixed objects (a, b, c), one drawn per episode; null = random objects"
+    )
+    shape_ranges: ShapeRanges = ShapeRanges()
+    dtype: Literal["float32", "float64"] = "float32"
+
+    @property
+    def cell_size(self) -> float:
+        return self.workspace / self.grid
+
+    @property
+    def n_cells(self) -> int:
+        return self.grid * self.grid
+
+    @property
+    def n_cameras(self) -> int:
+        return len(self.cameras_deg)
+
+    @property
+    def n_actions(self) -> int:
+        return 9 * self.n_cameras  # SPEC §4: move * n_cameras + camera
+
+    @model_validator(mode="after")
+    def _shapes_valid(self):
+        for shape in self.shapes or []:
+            check_shape(*shape, workspace=self.workspace)
+        return self
+
+
+def check_shape(a: float, b: float, c: float, workspace: float = 20.0) -> None:
+    """Raise ValueError with a one-line reason when (a, b, c) is not a usable object."""
+    import math
+
+    for name, v in (("a", a), ("b", b), ("c", c)):
+        if not math.isfinite(v):
+            raise ValueError(f"shape parameter {name}={v} is not finite")
+    if a <= 0:
+        raise ValueError(f"shape parameter a={a} must be positive")
+    if c <= 0:
+        raise ValueError(f"shape parameter c={c} must be positive")
+    if max(0.0, b - 3 * c) >= min(workspace, b + 3 * c):
+        raise ValueError(f"shape (a={a}, b={b}, c={c}): x-range [b-3c, b+3c] misses the workspace [0, {workspace}]")
+
+
+# ----------------------------------------------------------------- run configs
+_LEARNERS: dict[str, type[Strict]] = {}
+
+
+def register_learner(name: str):
+    """Class decorator: make a learner's settings model loadable under ``learner: name``."""
+
+    def wrap(cls):
+        _LEARNERS[name] = cls
+        return cls
+
+    return wrap
+
+
+class RunConfig(Strict):
+    """A training run: which learner, its world, its settings and the seed."""
+
+    learner: str
+    seed: int = 0
+    world: WorldConfig = WorldConfig()
+    settings: Any = None  # validated into the learner's model below
+
+    @model_validator(mode="after")
+    def _learner_settings(self):
+        _import_learners()
+        if self.learner not in _LEARNERS:
+            raise ValueError(f"unknown learner {self.learner!r} (known: {', '.join(sorted(_LEARNERS))})")
+        model = _LEARNERS[self.learner]
+        settings = self.settings if isinstance(self.settings, model) else model.model_validate(self.settings or {})
+        object.__setattr__(self, "settings", settings)
+        return self
+
+
+def _import_learners() -> None:
+    # Importing the learner modules registers their settings.
+    import importlib
+
+    for module in ("deepcov.learners.tabular", "deepcov.learners.dqn"):
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as err:
+            if err.name != module:
+                raise
+
+
+def _one_line(err: ValidationError) -> str:
+    e = err.errors()[0]
+    where = ".".join(str(p) for p in e["loc"]) or "config"
+    msg = e["msg"].removeprefix("Value error, ")
+    more = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
+    return f"{where}: {msg}{more}"
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``a.b.c=value`` -> (["a", "b", "c"], value parsed as YAML)."""
+    if "=" not in text:
+        raise ConfigError(f"override {text!r} is not key=value")
+    key, value = text.split("=", 1)
+    if not key:
+        raise ConfigError(f"override {text!r} has an empty key")
+    return key.split("."), yaml.safe_load(value) if value else None
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Set dotted keys in a nested dict (a copy)."""
+    import copy
+
+    data = copy.deepcopy(data)
+    for text in overrides:
+        keys, value = parse_override(text)
+        node = data
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {text!r}: {k} is not a group")
+        node[keys[-1]] = value
+    return data
+
+
+def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
+    """Read and validate a run config; raise ConfigError (one line) on any problem."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path} does not exist") from None
+    except (OSError, yaml.YAMLError) as err:
+        raise ConfigError(f"config file {path} cannot be read: {str(err).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {path} is not a mapping")
+    return validate_run_config(apply_overrides(data, list(overrides)), str(path))
+
+
+def validate_run_config(data: dict, source: str = "config") -> RunConfig:
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(f"{source}: {_one_line(err)}") from None
+
+
+def dump_config(config: RunConfig) -> str:
+    """YAML text of a resolved config (every default written out)."""
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)

@@ -1,0 +1,328 @@
+"""The batched coverage world: state, masked reset and step (SPEC §1-§8).
+
+``World`` holds only constants (the config, the camera's rays, the cell centres, the
+tables of fixed objects) and a random generator; every episode datum lives in a
+``State`` whose tensors share a leading batch dimension B. ``reset`` and ``step`` return
+new states and never modify their inputs, so the same code serves 1 or 65 536
+environments, on CPU or CUDA. The gymnasium and TorchRL adapters in ``deepcov.envs``
+only translate this API.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from dataclasses import dataclass
+
+import torch
+
+from deepcov import geometry
+from deepcov.config import WorldConfig
+
+# SPEC §4: move 0 stays, move m = 1..8 heads (m - 1) * 45 degrees; grid offsets in cells.
+MOVE_OFFSETS = ((0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+N_MOVES = len(MOVE_OFFSETS)
+
+
+@dataclass(frozen=True)
+class State:
+    """Everything that changes between episodes and steps; every field is [B, ...]."""
+
+    shape: torch.Tensor  # [B, 3] (a, b, c)
+    points: torch.Tensor  # [B, P, 2] boundary points, metres
+    normals: torch.Tensor  # [B, H, 2] hull half-planes (SPEC §3)
+    offsets: torch.Tensor  # [B, H]
+    free: torch.Tensor  # [B, C] bool, cell centre outside the hull
+    targets: torch.Tensor  # [B, P] bool, points that must be covered
+    object_id: torch.Tensor  # [B] long, index into the world's fixed shapes, -1 for random
+    position: torch.Tensor  # [B, 2] metres
+    cell: torch.Tensor  # [B] long, cell containing the position (i + grid * j)
+    camera: torch.Tensor  # [B] long, camera of the last action, -1 after reset
+    covered: torch.Tensor  # [B, P] bool
+    n_new: torch.Tensor  # [B] long, points covered for the first time by the last step
+    t: torch.Tensor  # [B] long, steps taken
+
+    @property
+    def batch_size(self) -> int:
+        return self.shape.shape[0]
+
+    def replace(self, **changes) -> State:
+        return dataclasses.replace(self, **changes)
+
+    def index(self, idx: torch.Tensor) -> State:
+        """The sub-batch at indices ``idx`` [n]."""
+        return State(**{f.name: getattr(self, f.name)[idx] for f in dataclasses.fields(self)})
+
+    def scatter(self, idx: torch.Tensor, sub: State) -> State:
+        """A copy with entries ``idx`` replaced by the sub-batch ``sub``."""
+        return State(
+            **{
+                f.name: getattr(self, f.name).index_copy(0, idx, getattr(sub, f.name))
+                for f in dataclasses.fields(self)
+            }
+        )
+
+    def to(self, device) -> State:
+        return State(**{f.name: getattr(self, f.name).to(device) for f in dataclasses.fields(self)})
+
+
+@dataclass(frozen=True)
+class Step:
+    """The outcome of one step; every field is [B]."""
+
+    state: State
+    reward: torch.Tensor  # float
+    terminated: torch.Tensor  # bool, every target covered
+    truncated: torch.Tensor  # bool, max_steps reached without termination
+    collided: torch.Tensor  # bool, the move's destination was in the object
+    blocked: torch.Tensor  # bool, the move would have left the workspace
+
+    @property
+    def done(self) -> torch.Tensor:
+        return self.terminated | self.truncated
+
+
+class World:
+    """Constants of the coverage world and its pure batched dynamics.
+
+    config: the world settings; device: where every tensor lives; seed: seeds the
+    world's generator, which draws objects and start cells.
+    """
+
+    def __init__(self, config: WorldConfig | None = None, device: str | torch.device = "cpu", seed: int | None = None):
+        self.config = config = config or WorldConfig()
+        self.device = torch.device(device)
+        self.dtype = getattr(torch, config.dtype)
+        self.generator = torch.Generator(device=self.device)
+        self.seed(seed)
+        kw = dict(dtype=self.dtype, device=self.device)
+        self.camera_deg = torch.tensor(config.cameras_deg, **kw)  # [K]
+        self.directions = geometry.ray_directions(self.camera_deg, config.fov_deg, config.range_m, config.n_rays)
+        g = config.grid
+        ij = torch.stack(torch.meshgrid(torch.arange(g), torch.arange(g), indexing="xy"), -1).reshape(-1, 2)
+        self.cell_ij = ij.to(self.device)  # [C, 2] (i, j) with cell = i + grid * j
+        self.cell_centres = ((self.cell_ij.to(self.dtype) + 0.5) * config.cell_size)  # [C, 2]
+        self.move_offsets = torch.tensor(MOVE_OFFSETS, device=self.device)  # [9, 2]
+        headings = torch.deg2rad(torch.arange(N_MOVES - 1, **kw) * 45.0)
+        step = config.step_m * torch.stack([torch.cos(headings), torch.sin(headings)], -1)
+        self.move_steps = torch.cat([torch.zeros(1, 2, **kw), step])  # [9, 2] continuous moves
+        lo_hi = torch.tensor([config.shape_ranges.a, config.shape_ranges.b, config.shape_ranges.c], **kw)
+        self.shape_low, self.shape_high = lo_hi[:, 0], lo_hi[:, 1]  # [3]
+        self._init_fixed_objects()
+
+    # ------------------------------------------------------------------ objects
+    def seed(self, seed: int | None) -> None:
+        if seed is None:
+            self.generator.seed()
+        else:
+            self.generator.manual_seed(int(seed))
+
+    @property
+    def fixed(self) -> bool:
+        """True when objects come from the config's fixed list (stepping by table lookup)."""
+        return self.config.shapes is not None
+
+    def _init_fixed_objects(self) -> None:
+        if not self.fixed:
+            return
+        shapes = torch.tensor(self.config.shapes, dtype=self.dtype, device=self.device)
+        obj = self.objects(shapes)
+        self.fixed_shapes = shapes  # [F, 3]
+        self.fixed_objects = obj
+        # SPEC §7: the visibility of every (cell, camera) pair, computed once.
+        self.fixed_table = self.visibility_table(obj["points"])  # [F, C, K, P]
+        coverable = (self.fixed_table & obj["free"][:, :, None, None]).any(dim=(1, 2))  # [F, P]
+        self.fixed_coverable = coverable
+        for shape, ok in zip(self.config.shapes, coverable.tolist()):
+            if not all(ok):
+                missing = [k for k, v in enumerate(ok) if not v]
+                warnings.warn(f"object {tuple(shape)}: points {missing} cannot be covered from any free cell", stacklevel=3)
+
+    def objects(self, shape: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Points, hull, free cells and centroid of objects ``shape`` [n, 3] (SPEC §2, §3)."""
+        c = self.config
+        points = geometry.boundary_points(shape, c.n_points, c.n_samples, c.workspace)
+        normals, offsets = geometry.hull_halfplanes(points)
+        centres = self.cell_centres.expand(shape.shape[0], -1, -1)
+        free = ~geometry.collides(centres, normals, offsets)
+        return dict(shape=shape, points=points, normals=normals, offsets=offsets, free=free)
+
+    def sample_shapes(self, n: int) -> torch.Tensor:
+        """n random objects, uniform in the config's ranges (SPEC §2). Returns [n, 3]."""
+        u = torch.rand(n, 3, generator=self.generator, dtype=self.dtype, device=self.device)
+        return self.shape_low + (self.shape_high - self.shape_low) * u
+
+    def visibility_table(self, points: torch.Tensor, chunk: int = 128) -> torch.Tensor:
+        """Points covered from every cell centre with every camera (SPEC §6).
+
+        points: [n, P, 2]. Returns bool [n, C, K, P]. Colliding cells are included: the
+        table says what would be seen from the centre, whether or not it can be reached.
+        """
+        n, p = points.shape[:2]
+        cells, cams = self.cell_centres.shape[0], self.camera_deg.shape[0]
+        out = []
+        for start in range(0, n, chunk):  # chunks bound the memory, not a loop over envs
+            pts = points[start : start + chunk]
+            m = pts.shape[0]
+            views = m * cells * cams
+            view_points = pts[:, None, None].expand(m, cells, cams, p, 2).reshape(views, p, 2)
+            pos = self.cell_centres[None, :, None].expand(m, cells, cams, 2).reshape(views, 2)
+            cam = torch.arange(cams, device=self.device).repeat(m * cells)
+            seen = self.trace(view_points, pos, cam)
+            out.append(seen.reshape(m, cells, cams, p))
+        return torch.cat(out) if out else torch.zeros(0, cells, cams, p, dtype=torch.bool, device=self.device)
+
+    def trace(self, points: torch.Tensor, position: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
+        """Points covered from one view per entry. points [B, P, 2], position [B, 2], camera [B] -> bool [B, P]."""
+        c = self.config
+        return geometry.covered_points(points, position, camera, self.camera_deg, self.directions, c.fov_deg, c.range_m)
+
+    # ------------------------------------------------------------------ reset
+    def reset(
+        self,
+        state: State | None = None,
+        mask: torch.Tensor | None = None,
+        *,
+        batch_size: int | None = None,
+        shapes: torch.Tensor | None = None,
+        start_cell: torch.Tensor | None = None,
+    ) -> State:
+        """A new state, or ``state`` with the entries under ``mask`` [B] re-drawn.
+
+        shapes [n, 3] and start_cell [n] (n = number of re-drawn entries) fix the objects
+        and start cells instead of drawing them; a given start cell must be free.
+        """
+        if state is None:
+            if batch_size is None:
+                batch_size = shapes.shape[0] if shapes is not None else 1
+            return self._fresh(batch_size, shapes, start_cell)
+        if mask is None:
+            return self._fresh(state.batch_size, shapes, start_cell)
+        idx = mask.nonzero().squeeze(1)  # the one host sync of a masked reset
+        if idx.numel() == 0:
+            return state
+        return state.scatter(idx, self._fresh(idx.numel(), shapes, start_cell))
+
+    def _fresh(self, n: int, shapes: torch.Tensor | None, start_cell: torch.Tensor | None) -> State:
+        kw = dict(device=self.device)
+        if shapes is not None:
+            shapes = torch.as_tensor(shapes, dtype=self.dtype, device=self.device).reshape(n, 3)
+            obj = self.objects(shapes)
+            object_id = torch.full((n,), -1, dtype=torch.long, **kw)
+            targets = torch.ones(n, self.config.n_points, dtype=torch.bool, **kw)
+        elif self.fixed:
+            object_id = torch.randint(len(self.config.shapes), (n,), generator=self.generator, **kw)
+            obj = {k: v[object_id] for k, v in self.fixed_objects.items()}
+            targets = self.fixed_coverable[object_id]
+        else:
+            obj = self.objects(self.sample_shapes(n))
+            object_id = torch.full((n,), -1, dtype=torch.long, **kw)
+            targets = torch.ones(n, self.config.n_points, dtype=torch.bool, **kw)
+        free = obj["free"]
+        if start_cell is None:
+            # SPEC §4: uniform among free cells (an object covering every cell cannot be drawn).
+            cell = torch.multinomial(free.to(self.dtype), 1, generator=self.generator).squeeze(1)
+        else:
+            cell = torch.as_tensor(start_cell, dtype=torch.long, device=self.device).reshape(n)
+            if not bool(free.gather(1, cell[:, None]).all()):
+                raise ValueError("a start cell collides with the object")
+        return State(
+            shape=obj["shape"],
+            points=obj["points"],
+            normals=obj["normals"],
+            offsets=obj["offsets"],
+            free=free,
+            targets=targets,
+            object_id=object_id,
+            position=self.cell_centres[cell],
+            cell=cell,
+            camera=torch.full((n,), -1, dtype=torch.long, **kw),
+            covered=torch.zeros(n, self.config.n_points, dtype=torch.bool, **kw),  # SPEC §7
+            n_new=torch.zeros(n, dtype=torch.long, **kw),
+            t=torch.zeros(n, dtype=torch.long, **kw),
+        )
+
+    # ------------------------------------------------------------------ step
+    def step(self, state: State, action: torch.Tensor) -> Step:
+        """Apply actions [B] (move * K + camera, SPEC §4) and score them (SPEC §7)."""
+        c = self.config
+        action = action.to(device=self.device, dtype=torch.long).reshape(-1)
+        move, camera = action // c.n_cameras, action % c.n_cameras
+        if c.kinematics == "grid":
+            ij = self.cell_ij[state.cell] + self.move_offsets[move]
+            blocked = ((ij < 0) | (ij >= c.grid)).any(-1)
+            dest = torch.where(blocked, state.cell, ij[:, 0] + c.grid * ij[:, 1])
+            collided = ~state.free.gather(1, dest[:, None]).squeeze(1)
+            cell = torch.where(collided, state.cell, dest)
+            position = self.cell_centres[cell]
+        else:  # SPEC §4 option: eq. 14 exactly
+            dest = state.position + self.move_steps[move]
+            blocked = ((dest < 0) | (dest > c.workspace)).any(-1)
+            dest = torch.where(blocked[:, None], state.position, dest)
+            collided = geometry.collides(dest, state.normals, state.offsets)
+            position = torch.where(collided[:, None], state.position, dest)
+            cell = self.cell_of(position)
+        seen = self._seen(state, position, cell, camera)
+        newly = seen & ~state.covered
+        covered = state.covered | seen
+        n_new = newly.sum(-1)
+        reward = -c.w1 - c.w2 * collided.to(self.dtype) + c.w3 * n_new.to(self.dtype)
+        t = state.t + 1
+        terminated = (covered | ~state.targets).all(-1)
+        truncated = (t >= c.max_steps) & ~terminated
+        new = state.replace(position=position, cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
+        return Step(new, reward, terminated, truncated, collided, blocked & (move > 0))
+
+    def _seen(self, state: State, position: torch.Tensor, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
+        if self.fixed and self.config.kinematics == "grid":
+            # Fixed objects: a lookup; entries reset with explicit shapes (id -1) are traced.
+            looked_up = self.fixed_table[state.object_id.clamp_min(0), cell, camera]
+            if bool((state.object_id >= 0).all()):
+                return looked_up
+            traced = self.trace(state.points, position, camera)
+            return torch.where((state.object_id >= 0)[:, None], looked_up, traced)
+        return self.trace(state.points, position, camera)
+
+    def cell_of(self, position: torch.Tensor) -> torch.Tensor:
+        """Index of the cell containing each position [B, 2] -> [B] (boundaries to the upper cell, clamped)."""
+        g = self.config.grid
+        ij = torch.floor(position / self.config.cell_size).long().clamp_(0, g - 1)
+        return ij[..., 0] + g * ij[..., 1]
+
+    # ------------------------------------------------------------------ observations
+    @property
+    def observation_size(self) -> int:
+        c = self.config
+        return 2 + c.n_cameras + c.n_points + 3
+
+    def observe(self, state: State) -> torch.Tensor:
+        """The DQN's continuous observation [B, 2 + K + P + 3], every entry in [0, 1].
+
+        Layout: position / workspace (x, y); one-hot of the last camera (all zeros after
+        reset); coverage mask; (a, b, c) scaled so the random ranges map to [0, 1]
+        (a fixed shape outside those ranges maps outside [0, 1]).
+        """
+        c = self.config
+        pos = state.position / c.workspace
+        cam = torch.nn.functional.one_hot(state.camera + 1, c.n_cameras + 1)[:, 1:]
+        span = (self.shape_high - self.shape_low).clamp_min(1e-9)
+        shape = (state.shape - self.shape_low) / span
+        return torch.cat([pos, cam.to(self.dtype), state.covered.to(self.dtype), shape], dim=-1)
+
+    @property
+    def n_distance_bins(self) -> int:
+        """|D̂|: multiples of 0.5 m up to ceil(sqrt(2) W) (SPEC §8: 59 for W = 20)."""
+        return int(math.ceil(math.sqrt(2) * self.config.workspace) / 0.5) + 1
+
+    @property
+    def n_tabular_states(self) -> int:
+        return self.config.n_cells * (self.config.n_points + 1) * self.n_distance_bins
+
+    def tabular_index(self, state: State) -> torch.Tensor:
+        """The paper's state index (cell * (P + 1) + n_new) * |D̂| + d̂ (SPEC §8). Returns [B] long."""
+        centroid = state.points.mean(dim=1)
+        d = torch.linalg.vector_norm(state.position - centroid, dim=-1)
+        d_hat = torch.round(d / 0.5).long().clamp_(0, self.n_distance_bins - 1)
+        return (state.cell * (self.config.n_points + 1) + state.n_new) * self.n_distance_bins + d_hat
+
