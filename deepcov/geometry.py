@@ -6,7 +6,7 @@ metres, angles radians unless a name says ``_deg``. Every function runs unchange
 and CUDA and in float32 or float64 (the dtype of its inputs).
 
 Notation: ``P`` boundary points (11), ``S = P`` closed-polygon segments, ``R`` rays (5),
-``H = P (P - 1) / 2`` candidate hull edges (one per pair of points).
+``H = 2 P`` hull half-planes (slots for edges; unused slots are always true).
 """
 
 from __future__ import annotations
@@ -66,21 +66,16 @@ def segments(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 # --------------------------------------------------------------------------- SPEC §3
-def _pairs(n_points: int, device) -> tuple[torch.Tensor, torch.Tensor]:
-    i, j = torch.triu_indices(n_points, n_points, offset=1, device=device)
-    return i, j
-
-
 def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tensor, torch.Tensor]:
     """The convex hull of the points as half-planes ``normal . x <= offset`` (SPEC §3).
 
     Every pair of points is a candidate edge; a pair is a hull edge when all points lie
-    on one side of its line (within ``tol``). Non-edges become the always-true half-plane
+    on one side of its line (within ``tol``). Unused slots hold the always-true half-plane
     ``0 . x <= 1`` so the result has a fixed size H for every batch entry.
 
     points: [B, P, 2]. Returns normals [B, H, 2] (unit, outward) and offsets [B, H].
     """
-    i, j = _pairs(points.shape[1], points.device)
+    i, j = torch.triu_indices(points.shape[1], points.shape[1], offset=1, device=points.device)
     pi, pj = points[:, i], points[:, j]  # [B, H, 2]
     d = pj - pi
     n = torch.stack([d[..., 1], -d[..., 0]], dim=-1)
@@ -97,7 +92,11 @@ def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tenso
     is_edge = all_right | all_left
     normals = torch.where(is_edge[..., None], n * sign[..., None], torch.zeros_like(n))
     offsets = torch.where(is_edge, (normals * pi).sum(-1), torch.ones_like(sign))
-    return normals, offsets
+    # A hull of P points has at most P edges (more only as duplicates of collinear points):
+    # keep the edges first and 2P slots, so collision tests cost [B, 2P] instead of [B, H].
+    keep = min(normals.shape[1], 2 * points.shape[1])
+    order = torch.argsort(is_edge.to(torch.int8), dim=1, descending=True, stable=True)[:, :keep]
+    return normals.gather(1, order[..., None].expand(-1, -1, 2)), offsets.gather(1, order)
 
 
 def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tensor, tol: float = TOL) -> torch.Tensor:
@@ -106,11 +105,10 @@ def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tenso
     position: [B, ..., 2]; normals [B, H, 2]; offsets [B, H]. Returns bool [B, ...]:
     the extra dims of ``position`` (e.g. all cells) are broadcast against the hull.
     """
-    extra = position.dim() - 2
-    shape = (normals.shape[0],) + (1,) * extra + normals.shape[1:]
-    n = normals.reshape(shape)
-    o = offsets.reshape(shape[:-1])
-    return ((position.unsqueeze(-2) * n).sum(-1) <= o + tol).all(-1)
+    flat = position.reshape(position.shape[0], -1, 2)  # [B, M, 2]
+    dots = torch.bmm(flat, normals.transpose(1, 2))  # [B, M, H]
+    inside = (dots <= (offsets + tol)[:, None, :]).all(-1)
+    return inside.reshape(position.shape[:-1])
 
 
 # --------------------------------------------------------------------------- SPEC §5
@@ -127,86 +125,90 @@ def rotation(theta: torch.Tensor) -> torch.Tensor:
     return torch.stack([torch.stack([c, s], -1), torch.stack([-s, c], -1)], -2)
 
 
-def ray_directions(camera_deg: torch.Tensor, fov_deg: float, range_m: float, n_rays: int) -> torch.Tensor:
-    """Direction ``x_t - rho_i`` of every ray of every camera, independent of position (SPEC §6).
+def camera_frame(points: torch.Tensor, position: torch.Tensor, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Points in the camera's frame: F_o coordinates, Q(theta)^T (p - x_t) (SPEC §5).
 
-    camera_deg: [K] camera angles. Returns [K, R, 2]: ray i starts at
-    rho_i = Q(theta) [-b_l/2 + i b_l/(R-1), -h] + x_t, so x_t - rho_i = -Q(theta) [...].
+    In this frame the apex is at the origin and the FOV faces -y. Rotations keep the
+    dot and cross products that the ray test uses, so every test below runs here.
+    points: [B, P, 2]; position: [B, 2]; theta: [B] radians. Returns (lx, ly), each [B, P].
     """
-    _, base = fov_lengths(fov_deg, range_m)
-    i = torch.arange(n_rays, dtype=camera_deg.dtype, device=camera_deg.device)
-    local = torch.stack([-base / 2 + i * base / (n_rays - 1), torch.full_like(i, -range_m)], -1)  # [R, 2]
-    q = rotation(torch.deg2rad(camera_deg))  # [K, 2, 2]
-    return -torch.einsum("kij,rj->kri", q, local)
+    rel = points - position[:, None, :]
+    c, s = torch.cos(theta)[:, None], torch.sin(theta)[:, None]
+    rx, ry = rel[..., 0], rel[..., 1]
+    return c * rx - s * ry, s * rx + c * ry
+
+
+def in_fov_local(lx: torch.Tensor, ly: torch.Tensor, fov_deg: float, range_m: float, tol: float = TOL) -> torch.Tensor:
+    """Whether camera-frame points lie in the closed triangle F_o (SPEC §5). [B, P] -> bool [B, P]."""
+    slope = math.tan(math.radians(fov_deg) / 2)
+    norm = math.hypot(1.0, slope)  # edge distances in metres, so tol is in metres
+    return (ly >= -range_m - tol) & ((lx + slope * ly) / norm <= tol) & ((slope * ly - lx) / norm <= tol)
 
 
 def in_fov(
     points: torch.Tensor, position: torch.Tensor, theta: torch.Tensor, fov_deg: float, range_m: float, tol: float = TOL
 ) -> torch.Tensor:
-    """Whether each point lies in the closed FOV triangle F_t = Q(theta) F_o + x_t (SPEC §5).
+    """Whether each point lies in F_t = Q(theta) F_o + x_t. points [B, P, 2], position [B, 2], theta [B] -> [B, P]."""
+    return in_fov_local(*camera_frame(points, position, theta), fov_deg, range_m, tol)
 
-    points: [B, P, 2]; position: [B, 2]; theta: [B] radians. Returns bool [B, P].
+
+def ray_offsets(fov_deg: float, range_m: float, n_rays: int, dtype=torch.float64, device=None) -> torch.Tensor:
+    """x-coordinate of each ray's origin on the FOV base in the camera frame (SPEC §6).
+
+    Ray i starts at rho_i = (x_i, -h) with x_i = -b_l/2 + i b_l/(R-1) and ends at the
+    sensor (0, 0). Returns [R].
     """
-    rel = points - position[:, None, :]
-    # F_o = Q^T (F_t - x_t): local coordinates with the apex at the origin, facing -y.
-    local = torch.einsum("bji,bpj->bpi", rotation(theta), rel)
-    lx, ly = local[..., 0], local[..., 1]
-    slope = math.tan(math.radians(fov_deg) / 2)
-    # Edge distances, normalised so that tol is in metres.
-    norm = math.hypot(1.0, slope)
-    return (ly >= -range_m - tol) & ((lx + slope * ly) / norm <= tol) & ((-lx + slope * ly) / norm <= tol)
+    _, base = fov_lengths(fov_deg, range_m)
+    return -base / 2 + torch.arange(n_rays, dtype=dtype, device=device) * (base / (n_rays - 1))
 
 
 # --------------------------------------------------------------------------- SPEC §6
-def visible_points(points: torch.Tensor, position: torch.Tensor, directions: torch.Tensor, tol: float = TOL) -> torch.Tensor:
+def visible_local(
+    lx: torch.Tensor, ly: torch.Tensor, range_m: float, offsets: torch.Tensor, tol: float = TOL
+) -> torch.Tensor:
     """Points seen along at least one ray under the last-hit rule (paper eq. 15-16, SPEC §6).
 
-    Ray i is ``rho_i + s (x_t - rho_i)``, s in [0, 1], with ``x_t - rho_i = d_i``. Writing
-    q = p - x_t, a point's side of ray i is c = d_i x q (cross product) and its position
-    along the ray is u = -q . d_i / |d_i|^2 (u = 0 at the sensor, 1 at rho_i, so s = 1 - u).
-    Segment k meets ray i where c changes sign between its endpoints, at
-    r = c_k / (c_k - c_(k+1)); c_(k+1) - c_k is minus the determinant of eq. 16, so a
-    (numerically) zero difference is a parallel pair, which does not intersect. The
-    visible segment is the one with the largest s (smallest u); ties within ``tol`` are
-    all visible, and a visible segment makes both its endpoints visible.
+    In the camera frame ray i runs from rho_i = (x_i, -h) to the sensor at the origin,
+    direction d_i = (-x_i, h). A point q has side c = d_i x q = -(h q_x + x_i q_y) of the
+    ray and position u = -q . d_i / |d_i|^2 along it (u = 0 at the sensor, 1 at rho_i, so
+    the paper's s is 1 - u). Segment k meets ray i where c changes sign between its
+    endpoints, at r = c_k / (c_k - c_(k+1)); c_(k+1) - c_k is minus the determinant of
+    eq. 16, so a (numerically) zero difference is a parallel pair and does not intersect.
+    The visible segment of a ray is the one with the largest s (smallest u); ties within
+    ``tol`` are all visible, and a visible segment makes both its endpoints visible.
 
-    points: [B, P, 2]; position: [B, 2]; directions: [B, R, 2] (from ``ray_directions``).
-    Returns bool [B, P].
+    lx, ly: [B, P] camera-frame points; offsets: [R] from ``ray_offsets``. Returns bool [B, P].
     """
-    q = points - position[:, None, :]  # [B, P, 2]
-    dx, dy = directions[..., 0:1], directions[..., 1:2]  # [B, R, 1]
-    qx, qy = q[:, None, :, 0], q[:, None, :, 1]  # [B, 1, P]
-    side = dx * qy - dy * qx  # [B, R, P]
-    along = -(dx * qx + dy * qy) / (dx * dx + dy * dy)  # [B, R, P]
-    side_next, along_next = side.roll(-1, dims=2), along.roll(-1, dims=2)  # endpoint k+1 of segment k
-    det = side - side_next  # [B, R, S]
-    ok = det.abs() > tol
-    r = side / torch.where(ok, det, torch.ones_like(det))
-    u = along + r * (along_next - along)
-    hit = ok & (r >= -tol) & (r <= 1 + tol) & (u >= -tol) & (u <= 1 + tol)
-    u = torch.where(hit, u, torch.full_like(u, math.inf))
+    x = offsets.to(lx.dtype)[None, :, None]  # [1, R, 1]
+    # Points with the first one repeated at the end: segment k joins columns k and k+1.
+    qx = torch.cat([lx, lx[:, :1]], dim=1)[:, None, :]  # [B, 1, P+1]
+    qy = torch.cat([ly, ly[:, :1]], dim=1)[:, None, :]
+    side = -(range_m * qx + x * qy)  # [B, R, P+1]
+    along = (x * qx - range_m * qy) / (x * x + range_m * range_m)
+    det = side[..., :-1] - side[..., 1:]  # [B, R, S]
+    r = side[..., :-1] / det  # inf or nan where det == 0: the range tests below then fail
+    u = torch.lerp(along[..., :-1], along[..., 1:], r)
+    miss = (det.abs() <= tol) | (r.clamp(-tol, 1 + tol) != r) | (u.clamp(-tol, 1 + tol) != u)
+    u = u.masked_fill_(miss, math.inf)
     nearest = u.amin(dim=2, keepdim=True)  # [B, R, 1]
-    seen_segment = hit & (u <= nearest + tol)  # [B, R, S]
-    # Point k is an endpoint of segments k-1 and k.
-    seen_point = seen_segment | seen_segment.roll(1, dims=2)
-    return seen_point.any(dim=1)
+    nearest = nearest.masked_fill_(nearest == math.inf, -math.inf)  # a ray that hits nothing sees nothing
+    seen_segment = (u <= nearest + tol).any(dim=1)  # [B, S]
+    return seen_segment | seen_segment.roll(1, dims=1)  # point k ends segments k-1 and k
 
 
 def covered_points(
     points: torch.Tensor,
     position: torch.Tensor,
-    camera: torch.Tensor,
-    camera_deg: torch.Tensor,
-    directions: torch.Tensor,
+    theta: torch.Tensor,
     fov_deg: float,
     range_m: float,
+    offsets: torch.Tensor,
     tol: float = TOL,
 ) -> torch.Tensor:
     """Points covered from a view: in the FOV and visible along a ray (SPEC §6).
 
-    points: [B, P, 2]; position: [B, 2]; camera: [B] camera index; camera_deg: [K];
-    directions: [K, R, 2]. Returns bool [B, P].
+    points: [B, P, 2]; position: [B, 2]; theta: [B] radians; offsets: [R] ray origins
+    (``ray_offsets``). Returns bool [B, P].
     """
-    theta = torch.deg2rad(camera_deg[camera])
-    seen = visible_points(points, position, directions[camera], tol)
-    return seen & in_fov(points, position, theta, fov_deg, range_m, tol)
+    lx, ly = camera_frame(points, position, theta)
+    return visible_local(lx, ly, range_m, offsets, tol) & in_fov_local(lx, ly, fov_deg, range_m, tol)
