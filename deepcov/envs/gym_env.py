@@ -1,0 +1,209 @@
+"""Gymnasium adapter: one coverage episode as a ``gymnasium.Env`` (issue 2, "The environments").
+
+``CoverageEnv`` wraps a ``World`` with batch size 1 and only translates: a numpy action
+in, the world's reward, flags and observations out. Geometry, kinematics and rewards
+live in ``deepcov.world``; this module holds the pieces the single and the vector env
+share: building the world config, the observation space, the conversion of a state to
+numpy observations and the parsing of reset options.
+
+Registered as ``deepcov/Coverage-v0`` when ``deepcov.envs`` is imported;
+``gymnasium.make("deepcov.envs:deepcov/Coverage-v0")`` imports it on the way.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from gymnasium import spaces
+from pydantic import ValidationError
+
+from deepcov.config import ConfigError, WorldConfig, check_shape
+from deepcov.world import State, World
+
+ENV_ID = "deepcov/Coverage-v0"
+RESET_OPTIONS = ("shape", "start_cell")
+
+
+def world_config(config: WorldConfig | dict | None = None, **overrides: Any) -> WorldConfig:
+    """A validated ``WorldConfig`` from a config (or its dict) and field overrides.
+
+    ``world_config(shapes=[(8, 8, 2)], kinematics="continuous")``; raises ``ConfigError``
+    (one line) for an unknown field or a bad value.
+    """
+    if isinstance(config, WorldConfig):
+        config = config.model_dump()
+    try:
+        return WorldConfig.model_validate({**(config or {}), **overrides})
+    except ValidationError as err:
+        e = err.errors()[0]
+        where = ".".join(str(p) for p in e["loc"]) or "world"
+        raise ConfigError(f"world.{where}: {e['msg'].removeprefix('Value error, ')}") from None
+
+
+def observation_bounds(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """Exact bounds (low, high) float32 [D] of ``World.observe`` for this world's objects.
+
+    Position / W, camera one-hot and coverage mask lie in [0, 1]. The last three entries,
+    (a, b, c) scaled so the config's random ranges map to [0, 1], are widened to include
+    every fixed shape of the config (which may lie outside those ranges).
+    """
+    dim = world.observation_size
+    low, high = np.zeros(dim, np.float32), np.ones(dim, np.float32)
+    if world.fixed:
+        span = (world.shape_high - world.shape_low).clamp_min(1e-9)  # as World.observe scales them
+        scaled = ((world.fixed_shapes - world.shape_low) / span).to(torch.float32).cpu().numpy()  # [F, 3]
+        low[-3:] = np.minimum(0.0, scaled.min(0))
+        high[-3:] = np.maximum(1.0, scaled.max(0))
+    return low, high
+
+
+def observation_space(world: World) -> spaces.Dict:
+    """The single-episode observation space (see ``CoverageEnv``)."""
+    low, high = observation_bounds(world)
+    return spaces.Dict(
+        {
+            "observation": spaces.Box(low, high, dtype=np.float32),
+            "tabular_state": spaces.Discrete(world.n_tabular_states),
+        }
+    )
+
+
+def to_numpy(x: torch.Tensor, dtype) -> np.ndarray:
+    """A fresh numpy copy of ``x`` (never a view of the world's tensors)."""
+    return np.array(x.detach().cpu().numpy(), dtype=dtype)
+
+
+def observe(world: World, state: State) -> dict[str, np.ndarray]:
+    """Batched numpy observations: "observation" float32 [B, D], "tabular_state" int64 [B]."""
+    return {
+        "observation": to_numpy(world.observe(state), np.float32),
+        "tabular_state": to_numpy(world.tabular_index(state), np.int64),
+    }
+
+
+def reset_info(state: State) -> dict[str, np.ndarray]:
+    """What a reset drew: "shape" float64 [B, 3] (a, b, c) and "cell" int64 [B] start cell."""
+    return {"shape": to_numpy(state.shape, np.float64), "cell": to_numpy(state.cell, np.int64)}
+
+
+def step_info(step) -> dict[str, np.ndarray]:
+    """Per-step facts of a ``world.Step``, each [B]: collided, blocked (bool), covered, n_new (int64)."""
+    return {
+        "collided": to_numpy(step.collided, np.bool_),
+        "blocked": to_numpy(step.blocked, np.bool_),
+        "covered": to_numpy(step.state.covered.sum(-1), np.int64),
+        "n_new": to_numpy(step.state.n_new, np.int64),
+    }
+
+
+def parse_reset_options(options: dict | None, world: World, n: int) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+    """Shapes [n, 3] and start cells [n] from reset options (None where not given).
+
+    options: {"shape": (a, b, c) or [n, 3], "start_cell": k or [n]}; either may be left
+    out (then drawn by the world). Raises ValueError (one line) for an unknown key, a bad
+    shape (``config.check_shape``) or a start cell outside 0 .. C - 1; the world itself
+    refuses a start cell that collides with the object.
+    """
+    options = options or {}
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {', '.join(unknown)} (known: {', '.join(RESET_OPTIONS)})")
+    shapes = cells = None
+    if options.get("shape") is not None:
+        raw = np.asarray(options["shape"], dtype=np.float64)
+        if raw.shape not in ((3,), (n, 3)):
+            raise ValueError(f"reset option shape must be (a, b, c) or [{n}, 3], got an array of shape {raw.shape}")
+        raw = np.broadcast_to(raw, (n, 3)).copy()
+        for a, b, c in np.unique(raw, axis=0):  # validation of user input, once per reset
+            check_shape(float(a), float(b), float(c), workspace=world.config.workspace)
+        shapes = torch.as_tensor(raw, dtype=world.dtype, device=world.device)
+    if options.get("start_cell") is not None:
+        raw = np.asarray(options["start_cell"])
+        n_cells, given = world.config.n_cells, options["start_cell"]
+        if raw.shape not in ((), (n,)) or not np.issubdtype(raw.dtype, np.integer):
+            raise ValueError(f"reset option start_cell must be an integer or [{n}] integers, got {given!r}")
+        if ((raw < 0) | (raw >= n_cells)).any():
+            raise ValueError(f"reset option start_cell must lie in 0 .. {n_cells - 1}, got {given!r}")
+        cells = torch.as_tensor(np.broadcast_to(raw, (n,)).copy(), dtype=torch.long, device=world.device)
+    return shapes, cells
+
+
+def check_in_bounds(obs: np.ndarray, space: spaces.Box, shapes: torch.Tensor | None) -> None:
+    """Refuse (ValueError) reset shapes whose observation falls outside the declared Box."""
+    if shapes is not None and not ((obs >= space.low) & (obs <= space.high)).all():
+        raise ValueError(
+            "reset option shape lies outside the observation bounds (the world's shape_ranges and fixed shapes); "
+            "widen world.shape_ranges to use it"
+        )
+
+
+class CoverageEnv(gymnasium.Env):
+    """One coverage episode of SPEC §1-§7 on a ``World`` with batch size 1.
+
+    Constructor: ``CoverageEnv(config=None, render_mode=None, device="cpu", **overrides)``;
+    ``config`` is a ``WorldConfig`` (or its dict), ``overrides`` are its fields
+    (``shapes=[(8, 8, 2)]``, ``kinematics="continuous"``, ``max_steps=50``, ...). No render
+    mode is offered (``deepcov render`` draws scenes).
+
+    Observation: a ``Dict`` serving both learners, from one state:
+    - "observation": float32 [2 + K + P + 3] = ``World.observe`` (position / W, one-hot of
+      the last camera, coverage mask, (a, b, c) scaled so the random ranges map to [0, 1]);
+      the Box bounds are exact for this world: [0, 1], with the shape entries widened to
+      every fixed shape of the config. A reset option shape outside them is refused.
+    - "tabular_state": ``Discrete(world.n_tabular_states)``, the paper's state index (SPEC §8).
+    Action: ``Discrete(45)``, move * 5 + camera (SPEC §4).
+
+    ``reset(seed=, options=)``: a seed re-seeds the world's generator (objects and start
+    cells); options {"shape": (a, b, c), "start_cell": k} fix the object and the start.
+    Reset info: "shape" float64 [3], "cell" int. ``step`` returns the world's reward (SPEC §7),
+    ``terminated`` at full coverage of the targets, ``truncated`` at ``max_steps`` (the
+    world truncates; the registration adds no ``TimeLimit``), and info "collided", "blocked"
+    (bool), "covered" (points covered so far), "n_new" (points first covered by this step).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        config: WorldConfig | dict | None = None,
+        render_mode: str | None = None,
+        device: str | torch.device = "cpu",
+        **overrides: Any,
+    ):
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r} is not offered (none is); use `deepcov render`")
+        self.render_mode = None
+        self.world = World(world_config(config, **overrides), device=device)
+        self.observation_space = observation_space(self.world)
+        self.action_space = spaces.Discrete(self.world.config.n_actions)
+        self.state: State | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.world.seed(seed)
+        shapes, cells = parse_reset_options(options, self.world, 1)
+        state = self.world.reset(batch_size=1, shapes=shapes, start_cell=cells)
+        obs = observe(self.world, state)
+        check_in_bounds(obs["observation"], self.observation_space["observation"], shapes)
+        self.state = state
+        info = reset_info(state)
+        return _first(obs), {"shape": info["shape"][0], "cell": int(info["cell"][0])}
+
+    def step(self, action):
+        if self.state is None:
+            raise RuntimeError("call reset() before step()")
+        if not self.action_space.contains(action):
+            raise ValueError(f"action {action!r} is not in 0 .. {self.action_space.n - 1}")
+        out = self.world.step(self.state, torch.tensor([int(action)], device=self.world.device))
+        self.state = out.state
+        info = {k: v[0].item() for k, v in step_info(out).items()}
+        obs = _first(observe(self.world, out.state))
+        return obs, out.reward.item(), bool(out.terminated), bool(out.truncated), info
+
+
+def _first(obs: dict[str, np.ndarray]) -> dict[str, Any]:
+    return {"observation": obs["observation"][0], "tabular_state": obs["tabular_state"][0]}
