@@ -40,19 +40,21 @@ def boundary_points(
     """
     a, b, c = shape[:, 0:1], shape[:, 1:2], shape[:, 2:3]
     lo, hi = x_interval(shape, workspace)
+    lo, span = lo[:, None], (hi - lo)[:, None]
     u = torch.linspace(0.0, 1.0, n_samples, dtype=shape.dtype, device=shape.device)
-    x = lo[:, None] + (hi - lo)[:, None] * u  # [B, N]
-    y = a * torch.exp(-((x - b) ** 2) / (2 * c**2))
-    chord = torch.hypot(x.diff(dim=1), y.diff(dim=1))  # [B, N-1]
-    length = torch.cat([torch.zeros_like(chord[:, :1]), chord.cumsum(dim=1)], dim=1)  # [B, N]
-    k = torch.arange(n_points, dtype=shape.dtype, device=shape.device) / (n_points - 1)
-    target = length[:, -1:] * k  # [B, P]
-    # Segment j of the sample polyline holds the target: length[j] <= target <= length[j+1].
+    # x = lo + span u; the curve as exp(-z^2) with z = (x - b) / (sqrt(2) c), affine in u.
+    k = 1.0 / (math.sqrt(2.0) * c)
+    y = a * torch.exp(-torch.addcmul((lo - b) * k, span * k, u).square())  # [B, N]
+    chord = torch.hypot(y.diff(dim=1), span / (n_samples - 1))  # [B, N-1], equal x steps
+    length = torch.nn.functional.pad(chord.cumsum(dim=1), (1, 0))  # [B, N] cumulative, from 0
+    frac = torch.arange(n_points, dtype=shape.dtype, device=shape.device) / (n_points - 1)
+    target = length[:, -1:] * frac  # [B, P]
+    # Sample interval j holds the target: length[j] <= target <= length[j+1].
     j = torch.searchsorted(length, target, right=True).sub_(1).clamp_(0, n_samples - 2)
     l0, l1 = length.gather(1, j), length.gather(1, j + 1)
     w = ((target - l0) / (l1 - l0).clamp_min(torch.finfo(shape.dtype).tiny)).clamp_(0, 1)
-    px = x.gather(1, j) * (1 - w) + x.gather(1, j + 1) * w
-    py = y.gather(1, j) * (1 - w) + y.gather(1, j + 1) * w
+    px = lo + span * ((j.to(shape.dtype) + w) / (n_samples - 1))
+    py = torch.lerp(y.gather(1, j), y.gather(1, j + 1), w)
     return torch.stack([px, py], dim=-1)
 
 
