@@ -127,7 +127,9 @@ def rotation(theta: torch.Tensor) -> torch.Tensor:
     return torch.stack([torch.stack([c, s], -1), torch.stack([-s, c], -1)], -2)
 
 
-def camera_frame(points: torch.Tensor, position: torch.Tensor, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def camera_frame(
+    points: torch.Tensor, position: torch.Tensor, theta: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Points in the camera's frame: F_o coordinates, Q(theta)^T (p - x_t) (SPEC §5).
 
     In this frame the apex is at the origin and the FOV faces -y. Rotations keep the

@@ -134,12 +134,12 @@ class World:
         self.fixed_objects = obj
         # SPEC §7: the visibility of every (cell, camera) pair, computed once.
         self.fixed_table = self.visibility_table(obj["points"])  # [F, C, K, P]
-        coverable = (self.fixed_table & obj["free"][:, :, None, None]).any(dim=(1, 2))  # [F, P]
-        self.fixed_coverable = coverable
-        for shape, ok in zip(self.config.shapes, coverable.tolist()):
+        self.fixed_coverable = (self.fixed_table & obj["free"][:, :, None, None]).any(dim=(1, 2))  # [F, P]
+        for shape, ok in zip(self.config.shapes, self.fixed_coverable.tolist(), strict=True):
             if not all(ok):
                 missing = [k for k, v in enumerate(ok) if not v]
-                warnings.warn(f"object {tuple(shape)}: points {missing} cannot be covered from any free cell", stacklevel=3)
+                message = f"object {tuple(shape)}: points {missing} cannot be covered from any free cell"
+                warnings.warn(message, stacklevel=3)
 
     def objects(self, shape: torch.Tensor) -> dict[str, torch.Tensor]:
         """Points, hull, free cells and centroid of objects ``shape`` [n, 3] (SPEC §2, §3)."""
@@ -174,6 +174,10 @@ class World:
             seen = self.trace(view_points, pos, cam)
             out.append(seen.reshape(m, cells, cams, p))
         return torch.cat(out) if out else torch.zeros(0, cells, cams, p, dtype=torch.bool, device=self.device)
+
+    def coverable(self, points: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+        """Points covered from some free cell centre with some camera (SPEC §7). [n, P, 2], [n, C] -> bool [n, P]."""
+        return (self.visibility_table(points) & free[:, :, None, None]).any(dim=(1, 2))
 
     def trace(self, points: torch.Tensor, position: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
         """Points covered from one view per entry. points [B, P, 2], position [B, 2], camera [B] -> bool [B, P]."""
@@ -225,7 +229,8 @@ class World:
             shapes = torch.as_tensor(shapes, dtype=self.dtype, device=self.device).reshape(n, 3)
             obj = self.objects(shapes)
             object_id = torch.full((n,), -1, dtype=torch.long, **kw)
-            targets = torch.ones(n, self.config.n_points, dtype=torch.bool, **kw)
+            # SPEC §7: a user-given object's targets are its coverable points.
+            targets = self.coverable(obj["points"], obj["free"])
         elif self.fixed:
             object_id = torch.randint(len(self.config.shapes), (n,), generator=self.generator, **kw)
             obj = {k: v[object_id] for k, v in self.fixed_objects.items()}
@@ -311,6 +316,24 @@ class World:
         c = self.config
         return 2 + c.n_cameras + c.n_points + 3
 
+    def observation_bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Exact (low, high) [D] of ``observe`` for this world's objects.
+
+        Everything lies in [0, 1] except the scaled shape, which is widened to include every
+        fixed shape of the config (these may lie outside the random ranges).
+        """
+        low = torch.zeros(self.observation_size, dtype=self.dtype, device=self.device)
+        high = torch.ones_like(low)
+        if self.fixed:
+            scaled = self.scale_shape(self.fixed_shapes)
+            low[-3:] = scaled.amin(0).clamp(max=0.0)
+            high[-3:] = scaled.amax(0).clamp(min=1.0)
+        return low, high
+
+    def scale_shape(self, shape: torch.Tensor) -> torch.Tensor:
+        """(a, b, c) [..., 3] scaled so that the random ranges map to [0, 1]."""
+        return (shape - self.shape_low) / (self.shape_high - self.shape_low).clamp_min(1e-9)
+
     def observe(self, state: State) -> torch.Tensor:
         """The DQN's continuous observation [B, 2 + K + P + 3], every entry in [0, 1].
 
@@ -321,8 +344,7 @@ class World:
         c = self.config
         pos = state.position / c.workspace
         cam = torch.nn.functional.one_hot(state.camera + 1, c.n_cameras + 1)[:, 1:]
-        span = (self.shape_high - self.shape_low).clamp_min(1e-9)
-        shape = (state.shape - self.shape_low) / span
+        shape = self.scale_shape(state.shape)
         return torch.cat([pos, cam.to(self.dtype), state.covered.to(self.dtype), shape], dim=-1)
 
     @property

@@ -44,20 +44,9 @@ def world_config(config: WorldConfig | dict | None = None, **overrides: Any) -> 
 
 
 def observation_bounds(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """Exact bounds (low, high) float32 [D] of ``World.observe`` for this world's objects.
-
-    Position / W, camera one-hot and coverage mask lie in [0, 1]. The last three entries,
-    (a, b, c) scaled so the config's random ranges map to [0, 1], are widened to include
-    every fixed shape of the config (which may lie outside those ranges).
-    """
-    dim = world.observation_size
-    low, high = np.zeros(dim, np.float32), np.ones(dim, np.float32)
-    if world.fixed:
-        span = (world.shape_high - world.shape_low).clamp_min(1e-9)  # as World.observe scales them
-        scaled = ((world.fixed_shapes - world.shape_low) / span).to(torch.float32).cpu().numpy()  # [F, 3]
-        low[-3:] = np.minimum(0.0, scaled.min(0))
-        high[-3:] = np.maximum(1.0, scaled.max(0))
-    return low, high
+    """Exact bounds (low, high) float32 [D] of ``World.observe`` (see ``World.observation_bounds``)."""
+    low, high = world.observation_bounds()
+    return low.to(torch.float32).cpu().numpy(), high.to(torch.float32).cpu().numpy()
 
 
 def observation_space(world: World) -> spaces.Dict:
