@@ -1,0 +1,152 @@
+"""Throughput of the batched world against a per-environment numpy implementation (issue 2, "Speed").
+
+Three loops, each timed after a warm-up, on the same device and thread count:
+
+- random shapes: ``World(WorldConfig())`` stepped with uniform random actions, finished
+  environments re-drawn by a masked reset (``st = world.step(s, a); s = world.reset(st.state,
+  st.done)``), so object generation and tracing are both in the figure;
+- fixed object: the same loop on ``WorldConfig(shapes=[(8, 8, 2)])``, where stepping is a lookup
+  in the cached (cell, camera) visibility table (SPEC §7);
+- numpy reference: ``benchmarks/numpy_reference.py``, one Python object per environment.
+
+The episode clocks of the batched loops start staggered over the 100-step horizon, so resets
+are spread over the steps as in a long run rather than all falling on one step.
+A figure is environment steps per second: batch size x timed steps / seconds.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+from deepcov.config import WorldConfig
+from deepcov.world import World
+
+FIXED_SHAPE = (8.0, 8.0, 2.0)  # SPEC §8: the paper's single object
+NUMPY_REFERENCE = Path(__file__).resolve().parents[1] / "benchmarks" / "numpy_reference.py"
+
+
+def load_numpy_reference():
+    """The benchmark's numpy module (it lives in the source tree, not in the package); None if absent."""
+    if not NUMPY_REFERENCE.is_file():
+        return None
+    spec = importlib.util.spec_from_file_location("deepcov_numpy_reference", NUMPY_REFERENCE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def world_steps_per_second(
+    world: World, batch_size: int, steps: int, warmup: int, seed: int = 0, progress: Callable[[int], None] | None = None
+) -> float:
+    """Environment steps per second of ``world`` at ``batch_size`` over ``steps`` timed steps.
+
+    Random actions [B] from a seeded generator; every step is followed by a masked reset of
+    the finished environments. ``warmup`` untimed steps come first.
+    """
+    gen = torch.Generator(device=world.device).manual_seed(seed)
+    n_actions = world.config.n_actions
+    state = world.reset(batch_size=batch_size)
+    t0 = torch.randint(world.config.max_steps, (batch_size,), generator=gen, device=world.device)
+    state = state.replace(t=t0)
+
+    def advance(state):
+        action = torch.randint(n_actions, (batch_size,), generator=gen, device=world.device)
+        st = world.step(state, action)
+        return world.reset(st.state, st.done)
+
+    for _ in range(warmup):
+        state = advance(state)
+    _sync(world.device)
+    start = time.perf_counter()
+    for _ in range(steps):
+        state = advance(state)
+        if progress is not None:
+            progress(1)
+    _sync(world.device)
+    return batch_size * steps / (time.perf_counter() - start)
+
+
+def run_bench(
+    batch_sizes: list[int],
+    device: str = "cpu",
+    steps: int = 200,
+    numpy_steps: int = 3000,
+    numpy_envs: int = 64,
+    fixed_only: bool = False,
+    seed: int = 0,
+    progress: Callable[[int], None] | None = None,
+) -> dict:
+    """Run the benchmark; returns the JSON report of ``deepcov bench``.
+
+    Keys: ``env_steps_per_s`` {batch size (str): steps/s} for random shapes (for the fixed
+    object when ``fixed_only``), ``fixed_env_steps_per_s`` (same form), ``numpy_env_steps_per_s``
+    (one number: the reference does not batch), ``speedup_vs_numpy`` {batch size: random-shape
+    torch / numpy}, and ``objects``, ``device``, ``threads``, ``torch``, ``steps``, ``numpy_steps``.
+    With ``fixed_only`` the random-shape loop and the numpy reference are skipped.
+    """
+    dev = torch.device(device)
+    warmup = max(2, steps // 10)
+    fixed_world = World(WorldConfig(shapes=[FIXED_SHAPE]), device=dev, seed=seed)
+    fixed = {str(b): world_steps_per_second(fixed_world, b, steps, warmup, seed, progress) for b in batch_sizes}
+    report = {"objects": "fixed" if fixed_only else "random"}
+    if fixed_only:
+        report.update(env_steps_per_s=fixed, fixed_env_steps_per_s=fixed)
+    else:
+        world = World(WorldConfig(), device=dev, seed=seed)
+        rand = {str(b): world_steps_per_second(world, b, steps, warmup, seed, progress) for b in batch_sizes}
+        reference = load_numpy_reference()
+        numpy_rate = None
+        if reference is not None and numpy_steps > 0:
+            numpy_rate = reference.steps_per_second(numpy_envs, numpy_steps, seed, progress)
+        report.update(
+            env_steps_per_s=rand,
+            fixed_env_steps_per_s=fixed,
+            numpy_env_steps_per_s=numpy_rate,
+            speedup_vs_numpy={b: (r / numpy_rate if numpy_rate else None) for b, r in rand.items()},
+        )
+    name = torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu"
+    report.update(
+        device=name, threads=torch.get_num_threads(), torch=torch.__version__, steps=steps, numpy_steps=numpy_steps
+    )
+    return report
+
+
+def total_progress(batch_sizes: list[int], steps: int, numpy_steps: int, fixed_only: bool) -> int:
+    """The number of ``progress`` units ``run_bench`` reports, for a progress bar's total."""
+    loops = 1 if fixed_only else 2
+    return loops * steps * len(batch_sizes) + (0 if fixed_only else numpy_steps // 256 * 256)
+
+
+def format_table(report: dict) -> str:
+    """The report as a plain-text table (batch size, random and fixed steps/s, ratio to numpy)."""
+    lines = [f"device {report['device']}, {report['threads']} threads, torch {report['torch']}"]
+    fixed_only = report["objects"] == "fixed"
+    head = f"{'batch':>7}  {'fixed (8,8,2) steps/s':>22}"
+    if not fixed_only:
+        head = f"{'batch':>7}  {'random steps/s':>15}  {'fixed (8,8,2) steps/s':>22}  {'x numpy':>8}"
+    lines.append(head)
+    for b, fixed in report["fixed_env_steps_per_s"].items():
+        if fixed_only:
+            lines.append(f"{b:>7}  {fixed:>22,.0f}")
+            continue
+        ratio = report["speedup_vs_numpy"][b]
+        ratio = f"{ratio:>8.1f}" if ratio is not None else f"{'n/a':>8}"
+        lines.append(f"{b:>7}  {report['env_steps_per_s'][b]:>15,.0f}  {fixed:>22,.0f}  {ratio}")
+    if not fixed_only:
+        rate = report["numpy_env_steps_per_s"]
+        lines.append(
+            f"numpy reference (one object per environment): {rate:,.0f} steps/s"
+            if rate
+            else "numpy reference: not run (--numpy-steps 0, or benchmarks/numpy_reference.py not in this install)"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,415 @@
+"""Drawing the coverage world with matplotlib: scenes, single views, episodes, the sensor model.
+
+Building blocks take a matplotlib ``Axes`` and numpy-convertible arrays (metres, degrees),
+so a notebook can compose them; the figure functions put them together:
+
+- ``scene_figure``: object, numbered points, segments, hull, free/colliding cells and one view
+  (FOV triangle, the rays up to their last hit, the points they cover) — ``deepcov inspect --out``;
+- ``episode_figure``: one episode as in the paper's Fig. 6 — agent states numbered and coloured
+  by time, each point coloured by the step that first covered it, the FOV triangles and rays at
+  the steps that covered something;
+- ``sensor_figure``: the sensor model as in Fig. 1 and 4 — the FOV at every camera rotation with
+  its rays, and a view where the object blocks rays so that a point inside the FOV is occluded.
+
+Ray hits for drawing come from ``ray_hits`` (float64 numpy, SPEC §6); which points a view
+covers always comes from ``World.trace``, the world's own rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import torch
+from matplotlib.axes import Axes
+from matplotlib.colors import LinearSegmentedColormap, Normalize
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon, Rectangle
+
+from deepcov import geometry
+from deepcov.world import World
+
+# The paper's Fig. 6 colours states from black (start) through blue, cyan, green and yellow to deep red (end).
+TIME_CMAP = LinearSegmentedColormap.from_list("deepcov_time", ["black", "blue", "cyan", "green", "gold", "darkred"])
+FREE_COLOUR, COLLIDING_COLOUR = "#f4f7fb", "#f2c4c4"
+OBJECT_COLOUR, HULL_COLOUR, FOV_COLOUR = "#4a4a4a", "#b07020", "tab:blue"
+
+
+def _np(x) -> np.ndarray:
+    return x.detach().cpu().double().numpy() if isinstance(x, torch.Tensor) else np.asarray(x, dtype=float)
+
+
+# --------------------------------------------------------------------------- geometry for drawing
+def fov_triangle(position, camera_deg: float, fov_deg: float, range_m: float) -> np.ndarray:
+    """Corners [3, 2] of F_t = Q(theta) F_o + x_t (SPEC §5): apex, then the base corners."""
+    _, base = geometry.fov_lengths(fov_deg, range_m)
+    local = np.array([[0.0, 0.0], [-base / 2, -range_m], [base / 2, -range_m]])
+    return local @ _rotation(camera_deg).T + _np(position)
+
+
+def _rotation(camera_deg: float) -> np.ndarray:
+    t = math.radians(camera_deg)
+    return np.array([[math.cos(t), math.sin(t)], [-math.sin(t), math.cos(t)]])  # the paper's Q (eq. 4)
+
+
+def ray_origins(position, camera_deg: float, fov_deg: float, range_m: float, n_rays: int) -> np.ndarray:
+    """Ray origins rho_i = Q(theta) [-b_l/2 + i b_l/(R-1), -h] + x_t on the FOV base (SPEC §6). -> [R, 2]."""
+    _, base = geometry.fov_lengths(fov_deg, range_m)
+    local = np.stack([-base / 2 + np.arange(n_rays) * base / (n_rays - 1), np.full(n_rays, -range_m)], -1)
+    return local @ _rotation(camera_deg).T + _np(position)
+
+
+def ray_hits(points, position, camera_deg: float, fov_deg: float, range_m: float, n_rays: int, tol: float = 1e-9):
+    """Where each ray is last hit before the sensor, for drawing (SPEC §6, float64).
+
+    points [P, 2], position [2]. Returns (origins [R, 2] = rho_i, hits [R, 2] (NaN for a ray
+    that meets no segment), seen [R, S] bool: the segments each ray sees, ties included).
+    """
+    pts, x = _np(points), _np(position)
+    rho = ray_origins(x, camera_deg, fov_deg, range_m, n_rays)  # [R, 2]
+    d = (x - rho)[:, None]  # [R, 1, 2]
+    e = (np.roll(pts, -1, axis=0) - pts)[None]  # [1, S, 2]
+    w = pts[None] - rho[:, None]  # [R, S, 2]
+    det = e[..., 0] * d[..., 1] - d[..., 0] * e[..., 1]
+    ok = np.abs(det) > tol
+    safe = np.where(ok, det, 1.0)
+    s = (e[..., 0] * w[..., 1] - w[..., 0] * e[..., 1]) / safe  # along the ray, 1 at the sensor
+    r = (d[..., 0] * w[..., 1] - w[..., 0] * d[..., 1]) / safe  # along the segment
+    hit = ok & (s >= -tol) & (s <= 1 + tol) & (r >= -tol) & (r <= 1 + tol)
+    s = np.where(hit, s, -np.inf)
+    last = s.max(1)  # [R]
+    seen = hit & (s >= last[:, None] - tol)
+    hits = np.where(np.isfinite(last)[:, None], rho + np.clip(last, 0, 1)[:, None] * (x - rho), np.nan)
+    return rho, hits, seen
+
+
+def hull_ring(points) -> np.ndarray:
+    """The convex hull's corners [H, 2], counter-clockwise (SPEC §3; drawing only)."""
+    pts = sorted(map(tuple, _np(points)))
+
+    def chain(seq):
+        out = []
+        for p in seq:
+            while (
+                len(out) >= 2
+                and (out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])
+                <= 0
+            ):
+                out.pop()
+            out.append(p)
+        return out[:-1]
+
+    return np.array(chain(pts) + chain(pts[::-1]))
+
+
+# --------------------------------------------------------------------------- building blocks
+def draw_cells(ax: Axes, world: World, free=None, labels: bool = False) -> None:
+    """The grid; with ``free`` [C] bool, colliding cells shaded; ``labels`` writes cell indices."""
+    c = world.config
+    size = c.cell_size
+    free = np.ones(c.n_cells, bool) if free is None else _np(free).astype(bool)
+    for k, (i, j) in enumerate(world.cell_ij.tolist()):
+        colour = FREE_COLOUR if free[k] else COLLIDING_COLOUR
+        ax.add_patch(Rectangle((i * size, j * size), size, size, facecolor=colour, edgecolor="#d0d0d0", lw=0.5))
+        if labels:
+            ax.text((i + 0.5) * size, (j + 0.5) * size, str(k), ha="center", va="center", fontsize=5, color="#a0a0a0")
+    ax.set_xlim(0, c.workspace)
+    ax.set_ylim(0, c.workspace)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def draw_object(ax: Axes, world: World, shape, points, hull: bool = True) -> None:
+    """The bell curve f(x) = a exp(-(x - b)^2 / 2c^2), the closed polygon of segments and the hull."""
+    a, b, c = _np(shape).tolist()
+    x = np.linspace(0, world.config.workspace, 800)
+    ax.plot(x, a * np.exp(-((x - b) ** 2) / (2 * c * c)), color="#9a9a9a", lw=0.8, ls=":", label="f(x)")
+    pts = _np(points)
+    ring = np.vstack([pts, pts[:1]])
+    ax.plot(ring[:, 0], ring[:, 1], color=OBJECT_COLOUR, lw=1.4, label="segments")
+    if hull:
+        ax.add_patch(Polygon(hull_ring(pts), closed=True, fill=False, ls="--", lw=0.8, ec=HULL_COLOUR, label="hull"))
+
+
+def draw_points(
+    ax: Axes, points, colours=None, numbers: bool = True, crossed=None, label: str = "uncoverable", size: float = 40
+) -> None:
+    """Boundary points, numbered p0.. (``colours`` [P] or one colour); ``crossed`` [P] bool: points
+    marked with a red x, under the legend entry ``label``."""
+    pts = _np(points)
+    colours = "white" if colours is None else colours
+    ax.scatter(pts[:, 0], pts[:, 1], s=size, c=colours, edgecolors="black", linewidths=0.8, zorder=5)
+    if crossed is not None and np.any(bad := _np(crossed).astype(bool)):
+        ax.scatter(pts[bad, 0], pts[bad, 1], s=size * 2.5, marker="x", c="red", zorder=6, label=label)
+    if numbers:
+        for k, (px, py) in enumerate(pts):
+            ax.annotate(f"p{k}", (px, py), xytext=(3, 4), textcoords="offset points", fontsize=7, zorder=7)
+
+
+def draw_fov(ax: Axes, world: World, position, camera_deg: float, colour=FOV_COLOUR, alpha: float = 0.15) -> None:
+    """The closed FOV triangle of one view (SPEC §5), filled lightly."""
+    corners = fov_triangle(position, camera_deg, world.config.fov_deg, world.config.range_m)
+    ax.add_patch(Polygon(corners, closed=True, facecolor=colour, edgecolor=colour, alpha=alpha, lw=1))
+    ax.add_patch(Polygon(corners, closed=True, fill=False, edgecolor=colour, lw=0.8))
+
+
+def draw_rays(ax: Axes, world: World, points, position, camera_deg: float, colour=FOV_COLOUR) -> np.ndarray:
+    """The view's rays rho_i -> x_t (SPEC §6): dotted over their whole length, solid from the
+    last hit to the sensor, the hit marked. Returns the seen segments [S] bool."""
+    c = world.config
+    rho, hits, seen = ray_hits(points, position, camera_deg, c.fov_deg, c.range_m, c.n_rays)
+    x = _np(position)
+    for origin, hit in zip(rho, hits, strict=True):
+        ax.plot([origin[0], x[0]], [origin[1], x[1]], color=colour, lw=0.6, ls=":")
+        if np.isfinite(hit).all():
+            ax.plot([hit[0], x[0]], [hit[1], x[1]], color=colour, lw=1.0)
+            ax.scatter([hit[0]], [hit[1]], s=12, marker="D", color=colour, zorder=6)
+    return seen.any(0)
+
+
+def draw_view(ax: Axes, world: World, points, position, camera: int, colour=FOV_COLOUR, covered=None) -> np.ndarray:
+    """One view: FOV triangle, rays, visible segments thickened and covered points ringed.
+
+    camera: index into the world's cameras. covered [P] bool: the points it covers (computed by
+    ``World.trace`` when None). Returns covered [P] bool.
+    """
+    deg = float(world.camera_deg[camera])
+    pts = torch.as_tensor(_np(points), dtype=world.dtype, device=world.device)
+    if covered is None:
+        pos = torch.as_tensor(_np(position), dtype=world.dtype, device=world.device)
+        cam = torch.tensor([camera], device=world.device)
+        covered = world.trace(pts[None], pos[None], cam)[0]
+    covered = _np(covered).astype(bool)
+    draw_fov(ax, world, position, deg, colour)
+    seen_segments = draw_rays(ax, world, points, position, deg, colour)
+    p = _np(points)
+    for k in np.flatnonzero(seen_segments):
+        q = p[[k, (k + 1) % len(p)]]
+        ax.plot(q[:, 0], q[:, 1], color=colour, lw=3, alpha=0.6, solid_capstyle="round")
+    ax.scatter(p[covered, 0], p[covered, 1], s=130, facecolors="none", edgecolors=colour, linewidths=1.6, zorder=6)
+    x = _np(position)
+    ax.scatter([x[0]], [x[1]], s=60, marker="s", color=colour, edgecolors="black", zorder=7)
+    return covered
+
+
+# --------------------------------------------------------------------------- figures
+def _figure(ax: Axes | None, size=(6.4, 6.4)) -> tuple[Figure | None, Axes]:
+    if ax is not None:
+        return None, ax
+    fig = Figure(figsize=size, layout="constrained")
+    return fig, fig.add_subplot()
+
+
+def scene_figure(world: World, shape, cell: int, camera: int, ax: Axes | None = None, labels: bool = True):
+    """The scene of ``deepcov inspect --out``: cells, object, points, hull and one view.
+
+    shape: (a, b, c); cell: index of the view's cell centre; camera: camera index. Uncoverable
+    points (no free cell centre and camera covers them) are marked with a red x.
+    Returns the new Figure (or None when drawing into a given ``ax``).
+    """
+    fig, ax = _figure(ax)
+    obj = world.objects(torch.as_tensor(_np(shape), dtype=world.dtype, device=world.device).reshape(1, 3))
+    points, free = obj["points"][0], obj["free"][0]
+    table = world.visibility_table(obj["points"])[0]  # [C, K, P]
+    coverable = (table & free[:, None, None]).any(dim=(0, 1))
+    draw_cells(ax, world, free, labels=labels)
+    draw_object(ax, world, shape, points)
+    covered = draw_view(ax, world, points, world.cell_centres[cell], camera, covered=table[cell, camera])
+    draw_points(ax, points, crossed=~coverable)
+    a, b, c = _np(shape).tolist()
+    seen = ", ".join(f"p{k}" for k in np.flatnonzero(covered)) or "nothing"
+    where = "" if bool(free[cell]) else " (colliding)"
+    missing = ", ".join(f"p{k}" for k in np.flatnonzero(_np(~coverable)))
+    ax.set_title(
+        f"(a, b, c) = ({a:g}, {b:g}, {c:g}): {int(free.sum())} free cells, {int(coverable.sum())}/{len(points)} "
+        f"coverable{f' (uncoverable: {missing})' if missing else ''}\n"
+        f"cell {cell}{where}, camera {camera} ({float(world.camera_deg[camera]):g}°) covers {seen}",
+        fontsize=9,
+    )
+    ax.legend(loc="upper right", fontsize=7)
+    return fig
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    """One recorded episode of a single environment, for ``episode_figure``.
+
+    positions: [T + 1, 2] metres, x_0 (start) .. x_T; cameras: [T] camera index of step t = 1..T;
+    seen: [T, P] bool, points covered from the view of step t; collided: [T] bool.
+    """
+
+    shape: np.ndarray
+    positions: np.ndarray
+    cameras: np.ndarray
+    seen: np.ndarray
+    collided: np.ndarray
+
+    @property
+    def first_covered(self) -> np.ndarray:
+        """[P] int: the step t (1..T) that first covered each point, 0 where never covered."""
+        ever = self.seen.any(0)
+        return np.where(ever, self.seen.argmax(0) + 1, 0)
+
+
+def record_episode(world: World, shape, start_cell: int, actions=None, policy=None, max_steps: int | None = None):
+    """Run one episode on ``world`` and record it: the given ``actions`` (a sequence), or ``policy``
+    (``policy(world, state) -> [1]`` actions) until done or ``max_steps`` (default: the world's)."""
+    if (actions is None) == (policy is None):
+        raise ValueError("record_episode needs exactly one of actions and policy")
+    shape_t = torch.as_tensor(_np(shape), dtype=world.dtype, device=world.device).reshape(1, 3)
+    state = world.reset(shapes=shape_t, start_cell=torch.tensor([start_cell], device=world.device))
+    positions, cameras, seen, collided = [state.position[0]], [], [], []
+    limit = len(actions) if actions is not None else (max_steps or world.config.max_steps)
+    for t in range(limit):  # one environment, one step at a time: drawing, not a hot path
+        action = torch.tensor([actions[t]], device=world.device) if actions is not None else policy(world, state)
+        step = world.step(state, action)
+        state = step.state
+        positions.append(state.position[0])
+        cameras.append(int(state.camera[0]))
+        seen.append(world.trace(state.points, state.position, state.camera)[0])
+        collided.append(bool(step.collided[0]))
+        if policy is not None and bool(step.done[0]):
+            break
+    return Episode(
+        shape=_np(shape_t[0]),
+        positions=_np(torch.stack(positions)),
+        cameras=np.array(cameras, dtype=int),
+        seen=np.array([_np(s).astype(bool) for s in seen]).reshape(len(seen), -1),
+        collided=np.array(collided, dtype=bool),
+    )
+
+
+def episode_figure(world: World, episode: Episode, ax: Axes | None = None, title: str | None = None):
+    """One episode drawn as in the paper's Fig. 6.
+
+    Agent states x_t are squares numbered t and coloured by t (black at the start to deep red
+    at the end, ``TIME_CMAP``); each point takes the colour of the step that first covered it
+    (white: never covered); the FOV triangle and rays are drawn only at steps that covered a
+    point for the first time. Returns the new Figure (or None when drawing into ``ax``).
+    """
+    fig, ax = _figure(ax)
+    shape = torch.as_tensor(episode.shape, dtype=world.dtype, device=world.device).reshape(1, 3)
+    obj = world.objects(shape)
+    points = obj["points"][0]
+    steps = len(episode.cameras)
+    norm = Normalize(0, max(steps, 1))
+    draw_cells(ax, world, obj["free"][0])
+    draw_object(ax, world, episode.shape, points)
+    first = episode.first_covered
+    for t in sorted(set(first[first > 0].tolist())):
+        colour = TIME_CMAP(norm(t))
+        draw_fov(ax, world, episode.positions[t], float(world.camera_deg[episode.cameras[t - 1]]), colour, alpha=0.08)
+        draw_rays(ax, world, points, episode.positions[t], float(world.camera_deg[episode.cameras[t - 1]]), colour)
+    pos = episode.positions
+    ax.plot(pos[:, 0], pos[:, 1], color="#808080", lw=0.8, zorder=3)
+    ax.scatter(pos[:, 0], pos[:, 1], c=[TIME_CMAP(norm(t)) for t in range(len(pos))], marker="s", s=70, zorder=4)
+    for t, (x, y) in enumerate(pos):
+        ax.annotate(str(t), (x, y), xytext=(5, -9), textcoords="offset points", fontsize=7, zorder=8)
+    colours = [TIME_CMAP(norm(t)) if t > 0 else (1, 1, 1, 1) for t in first.tolist()]
+    draw_points(ax, points, colours=colours)
+    done = int((first > 0).sum())
+    summary = f"{steps} steps, {done}/{len(first)} points covered, {int(episode.collided.sum())} collisions"
+    ax.set_title(title or summary, fontsize=9)
+    if fig is not None:
+        fig.colorbar(_scalar_mappable(norm), ax=ax, label="time step t", shrink=0.7)
+    return fig
+
+
+def _scalar_mappable(norm):
+    from matplotlib.cm import ScalarMappable
+
+    return ScalarMappable(norm=norm, cmap=TIME_CMAP)
+
+
+def occluding_view(world: World, shape) -> tuple[int, int]:
+    """A (free cell, camera) whose FOV holds a point the object hides: the one with the most
+    occluded points in the FOV (then the most covered ones), for ``sensor_figure``."""
+    obj = world.objects(torch.as_tensor(_np(shape), dtype=world.dtype, device=world.device).reshape(1, 3))
+    points, free = obj["points"], obj["free"][0]
+    c = world.config
+    cells, cams, p = world.cell_centres.shape[0], len(c.cameras_deg), c.n_points
+    pos = world.cell_centres[:, None].expand(cells, cams, 2).reshape(-1, 2)
+    cam = torch.arange(cams, device=world.device).repeat(cells)
+    theta = torch.deg2rad(world.camera_deg[cam])
+    pts = points.expand(cells * cams, p, 2)
+    inside = geometry.in_fov(pts, pos, theta, c.fov_deg, c.range_m)
+    covered = world.trace(pts, pos, cam)
+    score = ((inside & ~covered).sum(-1) * (p + 1) + covered.sum(-1)).reshape(cells, cams)
+    score = torch.where(free[:, None], score, -1)
+    best = int(score.argmax())
+    return best // cams, best % cams
+
+
+def sensor_figure(world: World, shape=(8.0, 8.0, 2.0), position=(10.0, 15.0), view: tuple[int, int] | None = None):
+    """The sensor model as in the paper's Fig. 1 and 4, two panels.
+
+    Left: from ``position`` (metres), the FOV triangle and rays at every camera rotation, with
+    h, phi, s_l and b_l marked on the unrotated one. Right: the object ``shape`` and a view
+    (``view`` = (cell, camera), default ``occluding_view``) in which the object blocks rays, so
+    a point inside the FOV is occluded (red x) while others are covered (ringed).
+    """
+    c = world.config
+    fig = Figure(figsize=(12, 6), layout="constrained")
+    left, right = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    draw_cells(left, world)
+    x = np.asarray(position, dtype=float)
+    colours = TIME_CMAP(np.linspace(0.15, 0.95, len(c.cameras_deg)))
+    side, base = geometry.fov_lengths(c.fov_deg, c.range_m)
+    for deg, colour in zip(c.cameras_deg, colours, strict=True):
+        draw_fov(left, world, x, deg, colour, alpha=0.1)
+        rho = ray_origins(x, deg, c.fov_deg, c.range_m, c.n_rays)
+        for origin in rho:
+            left.plot([origin[0], x[0]], [origin[1], x[1]], color=colour, lw=0.6)
+        left.annotate(
+            f"θ = {deg:g}°",
+            x + (rho.mean(0) - x) * 0.8,
+            ha="center",
+            fontsize=8,
+            color=colour,
+            bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8),
+        )
+    left.scatter([x[0]], [x[1]], marker="s", s=60, color="black", zorder=7)
+    left.annotate("$x_t$", x, xytext=(6, 6), textcoords="offset points")
+    apex, lo, hi = fov_triangle(x, 0.0, c.fov_deg, c.range_m)
+    left.annotate(
+        f"h = {c.range_m:g} m",
+        (x[0], x[1] - c.range_m / 2),
+        xytext=(-4, 0),
+        textcoords="offset points",
+        ha="right",
+        fontsize=8,
+    )
+    left.annotate(
+        f"$b_\\ell$ = {base:.2f} m", (lo + hi) / 2, xytext=(0, -12), textcoords="offset points", ha="center", fontsize=8
+    )
+    left.annotate(f"$s_\\ell$ = {side:.2f} m", (apex + hi) / 2, xytext=(8, 0), textcoords="offset points", fontsize=8)
+    left.annotate(f"φ = {c.fov_deg:g}°", apex, xytext=(0, -22), textcoords="offset points", ha="center", fontsize=8)
+    left.set_title(f"FOV at the {len(c.cameras_deg)} camera rotations, {c.n_rays} rays each", fontsize=9)
+
+    cell, camera = view if view is not None else occluding_view(world, shape)
+    obj = world.objects(torch.as_tensor(_np(shape), dtype=world.dtype, device=world.device).reshape(1, 3))
+    points, free = obj["points"][0], obj["free"][0]
+    draw_cells(right, world, free)
+    draw_object(right, world, shape, points, hull=False)
+    covered = draw_view(right, world, points, world.cell_centres[cell], camera)
+    deg = float(world.camera_deg[camera])
+    inside = _np(
+        geometry.in_fov(
+            points[None],
+            world.cell_centres[cell][None],
+            torch.deg2rad(world.camera_deg[camera])[None],
+            c.fov_deg,
+            c.range_m,
+        )[0]
+    ).astype(bool)
+    draw_points(right, points, crossed=inside & ~covered, label="occluded")
+    hidden = ", ".join(f"p{k}" for k in np.flatnonzero(inside & ~covered)) or "none"
+    right.set_title(
+        f"cell {cell}, camera {deg:g}°: rays stop at the last segment hit;\n"
+        f"covered (ringed): {', '.join(f'p{k}' for k in np.flatnonzero(covered)) or 'none'}; "
+        f"in the FOV but occluded (x): {hidden}",
+        fontsize=9,
+    )
+    return fig
