@@ -17,6 +17,15 @@ MOVES = [(0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1
 SMALL = WorldConfig(grid=5, workspace=10.0, n_points=5)
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Many small tensor ops: one thread is up to 10x faster than two on shared cores (STACK.md)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 class Reference:
     """One object's (cell, mask) graph as Python ints and lists, from the world's visibility table."""
 
@@ -251,3 +260,12 @@ def test_undiscounted_q_values_are_steps_in_reward_units():
                 d = dist[nxt]
                 want = -c.w1 * (1 + d) - c.w2 * collided + c.w3 * left if d >= 0 else -float("inf")
                 assert q[cell, mask, action].item() == want, (cell, mask, action)
+
+
+def test_oracle_same_on_every_device(device):
+    shapes = torch.tensor([[8.0, 8.0, 2.0], [14.0, 15.0, 1.0]])
+    here = oracle.optimal_steps(World(device=device), shapes.to(device))
+    assert here.device.type == device
+    assert torch.equal(here.cpu(), oracle.optimal_steps(World(), shapes))
+    shape = (8.0, 8.0, 2.0)
+    assert oracle.optimal_plan(World(device=device), shape, 0) == oracle.optimal_plan(World(), shape, 0)

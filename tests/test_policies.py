@@ -15,6 +15,15 @@ from deepcov.world import World
 SHAPES = torch.tensor([(8.0, 8.0, 2.0), (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0, 1.0)])
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Many small tensor ops: one thread is up to 10x faster than two on shared cores (STACK.md)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _starts(world, shapes, per_shape=8, seed=0):
     """A batch with ``per_shape`` random free start cells for each shape."""
     shapes = shapes.repeat_interleave(per_shape, 0)
@@ -135,3 +144,13 @@ def test_rollout_of_the_optimal_plan_matches_the_oracle():
     assert result["success"].item() and result["steps"].item() == steps[start].item()
     assert result["return"].item() == pytest.approx(-len(plan) + 2 * 11)
     assert not math.isnan(result["return"].item())
+
+
+def test_policies_run_on_every_device(device):
+    world = World(WorldConfig(shapes=[(8.0, 8.0, 2.0)]), device=device, seed=0)
+    state = world.reset(batch_size=32)
+    greedy = rollout(world, GreedyPolicy(), state)
+    assert greedy["steps"].device.type == device
+    assert greedy["success"].all() and (greedy["collisions"] == 0).all()
+    gen = torch.Generator(device=device).manual_seed(0)
+    assert random_policy(gen)(world, state).device.type == device
