@@ -1,0 +1,69 @@
+"""``deepcov compare (--cases FILE | --shapes N [--seed S]) [--json] [--tabular PATH] [--dqn PATH]``.
+
+Runs the tabular reference, the DQN, the greedy heuristic, the random policy and the oracle
+on the same cases (``deepcov.compare``, where every row field is defined). The learned
+policies come from ``checkpoints/tabular_random.pt`` and ``checkpoints/dqn.pt`` unless
+``--tabular`` / ``--dqn`` name others. A default checkpoint that does not exist is skipped
+with a warning on stderr; a checkpoint named on the command line that does not exist is an
+error (one line, exit 2). With ``--json`` the output is exactly one JSON object
+``{"rows": [{"learner", "success_rate", "mean_steps", "mean_ratio_to_optimal", "collisions"}, ...]}``
+(``null`` for a mean over no successful episode).
+"""
+
+from __future__ import annotations
+
+import json
+
+from deepcov.cli import UsageError
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "compare",
+        help="run every learner, the baselines and the oracle on the same cases",
+        description="Compare the tabular reference, the DQN, the greedy heuristic, the random policy and the oracle "
+        "on the same cases: success rate, mean steps of the successful episodes, mean ratio of their steps to the "
+        "oracle's fewest steps on the same case, and collisions.",
+    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--cases", help='JSON list of {"a", "b", "c", "start_cell"} (the evaluate format)')
+    src.add_argument("--shapes", type=int, metavar="N", help="draw N random held-out cases instead (see --seed)")
+    p.add_argument("--seed", type=int, default=2024, help="seed of --shapes and of the random policy (default 2024)")
+    p.add_argument("--tabular", help="tabular checkpoint (default checkpoints/tabular_random.pt)")
+    p.add_argument("--dqn", help="DQN checkpoint (default checkpoints/dqn.pt)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    import torch
+
+    from deepcov import compare
+    from deepcov.evaluation import load_cases
+
+    if args.device == "cuda" and not torch.cuda.is_available():
+        raise UsageError("--device cuda: no CUDA device is available")
+    paths = {k: getattr(args, k) or compare.DEFAULT_CHECKPOINTS[k] for k in ("tabular", "dqn")}
+    explicit = {k for k in paths if getattr(args, k)}
+    learned, skipped = compare.load_learned(paths, explicit)
+    world_config = compare.common_world({k: w for k, (_, w) in learned.items()})
+    if args.cases is not None:
+        shapes, cells = load_cases(args.cases)
+        source = f"cases file {args.cases}"
+    else:
+        shapes, cells = compare.draw_cases(world_config, args.shapes, args.seed)
+        source = f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
+    result = compare.compare(shapes, cells, learned, world_config, seed=args.seed, device=args.device)
+    if args.json:
+        print(json.dumps({"rows": result.rows}))
+        return 0
+    print(f"{len(cells)} cases: {source}" + (f"; skipped (no checkpoint): {', '.join(skipped)}" if skipped else ""))
+    print(compare.format_table(result.rows))
+    solvable = int((result.optimum >= 0).sum())
+    print(
+        f"mean steps: over each learner's successful episodes (optimal: the oracle's fewest steps over the {solvable} "
+        "cases where all points can be covered); mean steps / optimal: mean over successful episodes of steps / the "
+        "oracle's fewest steps on the same case; collisions: summed over all episodes"
+    )
+    return 0
