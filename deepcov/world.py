@@ -106,6 +106,11 @@ class World:
         self.cell_ij = ij.to(self.device)  # [C, 2] (i, j) with cell = i + grid * j
         self.cell_centres = ((self.cell_ij.to(self.dtype) + 0.5) * config.cell_size)  # [C, 2]
         self.move_offsets = torch.tensor(MOVE_OFFSETS, device=self.device)  # [9, 2]
+        # Grid kinematics as a table: destination cell of every (cell, move), blocked moves stay.
+        ij = self.cell_ij[:, None, :] + self.move_offsets[None]  # [C, 9, 2]
+        self.move_blocked = ((ij < 0) | (ij >= g)).any(-1)  # [C, 9]
+        own = torch.arange(g * g, device=self.device)[:, None].expand(-1, N_MOVES)
+        self.move_dest = torch.where(self.move_blocked, own, ij[..., 0] + g * ij[..., 1])  # [C, 9]
         headings = torch.deg2rad(torch.arange(N_MOVES - 1, **kw) * 45.0)
         step = config.step_m * torch.stack([torch.cos(headings), torch.sin(headings)], -1)
         self.move_steps = torch.cat([torch.zeros(1, 2, **kw), step])  # [9, 2] continuous moves
@@ -134,6 +139,7 @@ class World:
         self.fixed_objects = obj
         # SPEC §7: the visibility of every (cell, camera) pair, computed once.
         self.fixed_table = self.visibility_table(obj["points"])  # [F, C, K, P]
+        self.fixed_table_flat = self.fixed_table.reshape(-1, self.config.n_points)  # [F * C * K, P]
         self.fixed_coverable = (self.fixed_table & obj["free"][:, :, None, None]).any(dim=(1, 2))  # [F, P]
         for shape, ok in zip(self.config.shapes, self.fixed_coverable.tolist(), strict=True):
             if not all(ok):
@@ -225,7 +231,16 @@ class World:
 
     def _fresh(self, n: int, shapes: torch.Tensor | None, start_cell: torch.Tensor | None) -> State:
         kw = dict(device=self.device)
-        if shapes is not None:
+        if shapes is not None and self.fixed:
+            shapes = torch.as_tensor(shapes, dtype=self.dtype, device=self.device).reshape(n, 3)
+            # A fixed world steps by table lookup: a given shape must be one of its objects.
+            match = torch.isclose(shapes[:, None, :], self.fixed_shapes[None], rtol=0, atol=1e-6).all(-1)  # [n, F]
+            if not bool(match.any(-1).all()):
+                raise ValueError("a given shape is not one of the fixed shapes (use a world with random objects)")
+            object_id = match.to(torch.int8).argmax(-1)
+            obj = {k: v[object_id] for k, v in self.fixed_objects.items()}
+            targets = self.fixed_coverable[object_id]
+        elif shapes is not None:
             shapes = torch.as_tensor(shapes, dtype=self.dtype, device=self.device).reshape(n, 3)
             obj = self.objects(shapes)
             object_id = torch.full((n,), -1, dtype=torch.long, **kw)
@@ -270,9 +285,9 @@ class World:
         action = action.to(device=self.device, dtype=torch.long).reshape(-1)
         move, camera = action // c.n_cameras, action % c.n_cameras
         if c.kinematics == "grid":
-            ij = self.cell_ij[state.cell] + self.move_offsets[move]
-            blocked = ((ij < 0) | (ij >= c.grid)).any(-1)
-            dest = torch.where(blocked, state.cell, ij[:, 0] + c.grid * ij[:, 1])
+            cell_move = state.cell * N_MOVES + move
+            blocked = self.move_blocked.view(-1)[cell_move]
+            dest = self.move_dest.view(-1)[cell_move]
             collided = ~state.free.gather(1, dest[:, None]).squeeze(1)
             cell = torch.where(collided, state.cell, dest)
             position = self.cell_centres[cell]
@@ -289,19 +304,15 @@ class World:
         n_new = newly.sum(-1)
         reward = -c.w1 - c.w2 * collided.to(self.dtype) + c.w3 * n_new.to(self.dtype)
         t = state.t + 1
-        terminated = (covered | ~state.targets).all(-1)
+        terminated = (covered >= state.targets).all(-1)  # every target covered
         truncated = (t >= c.max_steps) & ~terminated
         new = state.replace(position=position, cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
         return Step(new, reward, terminated, truncated, collided, blocked & (move > 0))
 
     def _seen(self, state: State, position: torch.Tensor, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
-        if self.fixed and self.config.kinematics == "grid":
-            # Fixed objects: a lookup; entries reset with explicit shapes (id -1) are traced.
-            looked_up = self.fixed_table[state.object_id.clamp_min(0), cell, camera]
-            if bool((state.object_id >= 0).all()):
-                return looked_up
-            traced = self.trace(state.points, position, camera)
-            return torch.where((state.object_id >= 0)[:, None], looked_up, traced)
+        if self.fixed and self.config.kinematics == "grid":  # SPEC §7: a lookup in the cached table
+            cells, cams = self.config.n_cells, self.config.n_cameras
+            return self.fixed_table_flat[(state.object_id * cells + cell) * cams + camera]
         return self.trace(state.points, position, camera)
 
     def cell_of(self, position: torch.Tensor) -> torch.Tensor:
