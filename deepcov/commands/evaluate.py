@@ -1,0 +1,76 @@
+"""``deepcov evaluate --checkpoint PATH (--cases FILE | --shape A B C (--all-starts | --start-cell N)) [--json]``.
+
+Runs the checkpoint's greedy policy (any learner: the checkpoint names it) for one
+episode per case. With ``--json`` prints exactly one JSON object:
+``{"results": [{"steps", "success", "collisions", "covered"}, ...], "summary": {...}}``,
+the results in case order.
+"""
+
+from __future__ import annotations
+
+import json
+
+from deepcov.cli import UsageError
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "evaluate",
+        help="run a checkpoint's greedy policy on given cases",
+        description="Run the greedy policy of a checkpoint (tabular or DQN) for one episode per case. A cases file "
+        'is a JSON list of {"a": .., "b": .., "c": .., "start_cell": ..}.',
+    )
+    p.add_argument("--checkpoint", required=True, help="checkpoint file (e.g. checkpoints/tabular_single.pt)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--cases", help="JSON file of cases")
+    src.add_argument("--shape", nargs=3, type=float, metavar=("A", "B", "C"), help="one object (a, b, c)")
+    starts = p.add_mutually_exclusive_group()
+    starts.add_argument("--all-starts", action="store_true", help="with --shape: every free start cell")
+    starts.add_argument("--start-cell", type=int, help="with --shape: one start cell i + 10 j")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    import torch
+
+    from deepcov.evaluation import (
+        all_start_cases,
+        check_cases,
+        evaluation_world,
+        load_cases,
+        policy_for_checkpoint,
+        run_episodes,
+        summarize,
+    )
+    from deepcov.runs import checkpoint_config, load_checkpoint
+
+    if args.shape is not None and not (args.all_starts or args.start_cell is not None):
+        raise UsageError("--shape needs --all-starts or --start-cell N")
+    if args.cases is not None and (args.all_starts or args.start_cell is not None):
+        raise UsageError("--all-starts and --start-cell go with --shape, not --cases")
+    if args.device == "cuda" and not torch.cuda.is_available():
+        raise UsageError("--device cuda: no CUDA device is available")
+    data = load_checkpoint(args.checkpoint)
+    world = evaluation_world(checkpoint_config(data).world, args.device)
+    if args.cases is not None:
+        shapes, cells = load_cases(args.cases)
+    elif args.all_starts:
+        shapes, cells = all_start_cases(world, args.shape)
+    else:
+        shapes, cells = torch.tensor([args.shape], dtype=torch.float64), torch.tensor([args.start_cell])
+    check_cases(world, shapes, cells)
+    policy = policy_for_checkpoint(data, world)
+    results = run_episodes(world, policy, shapes, cells)
+    summary = dict(summarize(results), learner=data["learner"], checkpoint=str(args.checkpoint))
+    if args.json:
+        print(json.dumps({"results": results, "summary": summary}))
+        return 0
+    for (a, b, c), cell, r in zip(shapes.tolist(), cells.tolist(), results, strict=True):
+        print(f"({a:g}, {b:g}, {c:g}) start {cell:3d}: steps {r['steps']:3d}  success {str(r['success']):5s}  "
+              f"collisions {r['collisions']}  covered {r['covered']}")
+    print(f"{summary['episodes']} episodes: success rate {summary['success_rate']:.3f}, mean steps "
+          f"{summary['mean_steps']:.2f} (successful: {summary['mean_steps_success']:.2f}), mean collisions "
+          f"{summary['mean_collisions']:.2f}")
+    return 0

@@ -1,0 +1,615 @@
+"""The paper's tabular Q-learning (SPEC §8), deepcov's reference learner.
+
+The Q table is a torch tensor ``[n_states, A]`` (A = 45 actions). Two state spaces:
+
+- ``paper``: the paper's state (cell, n_new, d̂), index ``World.tabular_index``
+  (SPEC §8: 100 * 12 * 59 = 70 800 states). It is not Markov: what a move covers depends on
+  the coverage mask, which the state does not hold.
+- ``exact``: the exact MDP of a fixed object on the grid, state (object, cell, coverage
+  mask), index ``(object * C + cell) * 2**P + mask`` with bit k of ``mask`` set when point
+  k is covered (``exact_index``). Q-learning on it converges to the discounted optimum.
+
+Update rule (both modes), with α, γ from the settings:
+``Q[s, a] += α (r + γ max_a' Q[s', a'] - Q[s, a])``, where a terminal transition (every
+target covered) bootstraps nothing and a truncated one (the 100-step limit, SPEC §7)
+*does* bootstrap from s', since truncation is not termination.
+
+Modes:
+
+- ``sequential``: one environment, the paper's semantics exactly: ε-greedy with ε ← d ε
+  after every environment step, one update per step. For fixed objects on the grid the
+  dynamics are first tabulated by ``World.step`` over every (object, cell, mask, action)
+  (``TransitionTable``) and the loop runs on those lookups, free of per-step torch
+  overhead; otherwise the loop below runs with N = 1, stepping the World itself.
+- ``batched``: N environments step together on the batched World and share one table.
+  All N actions of a batched step use the same ε, then ε ← ε d**N, so ε after k env steps
+  is ε0 d**k in both modes. The N targets are computed from the table *before* the step's
+  update; entries hit by several environments in one step move by α times the *mean* TD
+  error of their duplicates: ``Q[s, a] += α mean_i(y_i - Q[s, a])`` (``q_update``), which
+  equals one update towards the mean target and can never overshoot as a sum would.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+import numpy as np
+import torch
+from pydantic import Field
+from tqdm import tqdm
+
+from deepcov.config import RunConfig, Strict, WorldConfig, register_learner
+from deepcov.runs import CHECKPOINT_FORMAT, RunDir, atomic_save, hparams_markdown
+from deepcov.world import State, World
+
+TABULAR_FORMAT = 1
+MAX_EXACT_STATES = 2**22  # rows of an exact-state table (9.4 M for P = 11, one object)
+MAX_TABLE_TRANSITIONS = 2**25  # (state, action) pairs TransitionTable may tabulate
+
+
+@register_learner("tabular")
+class TabularSettings(Strict):
+    """Settings of the tabular learner (defaults: the paper's single-object run, SPEC §8)."""
+
+    episodes: int = Field(5000, ge=1, le=10**8, description="training episodes (batched: finished episodes)")
+    alpha: float = Field(0.1, gt=0, le=1, description="learning rate α")
+    gamma: float = Field(0.8, ge=0, le=1, description="discount factor γ")
+    epsilon0: float = Field(0.9, ge=0, le=1, description="initial exploration rate ε0")
+    epsilon_decay: float = Field(0.9999, gt=0, le=1, description="ε <- d ε after every environment step")
+    mode: Literal["sequential", "batched"] = Field(
+        "sequential", description="sequential: one env, the paper's semantics; batched: n_envs share one table"
+    )
+    n_envs: int = Field(256, ge=1, le=2**20, description="environments stepping together (batched mode only)")
+    state: Literal["paper", "exact"] = Field(
+        "paper", description="paper: (cell, n_new, d̂) of SPEC §8; exact: (object, cell, coverage mask)"
+    )
+    checkpoint_every: int = Field(1000, ge=1, description="episodes between periodic checkpoints")
+    eval_every: int = Field(500, ge=0, description="episodes between greedy evaluations (0 = never)")
+    log_every: int = Field(1, ge=1, description="episodes averaged into one TensorBoard point (1 = every episode)")
+    val_size: int = Field(256, ge=1, le=100_000, description="random objects in the validation set")
+    val_seed: int = Field(12345, description="seed of the validation set of random objects")
+    threads: int = Field(1, ge=1, le=256, description="torch CPU threads")
+
+
+def check_run(config: RunConfig) -> None:
+    """Raise ValueError (one line) when the settings cannot run on this world."""
+    s, w = config.settings, config.world
+    if s.state == "exact":
+        if w.shapes is None or w.kinematics != "grid":
+            raise ValueError("settings.state=exact needs fixed world.shapes and grid kinematics")
+        if n_exact_states(w) > MAX_EXACT_STATES:
+            raise ValueError(f"settings.state=exact: {n_exact_states(w)} states exceed {MAX_EXACT_STATES}")
+
+
+def n_exact_states(w: WorldConfig) -> int:
+    return len(w.shapes or ()) * w.n_cells * 2**w.n_points
+
+
+# ----------------------------------------------------------------------------- state indices
+def exact_index(world: World, state: State, shapes: torch.Tensor | None = None) -> torch.Tensor:
+    """Exact-MDP index ``(object * C + cell) * 2**P + mask`` [B] long.
+
+    The object is ``state.object_id``; entries reset with explicit shapes (id -1) are matched
+    against ``shapes`` [F, 3] (the training world's fixed objects). Raises ValueError for an
+    object the table does not know.
+    """
+    c = world.config
+    bits = (state.covered.long() << torch.arange(c.n_points, device=state.covered.device)).sum(-1)
+    obj = state.object_id
+    if bool((obj < 0).any()):
+        known = shapes.to(state.shape) if shapes is not None else state.shape.new_zeros(0, 3)
+        match = torch.isclose(state.shape[:, None], known[None], rtol=0, atol=1e-5).all(-1)  # [B, F]
+        if not bool(match.any(-1).all()):
+            names = ", ".join(str(tuple(s)) for s in known.tolist())
+            raise ValueError(f"the exact-state tabular policy only knows the objects {names or '(none)'}")
+        obj = torch.where(obj < 0, match.long().argmax(-1), obj)
+    return (obj * c.n_cells + state.cell) * 2**c.n_points + bits
+
+
+def n_rows(world: World, kind: str) -> int:
+    """Rows of the Q table for state space ``kind`` on ``world``."""
+    return n_exact_states(world.config) if kind == "exact" else world.n_tabular_states
+
+
+def observe(world: World, state: State, kind: str) -> torch.Tensor:
+    """The learner's state index [B] for state space ``kind`` (paper | exact)."""
+    return exact_index(world, state) if kind == "exact" else world.tabular_index(state)
+
+
+# ----------------------------------------------------------------------------- update rule
+def q_update(q: torch.Tensor, s: torch.Tensor, a: torch.Tensor, target: torch.Tensor, alpha: float) -> None:
+    """In place ``Q[s, a] += α mean_i(target_i - Q[s, a])`` over duplicate (s, a) pairs.
+
+    q: [S, A] float; s, a: [N] long; target: [N] (computed before this update).
+    """
+    flat = s * q.shape[1] + a
+    view = q.view(-1)
+    delta = target.to(q.dtype) - view[flat]
+    _, inverse, counts = torch.unique(flat, return_inverse=True, return_counts=True)
+    view.index_put_((flat,), alpha * delta / counts[inverse].to(q.dtype), accumulate=True)
+
+
+# ----------------------------------------------------------------------------- tabulated dynamics
+class TransitionTable:
+    """Every transition of fixed objects on the grid, computed once by ``World.step``.
+
+    Exact state x = (object * C + cell) * 2**P + mask (as ``exact_index``). For every x
+    and action a (flat index k = x * A + a): ``next_x[k]`` the exact successor, ``paper[k]``
+    the paper's state index of the successor, ``reward[k]``, ``terminated[k]``,
+    ``collided[k]``. The step counter (truncation) is left to the caller. Memory: about
+    14 bytes per transition (9.2 M transitions, 130 MB, for one object with P = 11).
+    """
+
+    def __init__(self, world: World, cells_per_chunk: int = 4):
+        c = world.config
+        f_count, cells, p, a = len(c.shapes), c.n_cells, c.n_points, c.n_actions
+        masks = 2**p
+        n = f_count * cells * masks * a
+        self.next_x = torch.empty(n, dtype=torch.int32)
+        self.paper = torch.empty(n, dtype=torch.int32)
+        self.reward = torch.empty(n, dtype=torch.float32)
+        self.terminated = torch.empty(n, dtype=torch.bool)
+        self.collided = torch.empty(n, dtype=torch.bool)
+        dev = world.device
+        mask_bits = (torch.arange(masks, device=dev)[:, None] >> torch.arange(p, device=dev)) & 1  # [M, P]
+        obj = world.fixed_objects
+        for f in range(f_count):  # chunks bound the memory; each chunk is one batched World.step
+            for c0 in range(0, cells, cells_per_chunk):
+                cell = torch.arange(c0, min(c0 + cells_per_chunk, cells), device=dev)
+                b = cell.numel() * masks * a
+                cell_b = cell.repeat_interleave(masks * a)
+                mask_b = torch.arange(masks, device=dev).repeat_interleave(a).repeat(cell.numel())
+                action = torch.arange(a, device=dev).repeat(cell.numel() * masks)
+
+                def rows(t, b=b):
+                    return t[None].expand(b, *t.shape)
+
+                state = State(
+                    shape=rows(obj["shape"][f]),
+                    points=rows(obj["points"][f]),
+                    normals=rows(obj["normals"][f]),
+                    offsets=rows(obj["offsets"][f]),
+                    free=rows(obj["free"][f]),
+                    targets=rows(world.fixed_coverable[f]),
+                    object_id=torch.full((b,), f, dtype=torch.long, device=dev),
+                    position=world.cell_centres[cell_b],
+                    cell=cell_b,
+                    camera=torch.full((b,), -1, dtype=torch.long, device=dev),
+                    covered=mask_bits[mask_b].bool(),
+                    n_new=torch.zeros(b, dtype=torch.long, device=dev),
+                    t=torch.zeros(b, dtype=torch.long, device=dev),
+                )
+                out = world.step(state, action)
+                k0 = (f * cells + c0) * masks * a
+                sl = slice(k0, k0 + b)
+                self.next_x[sl] = exact_index(world, out.state).to("cpu", torch.int32)
+                self.paper[sl] = world.tabular_index(out.state).to("cpu", torch.int32)
+                self.reward[sl] = out.reward.to("cpu", torch.float32)
+                self.terminated[sl] = out.terminated.cpu()
+                self.collided[sl] = out.collided.cpu()
+
+    @staticmethod
+    def fits(config: WorldConfig) -> bool:
+        return (
+            config.shapes is not None
+            and config.kinematics == "grid"
+            and n_exact_states(config) * config.n_actions <= MAX_TABLE_TRANSITIONS
+        )
+
+
+# ----------------------------------------------------------------------------- episode log
+EPISODE_FIELDS = ("reward", "discounted", "steps", "success", "collisions", "covered", "epsilon")
+
+
+class EpisodeLog:
+    """Per-episode training data: lists of arrays, saved as ``episodes.npz``.
+
+    Fields: reward (undiscounted return), discounted (Σ γ^t r_t), steps (coverage time),
+    success (every target covered), collisions, covered (points covered), epsilon (ε at the
+    episode's end). TensorBoard gets means over ``every`` episodes at the last one's index.
+    """
+
+    TAGS = {
+        "reward": "charts/episodic_return",
+        "discounted": "charts/discounted_return",
+        "steps": "charts/episodic_length",
+        "success": "charts/success",
+        "collisions": "charts/collisions",
+        "covered": "charts/covered",
+        "epsilon": "charts/epsilon",
+    }
+
+    def __init__(self, every: int = 1, data: dict | None = None):
+        self.every = every
+        self.parts = {k: [np.asarray(data[k])] if data else [] for k in EPISODE_FIELDS}
+        self.count = len(data["steps"]) if data else 0
+        self.written = self.count - self.count % every  # episodes already sent to TensorBoard
+
+    def add(self, **fields) -> None:
+        """Append episodes: each field an array (or tensor) of the same length."""
+        n = None
+        for k in EPISODE_FIELDS:
+            v = fields[k]
+            v = v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)
+            self.parts[k].append(np.atleast_1d(v))
+            n = len(self.parts[k][-1])
+        self.count += n
+
+    def arrays(self, limit: int | None = None) -> dict[str, np.ndarray]:
+        out = {}
+        for k in EPISODE_FIELDS:
+            a = np.concatenate(self.parts[k]) if self.parts[k] else np.zeros(0)
+            self.parts[k] = [a]
+            out[k] = a[:limit]
+        return out
+
+    def write(self, writer, limit: int) -> None:
+        """Send the complete groups of ``every`` episodes up to episode ``limit`` to TensorBoard."""
+        end = min(limit, self.count) // self.every * self.every
+        if end <= self.written:
+            return
+        data = self.arrays()
+        for k, tag in self.TAGS.items():
+            v = data[k][self.written : end].astype(np.float64).reshape(-1, self.every).mean(1)
+            for i, value in enumerate(v):
+                writer.add_scalar(tag, value, self.written + (i + 1) * self.every)
+        self.written = end
+
+
+# ----------------------------------------------------------------------------- the learner
+class Trainer:
+    """One training run of the tabular learner: table, schedule, generators, logs."""
+
+    def __init__(self, config: RunConfig, device: str):
+        self.config, self.s = config, config.settings
+        self.world = World(config.world, device=device, seed=config.seed)
+        self.device = self.world.device
+        self.kind = self.s.state
+        self.q = torch.zeros(n_rows(self.world, self.kind), config.world.n_actions, device=self.device)
+        self.epsilon = self.s.epsilon0
+        self.episode = 0  # finished episodes
+        self.env_steps = 0
+        self.sequential_table = self.s.mode == "sequential" and TransitionTable.fits(config.world)
+        self.n_envs = 1 if self.s.mode == "sequential" else self.s.n_envs
+        self.np_rng = np.random.Generator(np.random.PCG64(config.seed + 1))  # sequential table loop
+        self.torch_rng = torch.Generator(device=self.device)  # batched loop
+        self.torch_rng.manual_seed(config.seed + 1)
+        self.batch: dict | None = None  # in-flight batched state between checkpoints
+        self.log = EpisodeLog(self.s.log_every)
+        self.evals: list[dict] = []
+        self.fixed_shapes = (
+            torch.tensor(config.world.shapes, dtype=torch.float64) if config.world.shapes is not None else None
+        )
+        self.val_shapes, self.val_cells = validation_set(self.world, self.s.val_size, self.s.val_seed)
+
+    # --------------------------------------------------------------- checkpoints
+    def training_state(self) -> dict:
+        """Everything a resumed run needs to continue exactly."""
+        return dict(
+            q=self.q.cpu(),
+            epsilon=self.epsilon,
+            episode=self.episode,
+            env_steps=self.env_steps,
+            np_rng=self.np_rng.bit_generator.state,
+            torch_rng=self.torch_rng.get_state(),
+            world_rng=self.world.generator.get_state(),
+            batch=_to_cpu(self.batch),
+            episodes=self.log.arrays(self.episode),
+            evals=self.evals,
+        )
+
+    def load_training_state(self, data: dict) -> None:
+        self.q = data["q"].to(self.device)
+        self.epsilon, self.episode, self.env_steps = data["epsilon"], data["episode"], data["env_steps"]
+        self.np_rng.bit_generator.state = data["np_rng"]
+        self.torch_rng.set_state(data["torch_rng"])
+        self.world.generator.set_state(data["world_rng"])
+        self.batch = _to_device(data["batch"], self.device)
+        self.log = EpisodeLog(self.s.log_every, data["episodes"])
+        self.evals = list(data["evals"])
+
+    def checkpoint(self, final: bool = False) -> dict:
+        out = dict(
+            learner="tabular",
+            config=self.config.model_dump(mode="json"),
+            format=CHECKPOINT_FORMAT,
+            tabular_format=TABULAR_FORMAT,
+            state=self.kind,
+            table=sparse_table(self.q),
+            epsilon=self.epsilon,
+            episode=self.episode,
+            env_steps=self.env_steps,
+        )
+        if not final:
+            out["training"] = {k: v for k, v in self.training_state().items() if k != "q"}
+        return out
+
+    # --------------------------------------------------------------- evaluation
+    def policy(self) -> TabularPolicy:
+        return TabularPolicy(self.q, self.kind, self.fixed_shapes)
+
+    def evaluate(self) -> dict:
+        from deepcov.evaluation import run_episodes, summarize
+
+        return summarize(run_episodes(self.world, self.policy(), self.val_shapes, self.val_cells))
+
+    # --------------------------------------------------------------- training loops
+    def run(self, hooks: Hooks) -> None:
+        if self.sequential_table:
+            self._run_table(hooks)
+        else:
+            self._run_batched(hooks)
+
+    def _run_table(self, hooks: Hooks) -> None:
+        """Sequential Q-learning on the tabulated dynamics (one Python step per env step)."""
+        table = TransitionTable(self.world)
+        s, w = self.s, self.config.world
+        a_count, max_steps = w.n_actions, w.max_steps
+        next_x = memoryview(table.next_x.numpy())
+        obs = next_x if self.kind == "exact" else memoryview(table.paper.numpy())
+        reward, term = memoryview(table.reward.numpy()), memoryview(table.terminated.numpy())
+        collided = memoryview(table.collided.numpy())
+        q = self.q.numpy()  # shares memory with the torch table (CPU)
+        rng, alpha, gamma, decay = self.np_rng, s.alpha, s.gamma, s.epsilon_decay
+        eps = self.epsilon
+        while self.episode < s.episodes:
+            start = self.world.reset(batch_size=1)
+            x = int(exact_index(self.world, start))
+            row = int(observe(self.world, start, self.kind))
+            ret = disc = 0.0
+            g, t, hits, done = 1.0, 0, 0, False
+            while not done:
+                a = int(rng.integers(a_count)) if rng.random() < eps else int(q[row].argmax())
+                k = x * a_count + a
+                r, nxt, x = reward[k], obs[k], next_x[k]
+                t += 1
+                done = term[k] or t >= max_steps
+                target = r if term[k] else r + gamma * float(q[nxt].max())  # truncation bootstraps
+                q[row, a] += alpha * (target - q[row, a])
+                eps *= decay
+                ret += r
+                disc += g * r
+                g *= gamma
+                hits += collided[k]
+                row = nxt
+            self.env_steps += t
+            self.epsilon = eps
+            covered = (x % 2**w.n_points).bit_count()
+            self.log.add(
+                reward=ret, discounted=disc, steps=t, success=bool(term[k]), collisions=hits, covered=covered,
+                epsilon=eps,
+            )
+            self.episode += 1
+            hooks.after(self, 1)
+
+    def _run_batched(self, hooks: Hooks) -> None:
+        """N environments on the batched World sharing one table (N = 1 in sequential mode)."""
+        s, world, n = self.s, self.world, self.n_envs
+        gamma, decay_n = s.gamma, s.epsilon_decay**n
+        if self.batch is None:
+            state = world.reset(batch_size=n)
+            zeros = torch.zeros(n, device=self.device)
+            self.batch = dict(state=state, reward=zeros, discounted=zeros.clone(), collisions=zeros.long())
+        b = self.batch
+        state, acc_r, acc_d, acc_c = b["state"], b["reward"], b["discounted"], b["collisions"]
+        row = observe(world, state, self.kind)
+        a_count = self.q.shape[1]
+        while self.episode < s.episodes:
+            greedy = self.q[row].argmax(-1)
+            explore = torch.rand(n, generator=self.torch_rng, device=self.device) < self.epsilon
+            random_a = torch.randint(a_count, (n,), generator=self.torch_rng, device=self.device)
+            action = torch.where(explore, random_a, greedy)
+            out = world.step(state, action)
+            nxt = observe(world, out.state, self.kind)
+            bootstrap = self.q[nxt].max(-1).values * (~out.terminated)  # truncation bootstraps
+            q_update(self.q, row, action, out.reward + gamma * bootstrap, s.alpha)
+            self.epsilon *= decay_n
+            self.env_steps += n
+            acc_r = acc_r + out.reward
+            acc_d = acc_d + gamma ** state.t.to(out.reward.dtype) * out.reward
+            acc_c = acc_c + out.collided.long()
+            done = out.done
+            idx = done.nonzero().squeeze(1)
+            finished = idx.numel()
+            state = out.state
+            if finished:
+                take = min(finished, s.episodes - self.episode)
+                self.log.add(
+                    reward=acc_r[idx],
+                    discounted=acc_d[idx],
+                    steps=state.t[idx],
+                    success=out.terminated[idx],
+                    collisions=acc_c[idx],
+                    covered=state.covered[idx].sum(-1),
+                    epsilon=np.full(finished, self.epsilon),
+                )
+                keep = ~done
+                acc_r, acc_d, acc_c = acc_r * keep, acc_d * keep, acc_c * keep
+                state = world.reset(state, done)
+                nxt = observe(world, state, self.kind)
+                self.episode += take
+            row = nxt
+            self.batch = dict(state=state, reward=acc_r, discounted=acc_d, collisions=acc_c)
+            if finished:
+                hooks.after(self, take)
+
+
+class Hooks:
+    """Per-episode bookkeeping of a run: progress bar, TensorBoard, evaluations, checkpoints."""
+
+    def __init__(self, trainer: Trainer, run: RunDir, writer):
+        self.run, self.writer, self.s = run, writer, trainer.s
+        self.bar = tqdm(total=self.s.episodes, initial=trainer.episode, unit="ep", dynamic_ncols=True)
+        self.clock = time.perf_counter()
+        self.clock_steps = trainer.env_steps
+        self.clock_episode = trainer.episode
+
+    def after(self, t: Trainer, n: int) -> None:
+        """Called after ``n`` more episodes finished (t.episode already counts them)."""
+        self.bar.update(n)
+        prev, now = t.episode - n, t.episode
+        if _crossed(prev, now, self.s.eval_every) or now >= self.s.episodes:
+            self.interval(t)
+        if _crossed(prev, now, self.s.checkpoint_every) and now < self.s.episodes:
+            t.log.write(self.writer, now)
+            atomic_save(t.checkpoint(), self.run.periodic_checkpoint(now))
+
+    def interval(self, t: Trainer) -> None:
+        """Rates since the last interval and a greedy evaluation on the validation set."""
+        now = time.perf_counter()
+        elapsed = max(now - self.clock, 1e-9)
+        self.writer.add_scalar("charts/SPS", (t.env_steps - self.clock_steps) / elapsed, t.episode)
+        self.writer.add_scalar("charts/episodes_per_s", (t.episode - self.clock_episode) / elapsed, t.episode)
+        if self.s.eval_every:
+            summary = t.evaluate()
+            t.evals.append(dict(episode=t.episode, **summary))
+            for k in ("success_rate", "mean_steps", "mean_collisions", "mean_covered"):
+                self.writer.add_scalar(f"eval/{k}", summary[k], t.episode)
+            self.bar.set_postfix(eps=f"{t.epsilon:.3f}", val_success=f"{summary['success_rate']:.2f}",
+                                 val_steps=f"{summary['mean_steps']:.1f}")
+        t.log.write(self.writer, t.episode)
+        self.clock, self.clock_steps, self.clock_episode = time.perf_counter(), t.env_steps, t.episode
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _crossed(prev: int, now: int, every: int) -> bool:
+    return every > 0 and now // every > prev // every
+
+
+def _to_cpu(batch):
+    if batch is None:
+        return None
+    out = dict(batch)
+    out["state"] = {k: v.cpu() for k, v in vars(batch["state"]).items()}
+    return {k: (v.cpu() if isinstance(v, torch.Tensor) else v) for k, v in out.items()}
+
+
+def _to_device(batch, device):
+    if batch is None:
+        return None
+    out = {k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in batch.items()}
+    out["state"] = State(**{k: v.to(device) for k, v in batch["state"].items()})
+    return out
+
+
+def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The fixed greedy-evaluation cases: (shapes [n, 3], start cells [n]).
+
+    Fixed objects: every free start cell of every object. Random objects: ``size`` objects
+    and start cells drawn with ``seed``, keeping only objects whose points are all coverable
+    (SPEC §7: evaluation sets check).
+    """
+    if world.fixed:
+        free = world.fixed_objects["free"]  # [F, C]
+        obj, cell = free.nonzero(as_tuple=True)
+        return world.fixed_shapes[obj], cell
+    from deepcov.evaluation import coverable_mask
+
+    draw = World(world.config.model_copy(update={"shapes": None}), device=world.device, seed=seed)
+    shapes, cells = [], []
+    while sum(len(s) for s in shapes) < size:
+        state = draw.reset(batch_size=size)
+        ok = coverable_mask(draw, state.shape).all(-1)
+        shapes.append(state.shape[ok])
+        cells.append(state.cell[ok])
+    return torch.cat(shapes)[:size], torch.cat(cells)[:size]
+
+
+# ----------------------------------------------------------------------------- checkpoints and policy
+def sparse_table(q: torch.Tensor) -> dict:
+    """Compact exact storage of a Q table: the rows that hold any non-zero value, float32."""
+    rows = (q != 0).any(-1).nonzero().squeeze(1)
+    return dict(n_states=q.shape[0], n_actions=q.shape[1], rows=rows.to("cpu", torch.int32),
+                values=q[rows].to("cpu", torch.float32).clone())
+
+
+def dense_table(table: dict, device="cpu") -> torch.Tensor:
+    q = torch.zeros(table["n_states"], table["n_actions"], device=device)
+    q[table["rows"].long().to(device)] = table["values"].to(device)
+    return q
+
+
+class TabularPolicy:
+    """Greedy policy of a Q table: ``policy(world, state) -> [B]`` actions (ties: lowest index)."""
+
+    def __init__(self, q: torch.Tensor, kind: str, fixed_shapes: torch.Tensor | None):
+        self.q, self.kind, self.fixed_shapes = q, kind, fixed_shapes
+
+    def __call__(self, world: World, state: State) -> torch.Tensor:
+        if self.kind == "exact":
+            row = exact_index(world, state, self.fixed_shapes)
+        else:
+            row = world.tabular_index(state)
+        return self.q[row.to(self.q.device)].argmax(-1).to(world.device)
+
+
+def policy_from_checkpoint(data: dict, world: World) -> TabularPolicy:
+    """The greedy policy of a tabular checkpoint, for states of ``world``."""
+    from deepcov.runs import CheckpointError, checkpoint_config
+
+    try:
+        config = checkpoint_config(data)
+        table, kind = data["table"], data["state"]
+        q = dense_table(table, world.device)
+    except (KeyError, TypeError, RuntimeError, ValueError) as err:
+        raise CheckpointError(f"tabular checkpoint is malformed ({type(err).__name__}: {err})") from None
+    shapes = torch.tensor(config.world.shapes, dtype=torch.float64) if config.world.shapes else None
+    expected = n_exact_states(config.world) if kind == "exact" else world.n_tabular_states
+    if q.shape != (expected, world.config.n_actions):
+        raise CheckpointError(f"tabular checkpoint has a {tuple(q.shape)} table; this world needs "
+                              f"({expected}, {world.config.n_actions})")
+    return TabularPolicy(q, kind, shapes)
+
+
+# ----------------------------------------------------------------------------- entry point
+def train(config: RunConfig, run: RunDir, resume: bool, device: str) -> None:
+    """Train the tabular learner into ``run`` (SPEC §8); ``resume`` continues its last checkpoint."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from deepcov.plots_training import plot_training
+    from deepcov.runs import load_checkpoint
+
+    check_run(config)
+    torch.set_num_threads(config.settings.threads)
+    if config.settings.mode == "sequential" and TransitionTable.fits(config.world):
+        device = "cpu"  # the tabulated sequential loop runs in Python on host memory
+    trainer = Trainer(config, device)
+    latest = run.latest_checkpoint() if resume else None
+    if latest is not None:
+        trainer.load_training_state(_training_part(load_checkpoint(latest)))
+    writer = SummaryWriter(log_dir=str(run.root), purge_step=trainer.episode + 1 if latest else None)
+    if latest is None:
+        writer.add_text("hyperparameters", hparams_markdown(config))
+    hooks = Hooks(trainer, run, writer)
+    started, steps0 = time.perf_counter(), trainer.env_steps
+    try:
+        trainer.run(hooks)
+    finally:
+        hooks.close()
+    seconds = time.perf_counter() - started
+    episodes = trainer.log.arrays(config.settings.episodes)
+    np.savez_compressed(run.root / "episodes.npz", **episodes)
+    atomic_save(trainer.checkpoint(final=True), run.final_checkpoint)
+    plot_training(episodes, run.root, random_objects=config.world.shapes is None, gamma=config.settings.gamma)
+    writer.add_text("timing", f"{seconds:.1f} s, {(trainer.env_steps - steps0) / max(seconds, 1e-9):.0f} env steps/s")
+    writer.close()
+    last = trainer.evals[-1] if trainer.evals else {}
+    tqdm.write(
+        f"trained {trainer.episode} episodes, {trainer.env_steps} env steps in {seconds:.1f} s; "
+        + (f"validation success {last['success_rate']:.3f}, mean steps {last['mean_steps']:.2f}; " if last else "")
+        + f"final checkpoint {run.final_checkpoint}"
+    )
+
+
+def _training_part(data: dict) -> dict:
+    from deepcov.runs import CheckpointError
+
+    if "training" not in data or "table" not in data:
+        raise CheckpointError("the latest periodic checkpoint holds no training state")
+    return dict(q=dense_table(data["table"]), **data["training"])
+
+
+__all__ = ["TabularSettings", "train", "policy_from_checkpoint", "q_update", "TransitionTable", "exact_index"]
