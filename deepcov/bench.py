@@ -76,10 +76,15 @@ def world_steps_per_second(
     return batch_size * steps / (time.perf_counter() - start)
 
 
+def default_steps(batch_size: int) -> int:
+    """Timed steps at one batch size when none are given: about 2**20 environment steps, 20 to 500 steps."""
+    return min(500, max(20, (1 << 20) // batch_size))
+
+
 def run_bench(
     batch_sizes: list[int],
     device: str = "cpu",
-    steps: int = 200,
+    steps: int | None = None,
     numpy_steps: int = 3000,
     numpy_envs: int = 64,
     fixed_only: bool = False,
@@ -91,19 +96,22 @@ def run_bench(
     Keys: ``env_steps_per_s`` {batch size (str): steps/s} for random shapes (for the fixed
     object when ``fixed_only``), ``fixed_env_steps_per_s`` (same form), ``numpy_env_steps_per_s``
     (one number: the reference does not batch), ``speedup_vs_numpy`` {batch size: random-shape
-    torch / numpy}, and ``objects``, ``device``, ``threads``, ``torch``, ``steps``, ``numpy_steps``.
+    torch / numpy}, ``steps`` {batch size: timed steps} (``steps``, or ``default_steps``), and
+    ``objects``, ``device``, ``threads``, ``torch``, ``numpy_steps``.
     With ``fixed_only`` the random-shape loop and the numpy reference are skipped.
     """
     dev = torch.device(device)
-    warmup = max(2, steps // 10)
-    fixed_world = World(WorldConfig(shapes=[FIXED_SHAPE]), device=dev, seed=seed)
-    fixed = {str(b): world_steps_per_second(fixed_world, b, steps, warmup, seed, progress) for b in batch_sizes}
+    plan = {b: steps or default_steps(b) for b in batch_sizes}  # timed steps per batch size
+
+    def rates(world):
+        return {str(b): world_steps_per_second(world, b, n, max(2, n // 10), seed, progress) for b, n in plan.items()}
+
+    fixed = rates(World(WorldConfig(shapes=[FIXED_SHAPE]), device=dev, seed=seed))
     report = {"objects": "fixed" if fixed_only else "random"}
     if fixed_only:
         report.update(env_steps_per_s=fixed, fixed_env_steps_per_s=fixed)
     else:
-        world = World(WorldConfig(), device=dev, seed=seed)
-        rand = {str(b): world_steps_per_second(world, b, steps, warmup, seed, progress) for b in batch_sizes}
+        rand = rates(World(WorldConfig(), device=dev, seed=seed))
         reference = load_numpy_reference()
         numpy_rate = None
         if reference is not None and numpy_steps > 0:
@@ -116,15 +124,20 @@ def run_bench(
         )
     name = torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu"
     report.update(
-        device=name, threads=torch.get_num_threads(), torch=torch.__version__, steps=steps, numpy_steps=numpy_steps
+        device=name,
+        threads=torch.get_num_threads(),
+        torch=torch.__version__,
+        steps={str(b): n for b, n in plan.items()},
+        numpy_steps=numpy_steps,
     )
     return report
 
 
-def total_progress(batch_sizes: list[int], steps: int, numpy_steps: int, fixed_only: bool) -> int:
+def total_progress(batch_sizes: list[int], steps: int | None, numpy_steps: int, fixed_only: bool) -> int:
     """The number of ``progress`` units ``run_bench`` reports, for a progress bar's total."""
     loops = 1 if fixed_only else 2
-    return loops * steps * len(batch_sizes) + (0 if fixed_only else numpy_steps // 256 * 256)
+    timed = sum(steps or default_steps(b) for b in batch_sizes)
+    return loops * timed + (0 if fixed_only else numpy_steps // 256 * 256)
 
 
 def format_table(report: dict) -> str:

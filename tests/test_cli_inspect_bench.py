@@ -198,6 +198,13 @@ def test_bench_json_keys(capsys):
     assert d["numpy_env_steps_per_s"] > 0
     assert d["speedup_vs_numpy"]["8"] == pytest.approx(d["env_steps_per_s"]["8"] / d["numpy_env_steps_per_s"])
     assert d["device"] == "cpu" and d["threads"] == 1 and d["torch"] == torch.__version__ and d["objects"] == "random"
+    assert d["steps"] == {"1": 3, "8": 3} and d["numpy_steps"] == 300
+
+
+def test_bench_default_steps():
+    from deepcov.bench import default_steps
+
+    assert [default_steps(b) for b in (1, 256, 4096, 65536)] == [500, 500, 256, 20]
 
 
 def test_bench_fixed_only_and_table(capsys):

@@ -44,7 +44,13 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("--batch-sizes", type=_batch_sizes, default=[1, 256, 4096, 65536], help="comma-separated")
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
-    p.add_argument("--steps", type=_integer(1), default=200, help="timed steps per batch size (after a warm-up)")
+    p.add_argument(
+        "--steps",
+        type=_integer(1),
+        default=None,
+        help="timed steps per batch size, after a warm-up of a tenth as many (default: about 2^20 environment "
+        "steps, 20 to 500 steps)",
+    )
     p.add_argument("--numpy-steps", type=_integer(0), default=3000, help="environment steps of the numpy reference")
     p.add_argument("--threads", type=_integer(1), default=None, help="torch CPU threads (default: torch's)")
     p.add_argument("--fixed", action="store_true", help="time only the fixed-object table stepping")
