@@ -198,9 +198,10 @@ def optimal_q_values(world: World, shape: Sequence[float] | torch.Tensor, gamma:
     by value iteration over ``max_steps`` sweeps.
 
     gamma = 1: Q*(c, m, a) = -w1 * (1 + D[c', m']) - w2 * collided + w3 * |targets \\ m|,
-    D the fewest steps of ``solve`` and (c', m') the action's successor; -inf where the
-    targets cannot all be covered within ``max_steps`` steps. gamma < 1: the iteration
-    starts from -w1 / (1 - gamma), the value of staying forever.
+    D the fewest steps of ``solve`` and (c', m') the action's successor; -inf where no
+    path of at most ``max_steps`` steps (this action included) covers the targets.
+    gamma < 1: the iteration starts from -w1 / (1 - gamma), the value of staying forever,
+    and its optimal paths may differ from the fewest-steps ones.
 
     Returns float64 [C, 2**P, 9 * K]: 0 where m already covers the targets (terminal),
     NaN for colliding cells.
