@@ -1,0 +1,90 @@
+"""``deepcov render``: the paper's figures as image files.
+
+- ``--checkpoint PATH --a A --b B --c C --start-cell K --out FILE.png``: one greedy episode of a
+  tabular or DQN checkpoint drawn as in Fig. 6 (``deepcov.render.render_episode``);
+  ``--optimal`` instead of ``--checkpoint``: the oracle's optimal plan; ``--greedy``: the greedy
+  heuristic (``deepcov.policies.GreedyPolicy``).
+- ``--sensor --out FILE.png [--a A --b B --c C]``: the sensor model as in Fig. 1 and 4 (FOV at every
+  camera rotation; a view where the object blocks rays), ``deepcov.plots.sensor_figure``; the
+  object defaults to (8, 8, 2).
+- ``--curves RUN_DIR [RUN_DIR ...] --out FILE.png``: the learning curves of training runs from their
+  TensorBoard logs, as in Fig. 5 (``deepcov.render.curves_figure``).
+"""
+
+from __future__ import annotations
+
+from deepcov.cli import UsageError
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "render",
+        help="draw an episode (Fig. 6), the sensor model (Fig. 1, 4) or learning curves (Fig. 5)",
+        description="Draw one greedy episode of a checkpoint, of the oracle's optimal plan or of the greedy "
+        "heuristic as in the paper's Fig. 6; or the sensor model (--sensor); or training curves (--curves).",
+    )
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--checkpoint", help="tabular or DQN checkpoint whose greedy policy is drawn")
+    what.add_argument("--optimal", action="store_true", help="draw the oracle's optimal plan")
+    what.add_argument("--greedy", action="store_true", help="draw the greedy heuristic's episode")
+    what.add_argument("--sensor", action="store_true", help="draw the sensor model (FOV rotations, occlusion)")
+    what.add_argument("--curves", nargs="+", metavar="RUN_DIR", help="draw the learning curves of these runs")
+    p.add_argument("--a", type=float, help="height a (m)")
+    p.add_argument("--b", type=float, help="centre b (m)")
+    p.add_argument("--c", type=float, help="width c (m)")
+    p.add_argument("--start-cell", type=int, help="start cell i + 10 j of the episode")
+    p.add_argument("--out", required=True, help="image file to write (e.g. episode.png)")
+    p.add_argument("--dpi", type=int, default=120, help="resolution of the image (default 120)")
+    p.set_defaults(run=run)
+
+
+def _shape(args, default=None) -> tuple[float, float, float]:
+    from deepcov.config import check_shape
+
+    given = [args.a, args.b, args.c]
+    if all(v is None for v in given) and default is not None:
+        return default
+    if any(v is None for v in given):
+        raise UsageError("--a, --b and --c are all needed")
+    check_shape(*given)
+    return tuple(given)
+
+
+def run(args) -> int:
+    from deepcov import plots, render
+    from deepcov.config import WorldConfig
+    from deepcov.evaluation import evaluation_world, policy_for_checkpoint
+    from deepcov.runs import checkpoint_config, load_checkpoint
+
+    if args.dpi < 10:
+        raise UsageError(f"--dpi {args.dpi} is too small")
+    episode = not (args.sensor or args.curves)
+    if not episode and args.start_cell is not None:
+        raise UsageError("--start-cell goes with --checkpoint, --optimal or --greedy")
+    if args.curves:
+        if any(v is not None for v in (args.a, args.b, args.c)):
+            raise UsageError("--a, --b, --c do not go with --curves")
+        fig = render.curves_figure({path: path for path in args.curves})
+    elif args.sensor:
+        shape = _shape(args, default=(8.0, 8.0, 2.0))
+        fig = plots.sensor_figure(evaluation_world(WorldConfig(dtype="float64")), shape)
+    else:
+        shape = _shape(args)
+        if args.start_cell is None:
+            raise UsageError("--start-cell K is needed to draw an episode")
+        if args.checkpoint:
+            data = load_checkpoint(args.checkpoint)
+            world = evaluation_world(checkpoint_config(data).world)
+            policy, label = policy_for_checkpoint(data, world), f"{data['learner']} ({args.checkpoint})"
+        else:
+            from deepcov.policies import GreedyPolicy
+
+            world = evaluation_world(WorldConfig())
+            policy, label = (None, "oracle's optimal plan") if args.optimal else (GreedyPolicy(), "greedy heuristic")
+        fig = render.render_episode(world, shape, args.start_cell, label, policy)
+    try:
+        fig.savefig(args.out, dpi=args.dpi)
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
+    print(f"wrote {args.out}")
+    return 0
