@@ -141,10 +141,11 @@ class TransitionTable:
     14 bytes per transition (9.2 M transitions, 130 MB, for one object with P = 11).
     """
 
-    def __init__(self, world: World, cells_per_chunk: int = 4):
+    def __init__(self, world: World, chunk: int = 2**18):
         c = world.config
         f_count, cells, p, a = len(c.shapes), c.n_cells, c.n_points, c.n_actions
         masks = 2**p
+        cells_per_chunk = max(1, chunk // (masks * a))
         n = f_count * cells * masks * a
         self.next_x = torch.empty(n, dtype=torch.int32)
         self.paper = torch.empty(n, dtype=torch.int32)
