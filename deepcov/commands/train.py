@@ -33,13 +33,13 @@ def _collect_trailing_overrides(parser) -> None:
     """Let ``key=value`` overrides follow the options too (``CONFIG --run-dir DIR key=value``).
 
     argparse binds a ``*`` positional once, before the first option, and leaves later
-    positionals unrecognised; this moves those that look like overrides into ``overrides``.
+    positionals unrecognised; this moves them into ``overrides`` (checked when the config loads).
     """
     parse = parser.parse_known_args
 
     def parse_known_args(args=None, namespace=None):
         ns, extras = parse(args, namespace)
-        later = [e for e in extras if "=" in e and not e.startswith("-")]
+        later = [e for e in extras if not e.startswith("-")]
         ns.overrides = list(ns.overrides) + later
         return ns, [e for e in extras if e not in later]
 
