@@ -310,7 +310,7 @@ class Trainer:
         self.log = EpisodeLog(self.s.log_every, data["episodes"])
         self.evals = list(data["evals"])
 
-    def checkpoint(self, final: bool = False) -> dict:
+    def checkpoint(self, final: bool = False, **extra) -> dict:
         out = dict(
             learner="tabular",
             config=self.config.model_dump(mode="json"),
@@ -321,6 +321,7 @@ class Trainer:
             epsilon=self.epsilon,
             episode=self.episode,
             env_steps=self.env_steps,
+            **extra,
         )
         if not final:
             out["training"] = {k: v for k, v in self.training_state().items() if k != "q"}
@@ -593,7 +594,7 @@ def train(config: RunConfig, run: RunDir, resume: bool, device: str) -> None:
     seconds = time.perf_counter() - started
     episodes = trainer.log.arrays(config.settings.episodes)
     np.savez_compressed(run.root / "episodes.npz", **episodes)
-    atomic_save(trainer.checkpoint(final=True), run.final_checkpoint)
+    atomic_save(trainer.checkpoint(final=True, train_seconds=seconds), run.final_checkpoint)
     plot_training(episodes, run.root, random_objects=config.world.shapes is None, gamma=config.settings.gamma)
     writer.add_text("timing", f"{seconds:.1f} s, {(trainer.env_steps - steps0) / max(seconds, 1e-9):.0f} env steps/s")
     writer.close()

@@ -1,0 +1,88 @@
+"""Training speed of the tabular learner (issue 3, "Speed"): the shipped configs, end to end.
+
+Each case runs ``deepcov train CONFIG --run-dir TMP [overrides]`` as a subprocess and reports
+the wall time of the whole command (Python start-up, imports, the transition table, training,
+evaluations, TensorBoard, checkpoints and figures), the training time the learner measured
+(``train_seconds`` in the final checkpoint: the loop with its evaluations and logging), and
+episodes and environment steps per second of that training time.
+
+    .venv/bin/python benchmarks/tabular_speed.py [--cases single,random,...] [--device cpu|cuda] [--json]
+
+Cases: ``single`` (configs/paper_single.yaml, sequential, the paper's semantics), ``single_batched``
+(the same, 64 environments), ``exact`` (configs/paper_single_exact.yaml), ``random``
+(configs/paper_random.yaml, 100 000 episodes batched), ``random_sequential`` (random objects,
+one environment stepping the World, 300 episodes: what sequential mode costs without a table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = {
+    "single": ("configs/paper_single.yaml", []),
+    "single_batched": ("configs/paper_single.yaml", ["settings.mode=batched", "settings.n_envs=64"]),
+    "exact": ("configs/paper_single_exact.yaml", []),
+    "random": ("configs/paper_random.yaml", []),
+    "random_sequential": ("configs/paper_random.yaml", ["settings.mode=sequential", "settings.episodes=300",
+                                                        "settings.eval_every=0", "settings.checkpoint_every=1000"]),
+}
+
+
+def run_case(name: str, device: str) -> dict:
+    config, overrides = CASES[name]
+    deepcov = Path(sys.executable).with_name("deepcov")
+    with tempfile.TemporaryDirectory() as tmp:
+        run_dir = Path(tmp) / "run"
+        cmd = [str(deepcov), "train", config, "--run-dir", str(run_dir), "--device", device, *overrides]
+        start = time.perf_counter()
+        subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        wall = time.perf_counter() - start
+        final = torch.load(run_dir / "checkpoint.pt", map_location="cpu", weights_only=False)
+        size = (run_dir / "checkpoint.pt").stat().st_size
+    seconds = final["train_seconds"]
+    return {
+        "case": name,
+        "command": " ".join(["deepcov", "train", config, "--run-dir", "DIR", "--device", device, *overrides]),
+        "wall_s": round(wall, 2),
+        "train_s": round(seconds, 2),
+        "episodes": final["episode"],
+        "env_steps": final["env_steps"],
+        "episodes_per_s": round(final["episode"] / seconds, 1),
+        "env_steps_per_s": round(final["env_steps"] / seconds),
+        "checkpoint_bytes": size,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", default="single,random", help=f"comma-separated, from {','.join(CASES)}")
+    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    names = [n for n in args.cases.split(",") if n]
+    unknown = [n for n in names if n not in CASES]
+    if unknown:
+        parser.error(f"unknown cases {unknown}")
+    rows = [run_case(n, args.device) for n in names]
+    if args.json:
+        print(json.dumps({"device": args.device, "results": rows}, indent=1))
+    else:
+        print(f"{'case':18s} {'wall s':>8s} {'train s':>8s} {'episodes':>9s} {'env steps':>10s} {'ep/s':>8s} "
+              f"{'steps/s':>9s} {'ckpt kB':>8s}")
+        for r in rows:
+            print(f"{r['case']:18s} {r['wall_s']:8.1f} {r['train_s']:8.1f} {r['episodes']:9d} {r['env_steps']:10d} "
+                  f"{r['episodes_per_s']:8.1f} {r['env_steps_per_s']:9d} {r['checkpoint_bytes'] / 1e3:8.0f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
