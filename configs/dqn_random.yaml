@@ -1,0 +1,45 @@
+# DQN on random objects (issue 4): a new object from the paper's ranges every episode.
+# Train: deepcov train configs/dqn_random.yaml --run-dir runs/dqn_random
+learner: dqn
+seed: 0
+world:
+  kinematics: grid
+  shapes: null          # random objects (SPEC §2)
+settings:
+  # env / device
+  observation: rich     # plain | rich (deepcov/observations.py)
+  device: cpu
+  threads: 1
+  num_envs: 64
+  # collector
+  total_frames: 2000000
+  frames_per_batch: 256
+  init_random_frames: 10000
+  eps_init: 1.0
+  eps_end: 0.02
+  eps_frames: 500000
+  # buffer
+  buffer_size: 200000
+  batch_size: 256
+  prioritized: false
+  checkpoint_buffer: false
+  # optim
+  lr: 0.0005
+  updates_per_batch: 8
+  max_grad_norm: 10.0
+  # loss / model
+  gamma: 0.99
+  loss_function: smooth_l1
+  reward_scale: 0.1
+  hidden: [256, 256]
+  dueling: true
+  target_update: soft
+  tau: 0.005
+  hard_update_interval: 1000
+  # logger / validation / checkpoints
+  val_every_frames: 100000
+  val_cases: 128
+  val_seed: 1000003
+  figure_every_frames: 500000
+  checkpoint_every_frames: 200000
+  log_every_frames: 10000

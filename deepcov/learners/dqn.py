@@ -1,0 +1,313 @@
+"""Double DQN on the batched TorchRL coverage env (issue 4), read top to bottom.
+
+make env -> make Q-network and ε-greedy policy -> Collector -> ReplayBuffer -> DQNLoss
+(double DQN, target network) -> loop: collect, extend, update, log, validate, checkpoint.
+A new random object is drawn every episode (``world.shapes: null``). Builders live in
+``dqn_utils``; observation builders in ``deepcov.observations``.
+
+Checkpoints (atomic, ``RunDir``): model, loss module (online and target networks),
+optimizer, ε-greedy state, torch and world RNG states, frame count, validation history,
+and the replay buffer contents when ``checkpoint_buffer`` is true. Without the buffer a
+resumed run refills it before learning again (documented in docs/dqn.md); episodes in
+flight at a checkpoint are not resumed: the env starts fresh episodes.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+import torch
+from pydantic import Field, model_validator
+from tensordict.nn import TensorDictSequential
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
+from torchrl.envs import ExplorationType, MultiStepTransform, set_exploration_type
+from torchrl.modules import EGreedyModule
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+from torchrl.record.loggers import TensorboardLogger
+from tqdm import tqdm
+
+from deepcov.config import RunConfig, Strict, register_learner
+from deepcov.learners import dqn_utils as U
+from deepcov.observations import observation_size
+from deepcov.runs import CHECKPOINT_FORMAT, RunDir, atomic_save, hparams_markdown, load_checkpoint
+from deepcov.world import World
+
+
+@register_learner("dqn")
+class DQNSettings(Strict):
+    """Every hyper-parameter of the DQN; grouped as env, collector, buffer, optim, loss, logger."""
+
+    # env / device
+    observation: Literal["plain", "rich", "rich2"] = Field("rich", description="observation builder (deepcov.observations)")
+    device: str = Field("cpu", description="torch device of env, networks and buffer (cpu, cuda)")
+    threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
+    num_envs: int = Field(64, ge=1, description="environments stepped together by the batched env")
+    # collector
+    total_frames: int = Field(2_000_000, ge=1, description="environment steps of the whole run")
+    frames_per_batch: int = Field(256, ge=1, description="frames per collector batch (a multiple of num_envs)")
+    init_random_frames: int = Field(10_000, ge=0, description="uniformly random frames before learning starts")
+    eps_init: float = Field(1.0, ge=0, le=1, description="initial ε of ε-greedy")
+    eps_end: float = Field(0.02, ge=0, le=1, description="final ε")
+    eps_frames: int = Field(500_000, ge=1, description="frames over which ε is annealed linearly")
+    # buffer
+    buffer_size: int = Field(200_000, ge=1, description="replay capacity in transitions")
+    batch_size: int = Field(256, ge=1, description="transitions per gradient step")
+    prioritized: bool = Field(False, description="prioritized replay (needs torchrl's compiled extension)")
+    checkpoint_buffer: bool = Field(False, description="store the replay buffer in periodic checkpoints")
+    # optim
+    lr: float = Field(5e-4, gt=0, description="Adam learning rate")
+    updates_per_batch: int = Field(8, ge=1, description="gradient steps per collector batch")
+    max_grad_norm: float = Field(10.0, gt=0, description="gradient-norm clip")
+    # loss / model
+    gamma: float = Field(0.99, gt=0, le=1, description="discount")
+    n_steps: int = Field(3, ge=1, le=20, description="multi-step return length (1 = one-step TD)")
+    loss_function: Literal["l2", "smooth_l1"] = Field("smooth_l1", description="TD loss")
+    reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
+    hidden: list[int] = Field([256, 256], min_length=1, description="MLP hidden widths")
+    dueling: bool = Field(True, description="dueling value/advantage head")
+    target_update: Literal["soft", "hard"] = Field("soft", description="SoftUpdate (tau) or HardUpdate (interval)")
+    tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate per gradient step")
+    hard_update_interval: int = Field(1000, ge=1, description="gradient steps between HardUpdate copies")
+    # logger / validation / checkpoints
+    val_every_frames: int = Field(100_000, ge=1, description="frames between greedy validations")
+    val_cases: int = Field(128, ge=1, description="validation (object, start cell) cases")
+    val_seed: int = Field(1_000_003, description="seed of the validation cases (held-out uses another)")
+    figure_every_frames: int = Field(500_000, ge=1, description="frames between greedy-episode figures")
+    checkpoint_every_frames: int = Field(200_000, ge=1, description="frames between periodic checkpoints")
+    log_every_frames: int = Field(10_000, ge=1, description="frames between scalar logs")
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.frames_per_batch % self.num_envs:
+            raise ValueError(f"frames_per_batch {self.frames_per_batch} is not a multiple of num_envs {self.num_envs}")
+        if self.eps_end > self.eps_init:
+            raise ValueError(f"eps_end {self.eps_end} is above eps_init {self.eps_init}")
+        return self
+
+
+def check_prioritized() -> None:
+    """Refuse prioritized replay, in one line, where torchrl's compiled extension does not load."""
+    from torchrl.data import PrioritizedSampler
+
+    try:
+        PrioritizedSampler(max_capacity=2, alpha=0.6, beta=0.4)
+    except RuntimeError as err:
+        raise ValueError(f"prioritized replay is unavailable here (torchrl extension: {err}); set prioritized: false") from None
+    raise ValueError("prioritized replay is not implemented by this learner; set prioritized: false")
+
+
+def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | None = None) -> None:
+    s: DQNSettings = config.settings
+    if s.prioritized:
+        check_prioritized()
+    device = torch.device(device or s.device)
+    torch.set_num_threads(s.threads)
+    torch.manual_seed(config.seed)
+    if not run.config_path.is_file():  # the train command prepares the directory; a direct call does it here
+        run.prepare(config, resume)
+
+    # env and model
+    world = World(config.world, device, seed=config.seed)
+    env = U.make_env(world, s.num_envs, s.observation)
+    net = U.make_network(observation_size(world, s.observation), config.world.n_actions, s.hidden, s.dueling).to(device)
+    actor = U.make_actor(net, env)
+    egreedy = EGreedyModule(env.action_spec_unbatched, s.eps_init, s.eps_end, s.eps_frames, device=device)
+    policy = TensorDictSequential(actor, egreedy)
+
+    # loss, target network, optimizer, buffer
+    loss = DQNLoss(actor, loss_function=s.loss_function, delay_value=True, double_dqn=True, action_space=env.action_spec_unbatched)
+    loss.make_value_estimator(gamma=s.gamma)
+    if s.target_update == "soft":
+        target = SoftUpdate(loss, tau=s.tau)
+    else:
+        target = HardUpdate(loss, value_network_update_interval=s.hard_update_interval)
+    optim = torch.optim.Adam(loss.parameters(), lr=s.lr)
+    buffer = ReplayBuffer(
+        storage=LazyTensorStorage(s.buffer_size, device=device), sampler=RandomSampler(), batch_size=s.batch_size
+    )
+
+    # validation cases and their optimum (grid oracle; for continuous kinematics a reference only)
+    val_shapes, val_cells = U.validation_cases(config.world, s.val_cases, s.val_seed, device)
+    val_world = World(config.world, device, seed=0)
+    optimum = _optimum(val_world, val_shapes, val_cells)
+    greedy = U.GreedyQPolicy(net, s.observation)
+    # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
+    multistep = MultiStepTransform(s.n_steps, s.gamma) if s.n_steps > 1 else None
+
+    frames, history = 0, []
+    if resume:
+        frames, history = _restore(run, net, loss, optim, egreedy, buffer, world)
+    logger = TensorboardLogger(exp_name="tb", log_dir=str(run.root))
+    if not resume:
+        logger.experiment.add_text("hyperparameters", hparams_markdown(config))
+        logger.experiment.add_text("seed", f"seed={config.seed} val_seed={s.val_seed}")
+
+    collector = Collector(
+        env,
+        policy,
+        frames_per_batch=s.frames_per_batch,
+        total_frames=_after(max(s.total_frames - frames, 1) - 1, s.frames_per_batch),
+        init_random_frames=_after(s.init_random_frames - frames - 1, s.frames_per_batch) if s.init_random_frames > frames else 0,
+        device=device,
+        storing_device=device,
+        auto_register_policy_transforms=False,
+    )
+    learn_after = s.init_random_frames if not resume else min(len(buffer) + s.frames_per_batch, s.init_random_frames)
+    next_log, next_val = _after(frames, s.log_every_frames), _after(frames, s.val_every_frames)
+    next_fig, next_ckpt = _after(frames, s.figure_every_frames), _after(frames, s.checkpoint_every_frames)
+    bar = tqdm(total=s.total_frames, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
+    stats = _Stats()
+    t_start = time.perf_counter()
+    for batch in collector:
+        if frames >= s.total_frames:
+            break
+        t_collected = time.perf_counter()
+        n = batch.numel()
+        frames += n
+        egreedy.step(n)
+        stats.episodes(batch)
+        batch = batch.exclude("collector")
+        batch["next", "reward"] = batch["next", "reward"] * s.reward_scale
+        if multistep is not None:
+            batch = multistep.inv(batch)  # [N, T] -> the T transitions whose n-step window is complete
+        if batch is not None:
+            buffer.extend(batch.reshape(-1))
+        if len(buffer) >= max(learn_after, s.batch_size):
+            for _ in range(s.updates_per_batch):
+                sample = buffer.sample()
+                out = loss(sample)
+                optim.zero_grad()
+                out["loss"].backward()
+                torch.nn.utils.clip_grad_norm_(loss.parameters(), s.max_grad_norm)
+                optim.step()
+                target.step()
+                stats.update(out["loss"], sample)
+        collector.update_policy_weights_()
+        stats.timing(n, t_collected - stats.t_last, time.perf_counter() - t_collected)
+        bar.update(n)
+
+        if frames >= next_log:
+            next_log = _after(frames, s.log_every_frames)
+            for key, value in stats.flush(egreedy.eps.item(), time.perf_counter() - t_start).items():
+                logger.log_scalar(key, value, step=frames)
+        if frames >= next_val or frames >= s.total_frames:
+            next_val = _after(frames, s.val_every_frames)
+            with set_exploration_type(ExplorationType.DETERMINISTIC):
+                summary = U.eval_model(val_world, greedy, val_shapes, val_cells, optimum)
+            history.append(dict(frames=frames, wall_s=time.perf_counter() - t_start, **summary))
+            for key, value in summary.items():
+                logger.log_scalar(f"validation/{key}", value, step=frames)
+            bar.set_postfix(success=f"{summary['success_rate']:.3f}", ratio=f"{summary.get('steps_over_optimum', 0):.3f}")
+        if frames >= next_fig:
+            next_fig = _after(frames, s.figure_every_frames)
+            path, cams = U.record_episode(val_world, greedy, val_shapes[0], val_cells[0])
+            title = f"frames {frames}: {len(cams)} steps (oracle {int(optimum[0])})"
+            fig = U.episode_figure(val_world, val_shapes[0], path, cams, title)
+            logger.experiment.add_figure("validation/greedy_episode", fig, global_step=frames)
+        if frames >= next_ckpt and frames < s.total_frames:
+            next_ckpt = _after(frames, s.checkpoint_every_frames)
+            data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history)
+            if s.checkpoint_buffer:
+                data["buffer"] = buffer.state_dict()
+            atomic_save(data, run.periodic_checkpoint(frames))
+        stats.t_last = time.perf_counter()
+    bar.close()
+    collector.shutdown()
+    atomic_save(_checkpoint(config, net, loss, optim, egreedy, world, frames, history), run.final_checkpoint)
+    logger.experiment.flush()
+
+
+def policy_from_checkpoint(data: dict, world: World) -> U.GreedyQPolicy:
+    """The greedy policy of a DQN checkpoint: callable(world, state) -> actions [B]."""
+    config = RunConfig.model_validate(data["config"])
+    s: DQNSettings = config.settings
+    net = U.make_network(observation_size(world, s.observation), world.config.n_actions, s.hidden, s.dueling)
+    net.load_state_dict(data["model"])
+    net.to(world.device).eval()
+    return U.GreedyQPolicy(net, s.observation)
+
+
+# ----------------------------------------------------------------- helpers
+def _after(frames: int, every: int) -> int:
+    return (frames // every + 1) * every
+
+
+def _optimum(world: World, shapes: torch.Tensor, cells: torch.Tensor) -> torch.Tensor | None:
+    """Oracle fewest steps of each case [n] (grid kinematics; the grid world's optimum otherwise)."""
+    from deepcov import oracle
+
+    grid = world if world.config.kinematics == "grid" else World(world.config.model_copy(update={"kinematics": "grid"}))
+    return oracle.optimal_steps(grid, shapes).gather(1, cells[:, None]).squeeze(1).to(world.device)
+
+
+def _checkpoint(config, net, loss, optim, egreedy, world, frames, history) -> dict:
+    return dict(
+        learner="dqn",
+        config=config.model_dump(mode="json"),
+        format=CHECKPOINT_FORMAT,
+        model=net.state_dict(),
+        loss=loss.state_dict(),
+        optimizer=optim.state_dict(),
+        egreedy=egreedy.state_dict(),
+        rng=dict(torch=torch.get_rng_state(), world=world.generator.get_state()),
+        frames=frames,
+        history=history,
+    )
+
+
+def _restore(run: RunDir, net, loss, optim, egreedy, buffer, world) -> tuple[int, list]:
+    path = run.latest_checkpoint()
+    if path is None:
+        raise ValueError(f"--resume: {run.root} holds no periodic checkpoint")
+    data = load_checkpoint(path)
+    net.load_state_dict(data["model"])
+    loss.load_state_dict(data["loss"])
+    optim.load_state_dict(data["optimizer"])
+    egreedy.load_state_dict(data["egreedy"])
+    torch.set_rng_state(data["rng"]["torch"])
+    world.generator.set_state(data["rng"]["world"])
+    if "buffer" in data:
+        buffer.load_state_dict(data["buffer"])
+    return data["frames"], data["history"]
+
+
+class _Stats:
+    """Running sums between two scalar logs (CleanRL's chart names)."""
+
+    def __init__(self):
+        self.t_last = time.perf_counter()
+        self._clear()
+
+    def _clear(self):
+        self.returns, self.lengths, self.losses, self.qs = [], [], [], []
+        self.frames, self.collect_s, self.train_s = 0, 0.0, 0.0
+
+    def episodes(self, batch) -> None:
+        done = batch["next", "done"].squeeze(-1)
+        self.returns.append(batch["next", "episode_reward"].squeeze(-1)[done])
+        self.lengths.append(batch["next", "steps"].squeeze(-1)[done].float())
+
+    def update(self, td_loss: torch.Tensor, sample) -> None:
+        self.losses.append(td_loss.detach())
+        self.qs.append(sample["chosen_action_value"].detach().mean())
+
+    def timing(self, frames: int, collect_s: float, train_s: float) -> None:
+        self.frames += frames
+        self.collect_s += collect_s
+        self.train_s += train_s
+
+    def flush(self, eps: float, wall_s: float) -> dict[str, float]:
+        out = {"epsilon": eps, "charts/SPS": self.frames / max(self.collect_s + self.train_s, 1e-9)}
+        out["charts/collect_SPS"] = self.frames / max(self.collect_s, 1e-9)
+        out["charts/wall_s"] = wall_s
+        returns, lengths = torch.cat(self.returns), torch.cat(self.lengths)
+        if returns.numel():
+            out["charts/episodic_return"] = returns.float().mean().item()
+            out["charts/episodic_length"] = lengths.mean().item()
+        if self.losses:
+            out["losses/td_loss"] = torch.stack(self.losses).mean().item()
+            out["losses/q_values"] = torch.stack(self.qs).mean().item()
+        self._clear()
+        return out

@@ -1,0 +1,131 @@
+"""Builders for the DQN (TorchRL's sota-implementations split): env, model, evaluation, figure.
+
+``dqn.py`` reads as the algorithm; the pieces it assembles live here.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torchrl.envs import RewardSum, TransformedEnv
+from torchrl.modules import MLP, QValueActor
+
+from deepcov.envs.torchrl_env import CoverageTorchRLEnv
+from deepcov.observations import get_builder
+from deepcov.policies import rollout
+from deepcov.world import State, World
+
+
+def make_env(world: World, num_envs: int, observation: str) -> TransformedEnv:
+    """The batched TorchRL env with an ``episode_reward`` sum (for charts/episodic_return)."""
+    return TransformedEnv(CoverageTorchRLEnv(world, num_envs, observation), RewardSum())
+
+
+class DuelingHead(nn.Module):
+    """Q = V + A - mean(A) over a shared MLP trunk (Wang et al., 2016). obs [B, D] -> Q [B, A]."""
+
+    def __init__(self, in_features: int, n_actions: int, hidden: list[int]):
+        super().__init__()
+        self.trunk = MLP(in_features=in_features, out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True)
+        self.value = nn.Linear(hidden[-1], 1)
+        self.advantage = nn.Linear(hidden[-1], n_actions)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        h = self.trunk(obs)
+        adv = self.advantage(h)
+        return self.value(h) + adv - adv.mean(-1, keepdim=True)
+
+
+def make_network(in_features: int, n_actions: int, hidden: list[int], dueling: bool) -> nn.Module:
+    """The Q-network obs [B, D] -> Q [B, A]: an MLP, or a dueling head over an MLP trunk."""
+    if dueling:
+        return DuelingHead(in_features, n_actions, hidden)
+    return MLP(in_features=in_features, out_features=n_actions, num_cells=hidden)
+
+
+def make_actor(net: nn.Module, env: TransformedEnv) -> QValueActor:
+    """QValueActor over ``net``: reads ``observation``, writes ``action`` (argmax) and ``action_value``."""
+    return QValueActor(net, in_keys=["observation"], spec=env.action_spec_unbatched)
+
+
+class GreedyQPolicy:
+    """The greedy policy of a Q-network: ``policy(world, state) -> actions [B]`` (argmax Q)."""
+
+    def __init__(self, net: nn.Module, observation: str):
+        self.net = net
+        self.observation = observation
+        self.build = get_builder(observation)
+
+    @torch.no_grad()
+    def __call__(self, world: World, state: State) -> torch.Tensor:
+        return self.net(self.build(world, state)).argmax(-1)
+
+
+def validation_cases(world_config, n: int, seed: int, device) -> tuple[torch.Tensor, torch.Tensor]:
+    """n (object, start cell) cases drawn by a world seeded ``seed``: shapes [n, 3], start cells [n]."""
+    state = World(world_config, device, seed=seed).reset(batch_size=n)
+    return state.shape, state.cell
+
+
+@torch.no_grad()
+def eval_model(world: World, policy, shapes: torch.Tensor, start_cells: torch.Tensor, optimum: torch.Tensor | None):
+    """Greedy evaluation summary: success rate, mean steps, collisions, mean steps / mean optimum."""
+    r = rollout(world, policy, world.reset(shapes=shapes, start_cell=start_cells))
+    summary = dict(
+        success_rate=r["success"].float().mean().item(),
+        mean_steps=r["steps"].float().mean().item(),
+        collisions=r["collisions"].float().mean().item(),
+    )
+    if optimum is not None:
+        ok = optimum > 0
+        summary["steps_over_optimum"] = (r["steps"][ok].float().mean() / optimum[ok].float().mean()).item()
+    return summary
+
+
+@torch.no_grad()
+def record_episode(world: World, policy, shape: torch.Tensor, start_cell: torch.Tensor):
+    """One episode from one case: positions [T + 1, 2] (metres) and the camera index of each step."""
+    state = world.reset(shapes=shape.reshape(1, 3), start_cell=start_cell.reshape(1))
+    path, cams = [state.position[0]], []
+    done = False
+    while not done:
+        action = policy(world, state)
+        out = world.step(state, action)
+        state, done = out.state, bool(out.done[0])
+        path.append(state.position[0])
+        cams.append(int(action[0]) % world.config.n_cameras)
+    return torch.stack(path).cpu(), cams
+
+
+def episode_figure(world: World, shape: torch.Tensor, path: torch.Tensor, cameras: list[int], title: str = ""):
+    """A matplotlib figure of one episode: object, boundary points, the agent's path and camera headings."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = world.config
+    obj = world.objects(shape.reshape(1, 3))
+    pts = obj["points"][0].cpu()
+    fig, ax = plt.subplots(figsize=(4, 4))
+    x = torch.linspace(0, c.workspace, 400)
+    a, b, s = shape.reshape(3).tolist()
+    ax.plot(x, a * torch.exp(-((x - b) ** 2) / (2 * s * s)), color="0.6", lw=1)
+    ax.fill(pts[:, 0], pts[:, 1], color="0.85")
+    ax.scatter(pts[:, 0], pts[:, 1], color="k", s=12, zorder=3)
+    ax.plot(path[:, 0], path[:, 1], "-o", color="tab:blue", ms=3)
+    for pos, cam in zip(path[1:], cameras):
+        # Q(theta) of SPEC §5 turns the downward axis (0, -1) to (-sin theta, -cos theta).
+        th = torch.deg2rad(torch.tensor(c.cameras_deg[cam]))
+        ax.arrow(float(pos[0]), float(pos[1]), -1.5 * float(torch.sin(th)), -1.5 * float(torch.cos(th)),
+                 color="tab:red", width=0.05, head_width=0.3)
+    ax.set_xlim(0, c.workspace)
+    ax.set_ylim(0, c.workspace)
+    ax.set_aspect("equal")
+    ax.set_xticks([i * c.cell_size for i in range(c.grid + 1)])
+    ax.set_yticks([i * c.cell_size for i in range(c.grid + 1)])
+    ax.tick_params(labelbottom=False, labelleft=False)
+    ax.grid(True, lw=0.3)
+    ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    return fig

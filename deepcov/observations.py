@@ -1,0 +1,184 @@
+"""Observation builders for the DQN: functions ``(world, state) -> [B, D]`` float tensors.
+
+Every builder is computed from the known object and the current state only, so the
+greedy policy, the TorchRL environment and the evaluation share one definition.
+
+- ``plain``: ``World.observe`` (pose, camera one-hot, coverage mask, (a, b, c) normalised);
+  the baseline of issue 4.
+- ``rich`` (``Rich``): ``plain`` plus what the world can compute from the object: the uncovered
+  points relative to the agent, the centroid, and a one-step look-ahead of all 45 actions
+  (points each action would newly cover, whether its move collides or is blocked, how far
+  the uncovered points are from where it ends), honouring every rule of SPEC §4.
+- ``rich2``: ``rich`` plus a two-step look-ahead (grid kinematics only): for each action, the
+  most points it and the best second action would newly cover.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+from deepcov.world import N_MOVES, State, World
+
+Builder = Callable[[World, State], torch.Tensor]
+
+
+def plain(world: World, state: State) -> torch.Tensor:
+    """``World.observe``: [B, 2 + K + P + 3], entries in [0, 1]."""
+    return world.observe(state)
+
+
+def lookahead(world: World, state: State):
+    """Every action tried from every entry: ``World.step`` on B * A copies (SPEC §4-§7).
+
+    Returns the Step with fields shaped [B * A, ...], entry b * A + a holding action a of env b.
+    """
+    b, a = state.batch_size, world.config.n_actions
+    env = torch.arange(b, device=world.device).repeat_interleave(a)
+    actions = torch.arange(a, device=world.device).repeat(b)
+    return world.step(state.index(env), actions)
+
+
+class Rich:
+    """The ``rich`` builders: plain observation plus look-ahead features.
+
+    Layout after the plain part (lengths in metres divided by the workspace W):
+    - uncovered points relative to the agent, (p_k - x) / W, zero for covered points [2P];
+    - centroid relative to the agent / W [2] and its distance / W [1];
+    - points newly covered by each action / P [A = 9 * K];
+    - for each move, the points newly covered by at least one camera from its destination [9 * P];
+    - for each move, whether it collides [9] and whether it is blocked by the workspace edge [9];
+    - for each move, the distance from its destination to the nearest uncovered point / W (2 when
+      none is left) [9] and the fraction of points uncovered within the sensing range h there [9];
+    - steps taken / max_steps [1] and the fraction of targets still uncovered [1];
+    - ``depth=2`` only (grid kinematics): for each action, the most points newly covered by it
+      followed by the best second action / P [A] (a two-step look-ahead).
+
+    Grid kinematics: what a cell centre sees depends on the object only, so each instance keeps
+    a lazily filled table of (cell, camera) views [B, C, K, P] per batch entry, keyed by the
+    entry's object (a, b, c); rows follow their object when the batch is re-indexed, and only
+    destinations not yet seen for that object are traced. Continuous kinematics: ``lookahead``
+    (B * 45 steps). ``cache=False`` uses ``lookahead`` for grid too (the tests' reference).
+    """
+
+    def __init__(self, depth: int = 1, cache: bool = True):
+        self.depth = depth
+        self.cache = cache
+        self._key: torch.Tensor | None = None  # [B, 3] the object each table row belongs to
+        self._table: torch.Tensor | None = None  # [B, C, K, P] bool
+        self._known: torch.Tensor | None = None  # [B, C] bool
+
+    def __call__(self, world: World, state: State) -> torch.Tensor:
+        c = world.config
+        b, p = state.batch_size, c.n_points
+        dt = world.dtype
+        if self.depth > 1 and c.kinematics != "grid":
+            raise ValueError("the two-step look-ahead observation needs grid kinematics")
+        second = None
+        if (self.cache or self.depth > 1) and c.kinematics == "grid":
+            seen, collided, blocked, dest, second = self._grid_views(world, state)
+        else:
+            seen, collided, blocked, dest = _stepped_views(world, state)
+        new_pts = seen & ~state.covered[:, None, None]  # [B, 9, K, P]
+        uncovered = (~state.covered & state.targets).to(dt)  # [B, P]
+        rel = (state.points - state.position[:, None]) / c.workspace * uncovered[..., None]  # [B, P, 2]
+        centroid = (state.points.mean(1) - state.position) / c.workspace  # [B, 2]
+        dist = torch.linalg.vector_norm(centroid, dim=-1, keepdim=True)  # [B, 1]
+        gain = new_pts.sum(-1).reshape(b, -1).to(dt) / p  # [B, 9K]
+        per_move = new_pts.any(2).reshape(b, -1).to(dt)  # [B, 9P]
+        d = torch.linalg.vector_norm(state.points[:, None] - dest[:, :, None], dim=-1)  # [B, 9, P]
+        far = torch.where(uncovered[:, None] > 0, d, torch.full_like(d, 2 * c.workspace))
+        nearest = far.min(-1).values / c.workspace  # [B, 9]
+        in_range = ((far <= c.range_m).to(dt) * uncovered[:, None]).sum(-1) / p  # [B, 9]
+        t = (state.t.to(dt) / c.max_steps)[:, None]
+        left = uncovered.sum(-1, keepdim=True) / p
+        parts = [world.observe(state), rel.reshape(b, -1), centroid, dist, gain, per_move]
+        parts += [collided.to(dt), blocked.to(dt), nearest, in_range, t, left]
+        if self.depth > 1:
+            # [B, 9, K, 1, 1, P] | [B, 9, 1, 9, K, P]: first action, then every second action
+            both = (seen[:, :, :, None, None] | second[:, :, None]) & ~state.covered[:, None, None, None, None]
+            parts.append(both.sum(-1).amax(dim=(3, 4)).reshape(b, -1).to(dt) / p)
+        return torch.cat(parts, dim=-1)
+
+    def _grid_views(self, world: World, state: State):
+        """Views of each move's destination [B, 9, K, P] (and, depth 2, of each second move [B, 9, 9, K, P]);
+        collided, blocked [B, 9]; destination positions [B, 9, 2]. SPEC §3-§4 grid rules."""
+        rows = torch.arange(state.batch_size, device=world.device)
+        blocked = world.move_blocked[state.cell]  # [B, 9] off the grid: stay
+        collided, final = _grid_moves(world, state.free, state.cell)  # into the object: stay
+        cells = final
+        if self.depth > 1:
+            _, final2 = _grid_moves(world, state.free.repeat_interleave(9, 0), final.reshape(-1))
+            final2 = final2.reshape(-1, 9, 9)  # [B, 9, 9] cell after move 1 then move 2
+            cells = torch.cat([final, final2.reshape(-1, 81)], 1)
+        self._refresh(world, state)
+        self._fill(world, state, rows, cells)
+        seen = self._table[rows[:, None], final]
+        second = self._table[rows[:, None, None], final2] if self.depth > 1 else None
+        return seen, collided, blocked, world.cell_centres[final], second
+
+    def _fill(self, world: World, state: State, rows: torch.Tensor, cells: torch.Tensor) -> None:
+        """Trace every (entry, cell) of ``cells`` [B, M] not in the table yet, with every camera."""
+        need = ~self._known[rows[:, None], cells]
+        if not bool(need.any()):
+            return
+        n_cells, k = world.config.n_cells, world.config.n_cameras
+        flat = torch.unique((rows[:, None] * n_cells + cells)[need])
+        env, cell = flat // n_cells, flat % n_cells
+        cams = torch.arange(k, device=world.device).repeat(env.numel())
+        seen = world.trace(state.points[env].repeat_interleave(k, 0), world.cell_centres[cell].repeat_interleave(k, 0), cams)
+        self._table[env, cell] = seen.reshape(env.numel(), k, -1)
+        self._known[env, cell] = True
+
+    def _refresh(self, world: World, state: State) -> None:
+        """Re-key the table to ``state``'s objects: each row takes the old row of the same object, if any."""
+        c = world.config
+        b = state.batch_size
+        if self._key is None or self._key.device != state.shape.device:
+            self._key = state.shape.clone()
+            self._table = torch.zeros(b, c.n_cells, c.n_cameras, c.n_points, dtype=torch.bool, device=world.device)
+            self._known = torch.zeros(b, c.n_cells, dtype=torch.bool, device=world.device)
+            return
+        match = (state.shape[:, None] == self._key[None]).all(-1)  # [B, B_old]
+        has = match.any(1)
+        src = match.to(torch.uint8).argmax(1)
+        self._key = state.shape.clone()
+        self._table = self._table[src]
+        self._known = self._known[src] & has[:, None]
+
+
+def _grid_moves(world: World, free: torch.Tensor, cell: torch.Tensor):
+    """Grid kinematics of every move from ``cell`` [n] (SPEC §3-§4): collided [n, 9] and the cell where it ends [n, 9]."""
+    dest = world.move_dest[cell]  # off the grid: the own cell
+    collided = ~free.gather(1, dest)
+    return collided, torch.where(collided, cell[:, None], dest)
+
+
+def _stepped_views(world: World, state: State):
+    """``lookahead`` reshaped: seen [B, 9, K, P] (new coverage only), collided, blocked [B, 9], positions [B, 9, 2]."""
+    c = world.config
+    b, k = state.batch_size, c.n_cameras
+    step = lookahead(world, state)
+    seen = step.state.covered.reshape(b, N_MOVES, k, -1)
+    collided = step.collided.reshape(b, N_MOVES, k)[:, :, 0]
+    blocked = step.blocked.reshape(b, N_MOVES, k)[:, :, 0]
+    return seen, collided, blocked, step.state.position.reshape(b, N_MOVES, k, 2)[:, :, 0]
+
+
+BUILDERS: dict[str, Callable[[], Builder]] = {"plain": lambda: plain, "rich": Rich, "rich2": lambda: Rich(depth=2)}
+
+
+def get_builder(kind: str) -> Builder:
+    """A new builder of kind ``kind`` (each holds its own cache); ValueError (one line) for an unknown one."""
+    if kind not in BUILDERS:
+        raise ValueError(f"unknown observation kind {kind!r} (known: {', '.join(BUILDERS)})")
+    return BUILDERS[kind]()
+
+
+def observation_size(world: World, kind: str) -> int:
+    """Length D of the observation ``kind`` for this world."""
+    # a probe object (the world's generator is not used)
+    shape = world.fixed_shapes[:1] if world.fixed else ((world.shape_low + world.shape_high) / 2)[None]
+    start = world.objects(shape)["free"].to(torch.long).argmax(1)
+    return get_builder(kind)(world, world.reset(shapes=shape, start_cell=start)).shape[-1]

@@ -1,0 +1,135 @@
+"""The DQN learner on tiny configs: learning, checkpoints, resume, evaluation, config errors."""
+
+import json
+
+import pytest
+import torch
+
+from deepcov.cli import main
+from deepcov.config import ConfigError, load_run_config, validate_run_config
+from deepcov.learners import dqn
+from deepcov.learners.dqn_utils import eval_model, validation_cases
+from deepcov.policies import random_policy
+from deepcov.runs import RunDir, load_checkpoint
+from deepcov.world import World
+
+TINY = {
+    "learner": "dqn",
+    "seed": 3,
+    "world": {"shapes": [[8.0, 8.0, 2.0]], "max_steps": 40},
+    "settings": {
+        "observation": "rich",
+        "num_envs": 16,
+        "total_frames": 8192,
+        "gamma": 0.9,
+        "frames_per_batch": 64,
+        "init_random_frames": 512,
+        "eps_frames": 2048,
+        "buffer_size": 4096,
+        "batch_size": 64,
+        "updates_per_batch": 4,
+        "lr": 0.001,
+        "hidden": [64],
+        "val_every_frames": 8192,
+        "val_cases": 16,
+        "figure_every_frames": 8192,
+        "checkpoint_every_frames": 1024,
+        "log_every_frames": 512,
+        "checkpoint_buffer": True,
+    },
+}
+
+
+def tiny(**settings):
+    data = json.loads(json.dumps(TINY))
+    data["settings"].update(settings)
+    return validate_run_config(data)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    run = RunDir(tmp_path_factory.mktemp("dqn") / "run")
+    dqn.train(tiny(), run)
+    return run
+
+
+@pytest.mark.slow
+def test_tiny_training_improves_on_random(trained):
+    data = load_checkpoint(trained.final_checkpoint)
+    assert data["learner"] == "dqn" and data["frames"] >= 8192
+    config = validate_run_config(data["config"])
+    world = World(config.world, seed=0)
+    shapes, cells = validation_cases(config.world, 32, 99, "cpu")
+    learned = eval_model(world, dqn.policy_from_checkpoint(data, world), shapes, cells, None)
+    chance = eval_model(world, random_policy(torch.Generator().manual_seed(0)), shapes, cells, None)
+    assert learned["mean_steps"] < 0.6 * chance["mean_steps"]
+    assert learned["success_rate"] > chance["success_rate"]
+    assert data["history"] and "steps_over_optimum" in data["history"][-1]
+    assert list(trained.root.glob("tb/events.out.tfevents.*"))
+    assert len(list(trained.checkpoint_dir.glob("step_*.pt"))) == 7  # every 1024 frames before the end
+
+
+@pytest.mark.slow
+def test_same_seed_same_run(tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        run = RunDir(tmp_path / name)
+        dqn.train(tiny(total_frames=1024, init_random_frames=256, checkpoint_every_frames=10_000), run)
+        runs.append(load_checkpoint(run.final_checkpoint)["model"])
+    for key in runs[0]:
+        assert torch.equal(runs[0][key], runs[1][key]), key
+
+
+@pytest.mark.slow
+def test_resume_continues_from_latest_checkpoint(trained, tmp_path):
+    run = RunDir(tmp_path / "run")
+    config = tiny(total_frames=2048)
+    dqn.train(tiny(total_frames=1024), run)  # a run cut short: its periodic checkpoint at 1024 frames...
+    latest = load_checkpoint(run.latest_checkpoint())
+    assert latest["frames"] == 1024 and "buffer" in latest
+    run.final_checkpoint.unlink()
+    dqn.train(config, run, resume=True)  # ...resumed up to 2048
+    final = load_checkpoint(run.final_checkpoint)
+    assert final["frames"] == 2048
+    assert final["egreedy"]["eps"] < latest["egreedy"]["eps"]
+    assert [h["frames"] for h in final["history"]][-1] == 2048
+
+
+def test_prioritized_replay_is_refused_in_one_line(tmp_path):
+    with pytest.raises(ValueError, match="prioritized replay") as err:
+        dqn.train(tiny(prioritized=True), RunDir(tmp_path / "p"))
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("settings.frames_per_batch=100", "not a multiple of num_envs"),
+        ("settings.observation=pixels", "observation"),
+        ("settings.gamma=1.5", "gamma"),
+        ("settings.no_such_key=1", "no_such_key"),
+        ("settings.eps_end=2", "eps_end"),
+    ],
+)
+def test_config_errors_are_one_line(tmp_path, override, message):
+    path = tmp_path / "c.yaml"
+    path.write_text(json.dumps(TINY))
+    with pytest.raises(ConfigError, match=message) as err:
+        load_run_config(path, [override])
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.slow
+def test_evaluate_command_runs_a_dqn_checkpoint(trained, tmp_path, capsys):
+    cases = tmp_path / "cases.json"
+    cases.write_text(json.dumps([{"a": 8, "b": 8, "c": 2, "start_cell": c} for c in (0, 9, 90, 99)]))
+    assert main(["evaluate", "--checkpoint", str(trained.final_checkpoint), "--cases", str(cases), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["summary"]["learner"] == "dqn" and len(out["results"]) == 4
+    assert set(out["results"][0]) == {"steps", "success", "collisions", "covered"}
+
+
+def test_dqn_config_file_validates():
+    config = load_run_config("configs/dqn_random.yaml")
+    assert config.learner == "dqn" and config.world.shapes is None
+    assert isinstance(config.settings, dqn.DQNSettings)

@@ -1,0 +1,119 @@
+"""The TorchRL adapter (issue 2) and the observation builders."""
+
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from deepcov.config import WorldConfig
+from deepcov.envs.torchrl_env import CoverageTorchRLEnv
+from deepcov.observations import BUILDERS, Rich, get_builder, lookahead, observation_size
+from deepcov.world import World
+
+
+@pytest.mark.parametrize("kind", sorted(BUILDERS))
+@pytest.mark.parametrize("kinematics", ["grid", "continuous"])
+def test_check_env_specs(kind, kinematics):
+    if kind == "rich2" and kinematics == "continuous":
+        with pytest.raises(ValueError, match="needs grid kinematics"):
+            CoverageTorchRLEnv(World(WorldConfig(kinematics=kinematics), seed=0), 4, kind)
+        return
+    env = CoverageTorchRLEnv(World(WorldConfig(kinematics=kinematics), seed=0), 4, kind)
+    check_env_specs(env, seed=1)
+    assert env.observation_spec["observation"].shape == (4, observation_size(env.world, kind))
+
+
+def test_partial_reset_redraws_only_masked_entries():
+    env = CoverageTorchRLEnv(World(seed=0), 6)
+    td = env.reset()
+    td["action"] = torch.full((6,), 5 * 1 + 2)  # move right, camera 0
+    td = env.step(td)["next"]
+    before = env.state
+    assert (before.t == 1).all()
+    mask = torch.tensor([True, False, True, False, False, False])
+    out = env.reset(td.set("_reset", mask[:, None]))
+    after = env.state
+    assert after.t.tolist() == [0, 1, 0, 1, 1, 1]
+    keep = ~mask
+    assert torch.equal(after.shape[keep], before.shape[keep])
+    assert torch.equal(after.position[keep], before.position[keep])
+    assert not torch.equal(after.shape[mask], before.shape[mask])  # new random objects
+    assert not after.covered[mask].any()
+    assert torch.equal(out["observation"][keep], td["observation"][keep])
+    assert not out["done"].any()
+
+
+def test_rollout_with_random_policy_auto_resets():
+    world = World(WorldConfig(max_steps=5), seed=0)
+    env = CoverageTorchRLEnv(world, 3)
+    env.set_seed(3)
+    r = env.rollout(12, break_when_any_done=False)
+    assert r.shape == (3, 12)
+    # truncation every 5 steps (or earlier on full coverage), then a fresh episode at step 0
+    steps = r["next", "steps"].squeeze(-1)
+    assert (steps <= 5).all()
+    assert r["next", "done"].squeeze(-1)[:, 4].all()
+    assert (r["steps"].squeeze(-1)[:, 5] == 0).all()
+    rewards = r["next", "reward"]
+    assert rewards.shape == (3, 12, 1) and (rewards >= -101).all()
+
+
+def test_seed_repeats_episodes():
+    def run():
+        env = CoverageTorchRLEnv(World(seed=0), 4)
+        env.set_seed(7)
+        torch.manual_seed(0)
+        return env.rollout(10, break_when_any_done=False)["next", "observation"]
+
+    assert torch.equal(run(), run())
+
+
+def test_rich_gain_matches_world_step():
+    world = World(seed=0)
+    state = world.reset(batch_size=3)
+    obs = Rich()(world, state)
+    step = lookahead(world, state)
+    for b in range(3):
+        for a in (0, 7, 23, 44):
+            single = world.step(state.index(torch.tensor([b])), torch.tensor([a]))
+            assert int(step.state.n_new[b * 45 + a]) == int(single.state.n_new[0])
+            assert bool(step.collided[b * 45 + a]) == bool(single.collided[0])
+    plain = world.observe(state).shape[-1]
+    p = world.config.n_points
+    gain = obs[:, plain + 2 * p + 3 : plain + 2 * p + 3 + 45]
+    assert torch.allclose(gain * p, step.state.n_new.reshape(3, 45).float())
+
+
+def test_rich_cache_equals_lookahead_through_steps_and_resets():
+    world = World(seed=1)
+    cached, reference = Rich(), Rich(cache=False)
+    two_step = Rich(depth=2)
+    state = world.reset(batch_size=5)
+    gen = torch.Generator().manual_seed(0)
+    for i in range(12):
+        obs = reference(world, state)
+        assert torch.equal(cached(world, state), obs)
+        assert torch.equal(two_step(world, state)[:, : obs.shape[1]], obs)
+        out = world.step(state, torch.randint(45, (5,), generator=gen))
+        state = world.reset(out.state, out.done | (torch.arange(5) == i % 5))  # new objects in some rows
+    sub = state.index(torch.tensor([4, 0]))  # another batch size: the cache starts afresh
+    assert torch.equal(cached(world, sub), reference(world, sub))
+
+
+def test_unknown_observation_kind():
+    with pytest.raises(ValueError, match="unknown observation kind"):
+        get_builder("pixels")
+
+
+def test_two_step_feature_against_brute_force():
+    world = World(seed=2)
+    state = world.reset(batch_size=2)
+    state = world.step(state, torch.tensor([5 * 3 + 1, 5 * 1 + 4])).state  # something covered already
+    obs = Rich(depth=2)(world, state)
+    p = world.config.n_points
+    for b in range(2):
+        one = state.index(torch.tensor([b]))
+        for a in (0, 13, 31):
+            first = world.step(one, torch.tensor([a])).state
+            best = max(int(world.step(first, torch.tensor([a2])).state.covered.sum()) for a2 in range(45))
+            expected = (best - int(one.covered.sum())) / p
+            assert obs[b, -45 + a].item() == pytest.approx(expected)
