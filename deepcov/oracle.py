@@ -39,13 +39,9 @@ def next_cells(world: World, free: torch.Tensor) -> torch.Tensor:
     free: bool [n, C]. Returns long [n, C, 9]: the destination, or the cell itself when
     the move leaves the grid or its destination collides.
     """
-    g = world.config.grid
-    cells = torch.arange(g * g, device=free.device)
-    ij = world.cell_ij[:, None] + world.move_offsets[None]  # [C, 9, 2]
-    blocked = ((ij < 0) | (ij >= g)).any(-1)
-    dest = torch.where(blocked, cells[:, None], ij[..., 0] + g * ij[..., 1])  # [C, 9]
-    collided = ~free[:, dest]  # [n, C, 9]
-    return torch.where(collided, cells[:, None], dest)
+    dest = world.move_dest  # [C, 9], blocked moves already stay
+    cells = torch.arange(dest.shape[0], device=free.device)
+    return torch.where(free[:, dest], dest, cells[:, None])
 
 
 def seen_bits(table: torch.Tensor) -> torch.Tensor:
@@ -217,11 +213,7 @@ def optimal_q_values(world: World, shape: Sequence[float] | torch.Tensor, gamma:
     popcount = (masks[:, None] >> torch.arange(p, device=device) & 1).sum(-1)  # [M]
     after = masks | bits[..., None]  # [C, K, M]
     new_points = popcount[after & ~masks]  # [C, K, M] points covered for the first time
-    g = c.grid
-    ij = world.cell_ij[:, None] + world.move_offsets[None]
-    inside = ((ij >= 0) & (ij < g)).all(-1)
-    dest = (ij[..., 0] + g * ij[..., 1]).clamp(0, cells - 1)
-    collided = inside & ~free[dest]  # [C, 9] the move's destination is in the object
+    collided = ~world.move_blocked & ~free[world.move_dest]  # [C, 9] the move's destination is in the object
     reward = -c.w1 - c.w2 * collided.double()[:, :, None, None] + c.w3 * new_points[nxt].double()  # [C, 9, K, M]
     goal = (masks | (~target_bits & masks[-1])) == masks[-1]  # [M]
     start = -torch.inf if gamma == 1 else -c.w1 / (1 - gamma)
