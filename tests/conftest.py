@@ -2,9 +2,10 @@
 
 - ``device``: every test that takes it runs on "cpu" and on "cuda"; the CUDA run is
   skipped where no GPU is present.
-- Hypothesis profiles: "ci" (the default: derandomized, so the suite gives the same
-  verdict on every run, no deadline because the first torch call of a test is slow) and
-  "dev" (random draws and more of them: ``HYPOTHESIS_PROFILE=dev pytest tests/``).
+- Hypothesis profiles: "ci" (the default: derandomized and without the example database,
+  so the suite gives the same verdict on every run and machine; no deadline, because the
+  first torch call of a test is slow) and "dev" (fresh random draws on every run, failures
+  replayed from ``.hypothesis/``: ``HYPOTHESIS_PROFILE=dev pytest tests/``).
 """
 
 from __future__ import annotations
@@ -20,7 +21,12 @@ from hypothesis import HealthCheck, settings
 sys.path.insert(0, str(Path(__file__).parent))  # the tests' own helpers (scalar_reference)
 
 settings.register_profile(
-    "ci", derandomize=True, deadline=None, print_blob=True, suppress_health_check=[HealthCheck.too_slow]
+    "ci",
+    derandomize=True,
+    database=None,
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
 )
 settings.register_profile("dev", deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))

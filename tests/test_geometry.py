@@ -383,6 +383,10 @@ def test_collision_matches_reference(dtype, band, shape, positions):
     centres = [ref.cell_centre(c) for c in range(100)]
     assert _check_collisions(points, centres + positions, band) >= 100 + len(positions) - 4
     pts = points.double().numpy()
+    if dtype == "float64":  # boundary included: every point of P, and the polygon's edges, lie in the hull
+        normals, offsets = geometry.hull_halfplanes(points[None])
+        on_boundary = torch.cat([points, (points + points.roll(-1, 0)) / 2])[None]
+        assert geometry.collides(on_boundary, normals, offsets).all()
     for cell in range(100):  # the free cells of the object agree as well
         excess = ref.hull_excess(pts, ref.cell_centre(cell))
         if abs(excess - ref.TOL) >= band:
@@ -407,13 +411,33 @@ def _check_trace(world: World, points: torch.Tensor, view_list, margin: str, ban
     return compared
 
 
+def vertex_on_ray(points: torch.Tensor, k: int, camera: int, ray: int, frac: float) -> tuple[float, float]:
+    """A sensor position whose ray ``ray`` of camera ``camera`` passes through vertex p_k (SPEC §6).
+
+    rho_i - x_t = Q(theta) [-b_l/2 + i b_l/4, -h], so x_t = p_k - frac (rho_i - x_t) puts p_k on ray i
+    at s = 1 - frac; frac = 1 puts it on the ray's origin, on the FOV base.
+    """
+    origin = ref.ray_origins((0.0, 0.0), ref.CAMERAS_DEG[camera])[ray]
+    p = points[k].tolist()
+    return (p[0] - frac * origin[0], p[1] - frac * origin[1])
+
+
+vertex_views = st.lists(
+    st.tuples(st.integers(0, 10), st.integers(0, 4), st.integers(0, 4), st.one_of(st.floats(0.05, 1), st.just(1.0))),
+    max_size=8,
+)
+
+
 @settings(max_examples=50)
-@given(shape=paper_shapes, view_list=views)
-def test_trace_float64_matches_reference(shape, view_list):
-    # Exact agreement, ties included; only views with a decision within 1e-10 m of its threshold
-    # (the tolerance-adjusted margin) are skipped, and there must be almost none.
+@given(shape=paper_shapes, view_list=views, on_vertex=vertex_views)
+def test_trace_float64_matches_reference(shape, view_list, on_vertex):
+    # Exact agreement, ties included: besides random views, views with a ray exactly through a
+    # vertex (a tie between the vertex's two segments, unless another segment is hit later).
+    # Only views with a decision within 1e-10 m of its threshold (the tolerance-adjusted margin)
+    # are skipped, and there must be almost none.
     world = make_world("float64")
     points = world.objects(torch.tensor([shape], dtype=torch.float64))["points"][0]
+    view_list = view_list + [(vertex_on_ray(points, k, cam, ray, frac), cam) for k, cam, ray, frac in on_vertex]
     compared = _check_trace(world, points, view_list, "margin", BAND64)
     assert compared >= len(view_list) - 1
 

@@ -234,6 +234,30 @@ def test_termination_counts_only_the_targets():
     assert step(world, state, act(STAY, 0)).terminated.tolist() == [False]
 
 
+# (1, 2, 2) has an uncoverable point. Its x-range is clamped to [0, 8], so the base chord runs from
+# p_10 = (8, 0.011) up to p_0 = (0, 0.607) and passes above the tail: at p_9 = (7.185, 0.035) the
+# chord is at 0.011 + 0.596 * 0.815 / 8 = 0.072. Every ray reaching p_9 from a cell centre (y >= 1)
+# crosses the chord after it, closer to the sensor, so p_9 is never visible (the scalar reference
+# agrees, over all 100 cells and 5 cameras).
+HIDDEN_TAIL = (1.0, 2.0, 2.0)
+
+
+def test_uncoverable_points_are_reported_and_not_targets():
+    with pytest.warns(UserWarning, match=r"cannot be covered"):
+        world = make_world(shapes=[HIDDEN_TAIL])
+    expected = [k != 9 for k in range(11)]
+    assert world.fixed_coverable[0].tolist() == expected
+    state = world.reset(batch_size=2)
+    assert state.targets.tolist() == [expected] * 2
+    # Every target covered is a full coverage: the episode terminates without p_9.
+    nearly = state.replace(covered=torch.tensor([expected] * 2))
+    assert step(world, nearly, act(STAY, 4), act(STAY, 4)).terminated.tolist() == [True, True]
+    # A user-given object in a world of random objects gets the same targets (SPEC §7).
+    random_world = make_world(shapes=None)
+    given_shape = random_world.reset(shapes=torch.tensor([HIDDEN_TAIL, PAPER], dtype=torch.float64))
+    assert given_shape.targets.tolist() == [expected, [True] * 11]
+
+
 def test_termination_wins_at_the_step_limit():
     world = make_world(max_steps=len(PLAN))
     state = start(world, 42)
