@@ -220,21 +220,21 @@ def test_fov_rotation_faces_minus_sin_minus_cos(theta):
 
 
 # =========================================================================== SPEC §6
-def test_ray_through_a_vertex_sees_both_segments():
+def test_ray_through_a_vertex_sees_both_segments(device):
     # Camera straight down (index 2, theta = 0) at (10, 9.5): ray 2 runs from rho_2 = (10, -0.5) up
     # the line x = 10 and leaves the tent through its apex p_5 = (10, 5), where segment 4 (r = 1) and
     # segment 5 (r = 0) meet at the same s = 5.5 / 10: a tie, so both are visible: p_4, p_5, p_6.
     # Rays 1 and 3 miss: at height y their offset from x = 10 is 0.18199 (9.5 - y) = 1.729 - 0.182 y,
     # more than the tent's half-width 0.5 - 0.1 y for every y < 15. All three points lie in the FOV
     # (depth 5.5 and 4.5 m, offsets 0 and 0.1 m).
-    world = make_world()
+    world = make_world(device=device)
     assert covered(world, TENT, (10.0, 9.5), 2) == [4, 5, 6]
     assert ref_covered(TENT, (10.0, 9.5), 2) == [4, 5, 6]
     # 1 cm to the right, ray 2 (x = 10.01) leaves through segment 5 alone (at y = 4.9): p_5, p_6.
     assert covered(world, TENT, (10.01, 9.5), 2) == [5, 6]
 
 
-def test_fov_edge_point_is_covered_and_just_outside_is_not():
+def test_fov_edge_point_is_covered_and_just_outside_is_not(device):
     # theta = 0 at x_t = (10 - 4 tan 20, 9) = (8.5441, 9): the right FOV edge x_t + t (tan 20, -1)
     # passes through the tent's apex (10, 5) at depth 4. Ray 4 runs along that edge and touches the
     # tent only at the apex (at y = 4 the ray is at x = 10.364, the tent ends at 10.1): a vertex tie,
@@ -243,7 +243,7 @@ def test_fov_edge_point_is_covered_and_just_outside_is_not():
     # outside [9.8, 10.2]): segment 2, so p_2, p_3. Rays 0-2 pass left of x = 9.5. In the FOV
     # (x - 8.5441 <= 0.36397 (9 - y)): p_2 1.156 <= 2.548, p_3 1.256 <= 2.184, p_4 1.356 <= 1.820,
     # p_5 1.456 <= 1.456 (on the edge: inside), p_6 1.556 <= 1.820. Covered: p_2 .. p_6.
-    world = make_world()
+    world = make_world(device=device)
     on_edge = (10.0 - 4 * TAN20, 9.0)
     assert covered(world, TENT, on_edge, 2) == [2, 3, 4, 5, 6]
     assert ref_covered(TENT, on_edge, 2) == [2, 3, 4, 5, 6]
@@ -255,11 +255,11 @@ def test_fov_edge_point_is_covered_and_just_outside_is_not():
     assert ref_covered(TENT, outside, 2) == [2, 3, 4]
 
 
-def test_range_limit():
+def test_range_limit(device):
     # Straight down from (10, 15): the apex (10, 5) is at depth 10 = h, on the FOV base (inside). Ray 2
     # starts at rho_2 = (10, 5), the apex itself (s = 0, segments 4 and 5 tie): p_4, p_5, p_6 visible,
     # but p_4 and p_6 (depth 11) are out of range. Covered: p_5.
-    world = make_world()
+    world = make_world(device=device)
     assert covered(world, TENT, (10.0, 15.0), 2) == [5]
     # 1e-6 m higher the apex is beyond the range (and below the ray's origin): nothing.
     assert covered(world, TENT, (10.0, 15.0 + 1e-6), 2) == []
@@ -489,13 +489,13 @@ def test_batch_of_one_equals_batch_of_many(dtype, shapes, data):
 PAPER_SHAPES = [(8.0, 8.0, 2.0), (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0, 1.0)]
 
 
-def test_float32_and_float64_visibility_tables_agree():
+def test_float32_and_float64_visibility_tables_agree(device):
     # SPEC §9 and issue 2: float32 by default, float64 available, the two agree on the spec's cases.
     tables = {}
     for dtype in ("float32", "float64"):
-        world = make_world(dtype)
-        points = world.objects(torch.tensor(PAPER_SHAPES, dtype=world.dtype))["points"]
-        tables[dtype] = world.visibility_table(points)
+        world = make_world(dtype, device)
+        points = world.objects(torch.tensor(PAPER_SHAPES, dtype=world.dtype, device=device))["points"]
+        tables[dtype] = world.visibility_table(points).cpu()
     assert tables["float64"].shape == (4, 100, 5, 11)
     assert torch.equal(tables["float32"], tables["float64"])
 

@@ -108,13 +108,13 @@ def test_grid_moves_follow_the_headings():
     assert not out.collided.any() and not out.blocked.any()
 
 
-def test_collision_is_refused_with_its_penalty():
+def test_collision_is_refused_with_its_penalty(device):
     # Cell 22 (5, 5) is free: the hull's edge p_0 -> p_4 is at y = 4.166 below it. Moving east goes to
     # (7, 5), below the hull edge p_4 -> p_5 (6.828 there): a collision; south-east (7, 3) as well.
     # Camera 4 faces -x from (5, 5): p_0 (2, 0.089) is at 238.6 deg, p_1 (3.86, 0.94) at 254 deg, both
     # outside 185 +- 20, and the other points lie to the right: nothing is covered.
     # Reward = -w1 - w2 = -101; the agent stays.
-    world = make_world()
+    world = make_world(device=device)
     state = start(world, 22, n=2)
     out = step(world, state, act(EAST, 4), act(SOUTH_EAST, 4))
     assert out.collided.tolist() == [True, True]
@@ -137,11 +137,11 @@ def test_collision_is_refused_with_its_penalty():
         (99, [EAST, NORTH_EAST, NORTH, NORTH_WEST, SOUTH_EAST]),  # (19, 19): every move with a +x or +y part
     ],
 )
-def test_blocked_boundary_moves(cell, moves):
+def test_blocked_boundary_moves(cell, moves, device):
     # Leaving the grid is not carried out and costs only the step's -w1 = -1. Camera 2 (down) from
     # (1, 1) looks at x in [1 -+ tan 20] near y = 0, left of p_0 = (2, 0.089); from (19, 19) it sees
     # nothing either (the object is far below the 10 m range).
-    world = make_world()
+    world = make_world(device=device)
     state = start(world, cell, n=len(moves))
     out = step(world, state, *[act(m, 2) for m in moves])
     assert out.blocked.all() and not out.collided.any()
@@ -151,21 +151,21 @@ def test_blocked_boundary_moves(cell, moves):
     assert not stay.blocked.any()
 
 
-def test_continuous_kinematics_is_eq_14():
+def test_continuous_kinematics_is_eq_14(device):
     # x_t = x_(t-1) + 2 (cos, sin)((m - 1) 45 deg), not snapped to cells.
-    world = make_world(kinematics="continuous")
+    world = make_world(kinematics="continuous", device=device)
     state = start(world, 74, n=9)  # (9, 15): every move stays above the object (y >= 13 > 8)
     out = step(world, state, *[act(m, 4) for m in range(9)])
     expected = [(9.0, 15.0)] + [
         (9.0 + 2 * math.cos(math.radians(45 * k)), 15.0 + 2 * math.sin(math.radians(45 * k))) for k in range(8)
     ]
-    np.testing.assert_allclose(out.state.position.numpy(), expected, atol=1e-12)
+    np.testing.assert_allclose(out.state.position.cpu().numpy(), expected, atol=1e-12)
     # (10.414, 16.414) lies in cell (5, 8) = 85; (7.586, 13.586) in (3, 6) = 63.
     assert out.state.cell[NORTH_EAST] == 85 and out.state.cell[SOUTH_WEST] == 63
     assert not out.blocked.any() and not out.collided.any()
     twice = step(world, out.state, *[act(m, 4) for m in range(9)])
     np.testing.assert_allclose(
-        twice.state.position.numpy(), [(2 * x - 9.0, 2 * y - 15.0) for x, y in expected], atol=1e-12
+        twice.state.position.cpu().numpy(), [(2 * x - 9.0, 2 * y - 15.0) for x, y in expected], atol=1e-12
     )
 
 
@@ -189,10 +189,10 @@ def test_continuous_kinematics_blocked_and_collisions():
 
 
 # =========================================================================== SPEC §7 rewards, episodes
-def test_first_time_coverage_is_rewarded_once():
+def test_first_time_coverage_is_rewarded_once(device):
     # (8, 9, 2) from (9, 17) (cell 84): camera index 2 (0 deg, down) covers the peak p_5 = (9, 8)
     # straight below (test_geometry.py): reward -1 + 2 * 1 = 1; the same view again: -1.
-    world = make_world(shapes=[(8.0, 9.0, 2.0)])
+    world = make_world(shapes=[(8.0, 9.0, 2.0)], device=device)
     state = start(world, 84)
     first = step(world, state, act(STAY, 2))
     assert indices(first.state.covered[0]) == [5]
@@ -211,8 +211,8 @@ PLAN_CELLS = [42, 42, 42, 43, 44, 45, 45]
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_episode_terminates_at_full_coverage(dtype):
-    world = make_world(dtype=dtype)
+def test_episode_terminates_at_full_coverage(dtype, device):
+    world = make_world(dtype=dtype, device=device)
     state = start(world, 42)
     for t, (action, n_new, cell) in enumerate(zip(PLAN, PLAN_NEW, PLAN_CELLS, strict=True), start=1):
         out = step(world, state, action)
