@@ -272,14 +272,36 @@ fig.colorbar(image, ax=axes.tolist(), shrink=0.8, label="max over moves of Q (n_
     md(r"""
 ## Why the paper's state aliases coverage situations
 
-The state has no record of *which* points are covered. Arriving in a cell having covered nothing new
-($n_\text{new} = 0$) looks the same whether the left flank or the right flank is already done — yet the
-right action is opposite. The oracle's true action values $Q^*(\text{cell}, \text{mask}, a)$
-(`oracle.optimal_q_values`, undiscounted, in reward units) make this exact: below, the two masks
-"p0–p5 covered" and "p5–p10 covered" in the same cells.
+The state has no record of *which* points are covered. Every arrival in a cell that covers nothing new
+($n_\text{new} = 0$) reads the same entry of the table — at the start with nothing covered, half-way, or
+with one point left — while the true values of those situations are far apart. The oracle's exact action
+values $Q^*(\text{cell}, \text{mask}, a)$ (`oracle.optimal_q_values`, in reward units) show both sides of
+it: the *values* one entry has to stand for, and the *actions* it has to choose between.
 """),
     code(r"""
-qstar = oracle.optimal_q_values(world, shape, gamma=1.0)  # [C, 2**P, A] float64
+gamma = config.settings.gamma
+qstar_g = oracle.optimal_q_values(world, shape, gamma=gamma)  # [C, 2**P, A], the table's discount
+vstar_g = qstar_g.amax(-1)  # [C, M]
+cell = 45
+masks = torch.arange(1, 2 ** 11 - 1)  # every partial coverage
+fig, ax = plt.subplots(figsize=(7, 3.4), layout="constrained")
+ax.hist(vstar_g[cell, masks].numpy(), bins=40, color="tab:blue", alpha=0.8)
+ax.axvline(float(vstar_g[cell, 0]), color="black", ls="--", label="V* with nothing covered")
+ax.axvline(float(Q[0, cell].max()), color="tab:red", lw=2, label="the table's max Q(cell, n_new = 0)")
+ax.set_xlabel(f"true value V*(cell {cell}, mask), γ = {gamma:g}")
+ax.set_ylabel("coverage masks")
+ax.set_title(f"one table entry (cell {cell}, n_new = 0, d̂) stands for all of these situations", fontsize=9)
+ax.legend(fontsize=8);
+"""),
+    md(r"""
+The actions: with p0–p5 covered the agent should work on the right flank, with p5–p10 covered on the left.
+In some cells no single action is optimal for both, so whichever the table picks, one of the two situations
+pays a step there — and since a deterministic policy of this state repeats itself whenever it is back in a
+cell with $n_\text{new} = 0$, such losses add up along an episode (or turn into loops that end at the
+100-step limit).
+"""),
+    code(r"""
+qstar = oracle.optimal_q_values(world, shape, gamma=1.0)  # undiscounted: Q* = -(steps) + 2 (points left)
 left = sum(1 << i for i in range(0, 6))
 right = sum(1 << i for i in range(5, 11))
 v_left, v_right = qstar[:, left].amax(-1), qstar[:, right].amax(-1)
@@ -288,16 +310,12 @@ best_right = qstar[:, right] >= v_right[:, None] - 1e-9
 disjoint = free & ~(best_left & best_right).any(-1)
 print(f"free cells where no single action is optimal for both masks: {int(disjoint.sum())} of {int(free.sum())}")
 greedy = Q[0].argmax(-1)  # the table's action in (cell, n_new = 0): the same for both masks
-# how much each mask's optimal action loses in the other situation; the example maximises the smaller loss
-a_left, a_right = qstar[:, left].argmax(-1), qstar[:, right].argmax(-1)
-cross = torch.minimum(v_right - qstar[:, right].gather(1, a_left[:, None]).squeeze(1),
-                      v_left - qstar[:, left].gather(1, a_right[:, None]).squeeze(1))
-cell = int(torch.where(disjoint, cross, -1.0).argmax())
-shared = (qstar[cell, left] + qstar[cell, right]).argmax()
-print(f"example: cell {cell}; the left mask's optimal action costs {float(cross[cell]):.0f} or more in the right "
-      f"mask's situation and vice versa; the best shared action loses "
-      f"{float(v_left[cell] + v_right[cell] - qstar[cell, left, shared] - qstar[cell, right, shared]):.0f} in total")
-print(f"the table's action there: {render.action_name(world, int(greedy[cell]))}")
+lost = (v_left - qstar[:, left].gather(1, greedy[:, None]).squeeze(1)) + \
+       (v_right - qstar[:, right].gather(1, greedy[:, None]).squeeze(1))
+lost = torch.where(disjoint, lost, -1.0)
+cell = int(lost.argmax())  # the disjoint cell where the table's own choice loses the most
+print(f"example: cell {cell}; the table's action there, {render.action_name(world, int(greedy[cell]))}, loses "
+      f"{float(lost[cell]):.0f} step(s) summed over the two situations")
 """),
     code(r"""
 def mask_scene(ax, mask_bits, title):
@@ -319,8 +337,8 @@ def mask_scene(ax, mask_bits, title):
 fig, axes = plt.subplots(1, 2, figsize=(12, 5.6), layout="constrained")
 mask_scene(axes[0], left, "p0–p5 covered (grey)")
 mask_scene(axes[1], right, "p5–p10 covered (grey)")
-fig.suptitle(f"same paper state (cell {cell}, n_new = 0, d̂): the agent (★) needs opposite actions; "
-             "green: the optimal action's view", fontsize=10);
+fig.suptitle(f"same paper state (cell {cell}, n_new = 0, d̂), two situations: the agent (★) needs different "
+             "actions; green: the optimal action's view", fontsize=10);
 """),
     md(r"""
 ## The learned policy against the optimum
@@ -672,6 +690,11 @@ coverage time and validation success per run (tabular against episodes, DQN agai
 """),
     code(r"""
 display(render.curves_figure(RUNS, window=10))
+"""),
+    code(r"""
+import shutil
+
+shutil.rmtree(tmp)  # the small runs were only for this notebook
 """),
 ]
 
