@@ -148,12 +148,19 @@ def action_name(world: World, action: int) -> str:
 
 
 # --------------------------------------------------------------------------- learning curves (Fig. 5)
-# tag of (reward, coverage time, validation success) per learner, and the x-axis unit
+# per learner: the (tag, title) of the reward, coverage time and validation success panels, and the x unit
 CURVE_TAGS = {
-    "tabular": (("charts/discounted_return", "charts/episodic_length", "eval/success_rate"), "episode"),
-    "dqn": (("charts/episodic_return", "charts/episodic_length", "validation/success_rate"), "frames"),
+    "tabular": (
+        (("charts/discounted_return", "discounted episodic reward"), ("charts/episodic_length", "coverage time"),
+         ("eval/success_rate", "validation success rate")),
+        "episode",
+    ),
+    "dqn": (
+        (("charts/episodic_return", "episodic return"), ("charts/episodic_length", "coverage time"),
+         ("validation/success_rate", "validation success rate")),
+        "frames",
+    ),
 }
-CURVE_LABELS = ("episodic reward", "coverage time (steps)", "validation success rate")
 
 
 def read_scalars(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -181,13 +188,14 @@ def run_learner(scalars: dict) -> str:
     return "tabular" if "charts/discounted_return" in scalars else "dqn"
 
 
-def curves_figure(runs: dict[str, str | Path], window: int = 20) -> Figure:
+def curves_figure(runs: dict[str, str | Path], window: int | None = None) -> Figure:
     """Learning curves of run directories as in the paper's Fig. 5, one row per run.
 
     runs: label -> run directory. Columns: the episodic reward (tabular: the discounted return,
     γ of the run, which the paper plots; DQN: the undiscounted return), the coverage time and the
     validation success rate, each against episodes (tabular) or frames (DQN); the reward and
-    coverage time as logged (light) and as a trailing mean over ``window`` points.
+    coverage time as logged (light) and as a trailing mean over ``window`` points (default: a
+    fiftieth of the series, at least 5).
     """
     from deepcov.plots_training import moving_mean
 
@@ -196,8 +204,8 @@ def curves_figure(runs: dict[str, str | Path], window: int = 20) -> Figure:
     for row, (label, run_dir) in zip(axes, runs.items(), strict=True):
         scalars = read_scalars(run_dir)
         learner = run_learner(scalars)
-        tags, unit = CURVE_TAGS[learner]
-        for ax, tag, name in zip(row, tags, CURVE_LABELS, strict=True):
+        panels, unit = CURVE_TAGS[learner]
+        for ax, (tag, name) in zip(row, panels, strict=True):
             ax.set_title(f"{label}: {name}", fontsize=9)
             ax.set_xlabel(unit)
             ax.grid(alpha=0.3)
@@ -209,8 +217,9 @@ def curves_figure(runs: dict[str, str | Path], window: int = 20) -> Figure:
                 ax.plot(x, y, "o-", ms=3, color="tab:green")
                 ax.set_ylim(-0.02, 1.02)
             else:
+                w = window or max(5, len(y) // 50)
                 ax.plot(x, y, color="tab:blue", alpha=0.3, lw=0.6)
-                ax.plot(x, moving_mean(y, window), color="tab:blue", lw=1.5, label=f"mean of {window} points")
+                ax.plot(x, moving_mean(y, w), color="tab:blue", lw=1.5, label=f"mean of {w} points")
                 ax.legend(fontsize=7)
             ax.set_ylabel(tag, fontsize=7)
     return fig
