@@ -94,7 +94,7 @@ def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tens
 
 
 def summarize(learner: str, episodes: list[dict], optimum: torch.Tensor) -> dict:
-    """One row (see the module docstring for the definitions). optimum: long [n], per case."""
+    """One row (see the module docstring for the definitions). episodes: n >= 1; optimum: long [n], per case."""
     wins = [(r["steps"], int(o)) for r, o in zip(episodes, optimum.tolist(), strict=True) if r["success"]]
     n = len(episodes)
 
@@ -103,7 +103,7 @@ def summarize(learner: str, episodes: list[dict], optimum: torch.Tensor) -> dict
 
     return {
         "learner": learner,
-        "success_rate": len(wins) / n if n else math.nan,
+        "success_rate": len(wins) / n,
         "mean_steps": mean([s for s, _ in wins]),
         "mean_ratio_to_optimal": mean([s / o for s, o in wins]),
         "collisions": sum(r["collisions"] for r in episodes),

@@ -151,6 +151,16 @@ def test_missing_default_checkpoints_are_skipped(tmp_path, monkeypatch, capsys, 
     assert "tabular" in err and "dqn" in err and "skipped" in err
     code, again, _ = _main(capsys, ["compare", "--shapes", "2", "--seed", "3", "--json"])
     assert again == out  # --shapes N --seed S is reproducible
+    code, text, _ = _main(capsys, ["compare", "--cases", str(cases_file)])
+    assert code == 0 and "| greedy |" in text and "| optimal |" in text
+    assert "skipped (no checkpoint): tabular, dqn" in text
+
+
+def test_checkpoints_of_different_worlds_are_refused():
+    base = WorldConfig()
+    assert compare.common_world({"tabular": base.model_copy(update={"shapes": [(8.0, 8.0, 2.0)]}), "dqn": base}) == base
+    with pytest.raises(ValueError, match="different worlds .*max_steps"):
+        compare.common_world({"tabular": base, "dqn": base.model_copy(update={"max_steps": 50})})
 
 
 @pytest.mark.parametrize(
