@@ -81,10 +81,10 @@ def grid_states(
     start = world.reset(shapes=shape_t, start_cell=free.long().argmax()[None])
     cells = torch.arange(c.n_cells, device=world.device)
     mask = torch.as_tensor(covered, dtype=torch.bool, device=world.device).reshape(1, c.n_points)
-    full = lambda v: torch.full((c.n_cells,), v, dtype=torch.long, device=world.device)  # noqa: E731
-    return start.index(torch.zeros(c.n_cells, dtype=torch.long, device=world.device)).replace(
-        position=world.cell_centres, cell=cells, camera=full(camera), covered=mask.expand(c.n_cells, -1).clone(),
-        n_new=full(n_new), t=full(t),
+    ones = torch.ones(c.n_cells, dtype=torch.long, device=world.device)
+    return start.index(cells * 0).replace(
+        position=world.cell_centres, cell=cells, camera=ones * camera, covered=mask.expand(c.n_cells, -1).clone(),
+        n_new=ones * n_new, t=ones * t,
     )
 
 

@@ -625,11 +625,11 @@ from deepcov.plots_training import moving_mean
 
 tmp = Path(tempfile.mkdtemp(prefix="deepcov_curves_"))
 COMMANDS = {
-    "tabular (8, 8, 2)": ["configs/paper_single.yaml", "settings.episodes=400", "settings.eval_every=50",
+    "tabular (8, 8, 2)": ["configs/paper_single.yaml", "settings.episodes=300", "settings.eval_every=50",
                           "settings.checkpoint_every=10000"],
-    "dqn (random objects)": ["configs/dqn_random.yaml", "settings.total_frames=6144", "settings.num_envs=16",
+    "dqn (random objects)": ["configs/dqn_random.yaml", "settings.total_frames=4096", "settings.num_envs=16",
                              "settings.frames_per_batch=128", "settings.init_random_frames=1024",
-                             "settings.eps_frames=4096", "settings.log_every_frames=256",
+                             "settings.eps_frames=3072", "settings.log_every_frames=256",
                              "settings.val_every_frames=1024", "settings.val_cases=16",
                              "settings.checkpoint_every_frames=100000", "settings.figure_every_frames=100000"],
 }
