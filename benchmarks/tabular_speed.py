@@ -4,7 +4,9 @@ Each case runs ``deepcov train CONFIG --run-dir TMP [overrides]`` as a subproces
 the wall time of the whole command (Python start-up, imports, the transition table, training,
 evaluations, TensorBoard, checkpoints and figures), the training time the learner measured
 (``train_seconds`` in the final checkpoint: the loop with its evaluations and logging), and
-episodes and environment steps per second of that training time.
+episodes and environment steps per second of that training time; ``loop_env_steps_per_s``
+leaves out the transition table, the evaluations, TensorBoard and the checkpoints (the
+checkpoint's ``timing``).
 
     .venv/bin/python benchmarks/tabular_speed.py [--cases single,random,...] [--device cpu|cuda] [--json]
 
@@ -48,7 +50,8 @@ def run_case(name: str, device: str) -> dict:
         wall = time.perf_counter() - start
         final = torch.load(run_dir / "checkpoint.pt", map_location="cpu", weights_only=False)
         size = (run_dir / "checkpoint.pt").stat().st_size
-    seconds = final["train_seconds"]
+    seconds, timing = final["train_seconds"], final["timing"]
+    loop = seconds - timing["table_s"] - timing["eval_s"] - timing["log_s"] - timing["checkpoint_s"]
     return {
         "case": name,
         "command": " ".join(["deepcov", "train", config, "--run-dir", "DIR", "--device", device, *overrides]),
@@ -58,6 +61,10 @@ def run_case(name: str, device: str) -> dict:
         "env_steps": final["env_steps"],
         "episodes_per_s": round(final["episode"] / seconds, 1),
         "env_steps_per_s": round(final["env_steps"] / seconds),
+        "table_s": round(timing["table_s"], 2),
+        "eval_s": round(timing["eval_s"], 2),
+        "log_s": round(timing["log_s"] + timing["checkpoint_s"], 2),
+        "loop_env_steps_per_s": round(final["env_steps"] / max(loop, 1e-9)),
         "checkpoint_bytes": size,
     }
 
@@ -76,11 +83,12 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps({"device": args.device, "results": rows}, indent=1))
     else:
-        print(f"{'case':18s} {'wall s':>8s} {'train s':>8s} {'episodes':>9s} {'env steps':>10s} {'ep/s':>8s} "
-              f"{'steps/s':>9s} {'ckpt kB':>8s}")
+        print(f"{'case':18s} {'wall s':>7s} {'train s':>7s} {'table s':>7s} {'eval s':>7s} {'log s':>6s} "
+              f"{'episodes':>8s} {'env steps':>9s} {'ep/s':>7s} {'steps/s':>8s} {'loop steps/s':>12s} {'ckpt kB':>7s}")
         for r in rows:
-            print(f"{r['case']:18s} {r['wall_s']:8.1f} {r['train_s']:8.1f} {r['episodes']:9d} {r['env_steps']:10d} "
-                  f"{r['episodes_per_s']:8.1f} {r['env_steps_per_s']:9d} {r['checkpoint_bytes'] / 1e3:8.0f}")
+            print(f"{r['case']:18s} {r['wall_s']:7.1f} {r['train_s']:7.1f} {r['table_s']:7.1f} {r['eval_s']:7.1f} "
+                  f"{r['log_s']:6.1f} {r['episodes']:8d} {r['env_steps']:9d} {r['episodes_per_s']:7.0f} "
+                  f"{r['env_steps_per_s']:8d} {r['loop_env_steps_per_s']:12d} {r['checkpoint_bytes'] / 1e3:7.0f}")
     return 0
 
 

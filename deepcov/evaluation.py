@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import math
 from pathlib import Path
 
 import torch
@@ -117,16 +116,19 @@ def run_episodes(world: World, policy, shapes: torch.Tensor, start_cells: torch.
 
 
 def summarize(results: list[dict]) -> dict:
-    """Success rate, mean steps (all episodes and successful ones), mean collisions and covered points."""
+    """Success rate, mean steps (all episodes and successful ones), mean collisions and covered points.
+
+    A mean over no episodes is None (JSON null).
+    """
     n = len(results)
     wins = [r["steps"] for r in results if r["success"]]
 
     def mean(values):
-        return sum(values) / len(values) if values else math.nan
+        return sum(values) / len(values) if values else None
 
     return {
         "episodes": n,
-        "success_rate": len(wins) / n if n else math.nan,
+        "success_rate": len(wins) / n if n else None,
         "mean_steps": mean([r["steps"] for r in results]),
         "mean_steps_success": mean(wins),
         "mean_collisions": mean([r["collisions"] for r in results]),

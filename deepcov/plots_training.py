@@ -23,15 +23,19 @@ def moving_mean(values: np.ndarray, window: int) -> np.ndarray:
     return (c[i] - c[lo]) / (i - lo)
 
 
-def plateau_episode(values: np.ndarray, window: int = 200, tolerance: float = 0.05) -> int:
-    """First episode after which the ``window`` moving mean stays within ``tolerance`` (relative
-    to the final moving mean's magnitude, at least 1 unit) of the final moving mean."""
-    m = moving_mean(values, window)
-    if m.size == 0:
+def plateau_episode(values: np.ndarray, window: int = 200, tolerance: float = 0.1) -> int:
+    """First episode whose trailing ``window`` mean is within ``tolerance`` of the final level.
+
+    The final level is the mean of the last fifth of the episodes; the band is ``tolerance``
+    times its magnitude, at least 1 unit (1 step, 1 reward). Returns the episode number (1-based).
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
         return 0
-    band = max(abs(m[-1]) * tolerance, 1.0)
-    outside = np.nonzero(np.abs(m - m[-1]) > band)[0]
-    return int(outside[-1] + 1) if outside.size else 0
+    final = values[-max(1, values.size // 5) :].mean()
+    m = moving_mean(values, window)
+    inside = np.nonzero(np.abs(m - final) <= max(abs(final) * tolerance, 1.0))[0]
+    return int(inside[0] + 1) if inside.size else values.size
 
 
 def _curve(ax, values, window, label, color):

@@ -70,7 +70,8 @@ def run(args) -> int:
     for (a, b, c), cell, r in zip(shapes.tolist(), cells.tolist(), results, strict=True):
         print(f"({a:g}, {b:g}, {c:g}) start {cell:3d}: steps {r['steps']:3d}  success {str(r['success']):5s}  "
               f"collisions {r['collisions']}  covered {r['covered']}")
+    won = summary["mean_steps_success"]
     print(f"{summary['episodes']} episodes: success rate {summary['success_rate']:.3f}, mean steps "
-          f"{summary['mean_steps']:.2f} (successful: {summary['mean_steps_success']:.2f}), mean collisions "
+          f"{summary['mean_steps']:.2f} (successful: {'-' if won is None else f'{won:.2f}'}), mean collisions "
           f"{summary['mean_collisions']:.2f}")
     return 0

@@ -279,6 +279,7 @@ class Trainer:
         self.batch: dict | None = None  # in-flight batched state between checkpoints
         self.log = EpisodeLog(self.s.log_every)
         self.evals: list[dict] = []
+        self.timing = dict(table_s=0.0, eval_s=0.0, log_s=0.0, checkpoint_s=0.0)  # this session's seconds
         self.fixed_shapes = (
             torch.tensor(config.world.shapes, dtype=torch.float64) if config.world.shapes is not None else None
         )
@@ -345,7 +346,9 @@ class Trainer:
 
     def _run_table(self, hooks: Hooks) -> None:
         """Sequential Q-learning on the tabulated dynamics (one Python step per env step)."""
+        clock = time.perf_counter()
         table = TransitionTable(self.world)
+        self.timing["table_s"] += time.perf_counter() - clock
         s, w = self.s, self.config.world
         a_count, max_steps = w.n_actions, w.max_steps
         next_x = memoryview(table.next_x.numpy())
@@ -454,8 +457,11 @@ class Hooks:
         if _crossed(prev, now, self.s.eval_every) or now >= self.s.episodes:
             self.interval(t)
         if _crossed(prev, now, self.s.checkpoint_every) and now < self.s.episodes:
+            clock = time.perf_counter()
             t.log.write(self.writer, now)
+            self.writer.flush()  # what the checkpoint says was logged is on disk
             atomic_save(t.checkpoint(), self.run.periodic_checkpoint(now))
+            t.timing["checkpoint_s"] += time.perf_counter() - clock
 
     def interval(self, t: Trainer) -> None:
         """Rates since the last interval and a greedy evaluation on the validation set."""
@@ -464,13 +470,17 @@ class Hooks:
         self.writer.add_scalar("charts/SPS", (t.env_steps - self.clock_steps) / elapsed, t.episode)
         self.writer.add_scalar("charts/episodes_per_s", (t.episode - self.clock_episode) / elapsed, t.episode)
         if self.s.eval_every:
+            clock = time.perf_counter()
             summary = t.evaluate()
+            t.timing["eval_s"] += time.perf_counter() - clock
             t.evals.append(dict(episode=t.episode, **summary))
             for k in ("success_rate", "mean_steps", "mean_collisions", "mean_covered"):
                 self.writer.add_scalar(f"eval/{k}", summary[k], t.episode)
             self.bar.set_postfix(eps=f"{t.epsilon:.3f}", val_success=f"{summary['success_rate']:.2f}",
                                  val_steps=f"{summary['mean_steps']:.1f}")
+        clock = time.perf_counter()
         t.log.write(self.writer, t.episode)
+        t.timing["log_s"] += time.perf_counter() - clock
         self.clock, self.clock_steps, self.clock_episode = time.perf_counter(), t.env_steps, t.episode
 
     def close(self) -> None:
@@ -577,30 +587,38 @@ def train(config: RunConfig, run: RunDir, resume: bool, device: str) -> None:
     check_run(config)
     torch.set_num_threads(config.settings.threads)
     if config.settings.mode == "sequential" and TransitionTable.fits(config.world):
-        device = "cpu"  # the tabulated sequential loop runs in Python on host memory
+        if device != "cpu":
+            tqdm.write("sequential mode on tabulated dynamics runs on the CPU (a Python loop over host memory)")
+        device = "cpu"
     trainer = Trainer(config, device)
     latest = run.latest_checkpoint() if resume else None
     if latest is not None:
         trainer.load_training_state(_training_part(load_checkpoint(latest)))
-    writer = SummaryWriter(log_dir=str(run.root), purge_step=trainer.episode + 1 if latest else None)
-    if latest is None:
-        writer.add_text("hyperparameters", hparams_markdown(config))
-    hooks = Hooks(trainer, run, writer)
-    started, steps0 = time.perf_counter(), trainer.env_steps
+    # A resumed run drops the events an interrupted one logged after its last checkpoint.
+    writer = SummaryWriter(log_dir=str(run.root), purge_step=trainer.episode + 1 if resume else None)
     try:
-        trainer.run(hooks)
+        if latest is None:
+            writer.add_text("hyperparameters", hparams_markdown(config))
+        hooks = Hooks(trainer, run, writer)
+        started, steps0 = time.perf_counter(), trainer.env_steps
+        try:
+            trainer.run(hooks)
+        finally:
+            hooks.close()
+        seconds = time.perf_counter() - started
+        episodes = trainer.log.arrays(config.settings.episodes)
+        np.savez_compressed(run.root / "episodes.npz", **episodes)
+        timing = dict(train_s=seconds, **trainer.timing)
+        atomic_save(trainer.checkpoint(final=True, train_seconds=seconds, timing=timing), run.final_checkpoint)
+        plot_training(episodes, run.root, random_objects=config.world.shapes is None, gamma=config.settings.gamma)
+        rate = (trainer.env_steps - steps0) / max(seconds, 1e-9)
+        writer.add_text("timing", f"{seconds:.1f} s, {rate:.0f} env steps/s")
     finally:
-        hooks.close()
-    seconds = time.perf_counter() - started
-    episodes = trainer.log.arrays(config.settings.episodes)
-    np.savez_compressed(run.root / "episodes.npz", **episodes)
-    atomic_save(trainer.checkpoint(final=True, train_seconds=seconds), run.final_checkpoint)
-    plot_training(episodes, run.root, random_objects=config.world.shapes is None, gamma=config.settings.gamma)
-    writer.add_text("timing", f"{seconds:.1f} s, {(trainer.env_steps - steps0) / max(seconds, 1e-9):.0f} env steps/s")
-    writer.close()
+        writer.close()
     last = trainer.evals[-1] if trainer.evals else {}
     tqdm.write(
-        f"trained {trainer.episode} episodes, {trainer.env_steps} env steps in {seconds:.1f} s; "
+        f"trained {trainer.episode} episodes, {trainer.env_steps} env steps in {seconds:.1f} s "
+        f"({rate:.0f} env steps/s); "
         + (f"validation success {last['success_rate']:.3f}, mean steps {last['mean_steps']:.2f}; " if last else "")
         + f"final checkpoint {run.final_checkpoint}"
     )
