@@ -46,12 +46,19 @@ def _sync(device: torch.device) -> None:
 
 
 def world_steps_per_second(
-    world: World, batch_size: int, steps: int, warmup: int, seed: int = 0, progress: Callable[[int], None] | None = None
+    world: World,
+    batch_size: int,
+    steps: int,
+    warmup: int,
+    seed: int = 0,
+    progress: Callable[[int], None] | None = None,
+    resets: bool = True,
 ) -> float:
     """Environment steps per second of ``world`` at ``batch_size`` over ``steps`` timed steps.
 
-    Random actions [B] from a seeded generator; every step is followed by a masked reset of
-    the finished environments. ``warmup`` untimed steps come first.
+    Random actions [B] from a seeded generator; with ``resets`` every step is followed by a
+    masked reset of the finished environments (without, finished environments keep stepping,
+    which times ``World.step`` alone). ``warmup`` untimed steps come first.
     """
     gen = torch.Generator(device=world.device).manual_seed(seed)
     n_actions = world.config.n_actions
@@ -62,7 +69,7 @@ def world_steps_per_second(
     def advance(state):
         action = torch.randint(n_actions, (batch_size,), generator=gen, device=world.device)
         st = world.step(state, action)
-        return world.reset(st.state, st.done)
+        return world.reset(st.state, st.done) if resets else st.state
 
     for _ in range(warmup):
         state = advance(state)
@@ -94,7 +101,8 @@ def run_bench(
     """Run the benchmark; returns the JSON report of ``deepcov bench``.
 
     Keys: ``env_steps_per_s`` {batch size (str): steps/s} for random shapes (for the fixed
-    object when ``fixed_only``), ``fixed_env_steps_per_s`` (same form), ``numpy_env_steps_per_s``
+    object when ``fixed_only``), ``fixed_env_steps_per_s`` (same form),
+    ``fixed_step_only_env_steps_per_s`` (the fixed object's ``World.step`` alone, no resets), ``numpy_env_steps_per_s``
     (one number: the reference does not batch), ``speedup_vs_numpy`` {batch size: random-shape
     torch / numpy}, ``steps`` {batch size: timed steps} (``steps``, or ``default_steps``), and
     ``objects``, ``device``, ``threads``, ``torch``, ``numpy_steps``.
@@ -103,11 +111,16 @@ def run_bench(
     dev = torch.device(device)
     plan = {b: steps or default_steps(b) for b in batch_sizes}  # timed steps per batch size
 
-    def rates(world):
-        return {str(b): world_steps_per_second(world, b, n, max(2, n // 10), seed, progress) for b, n in plan.items()}
+    def rates(world, resets=True):
+        return {
+            str(b): world_steps_per_second(world, b, n, max(2, n // 10), seed, progress, resets)
+            for b, n in plan.items()
+        }
 
-    fixed = rates(World(WorldConfig(shapes=[FIXED_SHAPE]), device=dev, seed=seed))
-    report = {"objects": "fixed" if fixed_only else "random"}
+    fixed_world = World(WorldConfig(shapes=[FIXED_SHAPE]), device=dev, seed=seed)
+    fixed = rates(fixed_world)
+    step_only = rates(fixed_world, resets=False)
+    report = {"objects": "fixed" if fixed_only else "random", "fixed_step_only_env_steps_per_s": step_only}
     if fixed_only:
         report.update(env_steps_per_s=fixed, fixed_env_steps_per_s=fixed)
     else:
@@ -135,7 +148,7 @@ def run_bench(
 
 def total_progress(batch_sizes: list[int], steps: int | None, numpy_steps: int, fixed_only: bool) -> int:
     """The number of ``progress`` units ``run_bench`` reports, for a progress bar's total."""
-    loops = 1 if fixed_only else 2
+    loops = 2 if fixed_only else 3
     timed = sum(steps or default_steps(b) for b in batch_sizes)
     return loops * timed + (0 if fixed_only else numpy_steps // 256 * 256)
 
@@ -144,17 +157,19 @@ def format_table(report: dict) -> str:
     """The report as a plain-text table (batch size, random and fixed steps/s, ratio to numpy)."""
     lines = [f"device {report['device']}, {report['threads']} threads, torch {report['torch']}"]
     fixed_only = report["objects"] == "fixed"
-    head = f"{'batch':>7}  {'fixed (8,8,2) steps/s':>22}"
+    fixed_cols = f"{'fixed (8,8,2) steps/s':>22}  {'fixed, step only':>17}"
+    head = f"{'batch':>7}  {fixed_cols}"
     if not fixed_only:
-        head = f"{'batch':>7}  {'random steps/s':>15}  {'fixed (8,8,2) steps/s':>22}  {'x numpy':>8}"
+        head = f"{'batch':>7}  {'random steps/s':>15}  {fixed_cols}  {'x numpy':>8}"
     lines.append(head)
     for b, fixed in report["fixed_env_steps_per_s"].items():
+        fixed_cols = f"{fixed:>22,.0f}  {report['fixed_step_only_env_steps_per_s'][b]:>17,.0f}"
         if fixed_only:
-            lines.append(f"{b:>7}  {fixed:>22,.0f}")
+            lines.append(f"{b:>7}  {fixed_cols}")
             continue
         ratio = report["speedup_vs_numpy"][b]
         ratio = f"{ratio:>8.1f}" if ratio is not None else f"{'n/a':>8}"
-        lines.append(f"{b:>7}  {report['env_steps_per_s'][b]:>15,.0f}  {fixed:>22,.0f}  {ratio}")
+        lines.append(f"{b:>7}  {report['env_steps_per_s'][b]:>15,.0f}  {fixed_cols}  {ratio}")
     if not fixed_only:
         rate = report["numpy_env_steps_per_s"]
         lines.append(

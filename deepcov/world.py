@@ -285,12 +285,13 @@ class World:
         action = action.to(device=self.device, dtype=torch.long).reshape(-1)
         move, camera = action // c.n_cameras, action % c.n_cameras
         if c.kinematics == "grid":
+            # index_select, not advanced indexing: several times faster on a CPU.
             cell_move = state.cell * N_MOVES + move
-            blocked = self.move_blocked.view(-1)[cell_move]
-            dest = self.move_dest.view(-1)[cell_move]
+            blocked = self.move_blocked.view(-1).index_select(0, cell_move)
+            dest = self.move_dest.view(-1).index_select(0, cell_move)
             collided = ~state.free.gather(1, dest[:, None]).squeeze(1)
             cell = torch.where(collided, state.cell, dest)
-            position = self.cell_centres[cell]
+            position = self.cell_centres.index_select(0, cell)
         else:  # SPEC §4 option: eq. 14 exactly
             dest = state.position + self.move_steps[move]
             blocked = ((dest < 0) | (dest > c.workspace)).any(-1)
@@ -301,10 +302,11 @@ class World:
         seen = self._seen(state, position, cell, camera)
         newly = seen & ~state.covered
         covered = state.covered | seen
-        n_new = newly.sum(-1)
-        reward = -c.w1 - c.w2 * collided.to(self.dtype) + c.w3 * n_new.to(self.dtype)
+        # Reductions over P as uint8 views of the bool masks: faster than bool reductions.
+        n_new = newly.view(torch.uint8).sum(-1)
+        reward = c.w3 * n_new.to(self.dtype) - c.w2 * collided.to(self.dtype) - c.w1
         t = state.t + 1
-        terminated = (covered >= state.targets).all(-1)  # every target covered
+        terminated = (covered >= state.targets).view(torch.uint8).amin(-1).bool()  # every target covered
         truncated = (t >= c.max_steps) & ~terminated
         new = state.replace(position=position, cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
         return Step(new, reward, terminated, truncated, collided, blocked & (move > 0))
@@ -312,7 +314,7 @@ class World:
     def _seen(self, state: State, position: torch.Tensor, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
         if self.fixed and self.config.kinematics == "grid":  # SPEC §7: a lookup in the cached table
             cells, cams = self.config.n_cells, self.config.n_cameras
-            return self.fixed_table_flat[(state.object_id * cells + cell) * cams + camera]
+            return self.fixed_table_flat.index_select(0, (state.object_id * cells + cell) * cams + camera)
         return self.trace(state.points, position, camera)
 
     def cell_of(self, position: torch.Tensor) -> torch.Tensor:

@@ -193,7 +193,7 @@ def test_bench_json_keys(capsys):
     code, stdout, _ = _run_main(capsys, args)
     assert code == 0
     d = json.loads(stdout)
-    for key in ("env_steps_per_s", "fixed_env_steps_per_s", "speedup_vs_numpy"):
+    for key in ("env_steps_per_s", "fixed_env_steps_per_s", "fixed_step_only_env_steps_per_s", "speedup_vs_numpy"):
         assert set(d[key]) == {"1", "8"} and all(v > 0 for v in d[key].values())
     assert d["numpy_env_steps_per_s"] > 0
     assert d["speedup_vs_numpy"]["8"] == pytest.approx(d["env_steps_per_s"]["8"] / d["numpy_env_steps_per_s"])
