@@ -187,16 +187,19 @@ def visible_local(
     # Points with the first one repeated at the end: segment k joins columns k and k+1.
     qx = torch.cat([lx, lx[:, :1]], dim=1)[:, None, :]  # [B, 1, P+1]
     qy = torch.cat([ly, ly[:, :1]], dim=1)[:, None, :]
-    side = -(range_m * qx + x * qy)  # [B, R, P+1]
-    along = (x * qx - range_m * qy) / (x * x + range_m * range_m)
+    side = torch.addcmul((-range_m) * qx, x, qy, value=-1.0)  # [B, R, P+1]
+    # u |d_i|^2 = x_i q_x - h q_y: the scale |d_i|^2 > 0 is moved onto the thresholds instead.
+    along = torch.addcmul((-range_m) * qy, x, qx)
+    scale = x * x + range_m * range_m  # [1, R, 1]
+    tol_u, top_u = tol * scale, (1 + tol) * scale
     det = side[..., :-1] - side[..., 1:]  # [B, R, S]
     r = side[..., :-1] / det  # inf or nan where det == 0: the range tests below then fail
     u = torch.lerp(along[..., :-1], along[..., 1:], r)
-    miss = (det.abs() <= tol) | (r.clamp(-tol, 1 + tol) != r) | (u.clamp(-tol, 1 + tol) != u)
+    miss = (det.abs() <= tol) | (r.clamp(-tol, 1 + tol) != r) | (torch.clamp(u, -tol_u, top_u) != u)
     u = u.masked_fill_(miss, math.inf)
     nearest = u.amin(dim=2, keepdim=True)  # [B, R, 1]
     nearest = nearest.masked_fill_(nearest == math.inf, -math.inf)  # a ray that hits nothing sees nothing
-    seen_segment = (u <= nearest + tol).any(dim=1)  # [B, S]
+    seen_segment = (u <= nearest + tol_u).any(dim=1)  # [B, S]
     return seen_segment | seen_segment.roll(1, dims=1)  # point k ends segments k-1 and k
 
 
