@@ -88,8 +88,8 @@ def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tenso
     own[torch.arange(i.shape[0], device=points.device), i] = True
     own[torch.arange(i.shape[0], device=points.device), j] = True
     side = side.masked_fill(own, 0.0)
-    all_right = (side <= tol).all(-1)  # outward normal is n
-    all_left = (side >= -tol).all(-1)  # outward normal is -n
+    all_right = side.amax(-1) <= tol  # outward normal is n (a float reduction beats a bool one)
+    all_left = side.amin(-1) >= -tol  # outward normal is -n
     sign = torch.where(all_right, 1.0, -1.0).to(points.dtype)
     is_edge = all_right | all_left
     normals = torch.where(is_edge[..., None], n * sign[..., None], torch.zeros_like(n))
@@ -109,7 +109,7 @@ def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tenso
     """
     flat = position.reshape(position.shape[0], -1, 2)  # [B, M, 2]
     dots = torch.bmm(flat, normals.transpose(1, 2))  # [B, M, H]
-    inside = (dots <= (offsets + tol)[:, None, :]).all(-1)
+    inside = (dots - offsets[:, None, :]).amax(-1) <= tol
     return inside.reshape(position.shape[:-1])
 
 

@@ -257,7 +257,9 @@ class World:
         free = obj["free"]
         if start_cell is None:
             # SPEC §4: uniform among free cells (an object covering every cell cannot be drawn).
-            cell = torch.multinomial(free.to(self.dtype), 1, generator=self.generator).squeeze(1)
+            # The argmax of iid uniforms over the free cells is uniform among them.
+            u = torch.rand(free.shape, generator=self.generator, dtype=self.dtype, device=self.device)
+            cell = u.masked_fill_(~free, -1.0).argmax(-1)
         else:
             cell = torch.as_tensor(start_cell, dtype=torch.long, device=self.device).reshape(n)
             if not bool(free.gather(1, cell[:, None]).all()):
