@@ -95,6 +95,7 @@ def run_bench(
     numpy_steps: int = 3000,
     numpy_envs: int = 64,
     fixed_only: bool = False,
+    compile: bool = False,
     seed: int = 0,
     progress: Callable[[int], None] | None = None,
 ) -> dict:
@@ -106,7 +107,8 @@ def run_bench(
     (one number: the reference does not batch), ``speedup_vs_numpy`` {batch size: random-shape
     torch / numpy}, ``steps`` {batch size: timed steps} (``steps``, or ``default_steps``), and
     ``objects``, ``device``, ``threads``, ``torch``, ``numpy_steps``.
-    With ``fixed_only`` the random-shape loop and the numpy reference are skipped.
+    With ``fixed_only`` the random-shape loop and the numpy reference are skipped; ``compile``
+    builds the worlds with a ``torch.compile``d tracer (reported as ``compiled``).
     """
     dev = torch.device(device)
     plan = {b: steps or default_steps(b) for b in batch_sizes}  # timed steps per batch size
@@ -124,7 +126,7 @@ def run_bench(
     if fixed_only:
         report.update(env_steps_per_s=fixed, fixed_env_steps_per_s=fixed)
     else:
-        rand = rates(World(WorldConfig(), device=dev, seed=seed))
+        rand = rates(World(WorldConfig(), device=dev, seed=seed, compile=compile))
         reference = load_numpy_reference()
         numpy_rate = None
         if reference is not None and numpy_steps > 0:
@@ -138,6 +140,7 @@ def run_bench(
     name = torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu"
     report.update(
         device=name,
+        compiled=compile,
         threads=torch.get_num_threads(),
         torch=torch.__version__,
         steps={str(b): n for b, n in plan.items()},
@@ -155,7 +158,8 @@ def total_progress(batch_sizes: list[int], steps: int | None, numpy_steps: int, 
 
 def format_table(report: dict) -> str:
     """The report as a plain-text table (batch size, random and fixed steps/s, ratio to numpy)."""
-    lines = [f"device {report['device']}, {report['threads']} threads, torch {report['torch']}"]
+    compiled = ", compiled tracer" if report["compiled"] else ""
+    lines = [f"device {report['device']}, {report['threads']} threads, torch {report['torch']}{compiled}"]
     fixed_only = report["objects"] == "fixed"
     fixed_cols = f"{'fixed (8,8,2) steps/s':>22}  {'fixed, step only':>17}"
     head = f"{'batch':>7}  {fixed_cols}"

@@ -91,8 +91,17 @@ class World:
     world's generator, which draws objects and start cells.
     """
 
-    def __init__(self, config: WorldConfig | None = None, device: str | torch.device = "cpu", seed: int | None = None):
+    def __init__(
+        self,
+        config: WorldConfig | None = None,
+        device: str | torch.device = "cpu",
+        seed: int | None = None,
+        compile: bool = False,
+    ):
         self.config = config = config or WorldConfig()
+        # torch.compile fuses the tracer of full TRACE_CHUNK chunks (about 2x on a CPU; the
+        # first call compiles for 10-30 s); partial chunks and small batches stay eager.
+        self._trace_chunk = torch.compile(geometry.covered_points, dynamic=False) if compile else None
         self.device = torch.device(device)
         self.dtype = getattr(torch, config.dtype)
         self.generator = torch.Generator(device=self.device)
@@ -189,19 +198,18 @@ class World:
         """Points covered from one view per entry. points [B, P, 2], position [B, 2], camera [B] -> bool [B, P]."""
         c = self.config
         theta = self.camera_theta[camera]
+        args = (c.fov_deg, c.range_m, self.ray_offsets)
         n = points.shape[0]
-        if n <= TRACE_CHUNK:
-            return geometry.covered_points(points, position, theta, c.fov_deg, c.range_m, self.ray_offsets)
+        if n < TRACE_CHUNK:
+            return geometry.covered_points(points, position, theta, *args)
         # Chunks keep the [chunk, R, P] temporaries in cache: about 1.5x faster on a CPU.
-        return torch.cat(
-            [
-                geometry.covered_points(
-                    points[i : i + TRACE_CHUNK], position[i : i + TRACE_CHUNK], theta[i : i + TRACE_CHUNK],
-                    c.fov_deg, c.range_m, self.ray_offsets,
-                )
-                for i in range(0, n, TRACE_CHUNK)
-            ]
-        )
+        parts = []
+        for i in range(0, n, TRACE_CHUNK):
+            view = (points[i : i + TRACE_CHUNK], position[i : i + TRACE_CHUNK], theta[i : i + TRACE_CHUNK])
+            full = view[0].shape[0] == TRACE_CHUNK
+            trace = self._trace_chunk if full and self._trace_chunk is not None else geometry.covered_points
+            parts.append(trace(*view, *args))
+        return torch.cat(parts)
 
     # ------------------------------------------------------------------ reset
     def reset(

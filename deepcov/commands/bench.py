@@ -54,6 +54,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--numpy-steps", type=_integer(0), default=3000, help="environment steps of the numpy reference")
     p.add_argument("--threads", type=_integer(1), default=None, help="torch CPU threads (default: torch's)")
     p.add_argument("--fixed", action="store_true", help="time only the fixed-object table stepping")
+    p.add_argument(
+        "--compile", action="store_true", help="torch.compile the tracer (about 2x on a CPU; compiles 10-30 s first)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=run)
@@ -74,6 +77,7 @@ def run(args) -> int:
             steps=args.steps,
             numpy_steps=args.numpy_steps,
             fixed_only=args.fixed,
+            compile=args.compile,
             seed=args.seed,
             progress=bar.update,
         )
