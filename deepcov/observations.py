@@ -101,6 +101,30 @@ class Rich:
             parts.append(both.sum(-1).amax(dim=(3, 4)).reshape(b, -1).to(dt) / p)
         return torch.cat(parts, dim=-1)
 
+    def layout(self, world: World) -> tuple[torch.Tensor, torch.Tensor]:
+        """Where the state-wide and the per-action features sit in the observation.
+
+        Returns global indices [G] (plain part, relative points, centroid, time, what is left)
+        and, for every action a = move * K + camera, the indices of its own features [A, F]
+        (its gain, its move's per-point gain, collision, blocked, nearest and in-range entries,
+        and with ``depth=2`` its two-step gain), so a network can share weights across actions.
+        """
+        c = world.config
+        p, k, a, m = c.n_points, c.n_cameras, c.n_actions, N_MOVES
+        plain = world.observation_size
+        rel_end = plain + 2 * p + 3
+        gain, per_move = rel_end, rel_end + a
+        flags = per_move + m * p  # collided, blocked, nearest, in_range: 9 each
+        tail = flags + 4 * m  # t, left
+        glob = torch.cat([torch.arange(rel_end), torch.tensor([tail, tail + 1])])
+        act = torch.arange(a)
+        move = act // k
+        cols = [gain + act[:, None], per_move + move[:, None] * p + torch.arange(p)]
+        cols += [flags + i * m + move[:, None] for i in range(4)]
+        if self.depth > 1:
+            cols.append(tail + 2 + act[:, None])
+        return glob, torch.cat(cols, 1)
+
     def _grid_views(self, world: World, state: State):
         """Views of each move's destination [B, 9, K, P] (and, depth 2, of each second move [B, 9, 9, K, P]);
         collided, blocked [B, 9]; destination positions [B, 9, 2]. SPEC §3-§4 grid rules."""
@@ -127,7 +151,8 @@ class Rich:
         flat = torch.unique((rows[:, None] * n_cells + cells)[need])
         env, cell = flat // n_cells, flat % n_cells
         cams = torch.arange(k, device=world.device).repeat(env.numel())
-        seen = world.trace(state.points[env].repeat_interleave(k, 0), world.cell_centres[cell].repeat_interleave(k, 0), cams)
+        points = state.points[env].repeat_interleave(k, 0)
+        seen = world.trace(points, world.cell_centres[cell].repeat_interleave(k, 0), cams)
         self._table[env, cell] = seen.reshape(env.numel(), k, -1)
         self._known[env, cell] = True
 
@@ -149,7 +174,7 @@ class Rich:
 
 
 def _grid_moves(world: World, free: torch.Tensor, cell: torch.Tensor):
-    """Grid kinematics of every move from ``cell`` [n] (SPEC §3-§4): collided [n, 9] and the cell where it ends [n, 9]."""
+    """Grid kinematics of every move from ``cell`` [n] (SPEC §3-§4): collided [n, 9], the cell where it ends [n, 9]."""
     dest = world.move_dest[cell]  # off the grid: the own cell
     collided = ~free.gather(1, dest)
     return collided, torch.where(collided, cell[:, None], dest)

@@ -84,11 +84,11 @@ def test_same_seed_same_run(tmp_path):
 def test_resume_continues_from_latest_checkpoint(trained, tmp_path):
     run = RunDir(tmp_path / "run")
     config = tiny(total_frames=2048)
-    dqn.train(tiny(total_frames=1024), run)  # a run cut short: its periodic checkpoint at 1024 frames...
+    dqn.train(tiny(total_frames=1536), run)  # stands for a run cut short: its periodic checkpoint at 1024...
     latest = load_checkpoint(run.latest_checkpoint())
     assert latest["frames"] == 1024 and "buffer" in latest
     run.final_checkpoint.unlink()
-    dqn.train(config, run, resume=True)  # ...resumed up to 2048
+    dqn.train(config, run, resume=True)  # ...resumed from there up to 2048
     final = load_checkpoint(run.final_checkpoint)
     assert final["frames"] == 2048
     assert final["egreedy"]["eps"] < latest["egreedy"]["eps"]
@@ -109,6 +109,7 @@ def test_prioritized_replay_is_refused_in_one_line(tmp_path):
         ("settings.gamma=1.5", "gamma"),
         ("settings.no_such_key=1", "no_such_key"),
         ("settings.eps_end=2", "eps_end"),
+        ("settings.observation=plain", "action_in needs per-action features"),
     ],
 )
 def test_config_errors_are_one_line(tmp_path, override, message):

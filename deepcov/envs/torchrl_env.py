@@ -45,7 +45,9 @@ class CoverageTorchRLEnv(EnvBase):
         self.action_spec = Categorical(world.config.n_actions, shape=(n,), device=self.device)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=dt, device=self.device)
         flag = Categorical(2, shape=(n, 1), dtype=torch.bool, device=self.device)
-        self.done_spec = Composite(done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=(n,), device=self.device)
+        self.done_spec = Composite(
+            done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=(n,), device=self.device
+        )
 
     def _observation(self) -> TensorDict:
         return TensorDict(

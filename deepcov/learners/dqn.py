@@ -30,7 +30,6 @@ from tqdm import tqdm
 
 from deepcov.config import RunConfig, Strict, register_learner
 from deepcov.learners import dqn_utils as U
-from deepcov.observations import observation_size
 from deepcov.runs import CHECKPOINT_FORMAT, RunDir, atomic_save, hparams_markdown, load_checkpoint
 from deepcov.world import World
 
@@ -40,12 +39,17 @@ class DQNSettings(Strict):
     """Every hyper-parameter of the DQN; grouped as env, collector, buffer, optim, loss, logger."""
 
     # env / device
-    observation: Literal["plain", "rich", "rich2"] = Field("rich", description="observation builder (deepcov.observations)")
+    observation: Literal["plain", "rich", "rich2"] = Field(
+        "rich2", description="observation builder (deepcov.observations); rich2 needs grid kinematics"
+    )
     device: str = Field("cpu", description="torch device of env, networks and buffer (cpu, cuda)")
     threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
     num_envs: int = Field(64, ge=1, description="environments stepped together by the batched env")
     # collector
     total_frames: int = Field(2_000_000, ge=1, description="environment steps of the whole run")
+    time_limit_s: float | None = Field(
+        None, gt=0, description="stop after this wall time in one session (null: none; runs then depend on the machine)"
+    )
     frames_per_batch: int = Field(256, ge=1, description="frames per collector batch (a multiple of num_envs)")
     init_random_frames: int = Field(10_000, ge=0, description="uniformly random frames before learning starts")
     eps_init: float = Field(1.0, ge=0, le=1, description="initial ε of ε-greedy")
@@ -66,7 +70,10 @@ class DQNSettings(Strict):
     loss_function: Literal["l2", "smooth_l1"] = Field("smooth_l1", description="TD loss")
     reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
     hidden: list[int] = Field([256, 256], min_length=1, description="MLP hidden widths")
-    dueling: bool = Field(True, description="dueling value/advantage head")
+    network: Literal["mlp", "dueling", "action_in"] = Field(
+        "action_in", description="Q-network: MLP, dueling MLP, or action_in (weights shared across actions)"
+    )
+    head: int = Field(64, ge=1, description="width of the action_in per-action head")
     target_update: Literal["soft", "hard"] = Field("soft", description="SoftUpdate (tau) or HardUpdate (interval)")
     tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate per gradient step")
     hard_update_interval: int = Field(1000, ge=1, description="gradient steps between HardUpdate copies")
@@ -82,6 +89,8 @@ class DQNSettings(Strict):
     def _consistent(self):
         if self.frames_per_batch % self.num_envs:
             raise ValueError(f"frames_per_batch {self.frames_per_batch} is not a multiple of num_envs {self.num_envs}")
+        if self.network == "action_in" and self.observation == "plain":
+            raise ValueError("network action_in needs per-action features: use observation rich or rich2")
         if self.eps_end > self.eps_init:
             raise ValueError(f"eps_end {self.eps_end} is above eps_init {self.eps_init}")
         return self
@@ -94,7 +103,7 @@ def check_prioritized() -> None:
     try:
         PrioritizedSampler(max_capacity=2, alpha=0.6, beta=0.4)
     except RuntimeError as err:
-        raise ValueError(f"prioritized replay is unavailable here (torchrl extension: {err}); set prioritized: false") from None
+        raise ValueError(f"prioritized replay is unavailable here ({err}); set prioritized: false") from None
     raise ValueError("prioritized replay is not implemented by this learner; set prioritized: false")
 
 
@@ -111,13 +120,14 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
     # env and model
     world = World(config.world, device, seed=config.seed)
     env = U.make_env(world, s.num_envs, s.observation)
-    net = U.make_network(observation_size(world, s.observation), config.world.n_actions, s.hidden, s.dueling).to(device)
+    net = U.make_network(world, s.observation, s.network, s.hidden, s.head).to(device)
     actor = U.make_actor(net, env)
     egreedy = EGreedyModule(env.action_spec_unbatched, s.eps_init, s.eps_end, s.eps_frames, device=device)
     policy = TensorDictSequential(actor, egreedy)
 
     # loss, target network, optimizer, buffer
-    loss = DQNLoss(actor, loss_function=s.loss_function, delay_value=True, double_dqn=True, action_space=env.action_spec_unbatched)
+    spec = env.action_spec_unbatched
+    loss = DQNLoss(actor, loss_function=s.loss_function, delay_value=True, double_dqn=True, action_space=spec)
     loss.make_value_estimator(gamma=s.gamma)
     if s.target_update == "soft":
         target = SoftUpdate(loss, tau=s.tau)
@@ -148,8 +158,8 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
         env,
         policy,
         frames_per_batch=s.frames_per_batch,
-        total_frames=_after(max(s.total_frames - frames, 1) - 1, s.frames_per_batch),
-        init_random_frames=_after(s.init_random_frames - frames - 1, s.frames_per_batch) if s.init_random_frames > frames else 0,
+        total_frames=_round_up(max(s.total_frames - frames, 1), s.frames_per_batch),
+        init_random_frames=_round_up(max(s.init_random_frames - frames, 0), s.frames_per_batch),
         device=device,
         storing_device=device,
         auto_register_policy_transforms=False,
@@ -160,8 +170,12 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
     bar = tqdm(total=s.total_frames, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
     stats = _Stats()
     t_start = time.perf_counter()
+
+    def out_of_time() -> bool:
+        return s.time_limit_s is not None and time.perf_counter() - t_start > s.time_limit_s
+
     for batch in collector:
-        if frames >= s.total_frames:
+        if frames >= s.total_frames or out_of_time():
             break
         t_collected = time.perf_counter()
         n = batch.numel()
@@ -192,14 +206,14 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
             next_log = _after(frames, s.log_every_frames)
             for key, value in stats.flush(egreedy.eps.item(), time.perf_counter() - t_start).items():
                 logger.log_scalar(key, value, step=frames)
-        if frames >= next_val or frames >= s.total_frames:
+        if frames >= next_val or frames >= s.total_frames or out_of_time():
             next_val = _after(frames, s.val_every_frames)
             with set_exploration_type(ExplorationType.DETERMINISTIC):
                 summary = U.eval_model(val_world, greedy, val_shapes, val_cells, optimum)
             history.append(dict(frames=frames, wall_s=time.perf_counter() - t_start, **summary))
             for key, value in summary.items():
                 logger.log_scalar(f"validation/{key}", value, step=frames)
-            bar.set_postfix(success=f"{summary['success_rate']:.3f}", ratio=f"{summary.get('steps_over_optimum', 0):.3f}")
+            bar.set_postfix(success=f"{summary['success_rate']:.3f}", ratio=f"{summary['steps_over_optimum']:.3f}")
         if frames >= next_fig:
             next_fig = _after(frames, s.figure_every_frames)
             path, cams = U.record_episode(val_world, greedy, val_shapes[0], val_cells[0])
@@ -223,13 +237,17 @@ def policy_from_checkpoint(data: dict, world: World) -> U.GreedyQPolicy:
     """The greedy policy of a DQN checkpoint: callable(world, state) -> actions [B]."""
     config = RunConfig.model_validate(data["config"])
     s: DQNSettings = config.settings
-    net = U.make_network(observation_size(world, s.observation), world.config.n_actions, s.hidden, s.dueling)
+    net = U.make_network(world, s.observation, s.network, s.hidden, s.head)
     net.load_state_dict(data["model"])
     net.to(world.device).eval()
     return U.GreedyQPolicy(net, s.observation)
 
 
 # ----------------------------------------------------------------- helpers
+def _round_up(n: int, k: int) -> int:
+    return -(-n // k) * k
+
+
 def _after(frames: int, every: int) -> int:
     return (frames // every + 1) * every
 

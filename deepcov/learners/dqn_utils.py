@@ -11,7 +11,7 @@ from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.modules import MLP, QValueActor
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
-from deepcov.observations import get_builder
+from deepcov.observations import get_builder, observation_size
 from deepcov.policies import rollout
 from deepcov.world import State, World
 
@@ -26,7 +26,9 @@ class DuelingHead(nn.Module):
 
     def __init__(self, in_features: int, n_actions: int, hidden: list[int]):
         super().__init__()
-        self.trunk = MLP(in_features=in_features, out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True)
+        self.trunk = MLP(
+            in_features=in_features, out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True
+        )
         self.value = nn.Linear(hidden[-1], 1)
         self.advantage = nn.Linear(hidden[-1], n_actions)
 
@@ -36,9 +38,46 @@ class DuelingHead(nn.Module):
         return self.value(h) + adv - adv.mean(-1, keepdim=True)
 
 
-def make_network(in_features: int, n_actions: int, hidden: list[int], dueling: bool) -> nn.Module:
-    """The Q-network obs [B, D] -> Q [B, A]: an MLP, or a dueling head over an MLP trunk."""
-    if dueling:
+class ActionInNet(nn.Module):
+    """Q(s, a) from shared weights: a state trunk, then one small head applied to every action.
+
+    obs [B, D] -> Q [B, A]. The trunk reads the state-wide features ``glob`` [G] -> h [B, H];
+    the head reads relu(U h + W x_a + e_a) for every action a, where x_a = obs[:, act[a]] [F]
+    are the action's own features (its look-ahead gains, collision, distances) and e_a a
+    learned embedding of a. What one action learns (more new points is better, a collision
+    is costly) holds for all 45 at once.
+    """
+
+    def __init__(self, glob: torch.Tensor, act: torch.Tensor, hidden: list[int], head: int):
+        super().__init__()
+        self.register_buffer("glob", glob.clone())
+        self.register_buffer("act", act.clone())
+        n_actions, n_feat = act.shape
+        self.trunk = MLP(
+            in_features=glob.numel(), out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True
+        )
+        self.state_in = nn.Linear(hidden[-1], head)
+        self.action_in = nn.Linear(n_feat, head, bias=False)
+        self.embedding = nn.Parameter(torch.zeros(n_actions, head))
+        self.out = MLP(in_features=head, out_features=1, num_cells=[head])
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        h = self.state_in(self.trunk(obs[..., self.glob]))  # [..., head]
+        z = torch.relu(h.unsqueeze(-2) + self.action_in(obs[..., self.act]) + self.embedding)  # [..., A, head]
+        return self.out(z).squeeze(-1)
+
+
+def make_network(world: World, observation: str, network: str, hidden: list[int], head: int) -> nn.Module:
+    """The Q-network obs [B, D] -> Q [B, A]: ``mlp``, ``dueling`` (V + A over an MLP trunk) or ``action_in``."""
+    n_actions = world.config.n_actions
+    if network == "action_in":
+        builder = get_builder(observation)
+        if not hasattr(builder, "layout"):
+            raise ValueError(f"network action_in needs per-action features; observation {observation!r} has none")
+        glob, act = builder.layout(world)
+        return ActionInNet(glob.to(world.device), act.to(world.device), hidden, head)
+    in_features = observation_size(world, observation)
+    if network == "dueling":
         return DuelingHead(in_features, n_actions, hidden)
     return MLP(in_features=in_features, out_features=n_actions, num_cells=hidden)
 
@@ -114,7 +153,7 @@ def episode_figure(world: World, shape: torch.Tensor, path: torch.Tensor, camera
     ax.fill(pts[:, 0], pts[:, 1], color="0.85")
     ax.scatter(pts[:, 0], pts[:, 1], color="k", s=12, zorder=3)
     ax.plot(path[:, 0], path[:, 1], "-o", color="tab:blue", ms=3)
-    for pos, cam in zip(path[1:], cameras):
+    for pos, cam in zip(path[1:], cameras, strict=True):
         # Q(theta) of SPEC §5 turns the downward axis (0, -1) to (-sin theta, -cos theta).
         th = torch.deg2rad(torch.tensor(c.cameras_deg[cam]))
         ax.arrow(float(pos[0]), float(pos[1]), -1.5 * float(torch.sin(th)), -1.5 * float(torch.cos(th)),
