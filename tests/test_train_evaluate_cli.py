@@ -212,3 +212,21 @@ def test_evaluate_bad_checkpoints_and_shapes_are_one_line(fixed_run, tmp_path, c
     assert "--all-starts" in one_line_error(capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "2"])
     assert "collides" in one_line_error(capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "2",
                                                  "--start-cell", "13"])
+
+
+def test_exact_state_checkpoint_refuses_other_objects(tmp_path, capsys):
+    data = {**TINY_FIXED, "settings": {"episodes": 20, "state": "exact", "eval_every": 0}}
+    cfg = write_config(tmp_path, data)
+    assert main(["train", cfg, "--run-dir", str(tmp_path / "run")]) == 0
+    ckpt = str(tmp_path / "run" / "checkpoint.pt")
+    capsys.readouterr()
+    assert main(["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "2", "--all-starts", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["results"]) == 88
+    err = one_line_error(capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "10", "10", "2.5", "--all-starts"])
+    assert "only knows" in err
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a GPU is present")
+def test_cuda_without_a_gpu_is_a_one_line_error(fixed_run, tmp_path, capsys):
+    _, cfg = fixed_run
+    assert "CUDA" in one_line_error(capsys, ["train", cfg, "--run-dir", str(tmp_path / "r"), "--device", "cuda"])

@@ -44,7 +44,7 @@ from deepcov.runs import CHECKPOINT_FORMAT, RunDir, atomic_save, hparams_markdow
 from deepcov.world import State, World
 
 TABULAR_FORMAT = 1
-MAX_EXACT_STATES = 2**22  # rows of an exact-state table (9.4 M for P = 11, one object)
+MAX_EXACT_STATES = 2**22  # rows of an exact-state table (204 800 for P = 11 and one object)
 MAX_TABLE_TRANSITIONS = 2**25  # (state, action) pairs TransitionTable may tabulate
 
 
