@@ -131,25 +131,28 @@ class RunConfig(Strict):
 
     @model_validator(mode="after")
     def _learner_settings(self):
-        _import_learners()
+        _import_learner(self.learner)
         if self.learner not in _LEARNERS:
             raise ValueError(f"unknown learner {self.learner!r} (known: {', '.join(sorted(_LEARNERS))})")
         model = _LEARNERS[self.learner]
-        settings = self.settings if isinstance(self.settings, model) else model.model_validate(self.settings or {})
-        object.__setattr__(self, "settings", settings)
+        if not isinstance(self.settings, model):
+            try:
+                object.__setattr__(self, "settings", model.model_validate(self.settings or {}))
+            except ValidationError as err:
+                raise ValueError(f"settings.{_one_line(err)}") from None
         return self
 
 
-def _import_learners() -> None:
-    # Importing the learner modules registers their settings.
+KNOWN_LEARNERS = ("tabular", "dqn")
+
+
+def _import_learner(name: str) -> None:
+    # Importing a learner's module registers its settings; only the named one is imported
+    # (the DQN pulls in torchrl, which takes seconds).
     import importlib
 
-    for module in ("deepcov.learners.tabular", "deepcov.learners.dqn"):
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as err:
-            if err.name != module:
-                raise
+    if name in KNOWN_LEARNERS and name not in _LEARNERS:
+        importlib.import_module(f"deepcov.learners.{name}")
 
 
 def _one_line(err: ValidationError) -> str:

@@ -32,7 +32,10 @@ def atomic_save(obj: Any, path: str | Path) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a checkpoint is an ordinary file
         with os.fdopen(fd, "wb") as f:
             torch.save(obj, f)
             f.flush()
@@ -105,11 +108,15 @@ class RunDir:
         tmp.write_text(dump_config(config))
         os.replace(tmp, self.config_path)
 
-    def writer(self):
-        """A TensorBoard SummaryWriter into the run directory."""
+    def writer(self, purge_step: int | None = None):
+        """A TensorBoard SummaryWriter into the run directory.
+
+        purge_step: on resume, the first step to write again; events logged at or after it
+        by the interrupted run are hidden, so curves do not double up.
+        """
         from torch.utils.tensorboard import SummaryWriter
 
-        return SummaryWriter(log_dir=str(self.root))
+        return SummaryWriter(log_dir=str(self.root), purge_step=purge_step)
 
 
 def hparams_markdown(config: RunConfig) -> str:

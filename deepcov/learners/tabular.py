@@ -579,8 +579,6 @@ def policy_from_checkpoint(data: dict, world: World) -> TabularPolicy:
 # ----------------------------------------------------------------------------- entry point
 def train(config: RunConfig, run: RunDir, resume: bool, device: str) -> None:
     """Train the tabular learner into ``run`` (SPEC §8); ``resume`` continues its last checkpoint."""
-    from torch.utils.tensorboard import SummaryWriter
-
     from deepcov.plots_training import plot_training
     from deepcov.runs import load_checkpoint
 
@@ -595,7 +593,7 @@ def train(config: RunConfig, run: RunDir, resume: bool, device: str) -> None:
     if latest is not None:
         trainer.load_training_state(_training_part(load_checkpoint(latest)))
     # A resumed run drops the events an interrupted one logged after its last checkpoint.
-    writer = SummaryWriter(log_dir=str(run.root), purge_step=trainer.episode + 1 if resume else None)
+    writer = run.writer(purge_step=trainer.episode + 1 if resume else None)
     try:
         if latest is None:
             writer.add_text("hyperparameters", hparams_markdown(config))
