@@ -2,6 +2,7 @@
 
 - ``device``: every test that takes it runs on "cpu" and on "cuda"; the CUDA run is
   skipped where no GPU is present.
+- One torch thread for the whole suite (small tensors: faster, and steady on shared cores).
 - Hypothesis profiles: "ci" (the default: derandomized and without the example database,
   so the suite gives the same verdict on every run and machine; no deadline, because the
   first torch call of a test is slow) and "dev" (fresh random draws on every run, failures
@@ -32,6 +33,15 @@ settings.register_profile("dev", deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 CUDA = torch.cuda.is_available()
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_thread():
+    """Many small tensor ops: one thread is up to 10x faster than two on shared cores (STACK.md)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 requires_cuda = pytest.mark.skipif(not CUDA, reason="no CUDA device")
 
 

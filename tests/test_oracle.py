@@ -17,14 +17,6 @@ MOVES = [(0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1
 SMALL = WorldConfig(grid=5, workspace=10.0, n_points=5)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Many small tensor ops: one thread is up to 10x faster than two on shared cores (STACK.md)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
 
 class Reference:
     """One object's (cell, mask) graph as Python ints and lists, from the world's visibility table."""

@@ -15,14 +15,6 @@ from deepcov.world import World
 SHAPES = torch.tensor([(8.0, 8.0, 2.0), (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0, 1.0)])
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Many small tensor ops: one thread is up to 10x faster than two on shared cores (STACK.md)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
 
 def _starts(world, shapes, per_shape=8, seed=0):
     """A batch with ``per_shape`` random free start cells for each shape."""

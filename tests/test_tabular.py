@@ -16,13 +16,6 @@ def run_config(world: dict, **settings):
     return validate_run_config({"learner": "tabular", "seed": 3, "world": world, "settings": settings})
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # small batched ops: one thread is much faster on shared cores
-    yield
-    torch.set_num_threads(threads)
-
 
 class NoHooks:
     def after(self, trainer, n):

@@ -27,13 +27,6 @@ TINY_RANDOM = {
 }
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
 
 def write_config(tmp_path, data, name="cfg.yaml"):
     path = tmp_path / name
