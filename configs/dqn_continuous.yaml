@@ -12,8 +12,8 @@ settings:
   threads: 1
   num_envs: 64
   # collector
-  total_frames: 1500000
-  time_limit_s: 1800    # the 30-minute budget of issue 4 (null: frames only)
+  total_frames: 800000
+  time_limit_s: 900     # a shorter run than grid (null: frames only)
   frames_per_batch: 256
   init_random_frames: 10240
   eps_init: 1.0

@@ -7,7 +7,9 @@ A new random object is drawn every episode (``world.shapes: null``). Builders li
 
 Checkpoints (atomic, ``RunDir``): model, loss module (online and target networks),
 optimizer, ε-greedy state, torch and world RNG states, frame count, validation history,
-and the replay buffer contents when ``checkpoint_buffer`` is true. Without the buffer a
+the best-validated weights so far, and the replay buffer contents when ``checkpoint_buffer``
+is true. With ``keep_best`` the final checkpoint's ``model`` is the best-validated one
+(validation cases only; held-out cases are never seen) and ``model_last`` the last. Without the buffer a
 resumed run refills it before learning again (documented in docs/dqn.md); episodes in
 flight at a checkpoint are not resumed: the env starts fresh episodes.
 """
@@ -62,6 +64,7 @@ class DQNSettings(Strict):
     checkpoint_buffer: bool = Field(False, description="store the replay buffer in periodic checkpoints")
     # optim
     lr: float = Field(5e-4, gt=0, description="Adam learning rate")
+    lr_end_factor: float = Field(1.0, gt=0, le=1, description="lr decays linearly to lr * this at total_frames")
     updates_per_batch: int = Field(8, ge=1, description="gradient steps per collector batch")
     max_grad_norm: float = Field(10.0, gt=0, description="gradient-norm clip")
     # loss / model
@@ -83,6 +86,9 @@ class DQNSettings(Strict):
     val_seed: int = Field(1_000_003, description="seed of the validation cases (held-out uses another)")
     figure_every_frames: int = Field(500_000, ge=1, description="frames between greedy-episode figures")
     checkpoint_every_frames: int = Field(200_000, ge=1, description="frames between periodic checkpoints")
+    keep_best: bool = Field(
+        True, description="the final checkpoint's model is the best-validated one (model_last: the last weights)"
+    )
     log_every_frames: int = Field(10_000, ge=1, description="frames between scalar logs")
 
     @model_validator(mode="after")
@@ -139,16 +145,15 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
     )
 
     # validation cases and their optimum (grid oracle; for continuous kinematics a reference only)
-    val_shapes, val_cells = U.validation_cases(config.world, s.val_cases, s.val_seed, device)
     val_world = World(config.world, device, seed=0)
-    optimum = _optimum(val_world, val_shapes, val_cells)
+    val_shapes, val_cells, optimum = _validation_set(val_world, s.val_cases, s.val_seed)
     greedy = U.GreedyQPolicy(net, s.observation)
     # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
     multistep = MultiStepTransform(s.n_steps, s.gamma) if s.n_steps > 1 else None
 
-    frames, history = 0, []
+    frames, history, best = 0, [], None
     if resume:
-        frames, history = _restore(run, net, loss, optim, egreedy, buffer, world)
+        frames, history, best = _restore(run, net, loss, optim, egreedy, buffer, world)
     logger = TensorboardLogger(exp_name="tb", log_dir=str(run.root))
     if not resume:
         logger.experiment.add_text("hyperparameters", hparams_markdown(config))
@@ -195,6 +200,8 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
                 optim.zero_grad()
                 out["loss"].backward()
                 torch.nn.utils.clip_grad_norm_(loss.parameters(), s.max_grad_norm)
+                for group in optim.param_groups:
+                    group["lr"] = s.lr * (1 - (1 - s.lr_end_factor) * min(frames / s.total_frames, 1.0))
                 optim.step()
                 target.step()
                 stats.update(out["loss"], sample)
@@ -211,6 +218,8 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
             with set_exploration_type(ExplorationType.DETERMINISTIC):
                 summary = U.eval_model(val_world, greedy, val_shapes, val_cells, optimum)
             history.append(dict(frames=frames, wall_s=time.perf_counter() - t_start, **summary))
+            if best is None or _better(summary, best["summary"]):
+                best = dict(summary=history[-1], model={k: v.clone() for k, v in net.state_dict().items()})
             for key, value in summary.items():
                 logger.log_scalar(f"validation/{key}", value, step=frames)
             bar.set_postfix(success=f"{summary['success_rate']:.3f}", ratio=f"{summary['steps_over_optimum']:.3f}")
@@ -222,14 +231,17 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
             logger.experiment.add_figure("validation/greedy_episode", fig, global_step=frames)
         if frames >= next_ckpt and frames < s.total_frames:
             next_ckpt = _after(frames, s.checkpoint_every_frames)
-            data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history)
+            data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
             if s.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
             atomic_save(data, run.periodic_checkpoint(frames))
         stats.t_last = time.perf_counter()
     bar.close()
     collector.shutdown()
-    atomic_save(_checkpoint(config, net, loss, optim, egreedy, world, frames, history), run.final_checkpoint)
+    final = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
+    if s.keep_best and best is not None:
+        final.update(model=best["model"], model_last=final["model"], selected=best["summary"])
+    atomic_save(final, run.final_checkpoint)
     logger.experiment.flush()
 
 
@@ -252,15 +264,25 @@ def _after(frames: int, every: int) -> int:
     return (frames // every + 1) * every
 
 
-def _optimum(world: World, shapes: torch.Tensor, cells: torch.Tensor) -> torch.Tensor | None:
-    """Oracle fewest steps of each case [n] (grid kinematics; the grid world's optimum otherwise)."""
+def _validation_set(world: World, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """n validation cases whose points are all coverable: shapes [n, 3], start cells [n] and the
+    oracle's fewest steps [n] (grid kinematics; for continuous kinematics the grid optimum, a reference)."""
     from deepcov import oracle
 
     grid = world if world.config.kinematics == "grid" else World(world.config.model_copy(update={"kinematics": "grid"}))
-    return oracle.optimal_steps(grid, shapes).gather(1, cells[:, None]).squeeze(1).to(world.device)
+    shapes, cells = U.validation_cases(world.config, 2 * n, seed, world.device)
+    keep = oracle.coverable(grid, shapes).all(-1).nonzero().squeeze(1)[:n]
+    shapes, cells = shapes[keep], cells[keep]
+    optimum = oracle.optimal_steps(grid, shapes).gather(1, cells[:, None]).squeeze(1)
+    return shapes, cells, optimum.to(world.device)
 
 
-def _checkpoint(config, net, loss, optim, egreedy, world, frames, history) -> dict:
+def _better(a: dict, b: dict) -> bool:
+    """Validation summary a beats b: higher success rate, then fewer steps over the optimum."""
+    return (a["success_rate"], -a["steps_over_optimum"]) > (b["success_rate"], -b["steps_over_optimum"])
+
+
+def _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best) -> dict:
     return dict(
         learner="dqn",
         config=config.model_dump(mode="json"),
@@ -272,6 +294,7 @@ def _checkpoint(config, net, loss, optim, egreedy, world, frames, history) -> di
         rng=dict(torch=torch.get_rng_state(), world=world.generator.get_state()),
         frames=frames,
         history=history,
+        best=best,
     )
 
 
@@ -288,7 +311,7 @@ def _restore(run: RunDir, net, loss, optim, egreedy, buffer, world) -> tuple[int
     world.generator.set_state(data["rng"]["world"])
     if "buffer" in data:
         buffer.load_state_dict(data["buffer"])
-    return data["frames"], data["history"]
+    return data["frames"], data["history"], data.get("best")
 
 
 class _Stats:
