@@ -78,10 +78,13 @@ def optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Tensor,
 
 
 def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """n held-out cases: random objects and start cells drawn with ``seed``, all P points coverable.
+    """n held-out cases drawn with ``seed``: random objects and free start cells from which the oracle
+    can cover every point (the rule of ``benchmarks/heldout_cases.json``).
 
-    The same rule as the tabular learner's validation set (``validation_set``); choose a seed
-    neither learner validated on (tabular 12345, DQN 1000003). Returns shapes float64 [n, 3],
+    Objects are drawn as the tabular learner's validation set (``validation_set``: every point
+    coverable); a start in a free pocket walled in by the object and the workspace edge, from where
+    full coverage is impossible, is left out too. Choose a seed neither learner trained or validated
+    on (training 0, tabular validation 12345, DQN validation 1000003). Returns shapes float64 [n, 3],
     start cells long [n].
     """
     from deepcov.learners.tabular import validation_set
@@ -89,8 +92,13 @@ def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tens
     if n < 1:
         raise ValueError(f"--shapes {n}: need at least one case")
     world = evaluation_world(world_config)
-    shapes, cells = validation_set(world, n, seed)
-    return shapes.to("cpu", torch.float64), cells.cpu()
+    extra = n // 8 + 8  # trapped starts are rare (about 1 in 200)
+    while True:  # one draw in practice; a larger one if too many starts were trapped
+        shapes, cells = validation_set(world, n + extra, seed)
+        keep = (optimal_steps(world, shapes, cells) >= 0).nonzero().squeeze(1)[:n].cpu()
+        if keep.numel() == n:
+            return shapes.cpu()[keep].to(torch.float64), cells.cpu()[keep]
+        extra *= 4
 
 
 def summarize(learner: str, episodes: list[dict], optimum: torch.Tensor) -> dict:

@@ -453,12 +453,13 @@ def camera_maps(shape, covered, camera=-1, t=0, title=""):
     render.draw_cell_actions(axes[k], world, q.argmax(-1), free)
     for ax in axes:
         plots.draw_object(ax, world, shape, points, hull=False)
-        plots.draw_points(ax, points, colours=["0.55" if v else "white" for v in covered.tolist()],
+        plots.draw_points(ax, points, colours=["0.25" if v else "white" for v in covered.tolist()],
                           numbers=False, size=18)
         ax.set_xticks([])
         ax.set_yticks([])
     fig.colorbar(image, ax=axes.tolist(), shrink=0.8, label="Q (reward units)")
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(f"{title} (covered points dark; arrow colours: camera -85° red, -42.5° orange, 0° green, "
+                 "42.5° blue, 85° purple)", fontsize=10)
     return fig
 
 shape = (8.0, 8.0, 2.0)
@@ -535,8 +536,10 @@ qnet, qstar, states = qnet[finite], qstar[finite], states.index(finite.nonzero()
 v_net, v_star = qnet.amax(-1), qstar.amax(-1)
 choice = qnet.argmax(-1)
 regret = v_star - qstar.gather(1, choice[:, None]).squeeze(1)  # reward lost by the greedy choice
-print(f"{len(v_net)} distinct visited (cell, mask) states: mean |V_net - V*| = {(v_net - v_star).abs().mean():.2f}, "
-      f"greedy action optimal in {(regret < 1e-6).double().mean():.1%} of them, mean regret {regret.mean():.2f}")
+corr = torch.corrcoef(torch.stack([v_net, v_star]))[0, 1]
+print(f"{len(v_net)} distinct visited (cell, mask) states: mean V_net - V* = {(v_net - v_star).mean():.2f} "
+      f"(mean |V_net - V*| {(v_net - v_star).abs().mean():.2f}, correlation {corr:.3f}); greedy action optimal in "
+      f"{(regret < 1e-6).double().mean():.1%} of them, mean regret {regret.mean():.2f}")
 fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.8), layout="constrained")
 left = (states.targets & ~states.covered).sum(-1)
 sc = ax.scatter(v_star, v_net, c=left, s=10, cmap="viridis")
@@ -553,6 +556,11 @@ bx.set_xlabel("oracle Q*(s, a), every non-colliding action")
 bx.set_ylabel("DQN Q(s, a)");
 """),
     md(r"""
+A constant offset between the network's values and the true ones does not change what the agent does:
+the greedy action depends only on how the actions of one state are ordered. The *regret* — the true value
+lost by taking the network's greedy action instead of the best one, $V^*(s) - Q^*(s, a_\text{DQN})$, about
+one step per unit — measures that ordering, state by state.
+
 ## Where it errs
 
 The visited states whose greedy action loses the most reward against the oracle's best action; the worst
@@ -587,7 +595,7 @@ often the greedy action is optimal, on the distinct states of the DQN's own epis
 (at most about 300 per object).
 """),
     code(r"""
-shapes, _ = compare.draw_cases(config.world, 6, seed=11)
+shapes, _ = compare.draw_cases(config.world, 4, seed=11)
 for sh in shapes.tolist():
     st = distinct(visited_states(tuple(sh)))
     sub = st.index(torch.arange(0, st.batch_size, max(1, st.batch_size // 300)))

@@ -147,7 +147,9 @@ def test_missing_default_checkpoints_are_skipped(tmp_path, monkeypatch, capsys, 
     monkeypatch.chdir(tmp_path)  # the default checkpoints/ paths do not exist here
     code, out, err = _main(capsys, ["compare", "--shapes", "2", "--seed", "3", "--json"])
     assert code == 0
-    assert [r["learner"] for r in json.loads(out)["rows"]] == ["greedy", "random", "optimal"]
+    rows = json.loads(out)["rows"]
+    assert [r["learner"] for r in rows] == ["greedy", "random", "optimal"]
+    assert rows[-1]["success_rate"] == 1.0  # drawn cases can all be covered
     assert "tabular" in err and "dqn" in err and "skipped" in err
     code, again, _ = _main(capsys, ["compare", "--shapes", "2", "--seed", "3", "--json"])
     assert again == out  # --shapes N --seed S is reproducible
@@ -261,3 +263,14 @@ def test_read_scalars(runs):
     assert render.run_learner(scalars) == "dqn"
     steps, values = scalars["validation/success_rate"]
     assert len(steps) == len(values) >= 1 and (0 <= values).all() and (values <= 1).all()
+
+
+def test_a_start_walled_in_under_the_base_chord_is_unsolvable():
+    # (17.01, 13.85, 3.15) reaches x = 20 at height 2.5: the bottom-row cells 5..9 lie under the base
+    # chord, outside the hull (free) but enclosed by it and the workspace edge.
+    world = evaluation_world(WorldConfig())
+    shape = torch.tensor([[17.0126, 13.8461, 3.1541]], dtype=torch.float64)
+    free = world.objects(shape.float())["free"][0]
+    assert free[5:10].all() and not free[15:20].any()
+    steps = compare.optimal_steps(world, shape.expand(3, 3), torch.tensor([9, 5, 0]))
+    assert steps[:2].tolist() == [-1, -1] and int(steps[2]) > 0
