@@ -160,7 +160,8 @@ class Rich:
         """Re-key the table to ``state``'s objects: each row takes the old row of the same object, if any."""
         c = world.config
         b = state.batch_size
-        if self._key is None or self._key.device != state.shape.device:
+        fresh = self._key is None or self._key.device != state.shape.device
+        if fresh or b * self._key.shape[0] > 1 << 22:  # matching [B, B_old] would be too big: start afresh
             self._key = state.shape.clone()
             self._table = torch.zeros(b, c.n_cells, c.n_cameras, c.n_points, dtype=torch.bool, device=world.device)
             self._known = torch.zeros(b, c.n_cells, dtype=torch.bool, device=world.device)
