@@ -46,3 +46,4 @@ settings:
   figure_every_frames: 250000
   checkpoint_every_frames: 100000
   log_every_frames: 10000
+  keep_best: false      # checkpoints/dqn.pt holds the last weights of this run
