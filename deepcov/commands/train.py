@@ -24,7 +24,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("overrides", nargs="*", metavar="key=value", help="dotted overrides, e.g. settings.episodes=200")
     p.add_argument("--run-dir", required=True, help="directory of the run (created; refused if it holds a run)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    p.add_argument(
+        "--device", default=None, choices=["cpu", "cuda"], help="torch device (default: the config's, else cpu)"
+    )
     p.set_defaults(run=run)
     _collect_trailing_overrides(p)
 

@@ -577,11 +577,12 @@ def policy_from_checkpoint(data: dict, world: World) -> TabularPolicy:
 
 
 # ----------------------------------------------------------------------------- entry point
-def train(config: RunConfig, run: RunDir, resume: bool, device: str) -> None:
+def train(config: RunConfig, run: RunDir, resume: bool, device: str | None = None) -> None:
     """Train the tabular learner into ``run`` (SPEC §8); ``resume`` continues its last checkpoint."""
     from deepcov.plots_training import plot_training
     from deepcov.runs import load_checkpoint
 
+    device = device or "cpu"
     check_run(config)
     torch.set_num_threads(config.settings.threads)
     if config.settings.mode == "sequential" and TransitionTable.fits(config.world):
