@@ -305,8 +305,13 @@ def episode_figure(world: World, episode: Episode, ax: Axes | None = None, title
     pos = episode.positions
     ax.plot(pos[:, 0], pos[:, 1], color="#808080", lw=0.8, zorder=3)
     ax.scatter(pos[:, 0], pos[:, 1], c=[TIME_CMAP(norm(t)) for t in range(len(pos))], marker="s", s=70, zorder=4)
-    for t, (x, y) in enumerate(pos):
-        ax.annotate(str(t), (x, y), xytext=(5, -9), textcoords="offset points", fontsize=7, zorder=8)
+    # One label per position: the first and last visit (a looping policy would pile up labels).
+    visits: dict[tuple[float, float], list[int]] = {}
+    for t, (x, y) in enumerate(pos.tolist()):
+        visits.setdefault((round(x, 6), round(y, 6)), []).append(t)
+    for (x, y), ts in visits.items():
+        label = str(ts[0]) if len(ts) == 1 else f"{ts[0]}..{ts[-1]}" if len(ts) > 2 else f"{ts[0]},{ts[1]}"
+        ax.annotate(label, (x, y), xytext=(5, -9), textcoords="offset points", fontsize=7, zorder=8)
     colours = [TIME_CMAP(norm(t)) if t > 0 else (1, 1, 1, 1) for t in first.tolist()]
     draw_points(ax, points, colours=colours)
     done = int((first > 0).sum())
