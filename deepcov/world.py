@@ -23,7 +23,7 @@ from deepcov.config import WorldConfig
 # SPEC §4: move 0 stays, move m = 1..8 heads (m - 1) * 45 degrees; grid offsets in cells.
 MOVE_OFFSETS = ((0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
 N_MOVES = len(MOVE_OFFSETS)
-TRACE_CHUNK = 8192  # views traced at once (bounds temporaries, not a loop over environments)
+TRACE_CHUNK = 4096  # views traced at once (bounds temporaries, not a loop over environments)
 
 
 @dataclass(frozen=True)
@@ -202,7 +202,7 @@ class World:
         n = points.shape[0]
         if n < TRACE_CHUNK:
             return geometry.covered_points(points, position, theta, *args)
-        # Chunks keep the [chunk, R, P] temporaries in cache: about 1.5x faster on a CPU.
+        # Chunks keep the [chunk, R, P] temporaries in cache (and give torch.compile one static shape).
         parts = []
         for i in range(0, n, TRACE_CHUNK):
             view = (points[i : i + TRACE_CHUNK], position[i : i + TRACE_CHUNK], theta[i : i + TRACE_CHUNK])
