@@ -319,7 +319,7 @@ class World:
         terminated = (covered >= state.targets).view(torch.uint8).amin(-1).bool()  # every target covered
         truncated = (t >= c.max_steps) & ~terminated
         new = state.replace(position=position, cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
-        return Step(new, reward, terminated, truncated, collided, blocked & (move > 0))
+        return Step(new, reward, terminated, truncated, collided, blocked)
 
     def _seen(self, state: State, position: torch.Tensor, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
         if self.fixed and self.config.kinematics == "grid":  # SPEC §7: a lookup in the cached table
