@@ -93,13 +93,6 @@ def all_start_cases(world: World, shape) -> tuple[torch.Tensor, torch.Tensor]:
     return shape.expand(cells.numel(), 3).clone(), cells
 
 
-def coverable_mask(world: World, shapes: torch.Tensor) -> torch.Tensor:
-    """Points coverable from some free cell with some camera (SPEC §7). shapes [n, 3] -> bool [n, P]."""
-    from deepcov.oracle import coverable
-
-    return coverable(world, shapes)
-
-
 def run_episodes(world: World, policy, shapes: torch.Tensor, start_cells: torch.Tensor) -> list[dict]:
     """One episode of ``policy`` per case: objects ``shapes`` [n, 3], ``start_cells`` [n].
 

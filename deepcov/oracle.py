@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 import torch
 
-from deepcov.world import World
+from deepcov.world import World, coverable_points
 
 
 def _grid_only(world: World) -> None:
@@ -100,7 +100,7 @@ def _object_tables(world: World, shapes: torch.Tensor) -> tuple[dict[str, torch.
     shapes = torch.as_tensor(shapes, dtype=world.dtype, device=world.device).reshape(-1, 3)
     obj = world.objects(shapes)
     table = world.visibility_table(obj["points"])  # [n, C, K, P]
-    return obj, table, (table & obj["free"][:, :, None, None]).any(dim=(1, 2))
+    return obj, table, coverable_points(table, obj["free"])
 
 
 def coverable(world: World, shapes: torch.Tensor) -> torch.Tensor:

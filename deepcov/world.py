@@ -26,6 +26,11 @@ N_MOVES = len(MOVE_OFFSETS)
 TRACE_CHUNK = 4096  # views traced at once (bounds temporaries, not a loop over environments)
 
 
+def coverable_points(table: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+    """Points some free cell centre covers with some camera (SPEC §7). table [n, C, K, P], free [n, C] -> [n, P]."""
+    return (table & free[:, :, None, None]).any(dim=(1, 2))
+
+
 @dataclass(frozen=True)
 class State:
     """Everything that changes between episodes and steps; every field is [B, ...]."""
@@ -149,7 +154,7 @@ class World:
         # SPEC §7: the visibility of every (cell, camera) pair, computed once.
         self.fixed_table = self.visibility_table(obj["points"])  # [F, C, K, P]
         self.fixed_table_flat = self.fixed_table.reshape(-1, self.config.n_points)  # [F * C * K, P]
-        self.fixed_coverable = (self.fixed_table & obj["free"][:, :, None, None]).any(dim=(1, 2))  # [F, P]
+        self.fixed_coverable = coverable_points(self.fixed_table, obj["free"])  # [F, P]
         for shape, ok in zip(self.config.shapes, self.fixed_coverable.tolist(), strict=True):
             if not all(ok):
                 missing = [k for k, v in enumerate(ok) if not v]
@@ -192,7 +197,7 @@ class World:
 
     def coverable(self, points: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
         """Points covered from some free cell centre with some camera (SPEC §7). [n, P, 2], [n, C] -> bool [n, P]."""
-        return (self.visibility_table(points) & free[:, :, None, None]).any(dim=(1, 2))
+        return coverable_points(self.visibility_table(points), free)
 
     def trace(self, points: torch.Tensor, position: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
         """Points covered from one view per entry. points [B, P, 2], position [B, 2], camera [B] -> bool [B, P]."""

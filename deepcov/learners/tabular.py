@@ -518,13 +518,13 @@ def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, to
         free = world.fixed_objects["free"]  # [F, C]
         obj, cell = free.nonzero(as_tuple=True)
         return world.fixed_shapes[obj], cell
-    from deepcov.evaluation import coverable_mask
+    from deepcov.oracle import coverable
 
     draw = World(world.config.model_copy(update={"shapes": None}), device=world.device, seed=seed)
     shapes, cells = [], []
     while sum(len(s) for s in shapes) < size:
         state = draw.reset(batch_size=size)
-        ok = coverable_mask(draw, state.shape).all(-1)
+        ok = coverable(draw, state.shape).all(-1)
         shapes.append(state.shape[ok])
         cells.append(state.cell[ok])
     return torch.cat(shapes)[:size], torch.cat(cells)[:size]
