@@ -175,10 +175,9 @@ class Rich:
 
 
 def _grid_moves(world: World, free: torch.Tensor, cell: torch.Tensor):
-    """Grid kinematics of every move from ``cell`` [n] (SPEC §3-§4): collided [n, 9], the cell where it ends [n, 9]."""
-    dest = world.move_dest[cell]  # off the grid: the own cell
-    collided = ~free.gather(1, dest)
-    return collided, torch.where(collided, cell[:, None], dest)
+    """``World.grid_moves`` from one cell per entry: collided [n, 9], the cell where each move ends [n, 9]."""
+    collided, final = world.grid_moves(free, cell[:, None])
+    return collided[:, 0], final[:, 0]
 
 
 def _stepped_views(world: World, state: State):

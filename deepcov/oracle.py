@@ -34,14 +34,12 @@ def _grid_only(world: World) -> None:
 
 
 def next_cells(world: World, free: torch.Tensor) -> torch.Tensor:
-    """The cell each move leads to from each cell (SPEC §4, as ``World.step``).
+    """The cell each move leads to from each cell (SPEC §4, ``World.grid_moves``).
 
-    free: bool [n, C]. Returns long [n, C, 9]: the destination, or the cell itself when
-    the move leaves the grid or its destination collides.
+    free: bool [n, C]. Returns long [n, C, 9].
     """
-    dest = world.move_dest  # [C, 9], blocked moves already stay
-    cells = torch.arange(dest.shape[0], device=free.device)
-    return torch.where(free[:, dest], dest, cells[:, None])
+    cells = torch.arange(free.shape[1], device=free.device).expand(free.shape[0], -1)
+    return world.grid_moves(free, cells)[1]
 
 
 def seen_bits(table: torch.Tensor) -> torch.Tensor:

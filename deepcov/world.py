@@ -332,6 +332,16 @@ class World:
             return self.fixed_table_flat.index_select(0, (state.object_id * cells + cell) * cams + camera)
         return self.trace(state.points, position, camera)
 
+    def grid_moves(self, free: torch.Tensor, cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Every move from cells ``cell`` [n, M] of objects with free cells ``free`` [n, C] (SPEC §4).
+
+        Returns collided [n, M, 9] and the cell where each move ends [n, M, 9]: a move off the
+        grid or into the object stays. ``step`` applies the same rule to one move per entry.
+        """
+        dest = self.move_dest[cell]  # [n, M, 9], off the grid: the own cell
+        collided = ~free.gather(1, dest.flatten(1)).view_as(dest)
+        return collided, torch.where(collided, cell[..., None], dest)
+
     def cell_of(self, position: torch.Tensor) -> torch.Tensor:
         """Index of the cell containing each position [B, 2] -> [B] (boundaries to the upper cell, clamped)."""
         g = self.config.grid
