@@ -33,7 +33,7 @@ import torch
 from tqdm import tqdm
 
 from deepcov.config import WorldConfig
-from deepcov.evaluation import check_cases, evaluation_world, policy_for_checkpoint, run_episodes
+from deepcov.evaluation import check_cases, evaluation_world, policy_for_checkpoint, run_episodes, validation_set
 from deepcov.policies import GreedyPolicy, random_policy
 from deepcov.runs import CheckpointError, checkpoint_config, load_checkpoint
 from deepcov.world import World
@@ -81,14 +81,12 @@ def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tens
     """n held-out cases drawn with ``seed``: random objects and free start cells from which the oracle
     can cover every point (the rule of ``benchmarks/heldout_cases.json``).
 
-    Objects are drawn as the tabular learner's validation set (``validation_set``: every point
+    Objects are drawn as the learners' validation sets (``evaluation.validation_set``: every point
     coverable); a start in a free pocket walled in by the object and the workspace edge, from where
     full coverage is impossible, is left out too. Choose a seed neither learner trained or validated
     on (training 0, tabular validation 12345, DQN validation 1000003). Returns shapes float64 [n, 3],
     start cells long [n].
     """
-    from deepcov.learners.tabular import validation_set
-
     if n < 1:
         raise ValueError(f"--shapes {n}: need at least one case")
     world = evaluation_world(world_config)

@@ -93,6 +93,29 @@ def all_start_cases(world: World, shape) -> tuple[torch.Tensor, torch.Tensor]:
     return shape.expand(cells.numel(), 3).clone(), cells
 
 
+def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The fixed greedy-evaluation cases: (shapes [n, 3], start cells [n]).
+
+    Fixed objects: every free start cell of every object. Random objects: ``size`` objects
+    and start cells drawn with ``seed``, keeping only objects whose points are all coverable
+    (SPEC §7: evaluation sets check).
+    """
+    if world.fixed:
+        free = world.fixed_objects["free"]  # [F, C]
+        obj, cell = free.nonzero(as_tuple=True)
+        return world.fixed_shapes[obj], cell
+    from deepcov.oracle import coverable
+
+    draw = World(world.config.model_copy(update={"shapes": None}), device=world.device, seed=seed)
+    shapes, cells = [], []
+    while sum(len(s) for s in shapes) < size:
+        state = draw.reset(batch_size=size)
+        ok = coverable(draw, state.shape).all(-1)
+        shapes.append(state.shape[ok])
+        cells.append(state.cell[ok])
+    return torch.cat(shapes)[:size], torch.cat(cells)[:size]
+
+
 def run_episodes(world: World, policy, shapes: torch.Tensor, start_cells: torch.Tensor) -> list[dict]:
     """One episode of ``policy`` per case: objects ``shapes`` [n, 3], ``start_cells`` [n].
 

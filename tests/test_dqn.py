@@ -7,8 +7,9 @@ import torch
 
 from deepcov.cli import main
 from deepcov.config import ConfigError, load_run_config, validate_run_config
+from deepcov.evaluation import validation_set
 from deepcov.learners import dqn
-from deepcov.learners.dqn_utils import eval_model, validation_cases
+from deepcov.learners.dqn_utils import eval_model
 from deepcov.policies import random_policy
 from deepcov.runs import RunDir, load_checkpoint
 from deepcov.world import World
@@ -59,7 +60,7 @@ def test_tiny_training_improves_on_random(trained):
     assert data["learner"] == "dqn" and data["frames"] >= 8192
     config = validate_run_config(data["config"])
     world = World(config.world, seed=0)
-    shapes, cells = validation_cases(config.world, 32, 99, "cpu")
+    shapes, cells = validation_set(world, 32, 99)
     learned = eval_model(world, dqn.policy_from_checkpoint(data, world), shapes, cells, None)
     chance = eval_model(world, random_policy(torch.Generator().manual_seed(0)), shapes, cells, None)
     assert learned["mean_steps"] < 0.6 * chance["mean_steps"]

@@ -31,6 +31,7 @@ from torchrl.record.loggers import TensorboardLogger
 from tqdm import tqdm
 
 from deepcov.config import RunConfig, Strict, register_learner
+from deepcov.evaluation import validation_set
 from deepcov.learners import dqn_utils as U
 from deepcov.runs import CHECKPOINT_FORMAT, RunDir, atomic_save, hparams_markdown, load_checkpoint
 from deepcov.world import World
@@ -270,9 +271,7 @@ def _validation_set(world: World, n: int, seed: int) -> tuple[torch.Tensor, torc
     from deepcov import oracle
 
     grid = world if world.config.kinematics == "grid" else World(world.config.model_copy(update={"kinematics": "grid"}))
-    shapes, cells = U.validation_cases(world.config, 2 * n, seed, world.device)
-    keep = oracle.coverable(grid, shapes).all(-1).nonzero().squeeze(1)[:n]
-    shapes, cells = shapes[keep], cells[keep]
+    shapes, cells = validation_set(grid, n, seed)
     optimum = oracle.optimal_steps(grid, shapes).gather(1, cells[:, None]).squeeze(1)
     return shapes, cells, optimum.to(world.device)
 

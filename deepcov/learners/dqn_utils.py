@@ -100,12 +100,6 @@ class GreedyQPolicy:
         return self.net(self.build(world, state)).argmax(-1)
 
 
-def validation_cases(world_config, n: int, seed: int, device) -> tuple[torch.Tensor, torch.Tensor]:
-    """n (object, start cell) cases drawn by a world seeded ``seed``: shapes [n, 3], start cells [n]."""
-    state = World(world_config, device, seed=seed).reset(batch_size=n)
-    return state.shape, state.cell
-
-
 @torch.no_grad()
 def eval_model(world: World, policy, shapes: torch.Tensor, start_cells: torch.Tensor, optimum: torch.Tensor | None):
     """Greedy evaluation summary: success rate, mean steps, collisions, mean steps / mean optimum."""

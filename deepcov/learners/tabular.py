@@ -40,6 +40,7 @@ from pydantic import Field
 from tqdm import tqdm
 
 from deepcov.config import RunConfig, Strict, WorldConfig, register_learner
+from deepcov.evaluation import validation_set
 from deepcov.runs import CHECKPOINT_FORMAT, RunDir, atomic_save, hparams_markdown
 from deepcov.world import State, World
 
@@ -505,29 +506,6 @@ def _to_device(batch, device):
     out = {k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in batch.items()}
     out["state"] = State(**{k: v.to(device) for k, v in batch["state"].items()})
     return out
-
-
-def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """The fixed greedy-evaluation cases: (shapes [n, 3], start cells [n]).
-
-    Fixed objects: every free start cell of every object. Random objects: ``size`` objects
-    and start cells drawn with ``seed``, keeping only objects whose points are all coverable
-    (SPEC §7: evaluation sets check).
-    """
-    if world.fixed:
-        free = world.fixed_objects["free"]  # [F, C]
-        obj, cell = free.nonzero(as_tuple=True)
-        return world.fixed_shapes[obj], cell
-    from deepcov.oracle import coverable
-
-    draw = World(world.config.model_copy(update={"shapes": None}), device=world.device, seed=seed)
-    shapes, cells = [], []
-    while sum(len(s) for s in shapes) < size:
-        state = draw.reset(batch_size=size)
-        ok = coverable(draw, state.shape).all(-1)
-        shapes.append(state.shape[ok])
-        cells.append(state.cell[ok])
-    return torch.cat(shapes)[:size], torch.cat(cells)[:size]
 
 
 # ----------------------------------------------------------------------------- checkpoints and policy
