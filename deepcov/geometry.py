@@ -11,6 +11,7 @@ Notation: ``P`` boundary points (11), ``S = P`` closed-polygon segments, ``R`` r
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -77,16 +78,13 @@ def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tenso
 
     points: [B, P, 2]. Returns normals [B, H, 2] (unit, outward) and offsets [B, H].
     """
-    i, j = torch.triu_indices(points.shape[1], points.shape[1], offset=1, device=points.device)
+    i, j, own = _pairs(points.shape[1], points.device)
     pi, pj = points[:, i], points[:, j]  # [B, H, 2]
     d = pj - pi
     n = torch.stack([d[..., 1], -d[..., 0]], dim=-1)
     n = n / torch.linalg.vector_norm(n, dim=-1, keepdim=True).clamp_min(torch.finfo(points.dtype).tiny)
     side = torch.einsum("bhk,bpk->bhp", n, points) - (n * pi).sum(-1, keepdim=True)  # [B, H, P]
     # A pair's own endpoints lie on its line exactly; rounding must not reject the edge.
-    own = torch.zeros(i.shape[0], points.shape[1], dtype=torch.bool, device=points.device)
-    own[torch.arange(i.shape[0], device=points.device), i] = True
-    own[torch.arange(i.shape[0], device=points.device), j] = True
     side = side.masked_fill(own, 0.0)
     all_right = side.amax(-1) <= tol  # outward normal is n (a float reduction beats a bool one)
     all_left = side.amin(-1) >= -tol  # outward normal is -n
@@ -99,6 +97,17 @@ def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tenso
     keep = min(normals.shape[1], 2 * points.shape[1])
     order = torch.argsort(is_edge.to(torch.int8), dim=1, descending=True, stable=True)[:, :keep]
     return normals.gather(1, order[..., None].expand(-1, -1, 2)), offsets.gather(1, order)
+
+
+@functools.lru_cache(maxsize=8)
+def _pairs(p: int, device: torch.device) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Pairs i < j of p points [H], [H] and each pair's own endpoints [H, p]; built once per (p, device)."""
+    i, j = torch.triu_indices(p, p, offset=1, device=device)
+    own = torch.zeros(i.shape[0], p, dtype=torch.bool, device=device)
+    rows = torch.arange(i.shape[0], device=device)
+    own[rows, i] = True
+    own[rows, j] = True
+    return i, j, own
 
 
 def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tensor, tol: float = TOL) -> torch.Tensor:

@@ -11,6 +11,8 @@ greedy policy, the TorchRL environment and the evaluation share one definition.
   the uncovered points are from where it ends), honouring every rule of SPEC §4.
 - ``rich2``: ``rich`` plus a two-step look-ahead (grid kinematics only): for each action, the
   most points it and the best second action would newly cover.
+- ``after``: ``rich`` plus each action's afterstate: which targets would still be uncovered after
+  it, and where its move ends, so a network can read where the remaining points lie from there.
 """
 
 from __future__ import annotations
@@ -54,6 +56,8 @@ class Rich:
     - steps taken / max_steps [1] and the fraction of targets still uncovered [1];
     - ``depth=2`` only (grid kinematics): for each action, the most points newly covered by it
       followed by the best second action / P [A] (a two-step look-ahead).
+    - ``after=True`` only: for each action, the targets still uncovered after it (0/1) [A * P],
+      then for each move, its destination relative to the agent / W [9 * 2].
 
     Grid kinematics: what a cell centre sees depends on the object only, so each instance keeps
     a lazily filled table of (cell, camera) views [B, C, K, P] per batch entry, keyed by the
@@ -62,8 +66,9 @@ class Rich:
     (B * 45 steps). ``cache=False`` uses ``lookahead`` for grid too (the tests' reference).
     """
 
-    def __init__(self, depth: int = 1, cache: bool = True):
+    def __init__(self, depth: int = 1, cache: bool = True, after: bool = False):
         self.depth = depth
+        self.after = after
         self.cache = cache
         self._key: torch.Tensor | None = None  # [B, 3] the object each table row belongs to
         self._table: torch.Tensor | None = None  # [B, C, K, P] bool
@@ -99,15 +104,21 @@ class Rich:
             # [B, 9, K, 1, 1, P] | [B, 9, 1, 9, K, P]: first action, then every second action
             both = (seen[:, :, :, None, None] | second[:, :, None]) & ~state.covered[:, None, None, None, None]
             parts.append(both.sum(-1).amax(dim=(3, 4)).reshape(b, -1).to(dt) / p)
+        if self.after:
+            left = (uncovered[:, None, None] > 0) & ~new_pts  # [B, 9, K, P]
+            parts += [left.reshape(b, -1).to(dt), ((dest - state.position[:, None]) / c.workspace).reshape(b, -1)]
         return torch.cat(parts, dim=-1)
 
-    def layout(self, world: World) -> tuple[torch.Tensor, torch.Tensor]:
+    def layout(self, world: World) -> dict[str, torch.Tensor]:
         """Where the state-wide and the per-action features sit in the observation.
 
-        Returns global indices [G] (plain part, relative points, centroid, time, what is left)
-        and, for every action a = move * K + camera, the indices of its own features [A, F]
-        (its gain, its move's per-point gain, collision, blocked, nearest and in-range entries,
-        and with ``depth=2`` its two-step gain), so a network can share weights across actions.
+        Returns a dict of index tensors: ``glob`` [G] (plain part, relative points, centroid, time,
+        what is left) and ``act`` [A, F], for every action a = move * K + camera the indices of
+        its own features (its gain, its move's per-point gain, collision, blocked, nearest and
+        in-range entries, with ``depth=2`` its two-step gain, with ``after`` its afterstate
+        entries), so a network can share weights across actions. With ``after`` also ``rel``
+        [P, 2] (uncovered points relative to the agent), ``left`` [A, P] (targets uncovered
+        after each action) and ``offset`` [A, 2] (where each action's move ends, relative).
         """
         c = world.config
         p, k, a, m = c.n_points, c.n_cameras, c.n_actions, N_MOVES
@@ -121,9 +132,18 @@ class Rich:
         move = act // k
         cols = [gain + act[:, None], per_move + move[:, None] * p + torch.arange(p)]
         cols += [flags + i * m + move[:, None] for i in range(4)]
+        end = tail + 2
         if self.depth > 1:
-            cols.append(tail + 2 + act[:, None])
-        return glob, torch.cat(cols, 1)
+            cols.append(end + act[:, None])
+            end += a
+        out = {"glob": glob}
+        if self.after:
+            out["rel"] = plain + torch.arange(2 * p).reshape(p, 2)
+            out["left"] = end + act[:, None] * p + torch.arange(p)
+            out["offset"] = end + a * p + move[:, None] * 2 + torch.arange(2)
+            cols += [out["left"], out["offset"]]
+        out["act"] = torch.cat(cols, 1)
+        return out
 
     def _grid_views(self, world: World, state: State):
         """Views of each move's destination [B, 9, K, P] (and, depth 2, of each second move [B, 9, 9, K, P]);
@@ -191,7 +211,12 @@ def _stepped_views(world: World, state: State):
     return seen, collided, blocked, step.state.position.reshape(b, N_MOVES, k, 2)[:, :, 0]
 
 
-BUILDERS: dict[str, Callable[[], Builder]] = {"plain": lambda: plain, "rich": Rich, "rich2": lambda: Rich(depth=2)}
+BUILDERS: dict[str, Callable[[], Builder]] = {
+    "plain": lambda: plain,
+    "rich": Rich,
+    "rich2": lambda: Rich(depth=2),
+    "after": lambda: Rich(after=True),
+}
 
 
 def get_builder(kind: str) -> Builder:

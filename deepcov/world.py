@@ -31,6 +31,10 @@ def coverable_points(table: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
     return (table & free[:, :, None, None]).any(dim=(1, 2))
 
 
+# The State fields that describe the object (the rest describe the agent and the episode).
+OBJECT_FIELDS = frozenset({"shape", "points", "normals", "offsets", "free", "targets", "object_id"})
+
+
 @dataclass(frozen=True)
 class State:
     """Everything that changes between episodes and steps; every field is [B, ...]."""
@@ -60,13 +64,12 @@ class State:
         """The sub-batch at indices ``idx`` [n]."""
         return State(**{f.name: getattr(self, f.name)[idx] for f in dataclasses.fields(self)})
 
-    def scatter(self, idx: torch.Tensor, sub: State) -> State:
-        """A copy with entries ``idx`` replaced by the sub-batch ``sub``."""
+    def scatter(self, idx: torch.Tensor, sub: State, skip: frozenset[str] = frozenset()) -> State:
+        """A copy with entries ``idx`` replaced by the sub-batch ``sub``; fields named in
+        ``skip`` (equal in both by construction) are shared with ``self``, not copied."""
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         return State(
-            **{
-                f.name: getattr(self, f.name).index_copy(0, idx, getattr(sub, f.name))
-                for f in dataclasses.fields(self)
-            }
+            **{k: v if k in skip else v.index_copy(0, idx, getattr(sub, k)) for k, v in fields.items()}
         )
 
     def to(self, device) -> State:
@@ -240,7 +243,9 @@ class World:
         idx = mask.nonzero().squeeze(1)  # the one host sync of a masked reset
         if idx.numel() == 0:
             return state
-        return state.scatter(idx, self._fresh(idx.numel(), shapes, start_cell))
+        # One fixed object: every entry holds the same object, so its tensors need no copy.
+        same = OBJECT_FIELDS if self.fixed and len(self.config.shapes) == 1 else frozenset()
+        return state.scatter(idx, self._fresh(idx.numel(), shapes, start_cell), skip=same)
 
     def _fresh(self, n: int, shapes: torch.Tensor | None, start_cell: torch.Tensor | None) -> State:
         kw = dict(device=self.device)

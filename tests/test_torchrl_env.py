@@ -117,3 +117,46 @@ def test_two_step_feature_against_brute_force():
             best = max(int(world.step(first, torch.tensor([a2])).state.covered.sum()) for a2 in range(45))
             expected = (best - int(one.covered.sum())) / p
             assert obs[b, -45 + a].item() == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("kinematics", ["grid", "continuous"])
+def test_afterstate_features_against_world_step(kinematics):
+    world = World(WorldConfig(kinematics=kinematics), seed=3)
+    state = world.reset(batch_size=2)
+    state = world.step(state, torch.tensor([5 * 6 + 2, 5 * 2 + 0])).state  # something covered already
+    builder = Rich(after=True)
+    obs = builder(world, state)
+    layout = builder.layout(world)
+    assert torch.equal(obs[:, : obs.shape[1] - 45 * 11 - 18], Rich()(world, state))
+    for b in range(2):
+        one = state.index(torch.tensor([b]))
+        uncovered = (one.targets & ~one.covered)[0]
+        assert torch.allclose(obs[b, layout["rel"]] * world.config.workspace,
+                              (one.points[0] - one.position[0]) * uncovered[:, None], atol=1e-5)
+        for a in (0, 4, 22, 44):
+            after = world.step(one, torch.tensor([a])).state
+            left = after.targets[0] & ~after.covered[0]
+            assert torch.equal(obs[b, layout["left"][a]].bool(), left)
+            offset = (after.position[0] - one.position[0]) / world.config.workspace
+            assert torch.allclose(obs[b, layout["offset"][a]], offset, atol=1e-6)
+
+
+def test_afterstate_network_features_from_each_destination():
+    from deepcov.learners.dqn_utils import make_network
+
+    world = World(seed=4)
+    state = world.reset(batch_size=3)
+    state = world.step(state, torch.tensor([5 * 7 + 1, 5 * 3 + 3, 5 * 4 + 0])).state
+    obs = Rich(after=True)(world, state)
+    net = make_network(world, "after", "action_in", [32, 32], 16)
+    assert net(obs).shape == (3, 45)
+    x = net.action_features(obs)
+    p, w = world.config.n_points, world.config.workspace
+    for b in range(3):
+        one = state.index(torch.tensor([b]))
+        for a in (0, 9, 40):
+            after = world.step(one, torch.tensor([a])).state
+            left = (after.targets[0] & ~after.covered[0]).float()
+            rel = (one.points[0] - after.position[0]) / w * left[:, None]  # from where the move ends
+            assert torch.allclose(x[b, a, -3 * p : -p], rel.flatten(), atol=1e-5)
+            assert torch.allclose(x[b, a, -p:], rel.norm(dim=-1), atol=1e-5)

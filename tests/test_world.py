@@ -325,7 +325,7 @@ def _fields(state: State) -> dict[str, torch.Tensor]:
     return {f.name: getattr(state, f.name) for f in dataclasses.fields(state)}
 
 
-@pytest.mark.parametrize("shapes", [None, [PAPER, (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0, 1.0)]])
+@pytest.mark.parametrize("shapes", [None, [PAPER], [PAPER, (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0, 1.0)]])
 def test_masked_reset_redraws_only_the_masked_entries(shapes):
     world = make_world(shapes=shapes, dtype="float32", seed=3)
     state = world.reset(batch_size=8)
@@ -342,6 +342,10 @@ def test_masked_reset_redraws_only_the_masked_entries(shapes):
     assert torch.equal(new.position[mask], world.cell_centres[new.cell[mask]])
     if shapes is None:  # random objects: the masked entries get new ones
         assert not torch.equal(new.shape[mask], state.shape[mask])
+    else:  # fixed objects: every entry holds its object's tensors (one object: shared, not copied)
+        for name in ("points", "normals", "offsets", "free"):
+            assert torch.equal(new.__dict__[name], world.fixed_objects[name][new.object_id]), name
+        assert torch.equal(new.targets, world.fixed_coverable[new.object_id])
     unchanged = world.reset(state, torch.zeros(8, dtype=torch.bool))
     assert all(torch.equal(value, _fields(state)[name]) for name, value in _fields(unchanged).items())
 

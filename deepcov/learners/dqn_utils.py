@@ -46,24 +46,42 @@ class ActionInNet(nn.Module):
     are the action's own features (its look-ahead gains, collision, distances) and e_a a
     learned embedding of a. What one action learns (more new points is better, a collision
     is costly) holds for all 45 at once.
+
+    With the ``after`` observation's ``rel``, ``left`` and ``offset`` indices, x_a also holds
+    the afterstate: every target still uncovered after a, relative to where a's move ends, and
+    its distance there [3P] (products a linear layer could not form from the raw entries).
     """
 
-    def __init__(self, glob: torch.Tensor, act: torch.Tensor, hidden: list[int], head: int):
+    def __init__(self, layout: dict[str, torch.Tensor], hidden: list[int], head: int):
         super().__init__()
-        self.register_buffer("glob", glob.clone())
-        self.register_buffer("act", act.clone())
-        n_actions, n_feat = act.shape
+        for name, index in layout.items():
+            self.register_buffer(name, index.clone())
+        self.afterstate = "left" in layout
+        n_actions, n_feat = layout["act"].shape
+        if self.afterstate:
+            n_feat += 3 * layout["left"].shape[1]
         self.trunk = MLP(
-            in_features=glob.numel(), out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True
+            in_features=layout["glob"].numel(), out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True
         )
         self.state_in = nn.Linear(hidden[-1], head)
         self.action_in = nn.Linear(n_feat, head, bias=False)
         self.embedding = nn.Parameter(torch.zeros(n_actions, head))
         self.out = MLP(in_features=head, out_features=1, num_cells=[head])
 
+    def action_features(self, obs: torch.Tensor) -> torch.Tensor:
+        """x_a for every action [..., A, F]; with the afterstate, its last 3P columns are
+        (p_k - d_a) / W then |p_k - d_a| / W for every point k still uncovered after a (0 otherwise)."""
+        x = obs[..., self.act]
+        if not self.afterstate:
+            return x
+        left = obs[..., self.left].unsqueeze(-1)  # [..., A, P, 1]
+        rel = obs[..., self.rel].unsqueeze(-3) - obs[..., self.offset].unsqueeze(-2)  # [..., A, P, 2]
+        dist = torch.linalg.vector_norm(rel, dim=-1, keepdim=True)
+        return torch.cat([x, (rel * left).flatten(-2), (dist * left).flatten(-2)], -1)
+
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         h = self.state_in(self.trunk(obs[..., self.glob]))  # [..., head]
-        z = torch.relu(h.unsqueeze(-2) + self.action_in(obs[..., self.act]) + self.embedding)  # [..., A, head]
+        z = torch.relu(h.unsqueeze(-2) + self.action_in(self.action_features(obs)) + self.embedding)  # [..., A, head]
         return self.out(z).squeeze(-1)
 
 
@@ -74,8 +92,8 @@ def make_network(world: World, observation: str, network: str, hidden: list[int]
         builder = get_builder(observation)
         if not hasattr(builder, "layout"):
             raise ValueError(f"network action_in needs per-action features; observation {observation!r} has none")
-        glob, act = builder.layout(world)
-        return ActionInNet(glob.to(world.device), act.to(world.device), hidden, head)
+        layout = {name: index.to(world.device) for name, index in builder.layout(world).items()}
+        return ActionInNet(layout, hidden, head)
     in_features = observation_size(world, observation)
     if network == "dueling":
         return DuelingHead(in_features, n_actions, hidden)
