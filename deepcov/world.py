@@ -109,7 +109,7 @@ class World:
         self.config = config = config or WorldConfig()
         # torch.compile fuses the tracer of full TRACE_CHUNK chunks (about 2x on a CPU; the
         # first call compiles for 10-30 s); partial chunks and small batches stay eager.
-        self._trace_chunk = torch.compile(geometry.covered_points, dynamic=False) if compile else None
+        self._visible_chunk = torch.compile(geometry.visible_local, dynamic=False) if compile else None
         self.device = torch.device(device)
         self.dtype = getattr(torch, config.dtype)
         self.generator = torch.Generator(device=self.device)
@@ -205,18 +205,29 @@ class World:
     def trace(self, points: torch.Tensor, position: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
         """Points covered from one view per entry. points [B, P, 2], position [B, 2], camera [B] -> bool [B, P]."""
         c = self.config
-        theta = self.camera_theta[camera]
-        args = (c.fov_deg, c.range_m, self.ray_offsets)
-        n = points.shape[0]
+        lx, ly = geometry.camera_frame(points, position, self.camera_theta[camera])
+        in_fov = geometry.in_fov_local(lx, ly, c.fov_deg, c.range_m)
+        # A view with no point in its FOV covers nothing (SPEC §6: covered = in F_t and visible),
+        # so only the others are ray-traced: about a third of the views of random actions.
+        look = in_fov.any(1).nonzero().squeeze(1)  # one host sync
+        seen = torch.zeros_like(in_fov)
+        if look.numel() > 0:
+            seen.index_copy_(0, look, self._visible(lx.index_select(0, look), ly.index_select(0, look)))
+        return seen & in_fov
+
+    def _visible(self, lx: torch.Tensor, ly: torch.Tensor) -> torch.Tensor:
+        """``geometry.visible_local`` of camera-frame points [n, P], in chunks of TRACE_CHUNK views."""
+        args = (self.config.range_m, self.ray_offsets)
+        n = lx.shape[0]
         if n < TRACE_CHUNK:
-            return geometry.covered_points(points, position, theta, *args)
+            return geometry.visible_local(lx, ly, *args)
         # Chunks keep the [chunk, R, P] temporaries in cache (and give torch.compile one static shape).
         parts = []
         for i in range(0, n, TRACE_CHUNK):
-            view = (points[i : i + TRACE_CHUNK], position[i : i + TRACE_CHUNK], theta[i : i + TRACE_CHUNK])
+            view = (lx[i : i + TRACE_CHUNK], ly[i : i + TRACE_CHUNK])
             full = view[0].shape[0] == TRACE_CHUNK
-            trace = self._trace_chunk if full and self._trace_chunk is not None else geometry.covered_points
-            parts.append(trace(*view, *args))
+            visible = self._visible_chunk if full and self._visible_chunk is not None else geometry.visible_local
+            parts.append(visible(*view, *args))
         return torch.cat(parts)
 
     # ------------------------------------------------------------------ reset
