@@ -78,25 +78,17 @@ def optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Tensor,
 
 
 def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """n held-out cases drawn with ``seed``: random objects and free start cells from which the oracle
-    can cover every point (the rule of ``benchmarks/heldout_cases.json``).
+    """n held-out cases drawn with ``seed`` by the learners' validation rule (``evaluation.validation_set``):
+    random objects whose points are all coverable, and free start cells from which the oracle can cover
+    every point (the rule of ``benchmarks/heldout_cases.json``).
 
-    Objects are drawn as the learners' validation sets (``evaluation.validation_set``: every point
-    coverable); a start in a free pocket walled in by the object and the workspace edge, from where
-    full coverage is impossible, is left out too. Choose a seed neither learner trained or validated
-    on (training 0, tabular validation 12345, DQN validation 1000003). Returns shapes float64 [n, 3],
-    start cells long [n].
+    Choose a seed neither learner trained or validated on (training 0, tabular validation 12345, DQN
+    validation 1000003). Returns shapes float64 [n, 3], start cells long [n].
     """
     if n < 1:
         raise ValueError(f"--shapes {n}: need at least one case")
-    world = evaluation_world(world_config)
-    extra = n // 8 + 8  # trapped starts are rare (about 1 in 200)
-    while True:  # one draw in practice; a larger one if too many starts were trapped
-        shapes, cells = validation_set(world, n + extra, seed)
-        keep = (optimal_steps(world, shapes, cells) >= 0).nonzero().squeeze(1)[:n].cpu()
-        if keep.numel() == n:
-            return shapes.cpu()[keep].to(torch.float64), cells.cpu()[keep]
-        extra *= 4
+    shapes, cells = validation_set(evaluation_world(world_config), n, seed)
+    return shapes.cpu().to(torch.float64), cells.cpu()
 
 
 def summarize(learner: str, episodes: list[dict], optimum: torch.Tensor) -> dict:

@@ -98,21 +98,24 @@ def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, to
 
     Fixed objects: every free start cell of every object. Random objects: ``size`` objects
     and start cells drawn with ``seed``, keeping only objects whose points are all coverable
-    (SPEC §7: evaluation sets check).
+    (SPEC §7: evaluation sets check) and start cells from which the oracle can cover them all
+    (a free pocket walled in by the object and the workspace edge is left out; about 1 in 200).
     """
     if world.fixed:
         free = world.fixed_objects["free"]  # [F, C]
         obj, cell = free.nonzero(as_tuple=True)
         return world.fixed_shapes[obj], cell
-    from deepcov.oracle import coverable
+    from deepcov.oracle import coverable, optimal_steps
 
     draw = World(world.config.model_copy(update={"shapes": None}), device=world.device, seed=seed)
     shapes, cells = [], []
     while sum(len(s) for s in shapes) < size:
         state = draw.reset(batch_size=size)
         ok = coverable(draw, state.shape).all(-1)
-        shapes.append(state.shape[ok])
-        cells.append(state.cell[ok])
+        shape, cell = state.shape[ok], state.cell[ok]
+        reachable = optimal_steps(draw, shape).gather(1, cell[:, None]).squeeze(1) >= 0
+        shapes.append(shape[reachable])
+        cells.append(cell[reachable])
     return torch.cat(shapes)[:size], torch.cat(cells)[:size]
 
 

@@ -43,7 +43,7 @@ class DQNSettings(Strict):
 
     # env / device
     observation: Literal["plain", "rich", "rich2", "after"] = Field(
-        "rich2", description="observation builder (deepcov.observations); rich2 needs grid kinematics"
+        "after", description="observation builder (deepcov.observations); rich2 needs grid kinematics"
     )
     device: str = Field("cpu", description="torch device of env, networks and buffer (cpu, cuda)")
     threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
