@@ -7,13 +7,13 @@ world:
   shapes: null          # random objects (SPEC §2)
 settings:
   # env / device
-  observation: rich     # rich2 needs grid kinematics
+  observation: after    # rich2 needs grid kinematics
   device: cpu
   threads: 1
   num_envs: 64
   # collector
-  total_frames: 800000
-  time_limit_s: 900     # a shorter run than grid (null: frames only)
+  total_frames: 3000000
+  time_limit_s: 1800    # the 30-minute budget, as for grid (null: frames only)
   frames_per_batch: 256
   init_random_frames: 10240
   eps_init: 1.0
@@ -46,3 +46,4 @@ settings:
   figure_every_frames: 250000
   checkpoint_every_frames: 100000
   log_every_frames: 10000
+  keep_best: true
