@@ -1,4 +1,4 @@
-# DQN on random objects (issue 4): a new object from the paper's ranges every episode.
+# DQN on random objects (issue 4): a new object from the paper's ranges every episode; the shipped checkpoints/dqn.pt.
 # Train: deepcov train configs/dqn_random.yaml --run-dir runs/dqn_random
 learner: dqn
 seed: 0
@@ -7,12 +7,12 @@ world:
   shapes: null          # random objects (SPEC §2)
 settings:
   # env / device
-  observation: rich     # plain | rich | rich2 (deepcov/observations.py)
+  observation: after    # plain | rich | rich2 | after (deepcov/observations.py)
   device: cpu
   threads: 1
   num_envs: 64
   # collector
-  total_frames: 1500000
+  total_frames: 3000000
   time_limit_s: 1800    # the 30-minute budget of issue 4 (null: frames only)
   frames_per_batch: 256
   init_random_frames: 10240
@@ -46,4 +46,4 @@ settings:
   figure_every_frames: 250000
   checkpoint_every_frames: 100000
   log_every_frames: 10000
-  keep_best: false      # checkpoints/dqn.pt holds the last weights of this run
+  keep_best: true

@@ -107,9 +107,9 @@ class World:
         compile: bool = False,
     ):
         self.config = config = config or WorldConfig()
-        # torch.compile fuses the tracer of full TRACE_CHUNK chunks (about 2x on a CPU; the
-        # first call compiles for 10-30 s); partial chunks and small batches stay eager.
-        self._visible_chunk = torch.compile(geometry.visible_local, dynamic=False) if compile else None
+        # torch.compile fuses the ray tracer (about 2x on a CPU; the first call compiles for
+        # 10-30 s). Dynamic shapes: one compiled kernel serves every number of views.
+        self._visible = torch.compile(geometry.visible_local, dynamic=True) if compile else geometry.visible_local
         self.device = torch.device(device)
         self.dtype = getattr(torch, config.dtype)
         self.generator = torch.Generator(device=self.device)
@@ -212,23 +212,15 @@ class World:
         look = in_fov.any(1).nonzero().squeeze(1)  # one host sync
         seen = torch.zeros_like(in_fov)
         if look.numel() > 0:
-            seen.index_copy_(0, look, self._visible(lx.index_select(0, look), ly.index_select(0, look)))
+            seen.index_copy_(0, look, self._visible_chunked(lx.index_select(0, look), ly.index_select(0, look)))
         return seen & in_fov
 
-    def _visible(self, lx: torch.Tensor, ly: torch.Tensor) -> torch.Tensor:
-        """``geometry.visible_local`` of camera-frame points [n, P], in chunks of TRACE_CHUNK views."""
+    def _visible_chunked(self, lx: torch.Tensor, ly: torch.Tensor) -> torch.Tensor:
+        """``geometry.visible_local`` of camera-frame points [n, P], in chunks of TRACE_CHUNK views
+        (they keep the [chunk, R, P] temporaries in cache)."""
         args = (self.config.range_m, self.ray_offsets)
-        n = lx.shape[0]
-        if n < TRACE_CHUNK:
-            return geometry.visible_local(lx, ly, *args)
-        # Chunks keep the [chunk, R, P] temporaries in cache (and give torch.compile one static shape).
-        parts = []
-        for i in range(0, n, TRACE_CHUNK):
-            view = (lx[i : i + TRACE_CHUNK], ly[i : i + TRACE_CHUNK])
-            full = view[0].shape[0] == TRACE_CHUNK
-            visible = self._visible_chunk if full and self._visible_chunk is not None else geometry.visible_local
-            parts.append(visible(*view, *args))
-        return torch.cat(parts)
+        return torch.cat([self._visible(lx[i : i + TRACE_CHUNK], ly[i : i + TRACE_CHUNK], *args)
+                          for i in range(0, lx.shape[0], TRACE_CHUNK)])
 
     # ------------------------------------------------------------------ reset
     def reset(

@@ -7,7 +7,7 @@ from deepcov.world import TRACE_CHUNK, World
 
 def test_compiled_trace_matches_eager():
     eager, compiled = World(seed=3), World(seed=3, compile=True)
-    n = 3 * TRACE_CHUNK  # views with some point in the FOV: a full chunk (compiled) and an eager tail
+    n = 3 * TRACE_CHUNK  # views with some point in the FOV: a full chunk and a shorter one (dynamic shapes)
     state = eager.reset(batch_size=n)
     gen = torch.Generator().manual_seed(0)
     position = torch.rand(n, 2, generator=gen) * 20.0
