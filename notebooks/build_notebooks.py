@@ -396,7 +396,8 @@ DQN = [
 
 `checkpoints/dqn.pt` is a double DQN trained on a new random object every episode (issue 4). Its input is
 the observation of `deepcov.observations` (pose, last camera, coverage mask, $(a, b, c)$ and, for the
-"rich" kind, look-ahead features), its output 45 action values in *scaled* reward units (rewards are
+shipped "after" kind, a one-step look-ahead of all 45 actions with the afterstate of each: the points still
+to cover and where they lie from where the action ends), its output 45 action values in *scaled* reward units (rewards are
 multiplied by `reward_scale` before learning). Below, values are divided by `reward_scale`, so they are in
 the world's reward units: $-1$ per step, $-100$ per collision, $+2$ per newly covered point, discounted by
 the run's $\gamma$.
