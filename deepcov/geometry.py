@@ -78,7 +78,9 @@ def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tenso
 
     points: [B, P, 2]. Returns normals [B, H, 2] (unit, outward) and offsets [B, H].
     """
-    i, j, own = _pairs(points.shape[1], points.device)
+    # Under torch.compile the constants are traced into the graph instead (dynamo warns on a cache).
+    pairs = _pairs.__wrapped__ if torch.compiler.is_compiling() else _pairs
+    i, j, own = pairs(points.shape[1], points.device)
     pi, pj = points[:, i], points[:, j]  # [B, H, 2]
     d = pj - pi
     n = torch.stack([d[..., 1], -d[..., 0]], dim=-1)
@@ -120,6 +122,17 @@ def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tenso
     dots = torch.bmm(flat, normals.transpose(1, 2))  # [B, M, H]
     inside = (dots - offsets[:, None, :]).amax(-1) <= tol
     return inside.reshape(position.shape[:-1])
+
+
+def object_geometry(
+    shape: torch.Tensor, cells: torch.Tensor, n_points: int, n_samples: int, workspace: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Everything a reset derives from objects ``shape`` [B, 3] (SPEC §2, §3): points [B, P, 2],
+    hull normals [B, H, 2] and offsets [B, H], and which cell centres ``cells`` [C, 2] are free [B, C]."""
+    points = boundary_points(shape, n_points, n_samples, workspace)
+    normals, offsets = hull_halfplanes(points)
+    free = ~collides(cells.expand(shape.shape[0], -1, -1), normals, offsets)
+    return points, normals, offsets, free
 
 
 # --------------------------------------------------------------------------- SPEC §5

@@ -110,6 +110,8 @@ class World:
         # torch.compile fuses the ray tracer (about 2x on a CPU; the first call compiles for
         # 10-30 s). Dynamic shapes: one compiled kernel serves every number of views.
         self._visible = torch.compile(geometry.visible_local, dynamic=True) if compile else geometry.visible_local
+        # Object generation (a reset's cost) is fused too: about 1.5x on a CPU.
+        self._geometry = torch.compile(geometry.object_geometry, dynamic=True) if compile else geometry.object_geometry
         self.device = torch.device(device)
         self.dtype = getattr(torch, config.dtype)
         self.generator = torch.Generator(device=self.device)
@@ -165,12 +167,9 @@ class World:
                 warnings.warn(message, stacklevel=3)
 
     def objects(self, shape: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Points, hull, free cells and centroid of objects ``shape`` [n, 3] (SPEC §2, §3)."""
+        """Points, hull and free cells of objects ``shape`` [n, 3] (SPEC §2, §3)."""
         c = self.config
-        points = geometry.boundary_points(shape, c.n_points, c.n_samples, c.workspace)
-        normals, offsets = geometry.hull_halfplanes(points)
-        centres = self.cell_centres.expand(shape.shape[0], -1, -1)
-        free = ~geometry.collides(centres, normals, offsets)
+        points, normals, offsets, free = self._geometry(shape, self.cell_centres, c.n_points, c.n_samples, c.workspace)
         return dict(shape=shape, points=points, normals=normals, offsets=offsets, free=free)
 
     def sample_shapes(self, n: int) -> torch.Tensor:
