@@ -19,7 +19,7 @@ import torch
 from deepcov.config import WorldConfig, check_shape
 from deepcov.policies import rollout
 from deepcov.runs import CheckpointError, load_checkpoint
-from deepcov.world import World
+from deepcov.world import World, coverable_points
 
 RESULT_KEYS = ("steps", "success", "collisions", "covered")
 
@@ -98,24 +98,25 @@ def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, to
 
     Fixed objects: every free start cell of every object. Random objects: ``size`` objects
     and start cells drawn with ``seed``, keeping only objects whose points are all coverable
-    (SPEC §7: evaluation sets check) and start cells from which the oracle can cover them all
-    (a free pocket walled in by the object and the workspace edge is left out; about 1 in 200).
+    (SPEC §7: evaluation sets check) and start cells from which they can all be covered: some
+    cell the start reaches sees each point (a free pocket walled in by the object and the
+    workspace edge is left out; about 1 start in 200). This is where the oracle's fewest steps is -1.
     """
     if world.fixed:
         free = world.fixed_objects["free"]  # [F, C]
         obj, cell = free.nonzero(as_tuple=True)
         return world.fixed_shapes[obj], cell
-    from deepcov.oracle import coverable, optimal_steps
-
     draw = World(world.config.model_copy(update={"shapes": None}), device=world.device, seed=seed)
     shapes, cells = [], []
     while sum(len(s) for s in shapes) < size:
         state = draw.reset(batch_size=size)
-        ok = coverable(draw, state.shape).all(-1)
-        shape, cell = state.shape[ok], state.cell[ok]
-        reachable = optimal_steps(draw, shape).gather(1, cell[:, None]).squeeze(1) >= 0
-        shapes.append(shape[reachable])
-        cells.append(cell[reachable])
+        table = draw.visibility_table(state.points)  # [n, C, K, P]
+        everywhere = coverable_points(table, state.free).all(-1)
+        reach = draw.reachable_cells(state.free, state.cell)
+        from_start = coverable_points(table, reach).all(-1)  # every point seen from a cell the start reaches
+        keep = everywhere & from_start
+        shapes.append(state.shape[keep])
+        cells.append(state.cell[keep])
     return torch.cat(shapes)[:size], torch.cat(cells)[:size]
 
 

@@ -349,6 +349,23 @@ class World:
         collided = ~free.gather(1, dest.flatten(1)).view_as(dest)
         return collided, torch.where(collided, cell[..., None], dest)
 
+    def reachable_cells(self, free: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
+        """Cells the agent can reach from ``start`` [n] by grid moves (SPEC §4), free [n, C] -> bool [n, C].
+
+        A flood fill over ``grid_moves``: a start in a pocket walled in by the object and the
+        workspace edge reaches only the pocket.
+        """
+        n, cells = free.shape
+        _, final = self.grid_moves(free, torch.arange(cells, device=free.device).expand(n, -1))  # [n, C, 9]
+        final = final.flatten(1)
+        reach = torch.zeros(n, cells, dtype=torch.uint8, device=free.device)
+        reach[torch.arange(n, device=free.device), start] = 1
+        while True:  # at most C rounds; a handful in practice
+            grown = reach.scatter_reduce(1, final, reach.repeat_interleave(9, dim=1), "amax")
+            if torch.equal(grown, reach):
+                return reach.bool()
+            reach = grown
+
     def cell_of(self, position: torch.Tensor) -> torch.Tensor:
         """Index of the cell containing each position [B, 2] -> [B] (boundaries to the upper cell, clamped)."""
         g = self.config.grid

@@ -499,3 +499,15 @@ def test_cuda_world_equals_cpu(kinematics):
     for (p0, c0, r0, d0), (p1, c1, r1, d1) in zip(runs["cpu"], runs["cuda"], strict=True):
         torch.testing.assert_close(p0, p1, rtol=0, atol=1e-12)
         assert torch.equal(c0, c1) and torch.equal(r0, r1) and torch.equal(d0, d1)
+
+
+def test_reachable_cells_stop_at_a_wall():
+    world = World(seed=0)
+    free = torch.ones(2, 100, dtype=torch.bool)
+    free[0, 5::10] = False  # column i = 5 blocked: diagonal moves cannot pass it either
+    free[1, [1, 10, 11]] = False  # cell 0 walled into the corner
+    reach = world.reachable_cells(free, torch.tensor([0, 99]))
+    left = torch.tensor([i % 10 < 5 for i in range(100)])
+    assert torch.equal(reach[0], left)
+    assert torch.equal(reach[1], free[1] & (torch.arange(100) != 0))
+    assert world.reachable_cells(free[1:], torch.tensor([0]))[0].nonzero().squeeze(1).tolist() == [0]

@@ -55,7 +55,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--threads", type=_integer(1), default=None, help="torch CPU threads (default: torch's)")
     p.add_argument("--fixed", action="store_true", help="time only the fixed-object table stepping")
     p.add_argument(
-        "--compile", action="store_true", help="torch.compile the tracer (about 2x on a CPU; compiles 10-30 s first)"
+        "--compile", action="store_true", help="torch.compile the tracer and object generation (compiles 10-30 s first)"
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
