@@ -233,11 +233,19 @@ def covered_points(
     range_m: float,
     offsets: torch.Tensor,
     tol: float = TOL,
+    visible=visible_local,
 ) -> torch.Tensor:
     """Points covered from a view: in the FOV and visible along a ray (SPEC §6).
 
     points: [B, P, 2]; position: [B, 2]; theta: [B] radians; offsets: [R] ray origins
-    (``ray_offsets``). Returns bool [B, P].
+    (``ray_offsets``). Returns bool [B, P]. A view with no point in its FOV covers nothing,
+    so only the others go through ``visible`` (``visible_local`` or a chunked / compiled
+    equivalent): about a third of random-action views. Costs one host sync.
     """
     lx, ly = camera_frame(points, position, theta)
-    return visible_local(lx, ly, range_m, offsets, tol) & in_fov_local(lx, ly, fov_deg, range_m, tol)
+    in_fov = in_fov_local(lx, ly, fov_deg, range_m, tol)
+    look = in_fov.any(1).nonzero().squeeze(1)
+    seen = torch.zeros_like(in_fov)
+    if look.numel() > 0:
+        seen.index_copy_(0, look, visible(lx.index_select(0, look), ly.index_select(0, look), range_m, offsets, tol))
+    return seen & in_fov

@@ -110,7 +110,7 @@ class World:
         # torch.compile fuses the ray tracer (about 2x on a CPU; the first call compiles for
         # 10-30 s). Dynamic shapes: one compiled kernel serves every number of views.
         self._visible = torch.compile(geometry.visible_local, dynamic=True) if compile else geometry.visible_local
-        # Object generation (a reset's cost) is fused too: about 1.5x on a CPU.
+        # Object generation (a reset's cost) is fused too: about 1.4x on a CPU.
         self._geometry = torch.compile(geometry.object_geometry, dynamic=True) if compile else geometry.object_geometry
         self.device = torch.device(device)
         self.dtype = getattr(torch, config.dtype)
@@ -204,22 +204,16 @@ class World:
     def trace(self, points: torch.Tensor, position: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
         """Points covered from one view per entry. points [B, P, 2], position [B, 2], camera [B] -> bool [B, P]."""
         c = self.config
-        lx, ly = geometry.camera_frame(points, position, self.camera_theta[camera])
-        in_fov = geometry.in_fov_local(lx, ly, c.fov_deg, c.range_m)
-        # A view with no point in its FOV covers nothing (SPEC §6: covered = in F_t and visible),
-        # so only the others are ray-traced: about a third of the views of random actions.
-        look = in_fov.any(1).nonzero().squeeze(1)  # one host sync
-        seen = torch.zeros_like(in_fov)
-        if look.numel() > 0:
-            seen.index_copy_(0, look, self._visible_chunked(lx.index_select(0, look), ly.index_select(0, look)))
-        return seen & in_fov
+        theta = self.camera_theta[camera]
+        return geometry.covered_points(
+            points, position, theta, c.fov_deg, c.range_m, self.ray_offsets, visible=self._visible_chunked
+        )
 
-    def _visible_chunked(self, lx: torch.Tensor, ly: torch.Tensor) -> torch.Tensor:
+    def _visible_chunked(self, lx: torch.Tensor, ly: torch.Tensor, *args) -> torch.Tensor:
         """``geometry.visible_local`` of camera-frame points [n, P], in chunks of TRACE_CHUNK views
-        (they keep the [chunk, R, P] temporaries in cache)."""
-        args = (self.config.range_m, self.ray_offsets)
-        return torch.cat([self._visible(lx[i : i + TRACE_CHUNK], ly[i : i + TRACE_CHUNK], *args)
-                          for i in range(0, lx.shape[0], TRACE_CHUNK)])
+        (they keep the [chunk, R, P] temporaries in cache), compiled with ``compile=True``."""
+        chunks = range(0, lx.shape[0], TRACE_CHUNK)
+        return torch.cat([self._visible(lx[i : i + TRACE_CHUNK], ly[i : i + TRACE_CHUNK], *args) for i in chunks])
 
     # ------------------------------------------------------------------ reset
     def reset(

@@ -533,3 +533,27 @@ def test_cuda_trace_float64_matches_reference(shape, view_list):
     world = make_world("float64", "cuda")
     points = world.objects(torch.tensor([shape], dtype=torch.float64, device="cuda"))["points"][0]
     assert _check_trace(world, points, view_list, "margin", BAND64) >= len(view_list) - 1
+
+
+def test_covered_points_traces_only_views_with_a_point_in_the_fov():
+    world = World(seed=6)
+    c = world.config
+    state = world.reset(batch_size=512)
+    gen = torch.Generator().manual_seed(6)
+    position = torch.rand(512, 2, generator=gen) * c.workspace
+    theta = world.camera_theta[torch.randint(c.n_cameras, (512,), generator=gen)]
+    lx, ly = geometry.camera_frame(state.points, position, theta)
+    every_view = geometry.visible_local(lx, ly, c.range_m, world.ray_offsets) & geometry.in_fov_local(
+        lx, ly, c.fov_deg, c.range_m
+    )
+    traced = []
+
+    def visible(x, *args):
+        traced.append(x.shape[0])
+        return geometry.visible_local(x, *args)
+
+    args = (c.fov_deg, c.range_m, world.ray_offsets)
+    got = geometry.covered_points(state.points, position, theta, *args, visible=visible)
+    assert torch.equal(got, every_view) and every_view.any()
+    in_fov = geometry.in_fov_local(lx, ly, c.fov_deg, c.range_m).any(1)
+    assert traced == [int(in_fov.sum())] and traced[0] < 512
