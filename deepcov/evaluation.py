@@ -111,10 +111,8 @@ def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, to
     while sum(len(s) for s in shapes) < size:
         state = draw.reset(batch_size=size)
         table = draw.visibility_table(state.points)  # [n, C, K, P]
-        everywhere = coverable_points(table, state.free).all(-1)
-        reach = draw.reachable_cells(state.free, state.cell)
-        from_start = coverable_points(table, reach).all(-1)  # every point seen from a cell the start reaches
-        keep = everywhere & from_start
+        reach = draw.reachable_cells(state.free, state.cell)  # free cells only, so this implies coverable
+        keep = coverable_points(table, reach).all(-1)  # every point seen from a cell the start reaches
         shapes.append(state.shape[keep])
         cells.append(state.cell[keep])
     return torch.cat(shapes)[:size], torch.cat(cells)[:size]

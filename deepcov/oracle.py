@@ -33,15 +33,6 @@ def _grid_only(world: World) -> None:
         raise ValueError("the oracle is exact for grid kinematics only (kinematics: grid)")
 
 
-def next_cells(world: World, free: torch.Tensor) -> torch.Tensor:
-    """The cell each move leads to from each cell (SPEC §4, ``World.grid_moves``).
-
-    free: bool [n, C]. Returns long [n, C, 9].
-    """
-    cells = torch.arange(free.shape[1], device=free.device).expand(free.shape[0], -1)
-    return world.grid_moves(free, cells)[1]
-
-
 def seen_bits(table: torch.Tensor) -> torch.Tensor:
     """Visibility table bool [..., P] as bitmasks long [...] (bit k = point k)."""
     p = table.shape[-1]
@@ -78,7 +69,7 @@ def _solve_chunk(world: World, table: torch.Tensor, free: torch.Tensor, targets:
     masks = torch.arange(1 << p, device=device)  # [M]
     after = masks | seen_bits(table)[..., None]  # [n, C, K, M] mask after looking from (c, k)
     goal = (masks | seen_bits(~targets)[:, None]) == masks[-1]  # [n, M]
-    flat_next = (torch.arange(n, device=device)[:, None, None] * cells + next_cells(world, free)).reshape(-1)
+    flat_next = (torch.arange(n, device=device)[:, None, None] * cells + world.next_cells(free)).reshape(-1)
     settled = goal[:, None, :] | ~free[:, :, None]  # goals stay 0, colliding cells stay unreachable
     fixed = torch.where(goal[:, None, :] & free[:, :, None], 0, inf).to(dtype)
     dist = torch.where(settled, fixed, inf).to(dtype)
@@ -154,7 +145,7 @@ def _single(world: World, shape) -> tuple[torch.Tensor, torch.Tensor, torch.Tens
     obj, table, cover = _object_tables(world, shape)
     _warn_uncoverable(shape, cover)
     dist = solve(world, table, obj["free"], cover)
-    return obj["free"][0], next_cells(world, obj["free"])[0], seen_bits(table[0]), seen_bits(cover[0]), dist[0]
+    return obj["free"][0], world.next_cells(obj["free"])[0], seen_bits(table[0]), seen_bits(cover[0]), dist[0]
 
 
 def optimal_plan(world: World, shape: Sequence[float] | torch.Tensor, start_cell: int) -> list[int]:

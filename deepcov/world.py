@@ -343,15 +343,19 @@ class World:
         collided = ~free.gather(1, dest.flatten(1)).view_as(dest)
         return collided, torch.where(collided, cell[..., None], dest)
 
+    def next_cells(self, free: torch.Tensor) -> torch.Tensor:
+        """The cell each move leads to from every cell (``grid_moves`` of all cells). free [n, C] -> long [n, C, 9]."""
+        cells = torch.arange(free.shape[1], device=free.device).expand(free.shape[0], -1)
+        return self.grid_moves(free, cells)[1]
+
     def reachable_cells(self, free: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
         """Cells the agent can reach from ``start`` [n] by grid moves (SPEC §4), free [n, C] -> bool [n, C].
 
-        A flood fill over ``grid_moves``: a start in a pocket walled in by the object and the
-        workspace edge reaches only the pocket.
+        A flood fill over ``next_cells``: a start in a pocket walled in by the object and the
+        workspace edge reaches only the pocket. Every reached cell is free.
         """
         n, cells = free.shape
-        _, final = self.grid_moves(free, torch.arange(cells, device=free.device).expand(n, -1))  # [n, C, 9]
-        final = final.flatten(1)
+        final = self.next_cells(free).flatten(1)  # [n, C * 9]
         reach = torch.zeros(n, cells, dtype=torch.uint8, device=free.device)
         reach[torch.arange(n, device=free.device), start] = 1
         while True:  # at most C rounds; a handful in practice

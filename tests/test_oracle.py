@@ -195,7 +195,7 @@ def test_next_cells_follow_world_step():
     world = World()
     shapes = torch.tensor([[8.0, 8.0, 2.0]])
     free = world.objects(shapes)["free"]
-    nxt = oracle.next_cells(world, free)[0]  # [C, 9]
+    nxt = world.next_cells(free)[0]  # [C, 9]
     starts = free[0].nonzero().squeeze(1)
     state = world.reset(shapes=shapes.expand(starts.numel(), 3), start_cell=starts)
     for move in range(9):

@@ -39,7 +39,7 @@ def test_greedy_takes_the_best_covering_action():
     world = World(WorldConfig(shapes=[(8.0, 8.0, 2.0)]), seed=0)
     state = world.reset(batch_size=88 * 2)
     action = GreedyPolicy()(world, state)
-    nxt = oracle.next_cells(world, world.fixed_objects["free"])[0]  # [C, 9]
+    nxt = world.next_cells(world.fixed_objects["free"])[0]  # [C, 9]
     seen = world.fixed_table[0].sum(-1)  # [C, K] points seen from each view
     best = seen[nxt[state.cell]].amax(dim=(1, 2))  # [B]
     got = world.step(state, action).state.covered.sum(-1)
