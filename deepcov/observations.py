@@ -105,7 +105,7 @@ class Rich:
             both = (seen[:, :, :, None, None] | second[:, :, None]) & ~state.covered[:, None, None, None, None]
             parts.append(both.sum(-1).amax(dim=(3, 4)).reshape(b, -1).to(dt) / p)
         if self.after:
-            left = (uncovered[:, None, None] > 0) & ~new_pts  # [B, 9, K, P]
+            left = (state.targets & ~state.covered)[:, None, None] & ~seen  # [B, 9, K, P] targets still open
             parts += [left.reshape(b, -1).to(dt), ((dest - state.position[:, None]) / c.workspace).reshape(b, -1)]
         return torch.cat(parts, dim=-1)
 
