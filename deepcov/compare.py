@@ -32,6 +32,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from deepcov import shipped
 from deepcov.config import WorldConfig
 from deepcov.evaluation import check_cases, evaluation_world, policy_for_checkpoint, run_episodes, validation_set
 from deepcov.policies import GreedyPolicy, random_policy
@@ -39,7 +40,7 @@ from deepcov.runs import CheckpointError, checkpoint_config, load_checkpoint
 from deepcov.world import World
 
 LEARNERS = ("tabular", "dqn", "greedy", "random", "optimal")
-DEFAULT_CHECKPOINTS = {"tabular": "checkpoints/tabular_random.pt", "dqn": "checkpoints/dqn.pt"}
+DEFAULT_CHECKPOINTS = {"tabular": shipped.TABULAR_RANDOM, "dqn": shipped.DQN}  # found from any directory
 ROW_KEYS = ("learner", "success_rate", "mean_steps", "mean_ratio_to_optimal", "collisions")
 
 

@@ -4,7 +4,9 @@ Every builder is computed from the known object and the current state only, so t
 greedy policy, the TorchRL environment and the evaluation share one definition.
 
 - ``plain``: ``World.observe`` (pose, camera one-hot, coverage mask, (a, b, c) normalised);
-  the baseline of issue 4.
+  the baseline;
+- ``points``: ``plain`` plus every boundary point relative to the agent, from the object's closed
+  form (no ray tracing, no look-ahead): the cheapest observation that says where the object is;
 - ``rich`` (``Rich``): ``plain`` plus what the world can compute from the object: the uncovered
   points relative to the agent, the centroid, and a one-step look-ahead of all 45 actions
   (points each action would newly cover, whether its move collides or is blocked, how far
@@ -29,6 +31,12 @@ Builder = Callable[[World, State], torch.Tensor]
 def plain(world: World, state: State) -> torch.Tensor:
     """``World.observe``: [B, 2 + K + P + 3], entries in [0, 1]."""
     return world.observe(state)
+
+
+def points(world: World, state: State) -> torch.Tensor:
+    """``plain`` plus the boundary points relative to the agent, (p_k - x) / W: [B, 2 + K + P + 3 + 2P]."""
+    rel = (state.points - state.position[:, None]) / world.config.workspace
+    return torch.cat([world.observe(state), rel.reshape(state.batch_size, -1)], dim=-1)
 
 
 def lookahead(world: World, state: State):
@@ -213,6 +221,7 @@ def _stepped_views(world: World, state: State):
 
 BUILDERS: dict[str, Callable[[], Builder]] = {
     "plain": lambda: plain,
+    "points": lambda: points,
     "rich": Rich,
     "rich2": lambda: Rich(depth=2),
     "after": lambda: Rich(after=True),
@@ -232,3 +241,20 @@ def observation_size(world: World, kind: str) -> int:
     shape = world.fixed_shapes[:1] if world.fixed else ((world.shape_low + world.shape_high) / 2)[None]
     start = world.objects(shape)["free"].to(torch.long).argmax(1)
     return get_builder(kind)(world, world.reset(shapes=shape, start_cell=start)).shape[-1]
+
+
+def observation_bounds(world: World, kind: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """(low, high) [D] that hold every observation ``kind`` of this world (a gymnasium ``Box``).
+
+    The plain part is exact (``World.observation_bounds``). The features after it are offsets and
+    distances over the workspace, gains and flags: all lie within r = 2 max(1, a_max / W), where
+    a_max is the tallest object the world can draw (the points reach up to a).
+    """
+    low, high = world.observation_bounds()
+    size = observation_size(world, kind)
+    a_max = float(world.shape_high[0])
+    if world.fixed:
+        a_max = max(a_max, float(world.fixed_shapes[:, 0].max()))
+    r = 2 * max(1.0, a_max / world.config.workspace)
+    extra = torch.full((size - low.numel(),), r, dtype=low.dtype, device=low.device)
+    return torch.cat([low, -extra]), torch.cat([high, extra])

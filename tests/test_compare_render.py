@@ -144,7 +144,8 @@ def test_greedy_and_random_rows(result):
 
 
 def test_missing_default_checkpoints_are_skipped(tmp_path, monkeypatch, capsys, cases_file):
-    monkeypatch.chdir(tmp_path)  # the default checkpoints/ paths do not exist here
+    missing = {k: tmp_path / "nowhere" / f"{k}.pt" for k in ("tabular", "dqn")}
+    monkeypatch.setattr(compare, "DEFAULT_CHECKPOINTS", missing)
     code, out, err = _main(capsys, ["compare", "--shapes", "2", "--seed", "3", "--json"])
     assert code == 0
     rows = json.loads(out)["rows"]

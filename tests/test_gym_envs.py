@@ -43,7 +43,7 @@ def test_observations_stay_in_declared_space():
         obs, _, term, trunc, _ = env.step(int(env.action_space.sample()))
         if term or trunc:
             obs, _ = env.reset()
-    low, high = space["observation"].low[-3:], space["observation"].high[-3:]
+    low, high = space.low[18:21], space.high[18:21]
     np.testing.assert_allclose(low, [0.0, -0.1, -0.2 / 3], rtol=1e-6)  # b = 4, c = 0.8
     np.testing.assert_allclose(high, [18.5 / 17, 1.0, 1.0], rtol=1e-6)  # a = 19.5
 
@@ -69,6 +69,8 @@ def test_make_rejects_bad_config_and_render_mode():
         CoverageEnv(kinematics="teleport")
     with pytest.raises(ValueError, match="render_mode"):
         CoverageEnv(render_mode="human")
+    with pytest.raises(ValueError, match="unknown observation"):
+        CoverageEnv(observation="pixels")
 
 
 # ---------------------------------------------------------------- hand cases on (8, 8, 2)
@@ -81,13 +83,12 @@ def test_hand_case_coverage_reward_and_tabular_state():
     env = CoverageEnv()
     obs, info = env.reset(seed=0, options={"shape": PAPER, "start_cell": 54})
     assert info["cell"] == 54 and info["shape"].tolist() == list(PAPER)
-    np.testing.assert_allclose(obs["observation"][:2], [9 / 20, 11 / 20])
+    np.testing.assert_allclose(obs[:2], [9 / 20, 11 / 20])
     obs, reward, term, trunc, info = env.step(0 * 5 + 2)
     assert reward == 7.0 and not term and not trunc
-    assert info == {"collided": False, "blocked": False, "covered": 4, "n_new": 4}
-    assert obs["observation"][7:18].tolist() == [0, 0, 0, 0, 0, 1, 1, 1, 1, 0, 0]
-    assert obs["observation"][2:7].tolist() == [0, 0, 1, 0, 0]
-    assert obs["tabular_state"] == 38483
+    assert info == {"collided": False, "blocked": False, "covered": 4, "n_new": 4, "tabular_state": 38483}
+    assert obs[7:18].tolist() == [0, 0, 0, 0, 0, 1, 1, 1, 1, 0, 0]
+    assert obs[2:7].tolist() == [0, 0, 1, 0, 0]
 
 
 def test_hand_case_collision_and_blocked_move():
@@ -96,12 +97,12 @@ def test_hand_case_collision_and_blocked_move():
     env.reset(options={"shape": PAPER, "start_cell": 34})
     obs, reward, _, _, info = env.step(7 * 5 + 0)
     assert reward == -101.0 and info["collided"] and not info["blocked"] and info["n_new"] == 0
-    np.testing.assert_allclose(obs["observation"][:2], [9 / 20, 7 / 20])  # stayed
+    np.testing.assert_allclose(obs[:2], [9 / 20, 7 / 20])  # stayed
     # From the corner cell 99 (19, 19), move 1 (+x) leaves the grid: blocked, only -w1.
     env.reset(options={"shape": PAPER, "start_cell": 99})
     obs, reward, _, _, info = env.step(1 * 5 + 0)
     assert reward == -1.0 and info["blocked"] and not info["collided"]
-    np.testing.assert_allclose(obs["observation"][:2], [19 / 20, 19 / 20])
+    np.testing.assert_allclose(obs[:2], [19 / 20, 19 / 20])
 
 
 def test_env_rewards_match_the_world():
@@ -116,7 +117,7 @@ def test_env_rewards_match_the_world():
         step = world.step(state, torch.tensor([a]))
         state = step.state
         assert reward == step.reward.item() and term == bool(step.terminated) and trunc == bool(step.truncated)
-        np.testing.assert_array_equal(obs["observation"], world.observe(state)[0].numpy())
+        np.testing.assert_array_equal(obs, world.observe(state)[0].numpy())
         if term or trunc:
             break
 
@@ -167,15 +168,14 @@ def test_vector_equals_single_envs():
     singles = [CoverageEnv() for _ in range(n)]
     for i, env in enumerate(singles):
         obs, info = env.reset(options={"shape": shapes[i], "start_cell": int(starts[i])})
-        np.testing.assert_array_equal(obs["observation"], vobs["observation"][i])
-        assert obs["tabular_state"] == vobs["tabular_state"][i] and info["cell"] == vinfo["cell"][i]
+        np.testing.assert_array_equal(obs, vobs[i])
+        assert info["tabular_state"] == vinfo["tabular_state"][i] and info["cell"] == vinfo["cell"][i]
     alive = np.ones(n, dtype=bool)
     for t in range(steps):
         vobs, vrew, vterm, vtrunc, vinfo = vec.step(actions[t])
         for i in np.flatnonzero(alive):
             obs, reward, term, trunc, info = singles[i].step(int(actions[t, i]))
-            np.testing.assert_array_equal(obs["observation"], vobs["observation"][i])
-            assert obs["tabular_state"] == vobs["tabular_state"][i]
+            np.testing.assert_array_equal(obs, vobs[i])
             assert (reward, term, trunc) == (vrew[i], vterm[i], vtrunc[i])
             assert info == {k: vinfo[k][i].item() for k in info}
             alive[i] = not (term or trunc)
@@ -207,8 +207,8 @@ def test_vector_autoreset_is_next_step():
     assert trunc.tolist() == [True, False, False]
     assert info["_collided"].tolist() == [True, False, False] and info["_cell"].tolist() == [False, True, True]
     assert info["shape"][1:].tolist() == [list(PAPER)] * 2 and info["shape"][0].tolist() == [0, 0, 0]
-    assert (obs["observation"][1:, 2:18] == 0).all()  # no camera yet, nothing covered
-    np.testing.assert_allclose(obs["observation"][1:, :2], vec.world.cell_centres[info["cell"][1:]].numpy() / 20)
+    assert (obs[1:, 2:18] == 0).all()  # no camera yet, nothing covered
+    np.testing.assert_allclose(obs[1:, :2], vec.world.cell_centres[info["cell"][1:]].numpy() / 20)
     # s3: entry 0 restarts, 1 and 2 step normally (from random starts); s4: 1, 2 truncate again.
     assert s3[1][0] == 0.0 and (s3[1][1:] == -1.0 + 2.0 * s3[4]["n_new"][1:]).all()
     assert s3[4]["_n_new"].tolist() == [False, True, True] and s4[3].tolist() == [False, True, True]
@@ -240,10 +240,10 @@ def test_vector_seeding_is_reproducible():
         vec = CoverageVectorEnv(8)
         rng = np.random.default_rng(0)
         obs, _ = vec.reset(seed=seed)
-        trace = [obs["observation"]]
+        trace = [obs]
         for _ in range(110):  # past the 100-step truncation, so autoresets draw objects too
             obs, reward, *_ = vec.step(rng.integers(45, size=8))
-            trace += [obs["observation"], reward]
+            trace += [obs, reward]
         return trace
 
     a, b, c = run(5), run(5), run(6)
@@ -254,11 +254,11 @@ def test_vector_seeding_is_reproducible():
 
 def test_single_env_seeding_is_reproducible():
     env = CoverageEnv()
-    first = [env.reset(seed=11)[0]["observation"] for _ in range(2)]
+    first = [env.reset(seed=11)[0] for _ in range(2)]
     np.testing.assert_array_equal(*first)
-    again = env.reset()[0]["observation"]
+    again = env.reset()[0]
     env.reset(seed=11)
-    np.testing.assert_array_equal(again, env.reset()[0]["observation"])
+    np.testing.assert_array_equal(again, env.reset()[0])
 
 
 def test_vector_bad_input_is_refused():
@@ -284,10 +284,10 @@ def test_vector_on_cuda_matches_cpu():
     for device in ("cpu", "cuda"):
         vec = CoverageVectorEnv(n, device=device, dtype="float64")
         obs, _ = vec.reset(options={"shape": PAPER, "start_cell": 99})
-        trace = [obs["observation"]]
+        trace = [obs]
         for a in actions:
             obs, reward, term, trunc, info = vec.step(a)
-            trace += [obs["observation"], reward, term, trunc, info["n_new"]]
+            trace += [obs, reward, term, trunc, info["n_new"]]
         runs.append(trace)
     for x, y in zip(*runs, strict=True):
         np.testing.assert_allclose(x, y, atol=1e-6)

@@ -2,10 +2,11 @@
 
 Runs the tabular reference, the DQN, the greedy heuristic, the random policy and the oracle
 on the same cases (``deepcov.compare``, where every row field is defined). The learned
-policies come from ``checkpoints/tabular_random.pt`` and ``checkpoints/dqn.pt`` unless
-``--tabular`` / ``--dqn`` name others. A default checkpoint that does not exist is skipped
-with a warning on stderr; a checkpoint named on the command line that does not exist is an
-error (one line, exit 2). With ``--json`` the output is exactly one JSON object
+policies come from the shipped ``checkpoints/tabular_random.pt`` and ``checkpoints/dqn.pt``
+(found from any directory, ``deepcov.shipped``) unless ``--tabular`` / ``--dqn`` name others.
+A default checkpoint that does not exist is skipped with a warning on stderr; a checkpoint
+named on the command line that does not exist is an error (one line, exit 2). With ``--json``
+the output is exactly one JSON object
 ``{"rows": [{"learner", "success_rate", "mean_steps", "mean_ratio_to_optimal", "collisions"}, ...]}``
 (``null`` for a mean over no successful episode).
 """
@@ -39,12 +40,12 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     import torch
 
-    from deepcov import compare
+    from deepcov import compare, shipped
     from deepcov.evaluation import load_cases
 
     if args.device == "cuda" and not torch.cuda.is_available():
         raise UsageError("--device cuda: no CUDA device is available")
-    paths = {k: getattr(args, k) or compare.DEFAULT_CHECKPOINTS[k] for k in ("tabular", "dqn")}
+    paths = {k: shipped.resolve(getattr(args, k) or compare.DEFAULT_CHECKPOINTS[k]) for k in ("tabular", "dqn")}
     explicit = {k for k in paths if getattr(args, k)}
     learned, skipped = compare.load_learned(paths, explicit)
     world_config = compare.common_world({k: w for k, (_, w) in learned.items()})

@@ -35,6 +35,7 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     import torch
 
+    from deepcov import shipped
     from deepcov.evaluation import (
         all_start_cases,
         check_cases,
@@ -52,7 +53,7 @@ def run(args) -> int:
         raise UsageError("--all-starts and --start-cell go with --shape, not --cases")
     if args.device == "cuda" and not torch.cuda.is_available():
         raise UsageError("--device cuda: no CUDA device is available")
-    data = load_checkpoint(args.checkpoint)
+    data = load_checkpoint(shipped.resolve(args.checkpoint))
     world = evaluation_world(checkpoint_config(data).world, args.device)
     if args.cases is not None:
         shapes, cells = load_cases(args.cases)

@@ -3,7 +3,8 @@
 - ``--checkpoint PATH --a A --b B --c C --start-cell K --out FILE.png``: one greedy episode of a
   tabular or DQN checkpoint drawn as in Fig. 6 (``deepcov.render.render_episode``);
   ``--optimal`` instead of ``--checkpoint``: the oracle's optimal plan; ``--greedy``: the greedy
-  heuristic (``deepcov.policies.GreedyPolicy``).
+  heuristic (``deepcov.policies.GreedyPolicy``). ``--out FILE.gif``: the episode animated instead,
+  one frame per step (``deepcov.frames.save_gif``).
 - ``--sensor --out FILE.png [--a A --b B --c C]``: the sensor model as in Fig. 1 and 4 (FOV at every
   camera rotation; a view where the object blocks rays), ``deepcov.plots.sensor_figure``; the
   object defaults to (8, 8, 2).
@@ -33,7 +34,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--b", type=float, help="centre b (m)")
     p.add_argument("--c", type=float, help="width c (m)")
     p.add_argument("--start-cell", type=int, help="start cell i + 10 j of the episode")
-    p.add_argument("--out", required=True, help="image file to write (e.g. episode.png)")
+    p.add_argument(
+        "--out", required=True, help="image file to write (episode.png; episode.gif: animated, one frame per step)"
+    )
     p.add_argument("--dpi", type=int, default=120, help="resolution of the image (default 120)")
     p.set_defaults(run=run)
 
@@ -51,7 +54,7 @@ def _shape(args, default=None) -> tuple[float, float, float]:
 
 
 def run(args) -> int:
-    from deepcov import plots, render
+    from deepcov import plots, render, shipped
     from deepcov.config import WorldConfig
     from deepcov.evaluation import evaluation_world, policy_for_checkpoint
     from deepcov.runs import checkpoint_config, load_checkpoint
@@ -61,6 +64,9 @@ def run(args) -> int:
     episode = not (args.sensor or args.curves)
     if not episode and args.start_cell is not None:
         raise UsageError("--start-cell goes with --checkpoint, --optimal or --greedy")
+    gif = str(args.out).lower().endswith(".gif")
+    if gif and not episode:
+        raise UsageError("--out FILE.gif animates an episode: it goes with --checkpoint, --optimal or --greedy")
     if args.curves:
         if any(v is not None for v in (args.a, args.b, args.c)):
             raise UsageError("--a, --b, --c do not go with --curves")
@@ -73,7 +79,7 @@ def run(args) -> int:
         if args.start_cell is None:
             raise UsageError("--start-cell K is needed to draw an episode")
         if args.checkpoint:
-            data = load_checkpoint(args.checkpoint)
+            data = load_checkpoint(shipped.resolve(args.checkpoint))
             world = evaluation_world(checkpoint_config(data).world)
             policy, label = policy_for_checkpoint(data, world), f"{data['learner']} ({args.checkpoint})"
         else:
@@ -81,10 +87,24 @@ def run(args) -> int:
 
             world = evaluation_world(WorldConfig())
             policy, label = (None, "oracle's optimal plan") if args.optimal else (GreedyPolicy(), "greedy heuristic")
+        if gif:
+            return _gif(args, world, shape, label, policy)
         fig = render.render_episode(world, shape, args.start_cell, label, policy)
     try:
         fig.savefig(args.out, dpi=args.dpi)
     except (OSError, ValueError) as err:
         raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     print(f"wrote {args.out}")
+    return 0
+
+
+def _gif(args, world, shape, label, policy) -> int:
+    from deepcov import frames, render
+
+    episode = render.record(world, shape, args.start_cell, policy)
+    try:
+        n = frames.save_gif(world, episode, args.out, title=label, dpi=min(args.dpi, 100))
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
+    print(f"wrote {args.out} ({n} frames: the start and {n - 1} steps)")
     return 0

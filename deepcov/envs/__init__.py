@@ -1,26 +1,17 @@
 """Thin environment adapters over the batched ``World`` (issue 2, "The environments").
 
 - ``CoverageEnv``: a ``gymnasium.Env`` (batch 1), registered as ``deepcov/Coverage-v0``
-  on import, so ``gymnasium.make("deepcov/Coverage-v0", shapes=[(8, 8, 2)])`` works, and
+  by ``import deepcov``, so ``gymnasium.make("deepcov/Coverage-v0", shapes=[(8, 8, 2)])`` works, and
   ``gymnasium.make_vec("deepcov/Coverage-v0", num_envs=N)`` gives the vector env.
 - ``CoverageVectorEnv``: a ``gymnasium.vector.VectorEnv`` driven by one World of batch N.
 - ``CoverageTorchRLEnv``: a TorchRL ``EnvBase`` (imported lazily: TorchRL is slow to import).
 """
 
-import gymnasium
-
-from deepcov.envs.gym_env import ENV_ID, CoverageEnv
+from deepcov import ENV_ID
+from deepcov.envs.gym_env import CoverageEnv
 from deepcov.envs.gym_vector import CoverageVectorEnv
 
 __all__ = ["ENV_ID", "CoverageEnv", "CoverageVectorEnv", "CoverageTorchRLEnv"]
-
-if ENV_ID not in gymnasium.registry:
-    # No max_episode_steps: the world truncates at config.max_steps, so no TimeLimit is added.
-    gymnasium.register(
-        id=ENV_ID,
-        entry_point="deepcov.envs.gym_env:CoverageEnv",
-        vector_entry_point="deepcov.envs.gym_vector:CoverageVectorEnv",
-    )
 
 
 def __getattr__(name: str):

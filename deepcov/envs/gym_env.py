@@ -6,8 +6,7 @@ live in ``deepcov.world``; this module holds the pieces the single and the vecto
 share: building the world config, the observation space, the conversion of a state to
 numpy observations and the parsing of reset options.
 
-Registered as ``deepcov/Coverage-v0`` when ``deepcov.envs`` is imported;
-``gymnasium.make("deepcov.envs:deepcov/Coverage-v0")`` imports it on the way.
+Registered as ``deepcov/Coverage-v0`` when ``deepcov`` is imported (``deepcov/__init__.py``).
 """
 
 from __future__ import annotations
@@ -21,9 +20,9 @@ from gymnasium import spaces
 from pydantic import ValidationError
 
 from deepcov.config import ConfigError, WorldConfig, check_shape
+from deepcov.observations import Builder, get_builder, observation_bounds
 from deepcov.world import State, World
 
-ENV_ID = "deepcov/Coverage-v0"
 RESET_OPTIONS = ("shape", "start_cell")
 
 
@@ -43,21 +42,10 @@ def world_config(config: WorldConfig | dict | None = None, **overrides: Any) -> 
         raise ConfigError(f"world.{where}: {e['msg'].removeprefix('Value error, ')}") from None
 
 
-def observation_bounds(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """Exact bounds (low, high) float32 [D] of ``World.observe`` (see ``World.observation_bounds``)."""
-    low, high = world.observation_bounds()
-    return low.to(torch.float32).cpu().numpy(), high.to(torch.float32).cpu().numpy()
-
-
-def observation_space(world: World) -> spaces.Dict:
-    """The single-episode observation space (see ``CoverageEnv``)."""
-    low, high = observation_bounds(world)
-    return spaces.Dict(
-        {
-            "observation": spaces.Box(low, high, dtype=np.float32),
-            "tabular_state": spaces.Discrete(world.n_tabular_states),
-        }
-    )
+def observation_space(world: World, kind: str = "plain") -> spaces.Box:
+    """The flat observation space of builder ``kind`` (``deepcov.observations.observation_bounds``)."""
+    low, high = observation_bounds(world, kind)
+    return spaces.Box(to_numpy(low, np.float32), to_numpy(high, np.float32), dtype=np.float32)
 
 
 def to_numpy(x: torch.Tensor, dtype) -> np.ndarray:
@@ -65,12 +53,14 @@ def to_numpy(x: torch.Tensor, dtype) -> np.ndarray:
     return np.array(x.detach().cpu().numpy(), dtype=dtype)
 
 
-def observe(world: World, state: State) -> dict[str, np.ndarray]:
-    """Batched numpy observations: "observation" float32 [B, D], "tabular_state" int64 [B]."""
-    return {
-        "observation": to_numpy(world.observe(state), np.float32),
-        "tabular_state": to_numpy(world.tabular_index(state), np.int64),
-    }
+def observe(world: World, state: State, build: Builder) -> np.ndarray:
+    """Batched numpy observations float32 [B, D] of the builder ``build``."""
+    return to_numpy(build(world, state), np.float32)
+
+
+def tabular_info(world: World, state: State) -> dict[str, np.ndarray]:
+    """The paper's tabular state index (SPEC §8) as info: "tabular_state" int64 [B]."""
+    return {"tabular_state": to_numpy(world.tabular_index(state), np.int64)}
 
 
 def reset_info(state: State) -> dict[str, np.ndarray]:
@@ -132,41 +122,47 @@ def check_in_bounds(obs: np.ndarray, space: spaces.Box, shapes: torch.Tensor | N
 class CoverageEnv(gymnasium.Env):
     """One coverage episode of SPEC §1-§7 on a ``World`` with batch size 1.
 
-    Constructor: ``CoverageEnv(config=None, render_mode=None, device="cpu", **overrides)``;
-    ``config`` is a ``WorldConfig`` (or its dict), ``overrides`` are its fields
-    (``shapes=[(8, 8, 2)]``, ``kinematics="continuous"``, ``max_steps=50``, ...). No render
-    mode is offered (``deepcov render`` draws scenes).
+    Constructor: ``CoverageEnv(config=None, observation="plain", render_mode=None, device="cpu",
+    **overrides)``; ``config`` is a ``WorldConfig`` (or its dict), ``overrides`` are its fields
+    (``shapes=[(8, 8, 2)]``, ``kinematics="continuous"``, ``max_steps=50``, ...).
 
-    Observation: a ``Dict`` serving both learners, from one state:
-    - "observation": float32 [2 + K + P + 3] = ``World.observe`` (position / W, one-hot of
-      the last camera, coverage mask, (a, b, c) scaled so the random ranges map to [0, 1]);
-      the Box bounds are exact for this world: [0, 1], with the shape entries widened to
-      every fixed shape of the config. A reset option shape outside them is refused.
-    - "tabular_state": ``Discrete(world.n_tabular_states)``, the paper's state index (SPEC §8).
-    Action: ``Discrete(45)``, move * 5 + camera (SPEC §4).
+    Observation: a flat float32 ``Box`` of the builder ``observation`` (``deepcov.observations``):
+    ``plain`` [2 + K + P + 3] = ``World.observe`` (position / W, one-hot of the last camera,
+    coverage mask, (a, b, c) scaled so the random ranges map to [0, 1]; its bounds are exact, the
+    shape entries widened to every fixed shape of the config, and a reset option shape outside
+    them is refused); ``points`` adds the boundary points relative to the agent; ``rich`` and
+    ``after`` add the one-step look-ahead (and the afterstates). Action: ``Discrete(45)``,
+    move * 5 + camera (SPEC §4).
 
     ``reset(seed=, options=)``: a seed re-seeds the world's generator (objects and start
     cells); options {"shape": (a, b, c), "start_cell": k} fix the object and the start.
-    Reset info: "shape" float64 [3], "cell" int. ``step`` returns the world's reward (SPEC §7),
-    ``terminated`` at full coverage of the targets, ``truncated`` at ``max_steps`` (the
-    world truncates; the registration adds no ``TimeLimit``), and info "collided", "blocked"
-    (bool), "covered" (points covered so far), "n_new" (points first covered by this step).
+    Reset info: "shape" float64 [3], "cell" int, "tabular_state" (the paper's state index, SPEC §8).
+    ``step`` returns the world's reward (SPEC §7), ``terminated`` at full coverage of the targets,
+    ``truncated`` at ``max_steps`` (the world truncates; the registration adds no ``TimeLimit``),
+    and info "collided", "blocked" (bool), "covered" (points covered so far), "n_new" (points first
+    covered by this step) and "tabular_state".
+
+    ``render_mode="rgb_array"``: ``render()`` returns the scene as an H x W x 3 uint8 array
+    (object, free cells, agent, FOV and rays of the last camera, covered points; ``deepcov.frames``).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(
         self,
         config: WorldConfig | dict | None = None,
+        observation: str = "plain",
         render_mode: str | None = None,
         device: str | torch.device = "cpu",
         **overrides: Any,
     ):
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not offered (none is); use `deepcov render`")
-        self.render_mode = None
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode {render_mode!r} is not offered (only 'rgb_array')")
+        self.render_mode = render_mode
         self.world = World(world_config(config, **overrides), device=device)
-        self.observation_space = observation_space(self.world)
+        self.observation = observation
+        self._build = get_builder(observation)
+        self.observation_space = observation_space(self.world, observation)
         self.action_space = spaces.Discrete(self.world.config.n_actions)
         self.state: State | None = None
 
@@ -176,11 +172,12 @@ class CoverageEnv(gymnasium.Env):
             self.world.seed(seed)
         shapes, cells = parse_reset_options(options, self.world, 1)
         state = self.world.reset(batch_size=1, shapes=shapes, start_cell=cells)
-        obs = observe(self.world, state)
-        check_in_bounds(obs["observation"], self.observation_space["observation"], shapes)
+        obs = observe(self.world, state, self._build)
+        check_in_bounds(obs, self.observation_space, shapes)
         self.state = state
         info = reset_info(state)
-        return _first(obs), {"shape": info["shape"][0], "cell": int(info["cell"][0])}
+        tab = tabular_info(self.world, state)["tabular_state"]
+        return obs[0], {"shape": info["shape"][0], "cell": int(info["cell"][0]), "tabular_state": int(tab[0])}
 
     def step(self, action):
         if self.state is None:
@@ -189,10 +186,17 @@ class CoverageEnv(gymnasium.Env):
             raise ValueError(f"action {action!r} is not in 0 .. {self.action_space.n - 1}")
         out = self.world.step(self.state, torch.tensor([int(action)], device=self.world.device))
         self.state = out.state
-        info = {k: v[0].item() for k, v in step_info(out).items()}
-        obs = _first(observe(self.world, out.state))
+        facts = {**step_info(out), **tabular_info(self.world, out.state)}
+        info = {k: v[0].item() for k, v in facts.items()}
+        obs = observe(self.world, out.state, self._build)[0]
         return obs, out.reward.item(), bool(out.terminated), bool(out.truncated), info
 
+    def render(self):
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() without a render_mode: make the env with render_mode='rgb_array'")
+            return None
+        if self.state is None:
+            raise RuntimeError("call reset() before render()")
+        from deepcov.frames import state_frame
 
-def _first(obs: dict[str, np.ndarray]) -> dict[str, Any]:
-    return {"observation": obs["observation"][0], "tabular_state": obs["tabular_state"][0]}
+        return state_frame(self.world, self.state)

@@ -23,19 +23,21 @@ from deepcov.envs.gym_env import (
     parse_reset_options,
     reset_info,
     step_info,
+    tabular_info,
     world_config,
 )
+from deepcov.observations import get_builder
 from deepcov.world import State, World
 
 
 class CoverageVectorEnv(VectorEnv):
     """``num_envs`` episodes of ``CoverageEnv`` driven by one ``World`` of batch ``num_envs``.
 
-    Constructor: ``CoverageVectorEnv(num_envs, config=None, device="cpu", **overrides)``
-    (``config`` and ``overrides`` as for ``CoverageEnv``; ``device`` is where the world's
-    tensors live, results are numpy). Spaces: ``single_observation_space`` is
-    ``CoverageEnv``'s Dict, ``observation_space`` its batch ("observation" float32 [N, D],
-    "tabular_state" MultiDiscrete [N]); ``action_space`` is MultiDiscrete([45] * N).
+    Constructor: ``CoverageVectorEnv(num_envs, config=None, observation="plain", device="cpu",
+    **overrides)`` (``config``, ``observation`` and ``overrides`` as for ``CoverageEnv``; ``device``
+    is where the world's tensors live, results are numpy). Spaces: ``single_observation_space`` is
+    ``CoverageEnv``'s Box, ``observation_space`` its batch (float32 [N, D]); ``action_space`` is
+    MultiDiscrete([45] * N).
 
     Autoreset: ``AutoresetMode.NEXT_STEP``, gymnasium's default, and exactly as its
     ``SyncVectorEnv`` does it. The step that ends an episode returns that episode's last
@@ -50,7 +52,8 @@ class CoverageVectorEnv(VectorEnv):
 
     Info follows gymnasium's vector convention: each key holds an array [N] (or [N, 3]) and
     ``"_" + key`` a bool mask of the entries it holds for. Step keys: collided, blocked
-    (bool), covered, n_new (int64); reset keys: shape (float64 [N, 3]), cell (int64).
+    (bool), covered, n_new (int64); reset keys: shape (float64 [N, 3]), cell (int64); both:
+    tabular_state (int64, the paper's state index).
 
     ``reset(seed=, options=)``: an int seed re-seeds the world's generator (one generator
     for the batch, so a list of per-entry seeds is refused). Options: "shape" ((a, b, c) or
@@ -64,6 +67,7 @@ class CoverageVectorEnv(VectorEnv):
         self,
         num_envs: int,
         config: WorldConfig | dict | None = None,
+        observation: str = "plain",
         device: str | torch.device = "cpu",
         render_mode: str | None = None,
         **overrides: Any,
@@ -74,7 +78,8 @@ class CoverageVectorEnv(VectorEnv):
             raise ValueError(f"render_mode {render_mode!r} is not offered (none is); use `deepcov render`")
         self.num_envs = int(num_envs)
         self.world = World(world_config(config, **overrides), device=device)
-        self.single_observation_space = observation_space(self.world)
+        self._build = get_builder(observation)
+        self.single_observation_space = observation_space(self.world, observation)
         self.single_action_space = spaces.Discrete(self.world.config.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -99,11 +104,11 @@ class CoverageVectorEnv(VectorEnv):
             state = self.world.reset(
                 self.state, torch.as_tensor(mask, device=self.world.device), shapes=shapes, start_cell=cells
             )
-        obs = observe(self.world, state)
-        check_in_bounds(obs["observation"][mask], self.single_observation_space["observation"], shapes)
+        obs = observe(self.world, state, self._build)
+        check_in_bounds(obs[mask], self.single_observation_space, shapes)
         self.state = state
         self._autoreset[torch.as_tensor(mask, device=self.world.device)] = False
-        return obs, _masked(reset_info(state), mask)
+        return obs, _masked({**reset_info(state), **tabular_info(self.world, state)}, mask)
 
     def _reset_mask(self, mask) -> np.ndarray:
         if mask is None:
@@ -133,8 +138,10 @@ class CoverageVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         restarted = restart.cpu().numpy()
         info = {**_masked(step_info(out), ~restarted), **_masked(reset_info(self.state), restarted)}
+        info.update(tabular_info(self.world, self.state))  # every entry: the state returned
+        info["_tabular_state"] = np.ones(self.num_envs, dtype=np.bool_)
         return (
-            observe(self.world, self.state),
+            observe(self.world, self.state, self._build),
             reward.cpu().numpy().astype(np.float64),
             terminated.cpu().numpy().copy(),
             truncated.cpu().numpy().copy(),

@@ -42,7 +42,7 @@ class DQNSettings(Strict):
     """Every hyper-parameter of the DQN; grouped as env, collector, buffer, optim, loss, logger."""
 
     # env / device
-    observation: Literal["plain", "rich", "rich2", "after"] = Field(
+    observation: Literal["plain", "points", "rich", "rich2", "after"] = Field(
         "after", description="observation builder (deepcov.observations); rich2 needs grid kinematics"
     )
     device: str = Field("cpu", description="torch device of env, networks and buffer (cpu, cuda)")
@@ -96,7 +96,7 @@ class DQNSettings(Strict):
     def _consistent(self):
         if self.frames_per_batch % self.num_envs:
             raise ValueError(f"frames_per_batch {self.frames_per_batch} is not a multiple of num_envs {self.num_envs}")
-        if self.network == "action_in" and self.observation == "plain":
+        if self.network == "action_in" and self.observation in ("plain", "points"):
             raise ValueError("network action_in needs per-action features: use observation rich, rich2 or after")
         if self.eps_end > self.eps_init:
             raise ValueError(f"eps_end {self.eps_end} is above eps_init {self.eps_init}")
