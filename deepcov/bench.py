@@ -11,7 +11,10 @@ Three loops, each timed after a warm-up, on the same device and thread count:
 
 The episode clocks of the batched loops start staggered over the 100-step horizon, so resets
 are spread over the steps as in a long run rather than all falling on one step.
-A figure is environment steps per second: batch size x timed steps / seconds.
+A figure is environment steps per second: batch size x timed steps / seconds. Each measurement
+is repeated (``repeats``, one warm-up before the first): the report gives the median and, under
+``spread``, every run's figure with their minimum and maximum, since timings on shared machines move
+between runs.
 """
 
 from __future__ import annotations
@@ -98,6 +101,7 @@ def run_bench(
     compile: bool = False,
     seed: int = 0,
     progress: Callable[[int], None] | None = None,
+    repeats: int = 3,
 ) -> dict:
     """Run the benchmark; returns the JSON report of ``deepcov bench``.
 
@@ -108,29 +112,41 @@ def run_bench(
     torch / numpy}, ``steps`` {batch size: timed steps} (``steps``, or ``default_steps``), and
     ``objects``, ``device``, ``threads``, ``torch``, ``numpy_steps``.
     With ``fixed_only`` the random-shape loop and the numpy reference are skipped; ``compile``
-    builds the worlds with a ``torch.compile``d tracer (reported as ``compiled``).
+    builds the worlds with a ``torch.compile``d tracer (reported as ``compiled``). Every figure is
+    the median of ``repeats`` runs; ``spread`` {key: {batch size: {"runs", "min", "max"}}} (for the
+    numpy reference {"runs", "min", "max"}) holds them all, and ``repeats`` their number.
     """
+    if repeats < 1:
+        raise ValueError(f"repeats must be at least 1, got {repeats}")
     dev = torch.device(device)
     plan = {b: steps or default_steps(b) for b in batch_sizes}  # timed steps per batch size
+    spread: dict = {}
 
-    def rates(world, resets=True):
-        return {
-            str(b): world_steps_per_second(world, b, n, max(2, n // 10), seed, progress, resets)
-            for b, n in plan.items()
-        }
+    def rates(key, world, resets=True):
+        out = {}
+        for b, n in plan.items():
+            runs = [
+                world_steps_per_second(world, b, n, max(2, n // 10) if r == 0 else 0, seed + r, progress, resets)
+                for r in range(repeats)
+            ]
+            spread.setdefault(key, {})[str(b)] = _spread(runs)
+            out[str(b)] = spread[key][str(b)]["median"]
+        return out
 
     fixed_world = World(WorldConfig(shapes=[FIXED_SHAPE]), device=dev, seed=seed)
-    fixed = rates(fixed_world)
-    step_only = rates(fixed_world, resets=False)
+    fixed = rates("fixed_env_steps_per_s", fixed_world)
+    step_only = rates("fixed_step_only_env_steps_per_s", fixed_world, resets=False)
     report = {"objects": "fixed" if fixed_only else "random", "fixed_step_only_env_steps_per_s": step_only}
     if fixed_only:
         report.update(env_steps_per_s=fixed, fixed_env_steps_per_s=fixed)
     else:
-        rand = rates(World(WorldConfig(), device=dev, seed=seed, compile=compile))
+        rand = rates("env_steps_per_s", World(WorldConfig(), device=dev, seed=seed, compile=compile))
         reference = load_numpy_reference()
         numpy_rate = None
         if reference is not None and numpy_steps > 0:
-            numpy_rate = reference.steps_per_second(numpy_envs, numpy_steps, seed, progress)
+            runs = [reference.steps_per_second(numpy_envs, numpy_steps, seed + r, progress) for r in range(repeats)]
+            spread["numpy_env_steps_per_s"] = _spread(runs)
+            numpy_rate = spread["numpy_env_steps_per_s"]["median"]
         report.update(
             env_steps_per_s=rand,
             fixed_env_steps_per_s=fixed,
@@ -145,40 +161,61 @@ def run_bench(
         torch=torch.__version__,
         steps={str(b): n for b, n in plan.items()},
         numpy_steps=numpy_steps,
+        repeats=repeats,
+        spread=spread,
     )
     return report
 
 
-def total_progress(batch_sizes: list[int], steps: int | None, numpy_steps: int, fixed_only: bool) -> int:
+def _spread(runs: list[float]) -> dict:
+    ordered = sorted(runs)
+    mid = len(ordered) // 2
+    median = ordered[mid] if len(ordered) % 2 else (ordered[mid - 1] + ordered[mid]) / 2
+    return {"median": median, "min": ordered[0], "max": ordered[-1], "runs": runs}
+
+
+def total_progress(
+    batch_sizes: list[int], steps: int | None, numpy_steps: int, fixed_only: bool, repeats: int = 3
+) -> int:
     """The number of ``progress`` units ``run_bench`` reports, for a progress bar's total."""
     loops = 2 if fixed_only else 3
     timed = sum(steps or default_steps(b) for b in batch_sizes)
-    return loops * timed + (0 if fixed_only else numpy_steps // 256 * 256)
+    return repeats * (loops * timed + (0 if fixed_only else numpy_steps // 256 * 256))
+
+
+def _with_spread(s: dict) -> str:
+    """``median ±p%``: p is half the range between the slowest and the fastest run, over the median."""
+    return f"{s['median']:,.0f} ±{50 * (s['max'] - s['min']) / s['median']:.0f}%"
 
 
 def format_table(report: dict) -> str:
-    """The report as a plain-text table (batch size, random and fixed steps/s, ratio to numpy)."""
+    """The report as a plain-text table (batch size, random and fixed steps/s with their spread, ratio to numpy)."""
     compiled = ", compiled tracer" if report["compiled"] else ""
     lines = [f"device {report['device']}, {report['threads']} threads, torch {report['torch']}{compiled}"]
+    spread = report["spread"]
     fixed_only = report["objects"] == "fixed"
-    fixed_cols = f"{'fixed (8,8,2) steps/s':>22}  {'fixed, step only':>17}"
+    fixed_cols = f"{'fixed (8,8,2) steps/s':>24}  {'fixed, step only':>24}"
     head = f"{'batch':>7}  {fixed_cols}"
     if not fixed_only:
-        head = f"{'batch':>7}  {'random steps/s':>15}  {fixed_cols}  {'x numpy':>8}"
+        head = f"{'batch':>7}  {'random steps/s':>22}  {fixed_cols}  {'x numpy':>8}"
     lines.append(head)
-    for b, fixed in report["fixed_env_steps_per_s"].items():
-        fixed_cols = f"{fixed:>22,.0f}  {report['fixed_step_only_env_steps_per_s'][b]:>17,.0f}"
+    for b in report["fixed_env_steps_per_s"]:
+        fixed = spread["fixed_env_steps_per_s"][b]
+        fixed_cols = f"{_with_spread(fixed):>24}  {_with_spread(spread['fixed_step_only_env_steps_per_s'][b]):>24}"
         if fixed_only:
             lines.append(f"{b:>7}  {fixed_cols}")
             continue
         ratio = report["speedup_vs_numpy"][b]
         ratio = f"{ratio:>8.1f}" if ratio is not None else f"{'n/a':>8}"
-        lines.append(f"{b:>7}  {report['env_steps_per_s'][b]:>15,.0f}  {fixed_cols}  {ratio}")
+        lines.append(f"{b:>7}  {_with_spread(spread['env_steps_per_s'][b]):>22}  {fixed_cols}  {ratio}")
     if not fixed_only:
         rate = report["numpy_env_steps_per_s"]
         lines.append(
-            f"numpy reference (one object per environment): {rate:,.0f} steps/s"
+            f"numpy reference (one object per environment): {_with_spread(spread['numpy_env_steps_per_s'])} steps/s"
             if rate
             else "numpy reference: not run (--numpy-steps 0, or benchmarks/numpy_reference.py not in this install)"
         )
+    lines.append(
+        f"median of {report['repeats']} runs each; ±: half the range between the slowest and the fastest run"
+    )
     return "\n".join(lines)

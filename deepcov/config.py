@@ -203,7 +203,80 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
     return validate_run_config(apply_overrides(data, list(overrides)), str(path))
 
 
+def _group_model(annotation) -> type[BaseModel] | None:
+    """The settings group a field holds (a model, possibly optional), else None."""
+    import typing
+
+    for t in (annotation, *typing.get_args(annotation)):
+        if isinstance(t, type) and issubclass(t, BaseModel):
+            return t
+    return None
+
+
+def _fields(model: type[BaseModel], learner: str | None) -> dict[str, type[BaseModel] | None]:
+    """Field name -> its group model (None for a value); ``settings`` is the learner's model."""
+    out = {name: _group_model(f.annotation) for name, f in model.model_fields.items()}
+    if model is RunConfig:
+        out["settings"] = _LEARNERS.get(learner) if learner else None
+    return out
+
+
+def known_keys(learner: str | None, model: type[BaseModel] | None = None, prefix: str = "") -> list[str]:
+    """Every dotted key a run config of ``learner`` accepts (groups and their fields)."""
+    if model is None:
+        _import_learner(learner) if learner else None
+    out = []
+    for name, sub in _fields(model or RunConfig, learner).items():
+        out.append(prefix + name)
+        if sub is not None:
+            out += known_keys(learner, sub, f"{prefix}{name}.")
+    return out
+
+
+def _unknown_key(data: dict, model: type[BaseModel], learner: str | None, prefix: str = "") -> str | None:
+    fields = _fields(model, learner)
+    for key, value in data.items():
+        if key not in fields:
+            return prefix + str(key)
+        if fields[key] is not None and isinstance(value, dict):
+            found = _unknown_key(value, fields[key], learner, f"{prefix}{key}.")
+            if found:
+                return found
+    return None
+
+
+def closest_key(key: str, known: list[str]) -> str | None:
+    """The valid key a mistyped one most likely meant: the closest last part (difflib, ratio >= 0.6),
+    the key's own group first on ties; None when nothing is close."""
+    import difflib
+
+    group, _, leaf = key.rpartition(".")
+
+    def score(k: str) -> tuple[float, bool]:
+        g, _, lf = k.rpartition(".")
+        return difflib.SequenceMatcher(None, leaf, lf).ratio(), g == group
+
+    best = max(known, key=score, default=None)
+    return best if best is not None and score(best)[0] >= 0.6 else None
+
+
+def check_keys(data: dict, source: str = "config") -> None:
+    """Refuse (ConfigError) the first key no settings group has, naming the closest valid key."""
+    learner = data.get("learner") if isinstance(data.get("learner"), str) else None
+    if learner:
+        _import_learner(learner)
+    if learner not in _LEARNERS:
+        learner = None  # reported by validation; the settings are not checked here
+    key = _unknown_key(data, RunConfig, learner)
+    if key is None or (key.startswith("settings.") and learner is None):
+        return
+    best = closest_key(key, known_keys(learner))
+    hint = f" (did you mean {best}?)" if best else ""
+    raise ConfigError(f"{source}: unknown key {key}{hint}")
+
+
 def validate_run_config(data: dict, source: str = "config") -> RunConfig:
+    check_keys(data, source)
     try:
         return RunConfig.model_validate(data)
     except ValidationError as err:

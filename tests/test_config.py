@@ -229,3 +229,20 @@ def test_check_shape_one_line_errors():
 def test_shipped_configs_load(path):
     config = load_run_config(path)
     assert config.learner in ("tabular", "dqn")
+
+
+@pytest.mark.parametrize(
+    "override, hint",
+    [
+        ("settings.episods=10", "unknown key settings.episods (did you mean settings.episodes?)"),
+        ("world.maxsteps=3", "unknown key world.maxsteps (did you mean world.max_steps?)"),
+        ("sed=1", "unknown key sed (did you mean seed?)"),
+        ("episodes=10", "unknown key episodes (did you mean settings.episodes?)"),  # a key in another group
+        ("world.zzz=1", "unknown key world.zzz"),
+    ],
+)
+def test_unknown_key_names_the_closest_valid_one(tmp_path, override, hint):
+    message = config_error(tmp_path, "learner: tabular\n", [override])
+    assert hint in message and "\n" not in message
+    if override.startswith("world.zzz"):
+        assert "did you mean" not in message

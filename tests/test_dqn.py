@@ -128,7 +128,7 @@ def test_evaluate_command_runs_a_dqn_checkpoint(trained, tmp_path, capsys):
     assert main(["evaluate", "--checkpoint", str(trained.final_checkpoint), "--cases", str(cases), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["summary"]["learner"] == "dqn" and len(out["results"]) == 4
-    assert set(out["results"][0]) == {"steps", "success", "collisions", "covered"}
+    assert set(out["results"][0]) == {"steps", "success", "collisions", "covered", "optimal_steps", "ratio_to_optimal"}
 
 
 def test_dqn_config_file_validates():

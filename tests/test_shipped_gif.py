@@ -78,3 +78,34 @@ def test_render_gif_has_one_frame_per_step(source, tmp_path, capsys):
 def test_render_gif_needs_an_episode(tmp_path, capsys):
     code, _, err = _main(capsys, ["render", "--sensor", "--out", str(tmp_path / "s.gif")])
     assert code == 2 and "episode" in err and err.count("\n") == 1
+
+
+def test_evaluate_reports_the_optimum_and_the_ratio(capsys):
+    argv = ["evaluate", "--checkpoint", "checkpoints/tabular_single.pt", "--shape", "8", "8", "2", "--all-starts"]
+    code, out, err = _main(capsys, [*argv, "--json"])
+    assert code == 0, err
+    data = json.loads(out)
+    best = [r["optimal_steps"] for r in data["results"]]
+    assert len(best) == 88 and min(best) == 4 and max(best) == 8 and sum(best) / 88 == pytest.approx(5.42, abs=0.005)
+    for r in data["results"]:
+        assert r["ratio_to_optimal"] == (r["steps"] / r["optimal_steps"] if r["success"] else None)
+    ratios = [r["ratio_to_optimal"] for r in data["results"] if r["success"]]
+    assert data["summary"]["mean_ratio_to_optimal"] == pytest.approx(sum(ratios) / len(ratios))
+    assert data["summary"]["mean_optimal_steps"] == pytest.approx(sum(best) / 88)
+    code, text, _ = _main(capsys, argv)
+    assert "optimum 4" in text and f"oracle's optimum {sum(best) / 88:.2f} mean steps" in text
+
+
+def test_bench_repeats_each_measurement_and_prints_the_spread(capsys):
+    argv = ["bench", "--batch-sizes", "2", "--steps", "2", "--numpy-steps", "256", "--repeats", "2"]
+    code, out, err = _main(capsys, [*argv, "--json"])
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["repeats"] == 2
+    for key in ("env_steps_per_s", "fixed_env_steps_per_s", "fixed_step_only_env_steps_per_s"):
+        s = d["spread"][key]["2"]
+        assert len(s["runs"]) == 2 and s["min"] <= s["median"] == d[key]["2"] <= s["max"]
+    assert len(d["spread"]["numpy_env_steps_per_s"]["runs"]) == 2
+    code, text, _ = _main(capsys, argv)
+    assert code == 0 and "median of 2 runs" in text and "±" in text
+    assert _main(capsys, ["bench", "--repeats", "0"])[0] == 2

@@ -57,6 +57,9 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--compile", action="store_true", help="torch.compile the tracer and object generation (compiles 10-30 s first)"
     )
+    p.add_argument(
+        "--repeats", type=_integer(1), default=3, help="runs of each measurement: the median and the spread (default 3)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=run)
@@ -69,7 +72,7 @@ def run(args) -> int:
         raise UsageError("--device cuda: no CUDA device is available")
     if args.threads is not None:
         torch.set_num_threads(args.threads)
-    total = bench.total_progress(args.batch_sizes, args.steps, args.numpy_steps, args.fixed)
+    total = bench.total_progress(args.batch_sizes, args.steps, args.numpy_steps, args.fixed, args.repeats)
     with tqdm(total=total, desc="bench", unit="step", leave=False) as bar:
         report = bench.run_bench(
             args.batch_sizes,
@@ -80,6 +83,7 @@ def run(args) -> int:
             compile=args.compile,
             seed=args.seed,
             progress=bar.update,
+            repeats=args.repeats,
         )
     print(json.dumps(report) if args.json else bench.format_table(report))
     return 0

@@ -1,9 +1,13 @@
 """``deepcov evaluate --checkpoint PATH (--cases FILE | --shape A B C (--all-starts | --start-cell N)) [--json]``.
 
 Runs the checkpoint's greedy policy (any learner: the checkpoint names it) for one
-episode per case. With ``--json`` prints exactly one JSON object:
-``{"results": [{"steps", "success", "collisions", "covered"}, ...], "summary": {...}}``,
-the results in case order.
+episode per case, beside the oracle's fewest steps of the same case. With ``--json`` prints
+exactly one JSON object: ``{"results": [{"steps", "success", "collisions", "covered",
+"optimal_steps", "ratio_to_optimal"}, ...], "summary": {...}}``, the results in case order;
+``optimal_steps`` is null where the points cannot all be covered from the start, and
+``ratio_to_optimal`` (steps / optimal steps) is null unless the episode succeeded. The summary
+adds ``mean_optimal_steps`` (over the cases with an optimum) and ``mean_ratio_to_optimal`` (over
+the successful episodes), as ``deepcov compare`` defines them.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ def run(args) -> int:
     import torch
 
     from deepcov import shipped
+    from deepcov.compare import optimal_steps
     from deepcov.evaluation import (
         all_start_cases,
         check_cases,
@@ -64,15 +69,29 @@ def run(args) -> int:
     check_cases(world, shapes, cells)
     policy = policy_for_checkpoint(data, world)
     results = run_episodes(world, policy, shapes, cells)
+    optimum = optimal_steps(world, shapes, cells).tolist()
+    for r, best in zip(results, optimum, strict=True):
+        r["optimal_steps"] = best if best >= 0 else None
+        r["ratio_to_optimal"] = r["steps"] / best if r["success"] and best > 0 else None
     summary = dict(summarize(results), learner=data["learner"], checkpoint=str(args.checkpoint))
+    solvable = [b for b in optimum if b >= 0]
+    ratios = [r["ratio_to_optimal"] for r in results if r["ratio_to_optimal"] is not None]
+    summary["mean_optimal_steps"] = sum(solvable) / len(solvable) if solvable else None
+    summary["mean_ratio_to_optimal"] = sum(ratios) / len(ratios) if ratios else None
     if args.json:
         print(json.dumps({"results": results, "summary": summary}))
         return 0
     for (a, b, c), cell, r in zip(shapes.tolist(), cells.tolist(), results, strict=True):
         print(f"({a:g}, {b:g}, {c:g}) start {cell:3d}: steps {r['steps']:3d}  success {str(r['success']):5s}  "
-              f"collisions {r['collisions']}  covered {r['covered']}")
+              f"collisions {r['collisions']}  covered {r['covered']}  optimum {_num(r['optimal_steps'], 'd')}  "
+              f"ratio {_num(r['ratio_to_optimal'], '.2f')}")
     won = summary["mean_steps_success"]
     print(f"{summary['episodes']} episodes: success rate {summary['success_rate']:.3f}, mean steps "
-          f"{summary['mean_steps']:.2f} (successful: {'-' if won is None else f'{won:.2f}'}), mean collisions "
-          f"{summary['mean_collisions']:.2f}")
+          f"{summary['mean_steps']:.2f} (successful: {_num(won, '.2f')}), mean collisions "
+          f"{summary['mean_collisions']:.2f}; oracle's optimum {_num(summary['mean_optimal_steps'], '.2f')} mean "
+          f"steps, steps / optimum {_num(summary['mean_ratio_to_optimal'], '.3f')} (mean over successful episodes)")
     return 0
+
+
+def _num(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)

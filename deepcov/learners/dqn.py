@@ -208,7 +208,7 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
                 stats.update(out["loss"], sample)
         collector.update_policy_weights_()
         stats.timing(n, t_collected - stats.t_last, time.perf_counter() - t_collected)
-        bar.update(n)
+        bar.update(min(n, bar.total - bar.n))  # the last batch may run past total_frames: the bar ends at it
 
         if frames >= next_log:
             next_log = _after(frames, s.log_every_frames)

@@ -453,7 +453,7 @@ class Hooks:
 
     def after(self, t: Trainer, n: int) -> None:
         """Called after ``n`` more episodes finished (t.episode already counts them)."""
-        self.bar.update(n)
+        self.bar.update(min(n, self.bar.total - self.bar.n))  # never past its total
         prev, now = t.episode - n, t.episode
         if _crossed(prev, now, self.s.eval_every) or now >= self.s.episodes:
             self.interval(t)
