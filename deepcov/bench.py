@@ -215,7 +215,5 @@ def format_table(report: dict) -> str:
             if rate
             else "numpy reference: not run (--numpy-steps 0, or benchmarks/numpy_reference.py not in this install)"
         )
-    lines.append(
-        f"median of {report['repeats']} runs each; ±: half the range between the slowest and the fastest run"
-    )
+    lines.append(f"median of {report['repeats']} runs each; ±: half the range between the slowest and the fastest run")
     return "\n".join(lines)

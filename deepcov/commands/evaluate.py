@@ -82,14 +82,18 @@ def run(args) -> int:
         print(json.dumps({"results": results, "summary": summary}))
         return 0
     for (a, b, c), cell, r in zip(shapes.tolist(), cells.tolist(), results, strict=True):
-        print(f"({a:g}, {b:g}, {c:g}) start {cell:3d}: steps {r['steps']:3d}  success {str(r['success']):5s}  "
-              f"collisions {r['collisions']}  covered {r['covered']}  optimum {_num(r['optimal_steps'], 'd')}  "
-              f"ratio {_num(r['ratio_to_optimal'], '.2f')}")
+        print(
+            f"({a:g}, {b:g}, {c:g}) start {cell:3d}: steps {r['steps']:3d}  success {str(r['success']):5s}  "
+            f"collisions {r['collisions']}  covered {r['covered']}  optimum {_num(r['optimal_steps'], 'd')}  "
+            f"ratio {_num(r['ratio_to_optimal'], '.2f')}"
+        )
     won = summary["mean_steps_success"]
-    print(f"{summary['episodes']} episodes: success rate {summary['success_rate']:.3f}, mean steps "
-          f"{summary['mean_steps']:.2f} (successful: {_num(won, '.2f')}), mean collisions "
-          f"{summary['mean_collisions']:.2f}; oracle's optimum {_num(summary['mean_optimal_steps'], '.2f')} mean "
-          f"steps, steps / optimum {_num(summary['mean_ratio_to_optimal'], '.3f')} (mean over successful episodes)")
+    print(
+        f"{summary['episodes']} episodes: success rate {summary['success_rate']:.3f}, mean steps "
+        f"{summary['mean_steps']:.2f} (successful: {_num(won, '.2f')}), mean collisions "
+        f"{summary['mean_collisions']:.2f}; oracle's optimum {_num(summary['mean_optimal_steps'], '.2f')} mean "
+        f"steps, steps / optimum {_num(summary['mean_ratio_to_optimal'], '.3f')} (mean over successful episodes)"
+    )
     return 0
 
 
