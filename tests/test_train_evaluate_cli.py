@@ -149,7 +149,7 @@ def test_evaluate_cases_json_format_and_order(fixed_run, tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert len(out["results"]) == 3 and "summary" in out
     for r in out["results"]:
-        assert set(r) == {"steps", "success", "collisions", "covered"}
+        assert set(r) == {"steps", "success", "collisions", "covered", "optimal_steps", "ratio_to_optimal"}
         assert type(r["steps"]) is int and type(r["success"]) is bool
         assert type(r["collisions"]) is int and type(r["covered"]) is int
         assert 1 <= r["steps"] <= 100 and 0 <= r["covered"] <= 5
