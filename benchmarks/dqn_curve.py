@@ -3,8 +3,10 @@
     .venv/bin/python benchmarks/dqn_curve.py --out docs/dqn_learning_curve.png \
         runs/dqn_random/checkpoint.pt:grid,rich runs/dqn_plain/checkpoint.pt:grid,plain ...
 
-Each argument is CHECKPOINT[:LABEL]. Top: validation mean steps / oracle optimum against
-frames (log scale; 1 is optimal, the dashed line is issue 4's 1.15 target); bottom: success rate.
+Each argument is CHECKPOINT[:LABEL]. Top: the validation ratio to the oracle's optimum
+(``ratio_to_optimal``, docs/metrics.md; checkpoints made before it hold ``steps_over_optimum``,
+mean steps / mean optimum) against frames (log scale; 1 is optimal, the dashed line the 1.15
+target); bottom: success rate.
 """
 
 from __future__ import annotations
@@ -29,11 +31,13 @@ def main() -> None:
         path, _, label = spec.partition(":")
         history = load_checkpoint(path)["history"]
         frames = [h["frames"] for h in history]
-        top.plot(frames, [h["steps_over_optimum"] for h in history], "-o", ms=3, label=label or path)
+        ratio = "ratio_to_optimal" if "ratio_to_optimal" in history[0] else "steps_over_optimum"
+        values = [float("nan") if h[ratio] is None else h[ratio] for h in history]
+        top.plot(frames, values, "-o", ms=3, label=label or path)
         bottom.plot(frames, [h["success_rate"] for h in history], "-o", ms=3, label=label or path)
     top.axhline(1.15, ls="--", color="k", lw=0.8)
     top.set_yscale("log")
-    top.set_ylabel("validation mean steps / optimum")
+    top.set_ylabel("validation ratio to optimum")
     bottom.set_ylabel("validation success rate")
     bottom.set_xlabel("environment frames")
     top.legend(fontsize=8)

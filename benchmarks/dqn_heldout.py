@@ -22,9 +22,10 @@ import torch
 
 from deepcov import oracle
 from deepcov.config import WorldConfig
-from deepcov.evaluation import policy_for_checkpoint, run_episodes
+from deepcov.evaluation import run_episodes
+from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.policies import GreedyPolicy
-from deepcov.runs import checkpoint_config, load_checkpoint
+from deepcov.runs import load_checkpoint
 from deepcov.world import World
 
 CASES_FILE = Path(__file__).with_name("heldout_cases.json")
@@ -89,8 +90,10 @@ def main() -> None:
     for name, r in rows.items():
         succ = r.get("success_steps_over_optimum")
         succ = "" if succ is None else f"{succ:.3f}"
-        print(f"| {name} | {r['success_rate']:.3f} | {r['mean_steps']:.2f} | {r['steps_over_optimum']:.3f} | "
-              f"{succ} | {r.get('mean_collisions', 0):.2f} | {r.get('wall_s', 0):.1f} |")
+        print(
+            f"| {name} | {r['success_rate']:.3f} | {r['mean_steps']:.2f} | {r['steps_over_optimum']:.3f} | "
+            f"{succ} | {r.get('mean_collisions', 0):.2f} | {r.get('wall_s', 0):.1f} |"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(dict(seed=args.seed, cases=len(cells), rows=rows), indent=1))
 

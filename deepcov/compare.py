@@ -1,25 +1,22 @@
-"""Every learner on the same cases: tabular, DQN, greedy heuristic, random policy and the oracle (issue 5).
+"""Every learner on the same cases: tabular, DQN, greedy heuristic, random policy and the oracle.
 
 A case is an object (a, b, c) and a free start cell (the ``evaluate`` cases format). Each
 policy runs one greedy episode per case, batched over the cases (``run_episodes``; the
-loop is over time only); the oracle's row is the exact fewest steps of each case.
+loop is over time only); the oracle's row is the exact fewest steps of each case
+(``oracle.case_optimal_steps``).
 
-Success means every one of the P points is covered within ``max_steps`` (the evaluation
-world's targets, SPEC §7). Row fields (``summarize``):
-
-- ``success_rate``: successful episodes / cases;
-- ``mean_steps``: mean steps of the successful episodes (``None`` when there are none);
-  for ``optimal``, the oracle's mean fewest steps over every case where full coverage is
-  possible (all cases of a set drawn by ``draw_cases``);
-- ``mean_ratio_to_optimal``: mean over the successful episodes of steps / the oracle's
-  fewest steps for the same case (1.0 for ``optimal``; ``None`` when nothing succeeded);
-- ``collisions``: moves into the object, summed over all episodes (0 for ``optimal``: an
-  optimal plan never collides, since staying gives the same view one action index lower).
+Success means every target point (the object's coverable points, SPEC §7) is covered
+within ``max_steps``. Each row is ``evaluation.summarize`` of the learner's episodes
+(docs/metrics.md): ``success_rate``; ``mean_steps`` of the successful episodes (for
+``optimal``, the oracle's mean fewest steps over every case where full coverage is
+possible); ``ratio_to_optimal``, the mean over the successful episodes of steps / the
+oracle's fewest steps for the same case (1.0 for ``optimal``); ``collisions``, moves into
+the object per episode (0 for ``optimal``: an optimal plan never collides, since staying
+gives the same view one action index lower). A mean over no episode is ``None``.
 
 World: every policy and the oracle run on one world, the checkpoints' world in
 random-object mode (``evaluation_world``); checkpoints trained on different worlds
-(objects aside) cannot be compared and are refused.
-"""
+(objects aside) cannot be compared and are refused."""
 
 from __future__ import annotations
 
@@ -34,14 +31,15 @@ from tqdm import tqdm
 
 from deepcov import shipped
 from deepcov.config import WorldConfig
-from deepcov.evaluation import check_cases, evaluation_world, policy_for_checkpoint, run_episodes, validation_set
+from deepcov.evaluation import check_cases, evaluation_world, reference_world, run_episodes, summarize, validation_set
+from deepcov.learners import checkpoint_config, policy_for_checkpoint
+from deepcov.oracle import case_optimal_steps
 from deepcov.policies import GreedyPolicy, random_policy
-from deepcov.runs import CheckpointError, checkpoint_config, load_checkpoint
-from deepcov.world import World
+from deepcov.runs import CheckpointError, load_checkpoint
 
 LEARNERS = ("tabular", "dqn", "greedy", "random", "optimal")
 DEFAULT_CHECKPOINTS = {"tabular": shipped.TABULAR_RANDOM, "dqn": shipped.DQN}  # found from any directory
-ROW_KEYS = ("learner", "success_rate", "mean_steps", "mean_ratio_to_optimal", "collisions")
+ROW_KEYS = ("learner", "success_rate", "mean_steps", "ratio_to_optimal", "collisions")
 
 
 @dataclass
@@ -58,26 +56,6 @@ class Comparison:
     optimum: torch.Tensor
 
 
-def optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Tensor, chunk: int = 16) -> torch.Tensor:
-    """The oracle's fewest steps to cover all P points from each case's start (SPEC §7, §9).
-
-    shapes [n, 3], start_cells [n]. Returns long [n], -1 where some point cannot be covered
-    within ``max_steps``. Each distinct shape is solved once (chunks bound the memory).
-    """
-    from deepcov.oracle import solve
-
-    shapes = shapes.to(world.device, world.dtype)
-    unique, inverse = torch.unique(shapes, dim=0, return_inverse=True)
-    rows = []
-    for s in range(0, unique.shape[0], chunk):  # chunks bound the memory, not a loop over cases
-        obj = world.objects(unique[s : s + chunk])
-        table = world.visibility_table(obj["points"])  # [m, C, K, P]
-        targets = torch.ones(table.shape[0], table.shape[-1], dtype=torch.bool, device=world.device)
-        rows.append(solve(world, table, obj["free"], targets)[:, :, 0].long())  # mask 0: nothing covered
-    per_shape = torch.cat(rows)  # [u, C]
-    return per_shape[inverse, start_cells.to(world.device)]
-
-
 def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
     """n held-out cases drawn with ``seed`` by the learners' validation rule (``evaluation.validation_set``):
     random objects whose points are all coverable, and free start cells from which the oracle can cover
@@ -92,28 +70,16 @@ def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tens
     return shapes.cpu().to(torch.float64), cells.cpu()
 
 
-def summarize(learner: str, episodes: list[dict], optimum: torch.Tensor) -> dict:
-    """One row (see the module docstring for the definitions). episodes: n >= 1; optimum: long [n], per case."""
-    wins = [(r["steps"], int(o)) for r, o in zip(episodes, optimum.tolist(), strict=True) if r["success"]]
-    n = len(episodes)
-
-    def mean(values):
-        return sum(values) / len(values) if values else None
-
-    return {
-        "learner": learner,
-        "success_rate": len(wins) / n,
-        "mean_steps": mean([s for s, _ in wins]),
-        "mean_ratio_to_optimal": mean([s / o for s, o in wins]),
-        "collisions": sum(r["collisions"] for r in episodes),
-    }
+def row(learner: str, episodes: list[dict], optimum: torch.Tensor) -> dict:
+    """One row: the learner's name and ``evaluation.summarize`` of its episodes against the per-case optimum."""
+    summary = summarize(episodes, optimum.tolist())
+    return {"learner": learner, **{k: summary[k] for k in ROW_KEYS[1:]}}
 
 
 def oracle_episodes(optimum: torch.Tensor, n_points: int) -> list[dict]:
     """The oracle's row data in the episodes' format: steps = fewest steps, success = reachable."""
     return [
-        {"steps": s, "success": s >= 0, "collisions": 0, "covered": n_points if s >= 0 else 0}
-        for s in optimum.tolist()
+        {"steps": s, "success": s >= 0, "collisions": 0, "covered": n_points if s >= 0 else 0} for s in optimum.tolist()
     ]
 
 
@@ -178,7 +144,7 @@ def compare(
     policies.update(greedy=GreedyPolicy(), random=random_policy(generator))
     bar = tqdm(total=len(policies) + 1, desc="compare", unit="learner", disable=not progress, leave=False)
     bar.set_postfix_str("optimal")
-    optimum = optimal_steps(world, shapes, start_cells).cpu()
+    optimum = case_optimal_steps(reference_world(world), shapes, start_cells).cpu()
     bar.update()
     episodes = {"optimal": oracle_episodes(optimum, config.n_points)}
     for learner, policy in policies.items():
@@ -187,7 +153,7 @@ def compare(
             episodes[learner] = run_episodes(world, policy, shapes, start_cells)
         bar.update()
     bar.close()
-    rows = [summarize(k, episodes[k], optimum) for k in LEARNERS if k in episodes]
+    rows = [row(k, episodes[k], optimum) for k in LEARNERS if k in episodes]
     return Comparison(rows=rows, episodes=episodes, optimum=optimum)
 
 
@@ -198,12 +164,12 @@ def format_table(rows: list[dict]) -> str:
         return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
 
     lines = [
-        "| learner | success rate | mean steps (successful) | mean steps / optimal | collisions |",
+        "| learner | success rate | mean steps (successful) | ratio to optimal | collisions per episode |",
         "|---|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
             f"| {r['learner']} | {num(r['success_rate'], '.3f')} | {num(r['mean_steps'], '.2f')} | "
-            f"{num(r['mean_ratio_to_optimal'], '.3f')} | {r['collisions']} |"
+            f"{num(r['ratio_to_optimal'], '.3f')} | {num(r['collisions'], '.3f')} |"
         )
     return "\n".join(lines)

@@ -1,9 +1,9 @@
 """Typed settings, loaded from YAML and validated at load time.
 
 Every number of SPEC.md is a field here (the "paper" preset is the default). Learner
-settings live beside their learner and are registered into ``RunConfig`` by name.
-Unknown keys, wrong types and out-of-range values raise ``ConfigError`` with a one-line
-message.
+settings live beside their learner; ``deepcov.learners`` types a run config's ``settings``
+with the named learner's model (``load_run_config``). Unknown keys, wrong types and
+out-of-range values raise ``ConfigError`` with a one-line message.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationError, field_validator, model_validator
 
 
 class ConfigError(ValueError):
@@ -108,54 +108,29 @@ def check_shape(a: float, b: float, c: float, workspace: float = 20.0) -> None:
 
 
 # ----------------------------------------------------------------- run configs
-_LEARNERS: dict[str, type[Strict]] = {}
-
-
-def register_learner(name: str):
-    """Class decorator: make a learner's settings model loadable under ``learner: name``."""
-
-    def wrap(cls):
-        _LEARNERS[name] = cls
-        return cls
-
-    return wrap
-
-
 class RunConfig(Strict):
-    """A training run: which learner, its world, its settings and the seed."""
+    """A training run: which learner, its world, its settings and the seed.
+
+    ``settings`` is an instance of the named learner's own settings model; raw YAML data is
+    typed by ``deepcov.learners.validate_run_config``, which asks the learner registry for
+    that model (this module, the ground floor, knows no learner).
+    """
 
     learner: str
     seed: int = 0
     world: WorldConfig = WorldConfig()
-    settings: Any = None  # validated into the learner's model below
+    settings: SerializeAsAny[Strict]
 
-    @model_validator(mode="after")
-    def _learner_settings(self):
-        _import_learner(self.learner)
-        if self.learner not in _LEARNERS:
-            raise ValueError(f"unknown learner {self.learner!r} (known: {', '.join(sorted(_LEARNERS))})")
-        model = _LEARNERS[self.learner]
-        if not isinstance(self.settings, model):
-            try:
-                object.__setattr__(self, "settings", model.model_validate(self.settings or {}))
-            except ValidationError as err:
-                raise ValueError(f"settings.{_one_line(err)}") from None
-        return self
+    @field_validator("settings", mode="before")
+    @classmethod
+    def _typed_settings(cls, value):
+        if not isinstance(value, Strict):
+            raise ValueError("must be a learner's settings model (deepcov.learners.validate_run_config types raw data)")
+        return value
 
 
-KNOWN_LEARNERS = ("tabular", "dqn")
-
-
-def _import_learner(name: str) -> None:
-    # Importing a learner's module registers its settings; only the named one is imported
-    # (the DQN pulls in torchrl, which takes seconds).
-    import importlib
-
-    if name in KNOWN_LEARNERS and name not in _LEARNERS:
-        importlib.import_module(f"deepcov.learners.{name}")
-
-
-def _one_line(err: ValidationError) -> str:
+def one_line(err: ValidationError) -> str:
+    """The first error of a pydantic ValidationError as ``where: what`` (and how many more)."""
     e = err.errors()[0]
     where = ".".join(str(p) for p in e["loc"])
     msg = e["msg"].removeprefix("Value error, ")
@@ -189,8 +164,8 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return data
 
 
-def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
-    """Read and validate a run config; raise ConfigError (one line) on any problem."""
+def read_mapping(path: str | Path) -> dict:
+    """The YAML mapping in ``path``; ConfigError (one line) for a missing, unreadable or non-mapping file."""
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
@@ -200,7 +175,7 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
         raise ConfigError(f"config file {path} cannot be read: {str(err).splitlines()[0]}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"config file {path} is not a mapping")
-    return validate_run_config(apply_overrides(data, list(overrides)), str(path))
+    return data
 
 
 def _group_model(annotation) -> type[BaseModel] | None:
@@ -213,33 +188,31 @@ def _group_model(annotation) -> type[BaseModel] | None:
     return None
 
 
-def _fields(model: type[BaseModel], learner: str | None) -> dict[str, type[BaseModel] | None]:
-    """Field name -> its group model (None for a value); ``settings`` is the learner's model."""
+def _fields(model: type[BaseModel], settings: type[BaseModel] | None) -> dict[str, type[BaseModel] | None]:
+    """Field name -> its group model (None for a value); a RunConfig's ``settings`` is the learner's model."""
     out = {name: _group_model(f.annotation) for name, f in model.model_fields.items()}
     if model is RunConfig:
-        out["settings"] = _LEARNERS.get(learner) if learner else None
+        out["settings"] = settings
     return out
 
 
-def known_keys(learner: str | None, model: type[BaseModel] | None = None, prefix: str = "") -> list[str]:
-    """Every dotted key a run config of ``learner`` accepts (groups and their fields)."""
-    if model is None:
-        _import_learner(learner) if learner else None
+def known_keys(settings: type[BaseModel] | None, model: type[BaseModel] | None = None, prefix: str = "") -> list[str]:
+    """Every dotted key a run config with the learner settings model ``settings`` accepts (groups and fields)."""
     out = []
-    for name, sub in _fields(model or RunConfig, learner).items():
+    for name, sub in _fields(model or RunConfig, settings).items():
         out.append(prefix + name)
         if sub is not None:
-            out += known_keys(learner, sub, f"{prefix}{name}.")
+            out += known_keys(settings, sub, f"{prefix}{name}.")
     return out
 
 
-def _unknown_key(data: dict, model: type[BaseModel], learner: str | None, prefix: str = "") -> str | None:
-    fields = _fields(model, learner)
+def _unknown_key(data: dict, model: type[BaseModel], settings: type[BaseModel] | None, prefix: str = "") -> str | None:
+    fields = _fields(model, settings)
     for key, value in data.items():
         if key not in fields:
             return prefix + str(key)
         if fields[key] is not None and isinstance(value, dict):
-            found = _unknown_key(value, fields[key], learner, f"{prefix}{key}.")
+            found = _unknown_key(value, fields[key], settings, f"{prefix}{key}.")
             if found:
                 return found
     return None
@@ -260,27 +233,18 @@ def closest_key(key: str, known: list[str]) -> str | None:
     return best if best is not None and score(best)[0] >= 0.6 else None
 
 
-def check_keys(data: dict, source: str = "config") -> None:
-    """Refuse (ConfigError) the first key no settings group has, naming the closest valid key."""
-    learner = data.get("learner") if isinstance(data.get("learner"), str) else None
-    if learner:
-        _import_learner(learner)
-    if learner not in _LEARNERS:
-        learner = None  # reported by validation; the settings are not checked here
-    key = _unknown_key(data, RunConfig, learner)
-    if key is None or (key.startswith("settings.") and learner is None):
+def check_keys(data: dict, settings: type[BaseModel] | None, source: str = "config") -> None:
+    """Refuse (ConfigError) the first key no settings group has, naming the closest valid key.
+
+    settings: the named learner's settings model (None: an unknown learner, reported elsewhere; the
+    settings are then not checked here).
+    """
+    key = _unknown_key(data, RunConfig, settings)
+    if key is None or (key.startswith("settings.") and settings is None):
         return
-    best = closest_key(key, known_keys(learner))
+    best = closest_key(key, known_keys(settings))
     hint = f" (did you mean {best}?)" if best else ""
     raise ConfigError(f"{source}: unknown key {key}{hint}")
-
-
-def validate_run_config(data: dict, source: str = "config") -> RunConfig:
-    check_keys(data, source)
-    try:
-        return RunConfig.model_validate(data)
-    except ValidationError as err:
-        raise ConfigError(f"{source}: {_one_line(err)}") from None
 
 
 def dump_config(config: RunConfig) -> str:

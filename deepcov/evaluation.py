@@ -1,16 +1,17 @@
 """Greedy evaluation of any learner's checkpoint on given cases (objects and start cells).
 
 A case is an object (a, b, c) and a start cell. ``run_episodes`` runs one greedy episode
-per case, batched over the cases (the loop is over time only). ``policy_for_checkpoint``
-asks the learner module named in the checkpoint (``deepcov.learners.<learner>``) for its
-policy, so every learner's checkpoints evaluate the same way. Learned policies are run on a
-world in random-object mode with the cases' shapes given at reset (``evaluation_world``), so
-any object can be evaluated; the targets are then all P points (SPEC §7).
+per case, batched over the cases (the loop is over time only); ``summarize`` is the one
+summary of such episodes (success rate, mean steps, ratio to the optimum, collisions) and
+``Validation`` runs and summarizes a policy on fixed cases, as every learner validates.
+Learned policies are run on a world in random-object mode with the cases' shapes given at
+reset (``evaluation_world``), so any object can be evaluated; the targets are then the
+object's coverable points (SPEC §7). A checkpoint's policy comes from
+``deepcov.learners.policy_for_checkpoint``.
 """
 
 from __future__ import annotations
 
-import importlib
 import json
 from pathlib import Path
 
@@ -18,7 +19,6 @@ import torch
 
 from deepcov.config import WorldConfig, check_shape
 from deepcov.policies import rollout
-from deepcov.runs import CheckpointError, load_checkpoint
 from deepcov.world import World, coverable_points
 
 RESULT_KEYS = ("steps", "success", "collisions", "covered")
@@ -133,13 +133,30 @@ def run_episodes(world: World, policy, shapes: torch.Tensor, start_cells: torch.
     return [{"steps": int(s), "success": bool(ok), "collisions": int(c), "covered": int(v)} for s, ok, c, v in rows]
 
 
-def summarize(results: list[dict]) -> dict:
-    """Success rate, mean steps (all episodes and successful ones), mean collisions and covered points.
+SUMMARY_KEYS = ("success_rate", "mean_steps", "ratio_to_optimal", "collisions")
 
-    A mean over no episodes is None (JSON null).
+
+def summarize(results: list[dict], optimum=None) -> dict:
+    """The one summary of greedy episodes, used by validation, checkpoint selection, ``evaluate`` and ``compare``.
+
+    results: one ``{"steps", "success", "collisions", "covered"}`` per case (``run_episodes``);
+    optimum: per case, the oracle's fewest steps (None, or a value <= 0, where unknown), or None.
+    Returns (docs/metrics.md):
+
+    - ``episodes``: the number of cases;
+    - ``success_rate``: successful episodes / episodes (success: every target covered within max_steps);
+    - ``mean_steps``: mean steps of the successful episodes; None when none succeeded;
+    - ``ratio_to_optimal``: mean over the successful episodes of steps / the oracle's fewest steps
+      on the same case (1.0 is optimal; cases without a known optimum left out); None when no
+      successful episode has one;
+    - ``collisions``: mean moves into the object per episode;
+    - ``covered``: mean target points covered at the end of an episode.
     """
     n = len(results)
-    wins = [r["steps"] for r in results if r["success"]]
+    optimum = [None] * n if optimum is None else [None if o is None else int(o) for o in optimum]
+    if len(optimum) != n:
+        raise ValueError(f"{n} episodes but {len(optimum)} optima")
+    wins = [(r["steps"], o) for r, o in zip(results, optimum, strict=True) if r["success"]]
 
     def mean(values):
         return sum(values) / len(values) if values else None
@@ -147,25 +164,70 @@ def summarize(results: list[dict]) -> dict:
     return {
         "episodes": n,
         "success_rate": len(wins) / n if n else None,
-        "mean_steps": mean([r["steps"] for r in results]),
-        "mean_steps_success": mean(wins),
-        "mean_collisions": mean([r["collisions"] for r in results]),
-        "mean_covered": mean([r["covered"] for r in results]),
+        "mean_steps": mean([s for s, _ in wins]),
+        "ratio_to_optimal": mean([s / o for s, o in wins if o is not None and o > 0]),
+        "collisions": mean([r["collisions"] for r in results]),
+        "covered": mean([r["covered"] for r in results]),
     }
 
 
-def policy_for_checkpoint(path_or_data: str | Path | dict, world: World):
-    """The greedy policy of a checkpoint (a path or loaded dict), from its learner's module.
+def better(a: dict, b: dict | None) -> bool:
+    """Summary ``a`` beats ``b`` (best-checkpoint selection): higher success rate first, then a lower
+    ratio to the optimum (an unknown ratio is the worst). Anything beats None."""
+    if b is None:
+        return True
 
-    Dispatches to ``deepcov.learners.<learner>.policy_from_checkpoint(data, world)``.
-    Raises CheckpointError (one line) for a missing, corrupt or unknown checkpoint.
+    def key(s):
+        ratio = s["ratio_to_optimal"]
+        return (s["success_rate"] or 0.0, -(ratio if ratio is not None else float("inf")))
+
+    return key(a) > key(b)
+
+
+def reference_world(world: World) -> World:
+    """The world the oracle solves for ``world``'s cases: itself on the grid, its grid twin for continuous
+    kinematics (where the grid optimum is a reference, not a bound)."""
+    if world.config.kinematics == "grid":
+        return world
+    return World(world.config.model_copy(update={"kinematics": "grid"}), device=world.device, seed=0)
+
+
+class Validation:
+    """Greedy episodes of a policy on fixed cases, summarized (``summarize``) against the oracle.
+
+        world: the world the episodes run on; shapes [n, 3], start_cells [n]: the cases (e.g.
+        ``validation_set``'s). The oracle's fewest steps of a case is solved the first time some
+        policy succeeds on it and then kept (about 40 ms per object: a poor policy's cases mostly
+        never need it). ``optimum`` holds them: long [n], -1 where full coverage is impossible, -2 where not
+    solved yet.
     """
-    data = path_or_data if isinstance(path_or_data, dict) else load_checkpoint(path_or_data)
-    learner = data.get("learner")
-    if not isinstance(learner, str) or not learner.isidentifier():
-        raise CheckpointError(f"checkpoint names no usable learner ({learner!r})")
-    try:
-        module = importlib.import_module(f"deepcov.learners.{learner}")
-    except ModuleNotFoundError:
-        raise CheckpointError(f"checkpoint was made by unknown learner {learner!r}") from None
-    return module.policy_from_checkpoint(data, world)
+
+    def __init__(self, world: World, shapes: torch.Tensor, start_cells: torch.Tensor):
+        self.world = world
+        self.shapes = torch.as_tensor(shapes).cpu().to(torch.float64)
+        self.start_cells = torch.as_tensor(start_cells).cpu().long()
+        self.optimum = torch.full((len(self.start_cells),), -2, dtype=torch.long)
+
+    def __len__(self) -> int:
+        return len(self.start_cells)
+
+    def solve(self, idx: torch.Tensor) -> None:
+        """Solve the oracle for the cases ``idx`` [m] not solved yet."""
+        from deepcov.oracle import case_optimal_steps
+
+        idx = idx[self.optimum[idx] == -2]
+        if idx.numel():
+            self.optimum[idx] = case_optimal_steps(
+                reference_world(self.world), self.shapes[idx], self.start_cells[idx]
+            ).cpu()
+
+    def run(self, policy) -> tuple[list[dict], dict]:
+        """One greedy episode of ``policy`` per case: (``run_episodes``'s results, their ``summarize``)."""
+        with torch.no_grad():
+            results = run_episodes(self.world, policy, self.shapes, self.start_cells)
+        self.solve(torch.tensor([i for i, r in enumerate(results) if r["success"]], dtype=torch.long))
+        return results, summarize(results, self.optimum.tolist())
+
+    def __call__(self, policy) -> dict:
+        """``summarize`` of one greedy episode of ``policy`` per case."""
+        return self.run(policy)[1]

@@ -39,9 +39,7 @@ def seen_bits(table: torch.Tensor) -> torch.Tensor:
     return (table.long() << torch.arange(p, device=table.device)).sum(-1)
 
 
-def solve(
-    world: World, table: torch.Tensor, free: torch.Tensor, targets: torch.Tensor, chunk: int = 8
-) -> torch.Tensor:
+def solve(world: World, table: torch.Tensor, free: torch.Tensor, targets: torch.Tensor, chunk: int = 8) -> torch.Tensor:
     """Fewest steps to go from every (cell, coverage mask) until every target is covered.
 
     table: bool [n, C, K, P] (``World.visibility_table``); free: bool [n, C]; targets:
@@ -136,6 +134,19 @@ def optimal_steps(world: World, shapes: torch.Tensor, chunk: int = 8) -> torch.T
         for s in range(0, shapes.shape[0], chunk)  # keeps only mask 0 of each chunk's table
     ]
     return torch.cat(steps).long() if steps else torch.zeros(0, free.shape[1], dtype=torch.long, device=world.device)
+
+
+def case_optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Tensor) -> torch.Tensor:
+    """Fewest steps of each case: object ``shapes`` [n, 3] from ``start_cells`` [n] (SPEC §9).
+
+    Returns long [n]: -1 where the coverable points cannot all be covered within ``max_steps``
+    (or the start collides). Each distinct shape is solved once.
+    """
+    shapes = torch.as_tensor(shapes, dtype=world.dtype, device=world.device).reshape(-1, 3)
+    if shapes.shape[0] == 0:
+        return torch.zeros(0, dtype=torch.long, device=world.device)
+    unique, inverse = torch.unique(shapes, dim=0, return_inverse=True)
+    return optimal_steps(world, unique)[inverse, torch.as_tensor(start_cells, device=world.device).long()]
 
 
 def _single(world: World, shape) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -8,7 +8,7 @@ this module adds what the results need on top of them:
 - ``grid_states``, ``draw_cell_values``, ``draw_cell_actions``: a state in every cell for a
   given object and coverage mask, and maps of per-cell values and greedy actions (notebooks);
 - ``read_scalars``, ``curves_figure``: TensorBoard scalars of run directories (read with
-  tensorboard's ``EventAccumulator``) plotted as in Fig. 5.
+  tensorboard's ``EventAccumulator``) plotted as in Fig. 5, the same tags for every learner.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import torch
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from deepcov import plots
+from deepcov import metrics, plots
 from deepcov.world import N_MOVES, State, World
 
 MOVE_NAMES = ("stay", "E", "NE", "N", "NW", "W", "SW", "S", "SE")
@@ -50,10 +50,10 @@ def render_episode(
     world: World, shape: Sequence[float], start_cell: int, label: str, policy: Callable | None = None
 ) -> Figure:
     """The Fig. 6 drawing of ``record``'s episode, titled with ``label``, its result and the optimum."""
-    from deepcov.compare import optimal_steps
+    from deepcov.oracle import case_optimal_steps
 
     episode = record(world, shape, start_cell, policy)
-    best = int(optimal_steps(world, torch.tensor([list(shape)]), torch.tensor([start_cell]))[0])
+    best = int(case_optimal_steps(world, torch.tensor([list(shape)]), torch.tensor([start_cell]))[0])
     covered = int((episode.first_covered > 0).sum())
     steps = len(episode.cameras)
     a, b, c = shape
@@ -67,7 +67,11 @@ def render_episode(
 
 # --------------------------------------------------------------------------- value maps
 def grid_states(
-    world: World, shape: Sequence[float], covered: Sequence[bool] | torch.Tensor, camera: int = -1, t: int = 0,
+    world: World,
+    shape: Sequence[float],
+    covered: Sequence[bool] | torch.Tensor,
+    camera: int = -1,
+    t: int = 0,
     n_new: int = 0,
 ) -> State:
     """The agent at every cell centre (C entries, colliding cells included) of one object.
@@ -83,8 +87,12 @@ def grid_states(
     mask = torch.as_tensor(covered, dtype=torch.bool, device=world.device).reshape(1, c.n_points)
     ones = torch.ones(c.n_cells, dtype=torch.long, device=world.device)
     return start.index(cells * 0).replace(
-        position=world.cell_centres, cell=cells, camera=ones * camera, covered=mask.expand(c.n_cells, -1).clone(),
-        n_new=ones * n_new, t=ones * t,
+        position=world.cell_centres,
+        cell=cells,
+        camera=ones * camera,
+        covered=mask.expand(c.n_cells, -1).clone(),
+        n_new=ones * n_new,
+        t=ones * t,
     )
 
 
@@ -126,8 +134,9 @@ def draw_cell_actions(ax: Axes, world: World, actions, free=None, size: float = 
             ax.plot([x], [y], "o", color=colour, ms=4)
             continue
         dx, dy = offsets[move] / np.linalg.norm(offsets[move]) * size
-        ax.annotate("", (x + dx, y + dy), (x - dx / 2, y - dy / 2),
-                    arrowprops=dict(arrowstyle="->", color=colour, lw=1.3))
+        ax.annotate(
+            "", (x + dx, y + dy), (x - dx / 2, y - dy / 2), arrowprops=dict(arrowstyle="->", color=colour, lw=1.3)
+        )
 
 
 def camera_legend(ax: Axes, world: World) -> None:
@@ -148,19 +157,12 @@ def action_name(world: World, action: int) -> str:
 
 
 # --------------------------------------------------------------------------- learning curves (Fig. 5)
-# per learner: the (tag, title) of the reward, coverage time and validation success panels, and the x unit
-CURVE_TAGS = {
-    "tabular": (
-        (("charts/discounted_return", "discounted episodic reward"), ("charts/episodic_length", "coverage time"),
-         ("eval/success_rate", "validation success rate")),
-        "episode",
-    ),
-    "dqn": (
-        (("charts/episodic_return", "episodic return"), ("charts/episodic_length", "coverage time"),
-         ("validation/success_rate", "validation success rate")),
-        "frames",
-    ),
-}
+# the (tag, title) of the three panels: the same tags for every learner (deepcov.metrics), against env steps
+CURVE_PANELS = (
+    (metrics.EPISODIC_RETURN, "episodic return"),
+    (metrics.EPISODIC_LENGTH, "coverage time"),
+    ("validation/success_rate", "validation success rate"),
+)
 
 
 def read_scalars(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -178,24 +180,16 @@ def read_scalars(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]
         acc.Reload()
         for tag in acc.Tags()["scalars"]:
             merged.setdefault(tag, {}).update({e.step: e.value for e in acc.Scalars(tag)})
-    return {
-        tag: (np.array(sorted(d)), np.array([d[s] for s in sorted(d)], dtype=float)) for tag, d in merged.items()
-    }
-
-
-def run_learner(scalars: dict) -> str:
-    """Which learner wrote these scalars: "tabular" (discounted return per episode) or "dqn"."""
-    return "tabular" if "charts/discounted_return" in scalars else "dqn"
+    return {tag: (np.array(sorted(d)), np.array([d[s] for s in sorted(d)], dtype=float)) for tag, d in merged.items()}
 
 
 def curves_figure(runs: dict[str, str | Path], window: int | None = None) -> Figure:
     """Learning curves of run directories as in the paper's Fig. 5, one row per run.
 
-    runs: label -> run directory. Columns: the episodic reward (tabular: the discounted return,
-    γ of the run, which the paper plots; DQN: the undiscounted return), the coverage time and the
-    validation success rate, each against episodes (tabular) or frames (DQN); the reward and
-    coverage time as logged (light) and as a trailing mean over ``window`` points (default: a
-    fiftieth of the series, at least 5).
+    runs: label -> run directory. Columns: the undiscounted episodic return, the coverage time and
+    the validation success rate, against environment steps, from the metrics every learner logs
+    (``deepcov.metrics``); the return and coverage time as logged (light) and as a trailing mean over
+    ``window`` points (default: a fiftieth of the series, at least 5).
     """
     from deepcov.plots_training import moving_mean
 
@@ -203,17 +197,15 @@ def curves_figure(runs: dict[str, str | Path], window: int | None = None) -> Fig
     axes = fig.subplots(len(runs), 3, squeeze=False)
     for row, (label, run_dir) in zip(axes, runs.items(), strict=True):
         scalars = read_scalars(run_dir)
-        learner = run_learner(scalars)
-        panels, unit = CURVE_TAGS[learner]
-        for ax, (tag, name) in zip(row, panels, strict=True):
+        for ax, (tag, name) in zip(row, CURVE_PANELS, strict=True):
             ax.set_title(f"{label}: {name}", fontsize=9)
-            ax.set_xlabel(unit)
+            ax.set_xlabel("environment steps")
             ax.grid(alpha=0.3)
             if tag not in scalars:
                 ax.text(0.5, 0.5, f"no {tag} in this run", ha="center", va="center", transform=ax.transAxes)
                 continue
             x, y = scalars[tag]
-            if tag.startswith(("eval/", "validation/")):
+            if tag.startswith("validation/"):
                 ax.plot(x, y, "o-", ms=3, color="tab:green")
                 ax.set_ylim(-0.02, 1.02)
             else:

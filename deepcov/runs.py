@@ -1,7 +1,8 @@
 """Run directories and checkpoints shared by every learner.
 
-A run directory holds ``config.yaml`` (the resolved config), TensorBoard event files,
-periodic checkpoints ``checkpoints/step_<N>.pt`` and ``checkpoint.pt`` at the end.
+A run directory holds ``config.yaml`` (the resolved config), TensorBoard event files
+(``deepcov.metrics``), periodic checkpoints ``checkpoints/step_<N>.pt`` and ``checkpoint.pt``
+at the end; ``Budget`` says when a training session stops early.
 Every checkpoint is a dict with at least ``learner`` (which learner made it),
 ``config`` (the resolved config as plain data) and ``format`` (this module's version);
 writes go to a temporary file first and are renamed into place, so a crash never
@@ -12,12 +13,14 @@ from __future__ import annotations
 
 import os
 import tempfile
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from deepcov.config import RunConfig, dump_config, validate_run_config
+from deepcov.config import RunConfig, dump_config
 
 CHECKPOINT_FORMAT = 1
 FINAL = "checkpoint.pt"
@@ -58,11 +61,6 @@ def load_checkpoint(path: str | Path) -> dict:
     if not isinstance(data, dict) or "learner" not in data or "config" not in data:
         raise CheckpointError(f"checkpoint {path} is not a deepcov checkpoint")
     return data
-
-
-def checkpoint_config(data: dict) -> RunConfig:
-    """The RunConfig stored in a checkpoint."""
-    return validate_run_config(data["config"], "checkpoint config")
 
 
 class RunDir:
@@ -108,28 +106,26 @@ class RunDir:
         tmp.write_text(dump_config(config))
         os.replace(tmp, self.config_path)
 
-    def writer(self, purge_step: int | None = None):
-        """A TensorBoard SummaryWriter into the run directory.
 
-        purge_step: on resume, the first step to write again; events logged at or after it
-        by the interrupted run are hidden, so curves do not double up.
-        """
-        from torch.utils.tensorboard import SummaryWriter
+@dataclass
+class Budget:
+    """Where a training session stops before its config's own schedule ends, whichever comes first.
 
-        return SummaryWriter(log_dir=str(self.root), purge_step=purge_step)
+    frames: environment steps of the whole run (a resumed session counts those before it);
+    time_limit_s: wall-clock seconds of this session, from the Budget's creation. None: no limit.
+    A learner checks it between its units of work (an episode, a batched step, a collector batch),
+    so a run may overshoot ``frames`` by less than one unit.
+    """
 
+    frames: int | None = None
+    time_limit_s: float | None = None
+    started: float = field(default_factory=time.perf_counter)
 
-def hparams_markdown(config: RunConfig) -> str:
-    """Hyper-parameters as a Markdown table for TensorBoard's text tab (CleanRL's convention)."""
-    flat: dict[str, Any] = {}
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.started
 
-    def walk(prefix: str, node: Any) -> None:
-        if isinstance(node, dict):
-            for k, v in node.items():
-                walk(f"{prefix}.{k}" if prefix else k, v)
-        else:
-            flat[prefix] = node
-
-    walk("", config.model_dump(mode="json"))
-    rows = "\n".join(f"|{k}|{v}|" for k, v in flat.items())
-    return f"|param|value|\n|-|-|\n{rows}"
+    def spent(self, steps: int) -> bool:
+        """True once ``steps`` environment steps or the time limit are reached."""
+        if self.frames is not None and steps >= self.frames:
+            return True
+        return self.time_limit_s is not None and self.elapsed() >= self.time_limit_s

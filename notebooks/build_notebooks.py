@@ -64,7 +64,9 @@ to cover, a camera with a 40° field of view and 10 m range at five rotations, a
 last hit decides what is visible. This notebook draws objects across the paper's ranges, the sensor
 model, occlusion, and the oracle's optimal plan.
 """),
-    code(SETUP + r"""
+    code(
+        SETUP
+        + r"""
 from matplotlib import patheffects
 
 from deepcov import compare, oracle, plots, render
@@ -76,7 +78,8 @@ c = world.config
 print(f"workspace {c.workspace:g} m, {c.grid}x{c.grid} cells of {c.cell_size:g} m, {c.n_points} points, "
       f"cameras {c.cameras_deg} deg, FOV {c.fov_deg:g} deg, range {c.range_m:g} m, {c.n_rays} rays, "
       f"{c.n_actions} actions (9 moves x {c.n_cameras} cameras)")
-"""),
+"""
+    ),
     md(r"""
 ## Objects across the paper's ranges
 
@@ -186,7 +189,7 @@ Held-out cases (random objects with every point coverable, random free start cel
 """),
     code(r"""
 shapes, cells = compare.draw_cases(WorldConfig(), 48, seed=7)
-best = compare.optimal_steps(world, shapes, cells)
+best = oracle.case_optimal_steps(world, shapes, cells)
 print(f"48 random cases: optimum mean {best.double().mean():.2f}, min {int(best.min())}, max {int(best.max())}")
 fig, ax = plt.subplots(figsize=(6, 3), layout="constrained")
 ax.hist(best.numpy(), bins=range(int(best.min()), int(best.max()) + 2), color="tab:blue", rwidth=0.9)
@@ -206,11 +209,14 @@ cell, the number of points the last step covered for the first time, and the dis
 and `tabular_random.pt` (random objects) — draws the learned values over the grid, shows why this state
 cannot tell two coverage situations apart, and compares the policy with the oracle's optimum.
 """),
-    code(SETUP + r"""
+    code(
+        SETUP
+        + r"""
 from deepcov import compare, oracle, plots, render
-from deepcov.evaluation import all_start_cases, evaluation_world, policy_for_checkpoint, run_episodes
+from deepcov.evaluation import all_start_cases, evaluation_world, run_episodes
+from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.learners.tabular import dense_table
-from deepcov.runs import checkpoint_config, load_checkpoint
+from deepcov.runs import load_checkpoint
 
 SINGLE = Path(os.environ.get("DEEPCOV_TABULAR_SINGLE", "checkpoints/tabular_single.pt"))
 RANDOM = Path(os.environ.get("DEEPCOV_TABULAR_RANDOM", "checkpoints/tabular_random.pt"))
@@ -224,7 +230,8 @@ points, free = obj["points"][0], obj["free"][0]
 assert data["state"] == "paper", "this notebook reads the paper's state (cell, n_new, d̂)"
 print(f"{SINGLE}: {data['episode']} episodes, {data['env_steps']} env steps, state {data['state']!r}, "
       f"table {tuple(q.shape)} with {int((q != 0).any(-1).sum())} visited states; object {shape}")
-"""),
+"""
+    ),
     md(r"""
 ## Max-Q and the greedy action over the grid
 
@@ -350,13 +357,13 @@ fewest steps from the same cell (SPEC §9: the paper reports about 12 steps; the
 policy = policy_for_checkpoint(data, world)
 shapes, cells = all_start_cases(world, shape)
 results = run_episodes(world, policy, shapes, cells)
-best = compare.optimal_steps(world, shapes, cells)
-row = compare.summarize("tabular", results, best)
+best = oracle.case_optimal_steps(world, shapes, cells)
+row = compare.row("tabular", results, best)
 steps = torch.tensor([r["steps"] for r in results])
 success = torch.tensor([r["success"] for r in results])
 print(f"success {row['success_rate']:.3f}; mean steps (successful) {row['mean_steps']:.2f} vs optimum "
-      f"{best.double().mean():.2f}; mean steps / optimum {row['mean_ratio_to_optimal']:.2f}; "
-      f"collisions {row['collisions']}")
+      f"{best.double().mean():.2f}; ratio to optimum {row['ratio_to_optimal']:.2f}; "
+      f"collisions per episode {row['collisions']:.2f}")
 fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.6), layout="constrained")
 jitter = (torch.rand(len(cells)) - 0.5) * 0.3
 ax.scatter(best + jitter, steps, c=np.where(success, "tab:blue", "tab:red"), s=14)
@@ -397,15 +404,18 @@ DQN = [
 `checkpoints/dqn.pt` is a double DQN trained on a new random object every episode (issue 4). Its input is
 the observation of `deepcov.observations` (pose, last camera, coverage mask, $(a, b, c)$ and, for the
 shipped "after" kind, a one-step look-ahead of all 45 actions with the afterstate of each: the points still
-to cover and where they lie from where the action ends), its output 45 action values in *scaled* reward units (rewards are
-multiplied by `reward_scale` before learning). Below, values are divided by `reward_scale`, so they are in
+to cover and where they lie from where the action ends), its output 45 action values in *scaled* reward units
+(rewards are multiplied by `reward_scale` before learning). Below, values are divided by `reward_scale`, so they are in
 the world's reward units: $-1$ per step, $-100$ per collision, $+2$ per newly covered point, discounted by
 the run's $\gamma$.
 """),
-    code(SETUP + r"""
+    code(
+        SETUP
+        + r"""
 from deepcov import compare, oracle, plots, render
-from deepcov.evaluation import all_start_cases, evaluation_world, policy_for_checkpoint, run_episodes
-from deepcov.runs import checkpoint_config, load_checkpoint
+from deepcov.evaluation import all_start_cases, evaluation_world, run_episodes
+from deepcov.learners import checkpoint_config, policy_for_checkpoint
+from deepcov.runs import load_checkpoint
 from deepcov.world import State
 
 DQN = Path(os.environ.get("DEEPCOV_DQN", "checkpoints/dqn.pt"))
@@ -414,10 +424,8 @@ config = checkpoint_config(data)
 s = config.settings
 world = evaluation_world(config.world)
 policy = policy_for_checkpoint(data, world)
-last = data["history"][-1] if data.get("history") else {}
 print(f"{DQN}: {data['frames']} frames, observation {s.observation!r}, hidden {s.hidden}, gamma {s.gamma}, "
-      f"reward_scale {s.reward_scale}; last validation: "
-      + ", ".join(f"{k} {last[k]:.3f}" for k in ("success_rate", "mean_steps", "steps_over_optimum") if k in last))
+      f"reward_scale {s.reward_scale}")
 
 @torch.no_grad()
 def q_values(state):
@@ -429,7 +437,8 @@ def bits(covered):
 
 def free_of(shape):
     return world.objects(torch.tensor([shape], dtype=world.dtype))["free"][0]
-"""),
+"""
+    ),
     md(r"""
 ## Q-value maps for one shape and coverage mask, per camera angle
 
@@ -615,14 +624,17 @@ CURVES = [
     md(r"""
 # 04 · Learning curves
 
-Training runs write TensorBoard event files (tabular: per-episode returns, coverage time and validation;
-DQN: returns and lengths per frame window, TD loss, validation). This notebook reads them with
+Training runs write TensorBoard event files with one vocabulary for every learner, against environment
+steps (`charts/episodic_return`, `charts/episodic_length`, `charts/SPS`, `charts/epsilon`, the DQN's
+`losses/*`, `validation/*`; docs/metrics.md). This notebook reads them with
 tensorboard's `EventAccumulator` and plots them as in the paper's Fig. 5. It starts two small runs itself
 in a temporary directory — a few hundred tabular episodes on (8, 8, 2) and a few thousand DQN frames — so it
 runs anywhere in a minute or two; point `RUNS` at real run directories (e.g. `runs/paper_single`) to plot
 those instead.
 """),
-    code(SETUP + r"""
+    code(
+        SETUP
+        + r"""
 import subprocess
 import sys
 import tempfile
@@ -652,7 +664,8 @@ for label, (config, *overrides) in COMMANDS.items():
         raise RuntimeError(done.stderr.strip().splitlines()[-1])
     print("    wrote", ", ".join(sorted(p.name for p in run_dir.iterdir())))
     RUNS[label] = run_dir
-"""),
+"""
+    ),
     md(r"""
 ## Reading the event files
 
@@ -675,15 +688,17 @@ for label, run_dir in RUNS.items():
 ## Fig. 5 (a, b): the tabular learner on one object
 
 (a) the discounted episodic reward ($\gamma = 0.8$, what the paper plots) and (b) the coverage time per
-episode, with a trailing mean. The paper's run is 5000 episodes long and plateaus after about 2000; this
+episode, with a trailing mean, from the run's per-episode log `episodes.npz` (the paper's x-axis is the
+episode). The paper's run is 5000 episodes long and plateaus after about 2000; this
 small run shows the start of it.
 """),
     code(r"""
-tab = render.read_scalars(RUNS["tabular (8, 8, 2)"])
+tab = np.load(RUNS["tabular (8, 8, 2)"] / "episodes.npz")
 fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 3.8), layout="constrained")
-for axis, tag, name, colour in ((ax, "charts/discounted_return", "(a) discounted reward", "tab:blue"),
-                                (bx, "charts/episodic_length", "(b) coverage time (steps)", "tab:red")):
-    x, y = tab[tag]
+for axis, key, name, colour in ((ax, "discounted", "(a) discounted reward", "tab:blue"),
+                                (bx, "steps", "(b) coverage time (steps)", "tab:red")):
+    y = tab[key]
+    x = np.arange(1, len(y) + 1)
     axis.plot(x, y, color=colour, alpha=0.3, lw=0.6)
     axis.plot(x, moving_mean(y, 25), color=colour, lw=1.6, label="mean of 25 episodes")
     axis.set_xlabel("episode")
@@ -695,7 +710,7 @@ for axis, tag, name, colour in ((ax, "charts/discounted_return", "(a) discounted
 ## All curves of both runs
 
 `deepcov render --curves RUN_DIR ... --out FILE.png` draws the same figure from the command line: reward,
-coverage time and validation success per run (tabular against episodes, DQN against frames).
+coverage time and validation success per run, against environment steps for every learner.
 """),
     code(r"""
 display(render.curves_figure(RUNS, window=10))

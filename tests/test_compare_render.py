@@ -7,7 +7,6 @@ not how well the learners do.
 
 from __future__ import annotations
 
-import importlib
 import json
 
 import pytest
@@ -15,10 +14,11 @@ import torch
 
 from deepcov import compare, oracle, render
 from deepcov.cli import main
-from deepcov.config import WorldConfig, load_run_config
+from deepcov.config import WorldConfig
 from deepcov.evaluation import evaluation_world, run_episodes
+from deepcov.learners import load_run_config
 from deepcov.policies import GreedyPolicy
-from deepcov.runs import RunDir
+from deepcov.training import run_training
 
 CASES = [
     {"a": 8.0, "b": 8.0, "c": 2.0, "start_cell": 0},
@@ -31,9 +31,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def _train(config_path: str, run_dir, overrides: list[str]) -> str:
-    config = load_run_config(config_path, overrides)
-    importlib.import_module(f"deepcov.learners.{config.learner}").train(config, RunDir(run_dir), False, "cpu")
-    return str(run_dir / "checkpoint.pt")
+    return run_training(load_run_config(config_path, overrides), run_dir, device="cpu")["checkpoint"]
 
 
 @pytest.fixture(scope="module")
@@ -42,14 +40,24 @@ def runs(tmp_path_factory):
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("runs")
     tabular = _train(
-        "configs/paper_random.yaml", root / "tabular",
+        "configs/paper_random.yaml",
+        root / "tabular",
         ["settings.episodes=32", "settings.n_envs=16", "settings.val_size=4", "settings.eval_every=0"],
     )
     dqn = _train(
-        "configs/dqn_random.yaml", root / "dqn",
-        ["settings.total_frames=256", "settings.init_random_frames=128", "settings.frames_per_batch=128",
-         "settings.num_envs=16", "settings.val_cases=4", "settings.hidden=[16]", "settings.updates_per_batch=1",
-         "settings.log_every_frames=128", "settings.val_every_frames=128"],
+        "configs/dqn_random.yaml",
+        root / "dqn",
+        [
+            "settings.total_frames=256",
+            "settings.init_random_frames=128",
+            "settings.frames_per_batch=128",
+            "settings.num_envs=16",
+            "settings.val_cases=4",
+            "settings.hidden=[16]",
+            "settings.updates_per_batch=1",
+            "settings.log_every_frames=128",
+            "settings.val_every_frames=128",
+        ],
     )
     return {"tabular": tabular, "dqn": dqn, "dqn_dir": root / "dqn"}
 
@@ -94,8 +102,8 @@ def test_compare_json_shape(runs, cases_file, capsys):
         assert list(r) == list(compare.ROW_KEYS)
         assert isinstance(r["success_rate"], float) and 0 <= r["success_rate"] <= 1
         assert r["mean_steps"] is None or isinstance(r["mean_steps"], float)
-        assert r["mean_ratio_to_optimal"] is None or r["mean_ratio_to_optimal"] >= 1.0
-        assert isinstance(r["collisions"], int) and r["collisions"] >= 0
+        assert r["ratio_to_optimal"] is None or r["ratio_to_optimal"] >= 1.0
+        assert isinstance(r["collisions"], float) and r["collisions"] >= 0
 
 
 def test_rows_follow_the_definitions(result):
@@ -105,18 +113,18 @@ def test_rows_follow_the_definitions(result):
         eps = result.episodes[row["learner"]]
         wins = [(e["steps"], o) for e, o in zip(eps, optimum, strict=True) if e["success"]]
         assert row["success_rate"] == pytest.approx(len(wins) / len(CASES))
-        assert row["collisions"] == sum(e["collisions"] for e in eps)
+        assert row["collisions"] == pytest.approx(sum(e["collisions"] for e in eps) / len(eps))
         for steps, best in wins:  # the oracle is a lower bound on every successful episode
             assert steps >= best
         if wins:
             assert row["mean_steps"] == pytest.approx(sum(s for s, _ in wins) / len(wins))
-            assert row["mean_ratio_to_optimal"] == pytest.approx(sum(s / o for s, o in wins) / len(wins))
+            assert row["ratio_to_optimal"] == pytest.approx(sum(s / o for s, o in wins) / len(wins))
         else:
-            assert row["mean_steps"] is None and row["mean_ratio_to_optimal"] is None
+            assert row["mean_steps"] is None and row["ratio_to_optimal"] is None
     best = result.rows[-1]
     assert best["learner"] == "optimal" and best["success_rate"] == 1.0 and best["collisions"] == 0
     assert best["mean_steps"] == pytest.approx(sum(optimum) / len(optimum))
-    assert best["mean_ratio_to_optimal"] == 1.0
+    assert best["ratio_to_optimal"] == 1.0
 
 
 def test_optimal_row_matches_the_oracle_and_spec(result):
@@ -125,7 +133,7 @@ def test_optimal_row_matches_the_oracle_and_spec(result):
     per_cell = oracle.optimal_steps(world, shapes)  # targets: the coverable points (all 11 here)
     assert result.optimum.tolist() == per_cell[torch.arange(len(CASES)), cells].tolist()
     # SPEC §9: (8, 8, 2) from all 88 free starts: mean 5.42, min 4, max 8.
-    steps = compare.optimal_steps(world, torch.tensor([[8.0, 8.0, 2.0]]).expand(100, 3), torch.arange(100))
+    steps = oracle.case_optimal_steps(world, torch.tensor([[8.0, 8.0, 2.0]]).expand(100, 3), torch.arange(100))
     free = world.objects(torch.tensor([[8.0, 8.0, 2.0]]))["free"][0]
     ok = steps[free]
     assert ok.numel() == 88 and int(ok.min()) == 4 and int(ok.max()) == 8
@@ -194,8 +202,25 @@ def test_compare_bad_input_exits_2_with_one_line(argv, runs, cases_file, tmp_pat
 def test_render_writes_png(source, runs, tmp_path, capsys):
     out = tmp_path / f"{source}.png"
     what = {"optimal": ["--optimal"], "greedy": ["--greedy"]}.get(source, ["--checkpoint", runs.get(source, "")])
-    code, _, err = _main(capsys, ["render", *what, "--a", "10", "--b", "10", "--c", "2.5", "--start-cell", "95",
-                                  "--out", str(out), "--dpi", "40"])
+    code, _, err = _main(
+        capsys,
+        [
+            "render",
+            *what,
+            "--a",
+            "10",
+            "--b",
+            "10",
+            "--c",
+            "2.5",
+            "--start-cell",
+            "95",
+            "--out",
+            str(out),
+            "--dpi",
+            "40",
+        ],
+    )
     assert code == 0, err
     assert out.read_bytes()[:8] == PNG
 
@@ -240,7 +265,7 @@ def test_render_unwritable_out(tmp_path, capsys):
 def test_optimal_episode_covers_everything_in_the_optimum():
     world = evaluation_world(WorldConfig())
     episode = render.record(world, (10.0, 10.0, 2.5), 95)
-    best = int(compare.optimal_steps(world, torch.tensor([[10.0, 10.0, 2.5]]), torch.tensor([95]))[0])
+    best = int(oracle.case_optimal_steps(world, torch.tensor([[10.0, 10.0, 2.5]]), torch.tensor([95]))[0])
     assert len(episode.cameras) == best
     assert (episode.first_covered > 0).all() and not episode.collided.any()
 
@@ -261,7 +286,6 @@ def test_grid_states_put_the_agent_in_every_cell():
 
 def test_read_scalars(runs):
     scalars = render.read_scalars(runs["dqn_dir"])
-    assert render.run_learner(scalars) == "dqn"
     steps, values = scalars["validation/success_rate"]
     assert len(steps) == len(values) >= 1 and (0 <= values).all() and (values <= 1).all()
 
@@ -273,5 +297,5 @@ def test_a_start_walled_in_under_the_base_chord_is_unsolvable():
     shape = torch.tensor([[17.0126, 13.8461, 3.1541]], dtype=torch.float64)
     free = world.objects(shape.float())["free"][0]
     assert free[5:10].all() and not free[15:20].any()
-    steps = compare.optimal_steps(world, shape.expand(3, 3), torch.tensor([9, 5, 0]))
+    steps = oracle.case_optimal_steps(world, shape.expand(3, 3), torch.tensor([9, 5, 0]))
     assert steps[:2].tolist() == [-1, -1] and int(steps[2]) > 0

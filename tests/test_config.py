@@ -8,26 +8,24 @@ from pathlib import Path
 import pytest
 from pydantic import Field
 
-from deepcov.config import (
-    ConfigError,
-    RunConfig,
-    Strict,
-    WorldConfig,
-    check_shape,
-    dump_config,
-    load_run_config,
-    register_learner,
-)
+from deepcov import learners
+from deepcov.config import ConfigError, RunConfig, Strict, WorldConfig, check_shape, dump_config
+from deepcov.learners import LearnerParts, load_run_config
 
 CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
 
 
-@register_learner("test-null")
 class NullSettings(Strict):
     """A learner's settings model for these tests only."""
 
     lr: float = Field(0.1, gt=0)
     hidden: list[int] = [64]
+
+
+@pytest.fixture(autouse=True)
+def null_learner(monkeypatch):
+    """A learner ``test-null`` in the registry, for these tests only (a learner is one entry)."""
+    monkeypatch.setitem(learners.LEARNERS, "test-null", lambda: LearnerParts(NullSettings, None, None))
 
 
 def write(tmp_path: Path, text: str) -> Path:

@@ -6,10 +6,9 @@ import pytest
 import torch
 
 from deepcov.cli import main
-from deepcov.config import ConfigError, load_run_config, validate_run_config
-from deepcov.evaluation import validation_set
-from deepcov.learners import dqn
-from deepcov.learners.dqn_utils import eval_model
+from deepcov.config import ConfigError
+from deepcov.evaluation import run_episodes, summarize, validation_set
+from deepcov.learners import dqn, load_run_config, validate_run_config
 from deepcov.policies import random_policy
 from deepcov.runs import RunDir, load_checkpoint
 from deepcov.world import World
@@ -61,12 +60,18 @@ def test_tiny_training_improves_on_random(trained):
     config = validate_run_config(data["config"])
     world = World(config.world, seed=0)
     shapes, cells = validation_set(world, 32, 99)
-    learned = eval_model(world, dqn.policy_from_checkpoint(data, world), shapes, cells, None)
-    chance = eval_model(world, random_policy(torch.Generator().manual_seed(0)), shapes, cells, None)
-    assert learned["mean_steps"] < 0.6 * chance["mean_steps"]
-    assert learned["success_rate"] > chance["success_rate"]
-    assert data["history"] and "steps_over_optimum" in data["history"][-1]
-    assert list(trained.root.glob("tb/events.out.tfevents.*"))
+
+    def steps_and_success(policy):
+        results = run_episodes(world, policy, shapes, cells)
+        return sum(r["steps"] for r in results) / len(results), summarize(results)["success_rate"]
+
+    learned = steps_and_success(dqn.policy_from_checkpoint(data, config, world))
+    chance = steps_and_success(random_policy(torch.Generator().manual_seed(0)))
+    assert learned[0] < 0.6 * chance[0]  # mean steps over all episodes, failures counted at max_steps
+    assert learned[1] > chance[1]
+    assert data["history"] and "ratio_to_optimal" in data["history"][-1]
+    assert set(data["validation"]) == {"success_rate", "mean_steps", "ratio_to_optimal", "collisions"}
+    assert list(trained.root.glob("events.out.tfevents.*"))
     assert len(list(trained.checkpoint_dir.glob("step_*.pt"))) == 7  # every 1024 frames before the end
 
 

@@ -8,9 +8,9 @@ from PIL import Image
 
 from deepcov import shipped
 from deepcov.cli import main
-from deepcov.compare import optimal_steps
 from deepcov.config import WorldConfig
 from deepcov.evaluation import evaluation_world
+from deepcov.oracle import case_optimal_steps
 
 
 def _main(capsys, argv):
@@ -72,7 +72,7 @@ def test_render_gif_has_one_frame_per_step(source, tmp_path, capsys):
         assert gif.n_frames == frames and gif.size == (320, 320)
     if source == ["--optimal"]:  # the start, then one frame per step of the oracle's plan
         world = evaluation_world(WorldConfig())
-        assert frames == 1 + int(optimal_steps(world, torch.tensor([[8.0, 8.0, 2.0]]), torch.tensor([95]))[0])
+        assert frames == 1 + int(case_optimal_steps(world, torch.tensor([[8.0, 8.0, 2.0]]), torch.tensor([95]))[0])
 
 
 def test_render_gif_needs_an_episode(tmp_path, capsys):
@@ -90,7 +90,7 @@ def test_evaluate_reports_the_optimum_and_the_ratio(capsys):
     for r in data["results"]:
         assert r["ratio_to_optimal"] == (r["steps"] / r["optimal_steps"] if r["success"] else None)
     ratios = [r["ratio_to_optimal"] for r in data["results"] if r["success"]]
-    assert data["summary"]["mean_ratio_to_optimal"] == pytest.approx(sum(ratios) / len(ratios))
+    assert data["summary"]["ratio_to_optimal"] == pytest.approx(sum(ratios) / len(ratios))
     assert data["summary"]["mean_optimal_steps"] == pytest.approx(sum(best) / 88)
     code, text, _ = _main(capsys, argv)
     assert "optimum 4" in text and f"oracle's optimum {sum(best) / 88:.2f} mean steps" in text

@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from deepcov.config import ConfigError, validate_run_config
-from deepcov.learners import tabular
+from deepcov.config import ConfigError
+from deepcov.learners import tabular, validate_run_config
 from deepcov.runs import CheckpointError
 from deepcov.world import World
 
@@ -14,7 +14,6 @@ ONE_STEP = dict(n_points=3, shapes=[[2.0, 10.0, 3.0]], fov_deg=90.0, range_m=20.
 
 def run_config(world: dict, **settings):
     return validate_run_config({"learner": "tabular", "seed": 3, "world": world, "settings": settings})
-
 
 
 class NoHooks:
@@ -80,8 +79,18 @@ def test_transition_table_agrees_with_world_step():
 @pytest.mark.parametrize("mode", ["sequential", "batched"])
 def test_terminal_bootstraps_nothing_and_truncation_bootstraps(mode):
     """max_steps = 1, α = 1, random actions: Q(s0, a) = r + γ Q(s') exactly, Q(s') untouched unless s' is a start."""
-    config = run_config(ONE_STEP, episodes=400, alpha=1.0, gamma=0.5, epsilon0=1.0, epsilon_decay=1.0, state="exact",
-                        mode=mode, n_envs=16, eval_every=0)
+    config = run_config(
+        ONE_STEP,
+        episodes=400,
+        alpha=1.0,
+        gamma=0.5,
+        epsilon0=1.0,
+        epsilon_decay=1.0,
+        state="exact",
+        mode=mode,
+        n_envs=16,
+        eval_every=0,
+    )
     trainer = tabular.Trainer(config, "cpu")
     trainer.q.fill_(4.0)
     trainer.run(NoHooks())
@@ -108,13 +117,17 @@ def test_sparse_table_round_trip():
 
 def test_policy_from_checkpoint_checks_the_table_shape():
     config = run_config({"n_points": 5, "shapes": None}, episodes=1)
-    data = {"learner": "tabular", "config": config.model_dump(mode="json"), "state": "paper",
-            "table": tabular.sparse_table(torch.zeros(10, 45))}
+    data = {
+        "learner": "tabular",
+        "config": config.model_dump(mode="json"),
+        "state": "paper",
+        "table": tabular.sparse_table(torch.zeros(10, 45)),
+    }
     world = World(config.world, seed=0)
     with pytest.raises(CheckpointError, match="table"):
-        tabular.policy_from_checkpoint(data, world)
+        tabular.policy_from_checkpoint(data, config, world)
     data["table"] = tabular.sparse_table(torch.zeros(world.n_tabular_states, 45))
-    policy = tabular.policy_from_checkpoint(data, world)
+    policy = tabular.policy_from_checkpoint(data, config, world)
     state = world.reset(batch_size=4)
     assert policy(world, state).tolist() == [0, 0, 0, 0]  # ties go to the lowest action
 
@@ -140,8 +153,17 @@ def test_exact_state_converges_to_the_discounted_optimum_on_a_small_object():
     from deepcov.evaluation import all_start_cases, evaluation_world, run_episodes, summarize
 
     world_cfg = {"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]}
-    config = run_config(world_cfg, episodes=6000, state="exact", mode="batched", n_envs=256, alpha=1.0,
-                        epsilon0=1.0, epsilon_decay=1.0, eval_every=0)
+    config = run_config(
+        world_cfg,
+        episodes=6000,
+        state="exact",
+        mode="batched",
+        n_envs=256,
+        alpha=1.0,
+        epsilon0=1.0,
+        epsilon_decay=1.0,
+        eval_every=0,
+    )
     trainer = tabular.Trainer(config, "cpu")
     trainer.run(NoHooks())
     ew = evaluation_world(config.world)

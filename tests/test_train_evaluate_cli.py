@@ -22,10 +22,17 @@ TINY_RANDOM = {
     "learner": "tabular",
     "seed": 2,
     "world": {"n_points": 5, "shapes": None},
-    "settings": {"episodes": 48, "mode": "batched", "n_envs": 8, "checkpoint_every": 16, "eval_every": 16,
-                 "val_size": 8, "log_every": 4, "epsilon_decay": 0.999},
+    "settings": {
+        "episodes": 48,
+        "mode": "batched",
+        "n_envs": 8,
+        "checkpoint_every": 16,
+        "eval_every": 16,
+        "val_size": 8,
+        "log_every": 4,
+        "epsilon_decay": 0.999,
+    },
 }
-
 
 
 def write_config(tmp_path, data, name="cfg.yaml"):
@@ -58,8 +65,7 @@ def test_train_writes_the_run_directory(fixed_run):
     for name in ("config.yaml", "checkpoint.pt", "episodes.npz", "fig5a_reward.png", "fig5b_coverage_time.png"):
         assert (run / name).is_file(), name
     assert list(run.glob("events.out.tfevents.*"))
-    assert sorted(p.name for p in (run / "checkpoints").glob("step_*.pt")) == ["step_000000050.pt",
-                                                                               "step_000000100.pt"]
+    assert sorted(p.name for p in (run / "checkpoints").glob("step_*.pt")) == ["step_000000050.pt", "step_000000100.pt"]
     episodes = np.load(run / "episodes.npz")
     assert len(episodes["steps"]) == 150 and set(episodes) >= {"reward", "discounted", "success", "epsilon"}
     final = load_checkpoint(run / "checkpoint.pt")
@@ -70,13 +76,23 @@ def test_train_writes_the_run_directory(fixed_run):
 def test_tensorboard_has_the_per_episode_and_interval_scalars(fixed_run):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    acc = EventAccumulator(str(fixed_run[0] / "run"))
+    run = fixed_run[0] / "run"
+    acc = EventAccumulator(str(run), size_guidance={"scalars": 0})
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
-    assert {"charts/episodic_return", "charts/discounted_return", "charts/episodic_length", "charts/success",
-            "charts/collisions", "charts/epsilon", "charts/SPS", "eval/success_rate", "eval/mean_steps"} <= tags
-    assert len(acc.Scalars("charts/episodic_return")) == 150
-    assert [e.step for e in acc.Scalars("eval/mean_steps")] == [50, 100, 150]
+    assert {
+        "charts/episodic_return",
+        "charts/episodic_length",
+        "charts/epsilon",
+        "charts/SPS",
+        "validation/success_rate",
+        "validation/mean_steps",
+        "validation/ratio_to_optimal",
+        "validation/collisions",
+    } <= tags
+    ends = np.load(run / "episodes.npz")["env_step"]  # environment steps when each episode ended
+    assert [e.step for e in acc.Scalars("charts/episodic_return")] == ends.tolist()  # one point per episode
+    assert [e.step for e in acc.Scalars("validation/mean_steps")] == ends[[49, 99, 149]].tolist()
     assert "hyperparameters/text_summary" in acc.Tags()["tensors"]
 
 
@@ -140,8 +156,11 @@ def test_config_errors_are_one_line(tmp_path, capsys, data, overrides, words):
 
 def test_evaluate_cases_json_format_and_order(fixed_run, tmp_path, capsys):
     ckpt = str(fixed_run[0] / "run" / "checkpoint.pt")
-    cases = [{"a": 8, "b": 8, "c": 2, "start_cell": 0}, {"a": 8.0, "b": 8.0, "c": 2.0, "start_cell": 99},
-             {"a": 8, "b": 8, "c": 2, "start_cell": 9}]
+    cases = [
+        {"a": 8, "b": 8, "c": 2, "start_cell": 0},
+        {"a": 8.0, "b": 8.0, "c": 2.0, "start_cell": 99},
+        {"a": 8, "b": 8, "c": 2, "start_cell": 9},
+    ]
     path = tmp_path / "cases.json"
     path.write_text(json.dumps(cases))
     capsys.readouterr()
@@ -172,14 +191,14 @@ def test_evaluate_all_starts(fixed_run, capsys):
 @pytest.mark.parametrize(
     "content, words",
     [
-        ("[{\"a\": 8, \"b\": 8, \"c\": 2, \"start_cell\": 13}]", "collides"),
-        ("[{\"a\": 8, \"b\": 8, \"c\": 2, \"start_cell\": 100}]", "out of range"),
-        ("[{\"a\": 8, \"b\": 8, \"c\": 2, \"start_cell\": -1}]", "out of range"),
-        ("[{\"a\": 8, \"b\": 8, \"c\": 2}]", "exactly"),
-        ("[{\"a\": \"x\", \"b\": 8, \"c\": 2, \"start_cell\": 0}]", "numbers"),
-        ("[{\"a\": -1, \"b\": 8, \"c\": 2, \"start_cell\": 0}]", "positive"),
-        ("[{\"a\": 8, \"b\": 8, \"c\": 2, \"start_cell\": 1.5}]", "integer"),
-        ("{\"a\": 8}", "list"),
+        ('[{"a": 8, "b": 8, "c": 2, "start_cell": 13}]', "collides"),
+        ('[{"a": 8, "b": 8, "c": 2, "start_cell": 100}]', "out of range"),
+        ('[{"a": 8, "b": 8, "c": 2, "start_cell": -1}]', "out of range"),
+        ('[{"a": 8, "b": 8, "c": 2}]', "exactly"),
+        ('[{"a": "x", "b": 8, "c": 2, "start_cell": 0}]', "numbers"),
+        ('[{"a": -1, "b": 8, "c": 2, "start_cell": 0}]', "positive"),
+        ('[{"a": 8, "b": 8, "c": 2, "start_cell": 1.5}]', "integer"),
+        ('{"a": 8}', "list"),
         ("[1, 2", "not valid JSON"),
         ("[]", "non-empty"),
     ],
@@ -198,13 +217,16 @@ def test_evaluate_bad_checkpoints_and_shapes_are_one_line(fixed_run, tmp_path, c
     base = ["evaluate", "--shape", "8", "8", "2", "--all-starts"]
     assert "does not exist" in one_line_error(capsys, [*base, "--checkpoint", str(tmp_path / "missing.pt")])
     assert "cannot be read" in one_line_error(capsys, [*base, "--checkpoint", str(corrupt)])
-    assert "positive" in one_line_error(capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "0",
-                                                 "--all-starts"])
-    assert "misses" in one_line_error(capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "40", "1",
-                                               "--all-starts"])
+    assert "positive" in one_line_error(
+        capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "0", "--all-starts"]
+    )
+    assert "misses" in one_line_error(
+        capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "40", "1", "--all-starts"]
+    )
     assert "--all-starts" in one_line_error(capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "2"])
-    assert "collides" in one_line_error(capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "2",
-                                                 "--start-cell", "13"])
+    assert "collides" in one_line_error(
+        capsys, ["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "2", "--start-cell", "13"]
+    )
 
 
 def test_exact_state_checkpoint_refuses_other_objects(tmp_path, capsys):

@@ -7,8 +7,8 @@ policies come from the shipped ``checkpoints/tabular_random.pt`` and ``checkpoin
 A default checkpoint that does not exist is skipped with a warning on stderr; a checkpoint
 named on the command line that does not exist is an error (one line, exit 2). With ``--json``
 the output is exactly one JSON object
-``{"rows": [{"learner", "success_rate", "mean_steps", "mean_ratio_to_optimal", "collisions"}, ...]}``
-(``null`` for a mean over no successful episode).
+``{"rows": [{"learner", "success_rate", "mean_steps", "ratio_to_optimal", "collisions"}, ...]}``
+(``null`` for a mean over no successful episode; docs/metrics.md defines each field).
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def run(args) -> int:
     solvable = int((result.optimum >= 0).sum())
     print(
         f"mean steps: over each learner's successful episodes (optimal: the oracle's fewest steps over the {solvable} "
-        "cases where all points can be covered); mean steps / optimal: mean over successful episodes of steps / the "
-        "oracle's fewest steps on the same case; collisions: summed over all episodes"
+        "cases where all points can be covered); ratio to optimal: mean over successful episodes of steps / the "
+        "oracle's fewest steps on the same case; collisions: per episode (docs/metrics.md)"
     )
     return 0

@@ -6,8 +6,9 @@ exactly one JSON object: ``{"results": [{"steps", "success", "collisions", "cove
 "optimal_steps", "ratio_to_optimal"}, ...], "summary": {...}}``, the results in case order;
 ``optimal_steps`` is null where the points cannot all be covered from the start, and
 ``ratio_to_optimal`` (steps / optimal steps) is null unless the episode succeeded. The summary
-adds ``mean_optimal_steps`` (over the cases with an optimum) and ``mean_ratio_to_optimal`` (over
-the successful episodes), as ``deepcov compare`` defines them.
+is ``deepcov.evaluation.summarize``'s (success rate, mean steps of the successful episodes, their
+mean ratio to the oracle's fewest steps, collisions per episode; docs/metrics.md) with
+``mean_optimal_steps`` (over the cases with an optimum), ``learner`` and ``checkpoint``.
 """
 
 from __future__ import annotations
@@ -36,21 +37,22 @@ def add_parser(subparsers) -> None:
     p.set_defaults(run=run)
 
 
+def format_summary(summary: dict) -> str:
+    """``summarize``'s fields in words (a mean over no successful episode prints as -)."""
+    return (
+        f"success rate {_num(summary['success_rate'], '.3f')}, mean steps (successful) "
+        f"{_num(summary['mean_steps'], '.2f')}, ratio to optimum {_num(summary['ratio_to_optimal'], '.3f')}, "
+        f"collisions per episode {_num(summary['collisions'], '.2f')}"
+    )
+
+
 def run(args) -> int:
     import torch
 
     from deepcov import shipped
-    from deepcov.compare import optimal_steps
-    from deepcov.evaluation import (
-        all_start_cases,
-        check_cases,
-        evaluation_world,
-        load_cases,
-        policy_for_checkpoint,
-        run_episodes,
-        summarize,
-    )
-    from deepcov.runs import checkpoint_config, load_checkpoint
+    from deepcov.evaluation import Validation, all_start_cases, check_cases, evaluation_world, load_cases
+    from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.runs import load_checkpoint
 
     if args.shape is not None and not (args.all_starts or args.start_cell is not None):
         raise UsageError("--shape needs --all-starts or --start-cell N")
@@ -67,17 +69,19 @@ def run(args) -> int:
     else:
         shapes, cells = torch.tensor([args.shape], dtype=torch.float64), torch.tensor([args.start_cell])
     check_cases(world, shapes, cells)
-    policy = policy_for_checkpoint(data, world)
-    results = run_episodes(world, policy, shapes, cells)
-    optimum = optimal_steps(world, shapes, cells).tolist()
+    validation = Validation(world, shapes, cells)
+    validation.solve(torch.arange(len(validation)))  # every case's optimum, reported beside its result
+    results, summary = validation.run(policy_for_checkpoint(data, world))
+    optimum = validation.optimum.tolist()
     for r, best in zip(results, optimum, strict=True):
         r["optimal_steps"] = best if best >= 0 else None
         r["ratio_to_optimal"] = r["steps"] / best if r["success"] and best > 0 else None
-    summary = dict(summarize(results), learner=data["learner"], checkpoint=str(args.checkpoint))
     solvable = [b for b in optimum if b >= 0]
-    ratios = [r["ratio_to_optimal"] for r in results if r["ratio_to_optimal"] is not None]
-    summary["mean_optimal_steps"] = sum(solvable) / len(solvable) if solvable else None
-    summary["mean_ratio_to_optimal"] = sum(ratios) / len(ratios) if ratios else None
+    summary.update(
+        mean_optimal_steps=sum(solvable) / len(solvable) if solvable else None,
+        learner=data["learner"],
+        checkpoint=str(args.checkpoint),
+    )
     if args.json:
         print(json.dumps({"results": results, "summary": summary}))
         return 0
@@ -87,12 +91,9 @@ def run(args) -> int:
             f"collisions {r['collisions']}  covered {r['covered']}  optimum {_num(r['optimal_steps'], 'd')}  "
             f"ratio {_num(r['ratio_to_optimal'], '.2f')}"
         )
-    won = summary["mean_steps_success"]
     print(
-        f"{summary['episodes']} episodes: success rate {summary['success_rate']:.3f}, mean steps "
-        f"{summary['mean_steps']:.2f} (successful: {_num(won, '.2f')}), mean collisions "
-        f"{summary['mean_collisions']:.2f}; oracle's optimum {_num(summary['mean_optimal_steps'], '.2f')} mean "
-        f"steps, steps / optimum {_num(summary['mean_ratio_to_optimal'], '.3f')} (mean over successful episodes)"
+        f"{summary['episodes']} episodes: {format_summary(summary)}; oracle's optimum "
+        f"{_num(summary['mean_optimal_steps'], '.2f')} mean steps"
     )
     return 0
 

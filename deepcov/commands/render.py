@@ -56,8 +56,9 @@ def _shape(args, default=None) -> tuple[float, float, float]:
 def run(args) -> int:
     from deepcov import plots, render, shipped
     from deepcov.config import WorldConfig
-    from deepcov.evaluation import evaluation_world, policy_for_checkpoint
-    from deepcov.runs import checkpoint_config, load_checkpoint
+    from deepcov.evaluation import evaluation_world
+    from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.runs import load_checkpoint
 
     if args.dpi < 10:
         raise UsageError(f"--dpi {args.dpi} is too small")

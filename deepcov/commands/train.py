@@ -1,14 +1,11 @@
-"""``deepcov train CONFIG --run-dir DIR [key=value ...] [--resume] [--device cpu|cuda]``.
+"""``deepcov train CONFIG --run-dir DIR [--time-limit SECONDS] [--frames N] [key=value ...] [--resume] [--device ...]``.
 
-Loads and validates the config (dotted ``key=value`` overrides), prepares the run
-directory and hands over to ``deepcov.learners.<config.learner>.train(config, run, resume,
-device)``; the learner writes ``config.yaml``'s companions: TensorBoard events, periodic
-checkpoints, ``checkpoint.pt`` and its figures.
+Loads and validates the config (dotted ``key=value`` overrides) and calls
+``deepcov.training.run_training``, which prepares the run directory and hands over to the
+learner the config names; prints one summary line, the same for every learner.
 """
 
 from __future__ import annotations
-
-import importlib
 
 from deepcov.cli import UsageError
 
@@ -18,12 +15,15 @@ def add_parser(subparsers) -> None:
         "train",
         help="train a learner from a YAML config into a run directory",
         description="Train the learner a config names (learner: tabular | dqn) into a run directory: resolved "
-        "config.yaml, TensorBoard events, periodic checkpoints, checkpoint.pt and training figures.",
+        "config.yaml, TensorBoard events, periodic checkpoints, checkpoint.pt and training figures. Ends with one "
+        "summary line: environment steps, wall time, validation success, mean steps, ratio to optimum, checkpoint.",
     )
     p.add_argument("config", help="run config YAML (e.g. configs/paper_single.yaml)")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="dotted overrides, e.g. settings.episodes=200")
     p.add_argument("--run-dir", required=True, help="directory of the run (created; refused if it holds a run)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
+    p.add_argument("--time-limit", type=float, metavar="SECONDS", help="stop after this wall time of the session")
+    p.add_argument("--frames", type=int, metavar="N", help="stop after N environment steps of the run")
     p.add_argument(
         "--device", default=None, choices=["cpu", "cuda"], help="torch device (default: the config's, else cpu)"
     )
@@ -51,29 +51,18 @@ def _collect_trailing_overrides(parser) -> None:
 def run(args) -> int:
     import torch
 
-    from deepcov.config import load_run_config, validate_run_config
-    from deepcov.runs import RunDir
+    from deepcov.learners import load_run_config
+    from deepcov.training import run_training, summary_line
 
     config = load_run_config(args.config, args.overrides)
     if args.device == "cuda" and not torch.cuda.is_available():
         raise UsageError("--device cuda: no CUDA device is available")
-    run_dir = RunDir(args.run_dir)
-    if args.resume:
-        if not run_dir.config_path.is_file():
-            raise UsageError(f"--resume: {run_dir.root} holds no run to resume")
-        stored = validate_run_config(_read_yaml(run_dir.config_path), str(run_dir.config_path))
-        if stored != config:
-            raise UsageError(f"--resume: the config differs from the run's {run_dir.config_path}")
-        if run_dir.final_checkpoint.exists():
-            print(f"{run_dir.root} has finished already ({run_dir.final_checkpoint})")
-            return 0
-    run_dir.prepare(config, args.resume)
-    learner = importlib.import_module(f"deepcov.learners.{config.learner}")
-    learner.train(config, run_dir, args.resume, args.device)
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise UsageError(f"--time-limit {args.time_limit:g}: must be positive")
+    if args.frames is not None and args.frames < 1:
+        raise UsageError(f"--frames {args.frames}: must be at least 1")
+    result = run_training(
+        config, args.run_dir, resume=args.resume, device=args.device, time_limit_s=args.time_limit, frames=args.frames
+    )
+    print(summary_line(result))
     return 0
-
-
-def _read_yaml(path):
-    import yaml
-
-    return yaml.safe_load(path.read_text())

@@ -1,4 +1,4 @@
-"""Double DQN on the batched TorchRL coverage env (issue 4), read top to bottom.
+"""Double DQN on the batched TorchRL coverage env, read top to bottom.
 
 make env -> make Q-network and ε-greedy policy -> Collector -> ReplayBuffer -> DQNLoss
 (double DQN, target network) -> loop: collect, extend, update, log, validate, checkpoint.
@@ -27,17 +27,17 @@ from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
 from torchrl.envs import ExplorationType, MultiStepTransform, set_exploration_type
 from torchrl.modules import EGreedyModule
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
-from torchrl.record.loggers import TensorboardLogger
 from tqdm import tqdm
 
-from deepcov.config import RunConfig, Strict, register_learner
-from deepcov.evaluation import validation_set
+from deepcov.config import RunConfig, Strict
+from deepcov.evaluation import Validation, better, reference_world, validation_set
+from deepcov.learners import TrainResult
 from deepcov.learners import dqn_utils as U
-from deepcov.runs import CHECKPOINT_FORMAT, RunDir, atomic_save, hparams_markdown, load_checkpoint
+from deepcov.metrics import VALIDATION_KEYS, MetricsLogger
+from deepcov.runs import CHECKPOINT_FORMAT, Budget, RunDir, atomic_save, load_checkpoint
 from deepcov.world import World
 
 
-@register_learner("dqn")
 class DQNSettings(Strict):
     """Every hyper-parameter of the DQN; grouped as env, collector, buffer, optim, loss, logger."""
 
@@ -114,8 +114,13 @@ def check_prioritized() -> None:
     raise ValueError("prioritized replay is not implemented by this learner; set prioritized: false")
 
 
-def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | None = None) -> None:
+def train(
+    config: RunConfig, run: RunDir, *, resume: bool = False, device: str | None = None, budget: Budget | None = None
+) -> TrainResult:
+    """Train the DQN into ``run`` until ``total_frames``, ``time_limit_s`` or the ``budget`` ends;
+    ``resume`` continues its last periodic checkpoint."""
     s: DQNSettings = config.settings
+    budget = budget or Budget()
     if s.prioritized:
         check_prioritized()
     device = torch.device(device or s.device)
@@ -145,9 +150,9 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
         storage=LazyTensorStorage(s.buffer_size, device=device), sampler=RandomSampler(), batch_size=s.batch_size
     )
 
-    # validation cases and their optimum (grid oracle; for continuous kinematics a reference only)
+    # validation cases, scored against the grid oracle (for continuous kinematics a reference only)
     val_world = World(config.world, device, seed=0)
-    val_shapes, val_cells, optimum = _validation_set(val_world, s.val_cases, s.val_seed)
+    validation = Validation(val_world, *validation_set(reference_world(val_world), s.val_cases, s.val_seed))
     greedy = U.GreedyQPolicy(net, s.observation)
     # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
     multistep = MultiStepTransform(s.n_steps, s.gamma) if s.n_steps > 1 else None
@@ -155,16 +160,17 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
     frames, history, best = 0, [], None
     if resume:
         frames, history, best = _restore(run, net, loss, optim, egreedy, buffer, world)
-    logger = TensorboardLogger(exp_name="tb", log_dir=str(run.root))
+    # a resumed run drops the events an interrupted one logged after its last checkpoint
+    logger = MetricsLogger(run.root, purge_step=frames + 1 if resume else None)
     if not resume:
-        logger.experiment.add_text("hyperparameters", hparams_markdown(config))
-        logger.experiment.add_text("seed", f"seed={config.seed} val_seed={s.val_seed}")
+        logger.hyperparameters(config)
+    end = min(s.total_frames, budget.frames or s.total_frames)  # environment steps of this run
 
     collector = Collector(
         env,
         policy,
         frames_per_batch=s.frames_per_batch,
-        total_frames=_round_up(max(s.total_frames - frames, 1), s.frames_per_batch),
+        total_frames=_round_up(max(end - frames, 1), s.frames_per_batch),
         init_random_frames=_round_up(max(s.init_random_frames - frames, 0), s.frames_per_batch),
         device=device,
         storing_device=device,
@@ -173,15 +179,26 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
     learn_after = s.init_random_frames if not resume else min(len(buffer) + s.frames_per_batch, s.init_random_frames)
     next_log, next_val = _after(frames, s.log_every_frames), _after(frames, s.val_every_frames)
     next_fig, next_ckpt = _after(frames, s.figure_every_frames), _after(frames, s.checkpoint_every_frames)
-    bar = tqdm(total=s.total_frames, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
+    bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
     stats = _Stats()
     t_start = time.perf_counter()
 
     def out_of_time() -> bool:
-        return s.time_limit_s is not None and time.perf_counter() - t_start > s.time_limit_s
+        return budget.spent(frames) or s.time_limit_s is not None and time.perf_counter() - t_start > s.time_limit_s
+
+    def validate() -> None:
+        nonlocal best
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            summary = validation(greedy)
+        history.append(dict(frames=frames, wall_s=time.perf_counter() - t_start, **summary))
+        if better(summary, best and best["summary"]):
+            best = dict(summary=history[-1], model={k: v.clone() for k, v in net.state_dict().items()})
+        logger.validation(frames, summary)
+        ratio = summary["ratio_to_optimal"]
+        bar.set_postfix(success=f"{summary['success_rate']:.3f}", ratio="-" if ratio is None else f"{ratio:.3f}")
 
     for batch in collector:
-        if frames >= s.total_frames or out_of_time():
+        if frames >= end or out_of_time():
             break
         t_collected = time.perf_counter()
         n = batch.numel()
@@ -212,43 +229,41 @@ def train(config: RunConfig, run: RunDir, resume: bool = False, device: str | No
 
         if frames >= next_log:
             next_log = _after(frames, s.log_every_frames)
-            for key, value in stats.flush(egreedy.eps.item(), time.perf_counter() - t_start).items():
-                logger.log_scalar(key, value, step=frames)
-        if frames >= next_val or frames >= s.total_frames or out_of_time():
+            stats.log(logger, frames, egreedy.eps.item())
+        if frames >= next_val or frames >= end or out_of_time():
             next_val = _after(frames, s.val_every_frames)
-            with set_exploration_type(ExplorationType.DETERMINISTIC):
-                summary = U.eval_model(val_world, greedy, val_shapes, val_cells, optimum)
-            history.append(dict(frames=frames, wall_s=time.perf_counter() - t_start, **summary))
-            if best is None or _better(summary, best["summary"]):
-                best = dict(summary=history[-1], model={k: v.clone() for k, v in net.state_dict().items()})
-            for key, value in summary.items():
-                logger.log_scalar(f"validation/{key}", value, step=frames)
-            bar.set_postfix(success=f"{summary['success_rate']:.3f}", ratio=f"{summary['steps_over_optimum']:.3f}")
+            validate()
         if frames >= next_fig:
             next_fig = _after(frames, s.figure_every_frames)
-            path, cams = U.record_episode(val_world, greedy, val_shapes[0], val_cells[0])
-            title = f"frames {frames}: {len(cams)} steps (oracle {int(optimum[0])})"
-            fig = U.episode_figure(val_world, val_shapes[0], path, cams, title)
-            logger.experiment.add_figure("validation/greedy_episode", fig, global_step=frames)
-        if frames >= next_ckpt and frames < s.total_frames:
+            shape, cell = validation.shapes[0].to(val_world.device, val_world.dtype), validation.start_cells[0]
+            path, cams = U.record_episode(val_world, greedy, shape, cell)
+            validation.solve(torch.tensor([0]))
+            title = f"frames {frames}: {len(cams)} steps (oracle {int(validation.optimum[0])})"
+            logger.figure("validation/greedy_episode", U.episode_figure(val_world, shape, path, cams, title), frames)
+        if frames >= next_ckpt and frames < end:
             next_ckpt = _after(frames, s.checkpoint_every_frames)
             data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
             if s.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
             atomic_save(data, run.periodic_checkpoint(frames))
         stats.t_last = time.perf_counter()
+    if not history or history[-1]["frames"] != frames:
+        validate()  # the budget ended between two validations
     bar.close()
     collector.shutdown()
     final = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
+    kept = history[-1]
     if s.keep_best and best is not None:
         final.update(model=best["model"], model_last=final["model"], selected=best["summary"])
+        kept = best["summary"]
+    final["validation"] = {k: kept[k] for k in VALIDATION_KEYS}
     atomic_save(final, run.final_checkpoint)
-    logger.experiment.flush()
+    logger.close()
+    return TrainResult(steps=frames, validation=final["validation"])
 
 
-def policy_from_checkpoint(data: dict, world: World) -> U.GreedyQPolicy:
-    """The greedy policy of a DQN checkpoint: callable(world, state) -> actions [B]."""
-    config = RunConfig.model_validate(data["config"])
+def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.GreedyQPolicy:
+    """The greedy policy of a DQN checkpoint ``data`` (stored config ``config``): (world, state) -> actions [B]."""
     s: DQNSettings = config.settings
     net = U.make_network(world, s.observation, s.network, s.hidden, s.head)
     net.load_state_dict(data["model"])
@@ -263,22 +278,6 @@ def _round_up(n: int, k: int) -> int:
 
 def _after(frames: int, every: int) -> int:
     return (frames // every + 1) * every
-
-
-def _validation_set(world: World, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """n validation cases whose points are all coverable: shapes [n, 3], start cells [n] and the
-    oracle's fewest steps [n] (grid kinematics; for continuous kinematics the grid optimum, a reference)."""
-    from deepcov import oracle
-
-    grid = world if world.config.kinematics == "grid" else World(world.config.model_copy(update={"kinematics": "grid"}))
-    shapes, cells = validation_set(grid, n, seed)
-    optimum = oracle.optimal_steps(grid, shapes).gather(1, cells[:, None]).squeeze(1)
-    return shapes, cells, optimum.to(world.device)
-
-
-def _better(a: dict, b: dict) -> bool:
-    """Validation summary a beats b: higher success rate, then fewer steps over the optimum."""
-    return (a["success_rate"], -a["steps_over_optimum"]) > (b["success_rate"], -b["steps_over_optimum"])
 
 
 def _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best) -> dict:
@@ -338,16 +337,15 @@ class _Stats:
         self.collect_s += collect_s
         self.train_s += train_s
 
-    def flush(self, eps: float, wall_s: float) -> dict[str, float]:
-        out = {"epsilon": eps, "charts/SPS": self.frames / max(self.collect_s + self.train_s, 1e-9)}
-        out["charts/collect_SPS"] = self.frames / max(self.collect_s, 1e-9)
-        out["charts/wall_s"] = wall_s
+    def log(self, logger: MetricsLogger, frames: int, eps: float) -> None:
+        """Write the charts and losses gathered since the last call at ``frames``, and start afresh."""
+        overall = self.frames / max(self.collect_s + self.train_s, 1e-9)
+        logger.sps(frames, overall, collect=self.frames / max(self.collect_s, 1e-9))
+        logger.epsilon(frames, eps)
         returns, lengths = torch.cat(self.returns), torch.cat(self.lengths)
         if returns.numel():
-            out["charts/episodic_return"] = returns.float().mean().item()
-            out["charts/episodic_length"] = lengths.mean().item()
+            logger.episodes(frames, returns.float().mean().item(), lengths.mean().item())
         if self.losses:
-            out["losses/td_loss"] = torch.stack(self.losses).mean().item()
-            out["losses/q_values"] = torch.stack(self.qs).mean().item()
+            td_loss, q_values = torch.stack(self.losses).mean().item(), torch.stack(self.qs).mean().item()
+            logger.losses(frames, td_loss=td_loss, q_values=q_values)
         self._clear()
-        return out

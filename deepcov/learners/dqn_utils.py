@@ -1,4 +1,4 @@
-"""Builders for the DQN (TorchRL's sota-implementations split): env, model, evaluation, figure.
+"""Builders for the DQN (TorchRL's sota-implementations split): env, model, greedy policy, figure.
 
 ``dqn.py`` reads as the algorithm; the pieces it assembles live here.
 """
@@ -12,7 +12,6 @@ from torchrl.modules import MLP, QValueActor
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
 from deepcov.observations import get_builder, observation_size
-from deepcov.policies import rollout
 from deepcov.world import State, World
 
 
@@ -119,21 +118,6 @@ class GreedyQPolicy:
 
 
 @torch.no_grad()
-def eval_model(world: World, policy, shapes: torch.Tensor, start_cells: torch.Tensor, optimum: torch.Tensor | None):
-    """Greedy evaluation summary: success rate, mean steps, collisions, mean steps / mean optimum."""
-    r = rollout(world, policy, world.reset(shapes=shapes, start_cell=start_cells))
-    summary = dict(
-        success_rate=r["success"].float().mean().item(),
-        mean_steps=r["steps"].float().mean().item(),
-        collisions=r["collisions"].float().mean().item(),
-    )
-    if optimum is not None:
-        ok = optimum > 0
-        summary["steps_over_optimum"] = (r["steps"][ok].float().mean() / optimum[ok].float().mean()).item()
-    return summary
-
-
-@torch.no_grad()
 def record_episode(world: World, policy, shape: torch.Tensor, start_cell: torch.Tensor):
     """One episode from one case: positions [T + 1, 2] (metres) and the camera index of each step."""
     state = world.reset(shapes=shape.reshape(1, 3), start_cell=start_cell.reshape(1))
@@ -168,8 +152,15 @@ def episode_figure(world: World, shape: torch.Tensor, path: torch.Tensor, camera
     for pos, cam in zip(path[1:], cameras, strict=True):
         # Q(theta) of SPEC §5 turns the downward axis (0, -1) to (-sin theta, -cos theta).
         th = torch.deg2rad(torch.tensor(c.cameras_deg[cam]))
-        ax.arrow(float(pos[0]), float(pos[1]), -1.5 * float(torch.sin(th)), -1.5 * float(torch.cos(th)),
-                 color="tab:red", width=0.05, head_width=0.3)
+        ax.arrow(
+            float(pos[0]),
+            float(pos[1]),
+            -1.5 * float(torch.sin(th)),
+            -1.5 * float(torch.cos(th)),
+            color="tab:red",
+            width=0.05,
+            head_width=0.3,
+        )
     ax.set_xlim(0, c.workspace)
     ax.set_ylim(0, c.workspace)
     ax.set_aspect("equal")

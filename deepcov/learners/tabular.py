@@ -39,9 +39,11 @@ import torch
 from pydantic import Field
 from tqdm import tqdm
 
-from deepcov.config import RunConfig, Strict, WorldConfig, register_learner
-from deepcov.evaluation import validation_set
-from deepcov.runs import CHECKPOINT_FORMAT, RunDir, atomic_save, hparams_markdown
+from deepcov.config import RunConfig, Strict, WorldConfig
+from deepcov.evaluation import Validation, validation_set
+from deepcov.learners import TrainResult
+from deepcov.metrics import VALIDATION_KEYS, MetricsLogger
+from deepcov.runs import CHECKPOINT_FORMAT, Budget, CheckpointError, RunDir, atomic_save, load_checkpoint
 from deepcov.world import State, World
 
 TABULAR_FORMAT = 1
@@ -49,7 +51,6 @@ MAX_EXACT_STATES = 2**22  # rows of an exact-state table (204 800 for P = 11 and
 MAX_TABLE_TRANSITIONS = 2**25  # (state, action) pairs TransitionTable may tabulate
 
 
-@register_learner("tabular")
 class TabularSettings(Strict):
     """Settings of the tabular learner (defaults: the paper's single-object run, SPEC §8)."""
 
@@ -201,7 +202,7 @@ class TransitionTable:
 
 
 # ----------------------------------------------------------------------------- episode log
-EPISODE_FIELDS = ("reward", "discounted", "steps", "success", "collisions", "covered", "epsilon")
+EPISODE_FIELDS = ("reward", "discounted", "steps", "success", "collisions", "covered", "epsilon", "env_step")
 
 
 class EpisodeLog:
@@ -209,18 +210,10 @@ class EpisodeLog:
 
     Fields: reward (undiscounted return), discounted (Σ γ^t r_t), steps (coverage time),
     success (every target covered), collisions, covered (points covered), epsilon (ε at the
-    episode's end). TensorBoard gets means over ``every`` episodes at the last one's index.
+    episode's end), env_step (environment steps of the run when it ended). TensorBoard gets
+    the return, length and ε averaged over ``every`` episodes, at the last one's env_step
+    (groups that end on the same step are merged into one point).
     """
-
-    TAGS = {
-        "reward": "charts/episodic_return",
-        "discounted": "charts/discounted_return",
-        "steps": "charts/episodic_length",
-        "success": "charts/success",
-        "collisions": "charts/collisions",
-        "covered": "charts/covered",
-        "epsilon": "charts/epsilon",
-    }
 
     def __init__(self, every: int = 1, data: dict | None = None):
         self.every = every
@@ -246,16 +239,23 @@ class EpisodeLog:
             out[k] = a[:limit]
         return out
 
-    def write(self, writer, limit: int) -> None:
+    def write(self, logger: MetricsLogger, limit: int) -> None:
         """Send the complete groups of ``every`` episodes up to episode ``limit`` to TensorBoard."""
         end = min(limit, self.count) // self.every * self.every
         if end <= self.written:
             return
         data = self.arrays()
-        for k, tag in self.TAGS.items():
-            v = data[k][self.written : end].astype(np.float64).reshape(-1, self.every).mean(1)
-            for i, value in enumerate(v):
-                writer.add_scalar(tag, value, self.written + (i + 1) * self.every)
+
+        def groups(k):
+            return data[k][self.written : end].astype(np.float64).reshape(-1, self.every).mean(1)
+
+        last = data["env_step"][self.written : end][self.every - 1 :: self.every]  # env step ending each group
+        steps, index = np.unique(last, return_inverse=True)
+        counts = np.bincount(index)
+        reward, length, eps = (np.bincount(index, groups(k)) / counts for k in ("reward", "steps", "epsilon"))
+        for i, step in enumerate(steps.tolist()):
+            logger.episodes(int(step), reward[i], length[i])
+            logger.epsilon(int(step), eps[i])
         self.written = end
 
 
@@ -284,7 +284,8 @@ class Trainer:
         self.fixed_shapes = (
             torch.tensor(config.world.shapes, dtype=torch.float64) if config.world.shapes is not None else None
         )
-        self.val_shapes, self.val_cells = validation_set(self.world, self.s.val_size, self.s.val_seed)
+        self.validation = Validation(self.world, *validation_set(self.world, self.s.val_size, self.s.val_seed))
+        self.budget = Budget()
 
     # --------------------------------------------------------------- checkpoints
     def training_state(self) -> dict:
@@ -334,9 +335,11 @@ class Trainer:
         return TabularPolicy(self.q, self.kind, self.fixed_shapes)
 
     def evaluate(self) -> dict:
-        from deepcov.evaluation import run_episodes, summarize
+        """``summarize`` of the greedy policy on the validation cases."""
+        return self.validation(self.policy())
 
-        return summarize(run_episodes(self.world, self.policy(), self.val_shapes, self.val_cells))
+    def running(self) -> bool:
+        return self.episode < self.s.episodes and not self.budget.spent(self.env_steps)
 
     # --------------------------------------------------------------- training loops
     def run(self, hooks: Hooks) -> None:
@@ -359,7 +362,7 @@ class Trainer:
         q = self.q.numpy()  # shares memory with the torch table (CPU)
         rng, alpha, gamma, decay = self.np_rng, s.alpha, s.gamma, s.epsilon_decay
         eps = self.epsilon
-        while self.episode < s.episodes:
+        while self.running():
             start = self.world.reset(batch_size=1)
             x = int(exact_index(self.world, start))
             row = int(observe(self.world, start, self.kind))
@@ -383,8 +386,14 @@ class Trainer:
             self.epsilon = eps
             covered = (x % 2**w.n_points).bit_count()
             self.log.add(
-                reward=ret, discounted=disc, steps=t, success=bool(term[k]), collisions=hits, covered=covered,
+                reward=ret,
+                discounted=disc,
+                steps=t,
+                success=bool(term[k]),
+                collisions=hits,
+                covered=covered,
                 epsilon=eps,
+                env_step=self.env_steps,
             )
             self.episode += 1
             hooks.after(self, 1)
@@ -401,7 +410,7 @@ class Trainer:
         state, acc_r, acc_d, acc_c = b["state"], b["reward"], b["discounted"], b["collisions"]
         row = observe(world, state, self.kind)
         a_count = self.q.shape[1]
-        while self.episode < s.episodes:
+        while self.running():
             greedy = self.q[row].argmax(-1)
             explore = torch.rand(n, generator=self.torch_rng, device=self.device) < self.epsilon
             random_a = torch.randint(a_count, (n,), generator=self.torch_rng, device=self.device)
@@ -429,6 +438,7 @@ class Trainer:
                     collisions=acc_c[idx],
                     covered=state.covered[idx].sum(-1),
                     epsilon=np.full(finished, self.epsilon),
+                    env_step=np.full(finished, self.env_steps),
                 )
                 keep = ~done
                 acc_r, acc_d, acc_c = acc_r * keep, acc_d * keep, acc_c * keep
@@ -442,47 +452,54 @@ class Trainer:
 
 
 class Hooks:
-    """Per-episode bookkeeping of a run: progress bar, TensorBoard, evaluations, checkpoints."""
+    """Per-episode bookkeeping of a run: progress bar, metrics, validations, checkpoints."""
 
-    def __init__(self, trainer: Trainer, run: RunDir, writer):
-        self.run, self.writer, self.s = run, writer, trainer.s
+    def __init__(self, trainer: Trainer, run: RunDir, logger: MetricsLogger):
+        self.run, self.logger, self.s = run, logger, trainer.s
         self.bar = tqdm(total=self.s.episodes, initial=trainer.episode, unit="ep", dynamic_ncols=True)
         self.clock = time.perf_counter()
         self.clock_steps = trainer.env_steps
-        self.clock_episode = trainer.episode
+        self.validated_at = None  # episode of the last validation
 
     def after(self, t: Trainer, n: int) -> None:
         """Called after ``n`` more episodes finished (t.episode already counts them)."""
         self.bar.update(min(n, self.bar.total - self.bar.n))  # never past its total
         prev, now = t.episode - n, t.episode
-        if _crossed(prev, now, self.s.eval_every) or now >= self.s.episodes:
+        if _crossed(prev, now, self.s.eval_every):
             self.interval(t)
         if _crossed(prev, now, self.s.checkpoint_every) and now < self.s.episodes:
             clock = time.perf_counter()
-            t.log.write(self.writer, now)
-            self.writer.flush()  # what the checkpoint says was logged is on disk
+            t.log.write(self.logger, now)
+            self.logger.flush()  # what the checkpoint says was logged is on disk
             atomic_save(t.checkpoint(), self.run.periodic_checkpoint(now))
             t.timing["checkpoint_s"] += time.perf_counter() - clock
 
-    def interval(self, t: Trainer) -> None:
-        """Rates since the last interval and a greedy evaluation on the validation set."""
+    def interval(self, t: Trainer) -> dict:
+        """The rate since the last interval and a greedy validation; returns its summary."""
         now = time.perf_counter()
-        elapsed = max(now - self.clock, 1e-9)
-        self.writer.add_scalar("charts/SPS", (t.env_steps - self.clock_steps) / elapsed, t.episode)
-        self.writer.add_scalar("charts/episodes_per_s", (t.episode - self.clock_episode) / elapsed, t.episode)
-        if self.s.eval_every:
-            clock = time.perf_counter()
-            summary = t.evaluate()
-            t.timing["eval_s"] += time.perf_counter() - clock
-            t.evals.append(dict(episode=t.episode, **summary))
-            for k in ("success_rate", "mean_steps", "mean_collisions", "mean_covered"):
-                self.writer.add_scalar(f"eval/{k}", summary[k], t.episode)
-            self.bar.set_postfix(eps=f"{t.epsilon:.3f}", val_success=f"{summary['success_rate']:.2f}",
-                                 val_steps=f"{summary['mean_steps']:.1f}")
+        self.logger.sps(t.env_steps, (t.env_steps - self.clock_steps) / max(now - self.clock, 1e-9))
         clock = time.perf_counter()
-        t.log.write(self.writer, t.episode)
+        summary = t.evaluate()
+        t.timing["eval_s"] += time.perf_counter() - clock
+        t.evals.append(dict(episode=t.episode, env_steps=t.env_steps, **summary))
+        self.logger.validation(t.env_steps, summary)
+        steps = summary["mean_steps"]
+        self.bar.set_postfix(
+            eps=f"{t.epsilon:.3f}",
+            val_success=f"{summary['success_rate']:.2f}",
+            val_steps="-" if steps is None else f"{steps:.1f}",
+        )
+        clock = time.perf_counter()
+        t.log.write(self.logger, t.episode)
         t.timing["log_s"] += time.perf_counter() - clock
-        self.clock, self.clock_steps, self.clock_episode = time.perf_counter(), t.env_steps, t.episode
+        self.clock, self.clock_steps, self.validated_at = time.perf_counter(), t.env_steps, t.episode
+        return summary
+
+    def finish(self, t: Trainer) -> dict:
+        """The final validation (the last one when it was at this episode) and the rest of the log."""
+        if self.validated_at == t.episode:
+            return t.evals[-1]
+        return self.interval(t)
 
     def close(self) -> None:
         self.bar.close()
@@ -512,8 +529,12 @@ def _to_device(batch, device):
 def sparse_table(q: torch.Tensor) -> dict:
     """Compact exact storage of a Q table: the rows that hold any non-zero value, float32."""
     rows = (q != 0).any(-1).nonzero().squeeze(1)
-    return dict(n_states=q.shape[0], n_actions=q.shape[1], rows=rows.to("cpu", torch.int32),
-                values=q[rows].to("cpu", torch.float32).clone())
+    return dict(
+        n_states=q.shape[0],
+        n_actions=q.shape[1],
+        rows=rows.to("cpu", torch.int32),
+        values=q[rows].to("cpu", torch.float32).clone(),
+    )
 
 
 def dense_table(table: dict, device="cpu") -> torch.Tensor:
@@ -536,12 +557,9 @@ class TabularPolicy:
         return self.q[row.to(self.q.device)].argmax(-1).to(world.device)
 
 
-def policy_from_checkpoint(data: dict, world: World) -> TabularPolicy:
-    """The greedy policy of a tabular checkpoint, for states of ``world``."""
-    from deepcov.runs import CheckpointError, checkpoint_config
-
+def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> TabularPolicy:
+    """The greedy policy of a tabular checkpoint ``data`` (its stored config ``config``), for states of ``world``."""
     try:
-        config = checkpoint_config(data)
         table, kind = data["table"], data["state"]
         q = dense_table(table, world.device)
     except (KeyError, TypeError, RuntimeError, ValueError) as err:
@@ -549,16 +567,19 @@ def policy_from_checkpoint(data: dict, world: World) -> TabularPolicy:
     shapes = torch.tensor(config.world.shapes, dtype=torch.float64) if config.world.shapes else None
     expected = n_exact_states(config.world) if kind == "exact" else world.n_tabular_states
     if q.shape != (expected, world.config.n_actions):
-        raise CheckpointError(f"tabular checkpoint has a {tuple(q.shape)} table; this world needs "
-                              f"({expected}, {world.config.n_actions})")
+        raise CheckpointError(
+            f"tabular checkpoint has a {tuple(q.shape)} table; this world needs ({expected}, {world.config.n_actions})"
+        )
     return TabularPolicy(q, kind, shapes)
 
 
 # ----------------------------------------------------------------------------- entry point
-def train(config: RunConfig, run: RunDir, resume: bool, device: str | None = None) -> None:
-    """Train the tabular learner into ``run`` (SPEC §8); ``resume`` continues its last checkpoint."""
+def train(
+    config: RunConfig, run: RunDir, *, resume: bool = False, device: str | None = None, budget: Budget | None = None
+) -> TrainResult:
+    """Train the tabular learner into ``run`` (SPEC §8) until ``settings.episodes`` or the ``budget`` ends;
+    ``resume`` continues its last periodic checkpoint. The final checkpoint keeps the last table."""
     from deepcov.plots_training import plot_training
-    from deepcov.runs import load_checkpoint
 
     device = device or "cpu"
     check_run(config)
@@ -568,42 +589,35 @@ def train(config: RunConfig, run: RunDir, resume: bool, device: str | None = Non
             tqdm.write("sequential mode on tabulated dynamics runs on the CPU (a Python loop over host memory)")
         device = "cpu"
     trainer = Trainer(config, device)
+    trainer.budget = budget or Budget()
     latest = run.latest_checkpoint() if resume else None
     if latest is not None:
         trainer.load_training_state(_training_part(load_checkpoint(latest)))
     # A resumed run drops the events an interrupted one logged after its last checkpoint.
-    writer = run.writer(purge_step=trainer.episode + 1 if resume else None)
-    try:
+    with MetricsLogger(run.root, purge_step=trainer.env_steps + 1 if resume else None) as logger:
         if latest is None:
-            writer.add_text("hyperparameters", hparams_markdown(config))
-        hooks = Hooks(trainer, run, writer)
+            logger.hyperparameters(config)
+        hooks = Hooks(trainer, run, logger)
         started, steps0 = time.perf_counter(), trainer.env_steps
         try:
             trainer.run(hooks)
+            summary = hooks.finish(trainer)
         finally:
             hooks.close()
         seconds = time.perf_counter() - started
-        episodes = trainer.log.arrays(config.settings.episodes)
+        validation = {k: summary[k] for k in VALIDATION_KEYS}
+        episodes = trainer.log.arrays(trainer.episode)
         np.savez_compressed(run.root / "episodes.npz", **episodes)
         timing = dict(train_s=seconds, **trainer.timing)
-        atomic_save(trainer.checkpoint(final=True, train_seconds=seconds, timing=timing), run.final_checkpoint)
+        final = trainer.checkpoint(final=True, train_seconds=seconds, timing=timing, validation=validation)
+        atomic_save(final, run.final_checkpoint)
         plot_training(episodes, run.root, random_objects=config.world.shapes is None, gamma=config.settings.gamma)
         rate = (trainer.env_steps - steps0) / max(seconds, 1e-9)
-        writer.add_text("timing", f"{seconds:.1f} s, {rate:.0f} env steps/s")
-    finally:
-        writer.close()
-    last = trainer.evals[-1] if trainer.evals else {}
-    tqdm.write(
-        f"trained {trainer.episode} episodes, {trainer.env_steps} env steps in {seconds:.1f} s "
-        f"({rate:.0f} env steps/s); "
-        + (f"validation success {last['success_rate']:.3f}, mean steps {last['mean_steps']:.2f}; " if last else "")
-        + f"final checkpoint {run.final_checkpoint}"
-    )
+        logger.text("timing", f"{seconds:.1f} s, {rate:.0f} env steps/s, {trainer.episode} episodes")
+    return TrainResult(steps=trainer.env_steps, validation=validation)
 
 
 def _training_part(data: dict) -> dict:
-    from deepcov.runs import CheckpointError
-
     if "training" not in data or "table" not in data:
         raise CheckpointError("the latest periodic checkpoint holds no training state")
     return dict(q=dense_table(data["table"]), **data["training"])
