@@ -82,7 +82,8 @@ def main() -> None:
         config = checkpoint_config(data)
         world = World(config.world.model_copy(update={"shapes": None}), seed=0)
         settings = config.settings
-        label = f"{data['learner']} {getattr(settings, 'observation', '')} {config.world.kinematics} ({path})"
+        observation = settings.env.observation if data["learner"] == "dqn" else ""
+        label = f"{data['learner']} {observation} {config.world.kinematics} ({path})"
         rows[label] = score(world, policy_for_checkpoint(data, world), shapes, cells, optimum)
     print(f"{len(cells)} held-out cases (seed {args.seed}); oracle mean optimum {optimum.double().mean():.3f} steps")
     print("| policy | success | mean steps | steps / optimum | successes: steps / optimum | collisions | wall s |")

@@ -1,4 +1,4 @@
-# DQN baseline: the plain observation (pose, camera, coverage mask, a, b, c) and a dueling MLP (issue 4).
+# DQN baseline: the plain observation (pose, camera, coverage mask, a, b, c) and a dueling MLP.
 # Train: deepcov train configs/dqn_plain.yaml --run-dir runs/dqn_plain
 learner: dqn
 seed: 0
@@ -6,43 +6,43 @@ world:
   kinematics: grid
   shapes: null          # random objects (SPEC §2)
 settings:
-  # env / device
-  observation: plain    # World.observe
-  device: cpu
-  threads: 1
-  num_envs: 64
-  # collector
-  total_frames: 10000000
-  time_limit_s: 1800    # the same 30-minute budget as configs/dqn_random.yaml
-  frames_per_batch: 256
-  init_random_frames: 10240
-  eps_init: 1.0
-  eps_end: 0.02
-  eps_frames: 150000
-  # buffer
-  buffer_size: 200000
-  batch_size: 256
-  prioritized: false
-  checkpoint_buffer: false
-  # optim
-  lr: 0.0005
-  updates_per_batch: 4
-  max_grad_norm: 10.0
-  # loss / model
-  gamma: 0.97
-  n_steps: 3
-  loss_function: smooth_l1
-  reward_scale: 0.1
-  hidden: [256, 256]
-  network: dueling      # action_in needs per-action features
-  head: 64
-  target_update: soft
-  tau: 0.005
-  hard_update_interval: 1000
-  # logger / validation / checkpoints
-  val_every_frames: 50000
-  val_cases: 128
-  val_seed: 1000003
-  figure_every_frames: 250000
-  checkpoint_every_frames: 100000
-  log_every_frames: 10000
+  env:
+    observation: plain    # World.observe
+    device: cpu
+    threads: 1
+    num_envs: 64
+  collector:
+    total_frames: 10000000
+    time_limit_s: 1800    # the same 30-minute budget as configs/dqn_random.yaml
+    frames_per_batch: 256
+    init_random_frames: 10240
+    eps_init: 1.0
+    eps_end: 0.02
+    eps_frames: 150000
+  buffer:
+    buffer_size: 200000
+    batch_size: 256
+    checkpoint_buffer: false
+  optim:
+    lr: 0.0005
+    updates_per_batch: 4
+    max_grad_norm: 10.0
+  loss:
+    gamma: 0.97
+    n_steps: 3
+    loss_function: smooth_l1
+    reward_scale: 0.1
+    target_update: soft
+    tau: 0.005
+    hard_update_interval: 1000
+  model:
+    hidden: [256, 256]
+    network: dueling      # action_in needs per-action features
+    head: 64
+  logger:
+    val_every_frames: 50000
+    val_cases: 128
+    val_seed: 1000003
+    figure_every_frames: 250000
+    checkpoint_every_frames: 100000
+    log_every_frames: 10000

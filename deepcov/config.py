@@ -234,7 +234,9 @@ def closest_key(key: str, known: list[str]) -> str | None:
 
 
 def check_keys(data: dict, settings: type[BaseModel] | None, source: str = "config") -> None:
-    """Refuse (ConfigError) the first key no settings group has, naming the closest valid key.
+    """Refuse (ConfigError) the first key no settings group has, naming the closest valid key; a learner
+    setting outside its group (an old ungrouped key, or one in the wrong group) is named with its place,
+    e.g. ``settings.lr: moved to settings.optim.lr``.
 
     settings: the named learner's settings model (None: an unknown learner, reported elsewhere; the
     settings are then not checked here).
@@ -242,7 +244,12 @@ def check_keys(data: dict, settings: type[BaseModel] | None, source: str = "conf
     key = _unknown_key(data, RunConfig, settings)
     if key is None or (key.startswith("settings.") and settings is None):
         return
-    best = closest_key(key, known_keys(settings))
+    known = known_keys(settings)
+    leaf = key.rpartition(".")[2]
+    homes = [k for k in known if k.rpartition(".")[2] == leaf and k.startswith("settings.")]
+    if key.startswith("settings.") and len(homes) == 1:  # a learner setting in another group, or ungrouped
+        raise ConfigError(f"{source}: {key}: moved to {homes[0]}")
+    best = closest_key(key, known)
     hint = f" (did you mean {best}?)" if best else ""
     raise ConfigError(f"{source}: unknown key {key}{hint}")
 

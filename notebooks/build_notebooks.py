@@ -424,13 +424,13 @@ config = checkpoint_config(data)
 s = config.settings
 world = evaluation_world(config.world)
 policy = policy_for_checkpoint(data, world)
-print(f"{DQN}: {data['frames']} frames, observation {s.observation!r}, hidden {s.hidden}, gamma {s.gamma}, "
-      f"reward_scale {s.reward_scale}")
+print(f"{DQN}: {data['frames']} frames, observation {s.env.observation!r}, hidden {s.model.hidden}, "
+      f"gamma {s.loss.gamma}, reward_scale {s.loss.reward_scale}")
 
 @torch.no_grad()
 def q_values(state):
     # the network's action values [B, A], in reward units
-    return policy.net(policy.build(world, state)).double() / s.reward_scale
+    return policy.net(policy.build(world, state)).double() / s.loss.reward_scale
 
 def bits(covered):
     return (covered.long() << torch.arange(covered.shape[-1])).sum(-1)
@@ -540,7 +540,7 @@ def distinct(states):
 
 states = distinct(visited_states(shape))
 qnet = q_values(states)  # [N, A]
-qstar = oracle.optimal_q_values(world, shape, gamma=s.gamma)[states.cell, bits(states.covered)]  # [N, A]
+qstar = oracle.optimal_q_values(world, shape, gamma=s.loss.gamma)[states.cell, bits(states.covered)]  # [N, A]
 finite = torch.isfinite(qstar).all(-1)
 qnet, qstar, states = qnet[finite], qstar[finite], states.index(finite.nonzero().squeeze(1))
 v_net, v_star = qnet.amax(-1), qstar.amax(-1)
@@ -610,7 +610,7 @@ for sh in shapes.tolist():
     st = distinct(visited_states(tuple(sh)))
     sub = st.index(torch.arange(0, st.batch_size, max(1, st.batch_size // 300)))
     qn = q_values(sub)
-    qs = oracle.optimal_q_values(world, tuple(sh), gamma=s.gamma)[sub.cell, bits(sub.covered)]
+    qs = oracle.optimal_q_values(world, tuple(sh), gamma=s.loss.gamma)[sub.cell, bits(sub.covered)]
     fin = torch.isfinite(qs).all(-1)
     qn, qs = qn[fin], qs[fin]
     rg = qs.amax(-1) - qs.gather(1, qn.argmax(-1, keepdim=True)).squeeze(1)
@@ -648,11 +648,12 @@ tmp = Path(tempfile.mkdtemp(prefix="deepcov_curves_"))
 COMMANDS = {
     "tabular (8, 8, 2)": ["configs/paper_single.yaml", "settings.episodes=300", "settings.eval_every=50",
                           "settings.checkpoint_every=10000"],
-    "dqn (random objects)": ["configs/dqn_random.yaml", "settings.total_frames=4096", "settings.num_envs=16",
-                             "settings.frames_per_batch=128", "settings.init_random_frames=1024",
-                             "settings.eps_frames=3072", "settings.log_every_frames=256",
-                             "settings.val_every_frames=1024", "settings.val_cases=16",
-                             "settings.checkpoint_every_frames=100000", "settings.figure_every_frames=100000"],
+    "dqn (random objects)": ["configs/dqn_random.yaml", "settings.collector.total_frames=4096",
+                             "settings.env.num_envs=16", "settings.collector.frames_per_batch=128",
+                             "settings.collector.init_random_frames=1024", "settings.collector.eps_frames=3072",
+                             "settings.logger.log_every_frames=256", "settings.logger.val_every_frames=1024",
+                             "settings.logger.val_cases=16", "settings.logger.checkpoint_every_frames=100000",
+                             "settings.logger.figure_every_frames=100000"],
 }
 RUNS = {}
 for label, (config, *overrides) in COMMANDS.items():

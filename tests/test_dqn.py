@@ -18,31 +18,28 @@ TINY = {
     "seed": 3,
     "world": {"shapes": [[8.0, 8.0, 2.0]], "max_steps": 40},
     "settings": {
-        "observation": "rich",
-        "num_envs": 16,
-        "total_frames": 8192,
-        "gamma": 0.9,
-        "frames_per_batch": 64,
-        "init_random_frames": 512,
-        "eps_frames": 2048,
-        "buffer_size": 4096,
-        "batch_size": 64,
-        "updates_per_batch": 4,
-        "lr": 0.001,
-        "hidden": [64],
-        "val_every_frames": 8192,
-        "val_cases": 16,
-        "figure_every_frames": 8192,
-        "checkpoint_every_frames": 1024,
-        "log_every_frames": 512,
-        "checkpoint_buffer": True,
+        "env": {"observation": "rich", "num_envs": 16},
+        "collector": {"total_frames": 8192, "frames_per_batch": 64, "init_random_frames": 512, "eps_frames": 2048},
+        "buffer": {"buffer_size": 4096, "batch_size": 64, "checkpoint_buffer": True},
+        "optim": {"updates_per_batch": 4, "lr": 0.001},
+        "loss": {"gamma": 0.9},
+        "model": {"hidden": [64]},
+        "logger": {
+            "val_every_frames": 8192,
+            "val_cases": 16,
+            "figure_every_frames": 8192,
+            "checkpoint_every_frames": 1024,
+            "log_every_frames": 512,
+        },
     },
 }
 
 
-def tiny(**settings):
+def tiny(**groups):
+    """TINY with some settings changed: ``tiny(collector={"total_frames": 1024})``."""
     data = json.loads(json.dumps(TINY))
-    data["settings"].update(settings)
+    for group, values in groups.items():
+        data["settings"][group].update(values)
     return validate_run_config(data)
 
 
@@ -80,7 +77,10 @@ def test_same_seed_same_run(tmp_path):
     runs = []
     for name in ("a", "b"):
         run = RunDir(tmp_path / name)
-        dqn.train(tiny(total_frames=1024, init_random_frames=256, checkpoint_every_frames=10_000), run)
+        config = tiny(
+            collector={"total_frames": 1024, "init_random_frames": 256}, logger={"checkpoint_every_frames": 10_000}
+        )
+        dqn.train(config, run)
         runs.append(load_checkpoint(run.final_checkpoint)["model"])
     for key in runs[0]:
         assert torch.equal(runs[0][key], runs[1][key]), key
@@ -89,8 +89,9 @@ def test_same_seed_same_run(tmp_path):
 @pytest.mark.slow
 def test_resume_continues_from_latest_checkpoint(trained, tmp_path):
     run = RunDir(tmp_path / "run")
-    config = tiny(total_frames=2048)
-    dqn.train(tiny(total_frames=1536), run)  # stands for a run cut short: its periodic checkpoint at 1024...
+    config = tiny(collector={"total_frames": 2048})
+    # stands for a run cut short: its periodic checkpoint at 1024...
+    dqn.train(tiny(collector={"total_frames": 1536}), run)
     latest = load_checkpoint(run.latest_checkpoint())
     assert latest["frames"] == 1024 and "buffer" in latest
     run.final_checkpoint.unlink()
@@ -101,21 +102,18 @@ def test_resume_continues_from_latest_checkpoint(trained, tmp_path):
     assert [h["frames"] for h in final["history"]][-1] == 2048
 
 
-def test_prioritized_replay_is_refused_in_one_line(tmp_path):
-    with pytest.raises(ValueError, match="prioritized replay") as err:
-        dqn.train(tiny(prioritized=True), RunDir(tmp_path / "p"))
-    assert "\n" not in str(err.value)
-
-
 @pytest.mark.parametrize(
     "override, message",
     [
-        ("settings.frames_per_batch=100", "not a multiple of num_envs"),
-        ("settings.observation=pixels", "observation"),
-        ("settings.gamma=1.5", "gamma"),
+        ("settings.collector.frames_per_batch=100", "not a multiple of env.num_envs"),
+        ("settings.env.observation=pixels", "observation"),
+        ("settings.loss.gamma=1.5", "gamma"),
         ("settings.no_such_key=1", "no_such_key"),
-        ("settings.eps_end=2", "eps_end"),
-        ("settings.observation=plain", "action_in needs per-action features"),
+        ("settings.collector.eps_end=2", "eps_end"),
+        ("settings.env.observation=plain", "action_in needs per-action features"),
+        ("settings.lr=0.1", "settings.lr: moved to settings.optim.lr"),  # an old ungrouped key
+        ("settings.optim.gamma=0.9", "settings.optim.gamma: moved to settings.loss.gamma"),  # the wrong group
+        ("settings.prioritized=true", "unknown key settings.prioritized"),  # gone: it could only raise here
     ],
 )
 def test_config_errors_are_one_line(tmp_path, override, message):

@@ -21,17 +21,17 @@ TINY = {
     "dqn": (
         "configs/dqn_random.yaml",
         [
-            "settings.total_frames=512",
-            "settings.init_random_frames=128",
-            "settings.frames_per_batch=128",
-            "settings.num_envs=16",
-            "settings.val_cases=4",
-            "settings.hidden=[16]",
-            "settings.head=8",
-            "settings.updates_per_batch=1",
-            "settings.batch_size=32",
-            "settings.log_every_frames=128",
-            "settings.val_every_frames=256",
+            "settings.collector.total_frames=512",
+            "settings.collector.init_random_frames=128",
+            "settings.collector.frames_per_batch=128",
+            "settings.env.num_envs=16",
+            "settings.logger.val_cases=4",
+            "settings.model.hidden=[16]",
+            "settings.model.head=8",
+            "settings.optim.updates_per_batch=1",
+            "settings.buffer.batch_size=32",
+            "settings.logger.log_every_frames=128",
+            "settings.logger.val_every_frames=256",
             "world.max_steps=10",
         ],
     ),
@@ -79,7 +79,7 @@ def test_hparams_hold_the_settings_and_the_final_validation(run):
     start = plugin_data_pb2.HParamsPluginData.FromString(content["_hparams_/session_start_info"]).session_start_info
     assert start.hparams["learner"].string_value == learner
     assert start.hparams["seed"].number_value == 0 and "world.max_steps" in start.hparams
-    assert ("settings.alpha" if learner == "tabular" else "settings.lr") in start.hparams
+    assert ("settings.alpha" if learner == "tabular" else "settings.optim.lr") in start.hparams
     final = acc.Scalars("final/success_rate")
     assert len(final) == 1 and final[0].step == result["steps"]
     assert final[0].value == pytest.approx(result["validation"]["success_rate"])

@@ -3,12 +3,14 @@
 make env -> make Q-network and ε-greedy policy -> Collector -> ReplayBuffer -> DQNLoss
 (double DQN, target network) -> loop: collect, extend, update, log, validate, checkpoint.
 A new random object is drawn every episode (``world.shapes: null``). Builders live in
-``dqn_utils``; observation builders in ``deepcov.observations``.
+``dqn_utils``; observation builders in ``deepcov.observations``. The settings are grouped as
+TorchRL's own configs are: ``env``, ``collector``, ``buffer``, ``optim``, ``loss``, ``model``,
+``logger`` (``DQNSettings``).
 
 Checkpoints (atomic, ``RunDir``): model, loss module (online and target networks),
 optimizer, ε-greedy state, torch and world RNG states, frame count, validation history,
-the best-validated weights so far, and the replay buffer contents when ``checkpoint_buffer``
-is true. With ``keep_best`` the final checkpoint's ``model`` is the best-validated one
+the best-validated weights so far, and the replay buffer contents when ``buffer.checkpoint_buffer``
+is true. With ``logger.keep_best`` the final checkpoint's ``model`` is the best-validated one
 (validation cases only; held-out cases are never seen) and ``model_last`` the last. Without the buffer a
 resumed run refills it before learning again (documented in docs/dqn.md); episodes in
 flight at a checkpoint are not resumed: the env starts fresh episodes.
@@ -38,50 +40,80 @@ from deepcov.runs import CHECKPOINT_FORMAT, Budget, RunDir, atomic_save, load_ch
 from deepcov.world import World
 
 
-class DQNSettings(Strict):
-    """Every hyper-parameter of the DQN; grouped as env, collector, buffer, optim, loss, logger."""
+class EnvSettings(Strict):
+    """The batched TorchRL env and where everything runs."""
 
-    # env / device
     observation: Literal["plain", "points", "rich", "rich2", "after"] = Field(
         "after", description="observation builder (deepcov.observations); rich2 needs grid kinematics"
     )
+    num_envs: int = Field(64, ge=1, description="environments stepped together by the batched env")
     device: str = Field("cpu", description="torch device of env, networks and buffer (cpu, cuda)")
     threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
-    num_envs: int = Field(64, ge=1, description="environments stepped together by the batched env")
-    # collector
+
+
+class CollectorSettings(Strict):
+    """How many frames, in which batches, with which exploration."""
+
     total_frames: int = Field(2_000_000, ge=1, description="environment steps of the whole run")
     time_limit_s: float | None = Field(
         None, gt=0, description="stop after this wall time in one session (null: none; runs then depend on the machine)"
     )
-    frames_per_batch: int = Field(256, ge=1, description="frames per collector batch (a multiple of num_envs)")
+    frames_per_batch: int = Field(256, ge=1, description="frames per collector batch (a multiple of env.num_envs)")
     init_random_frames: int = Field(10_000, ge=0, description="uniformly random frames before learning starts")
     eps_init: float = Field(1.0, ge=0, le=1, description="initial ε of ε-greedy")
     eps_end: float = Field(0.02, ge=0, le=1, description="final ε")
     eps_frames: int = Field(500_000, ge=1, description="frames over which ε is annealed linearly")
-    # buffer
+
+    @model_validator(mode="after")
+    def _eps_order(self):
+        if self.eps_end > self.eps_init:
+            raise ValueError(f"eps_end {self.eps_end} is above eps_init {self.eps_init}")
+        return self
+
+
+class BufferSettings(Strict):
+    """The replay buffer (uniform sampling)."""
+
     buffer_size: int = Field(200_000, ge=1, description="replay capacity in transitions")
     batch_size: int = Field(256, ge=1, description="transitions per gradient step")
-    prioritized: bool = Field(False, description="prioritized replay (needs torchrl's compiled extension)")
     checkpoint_buffer: bool = Field(False, description="store the replay buffer in periodic checkpoints")
-    # optim
+
+
+class OptimSettings(Strict):
+    """Adam and its schedule."""
+
     lr: float = Field(5e-4, gt=0, description="Adam learning rate")
     lr_end_factor: float = Field(1.0, gt=0, le=1, description="lr decays linearly to lr * this at total_frames")
     updates_per_batch: int = Field(8, ge=1, description="gradient steps per collector batch")
     max_grad_norm: float = Field(10.0, gt=0, description="gradient-norm clip")
-    # loss / model
+
+
+class LossSettings(Strict):
+    """The double-DQN loss, its returns and its target network."""
+
     gamma: float = Field(0.99, gt=0, le=1, description="discount")
     n_steps: int = Field(3, ge=1, le=20, description="multi-step return length (1 = one-step TD)")
     loss_function: Literal["l2", "smooth_l1"] = Field("smooth_l1", description="TD loss")
     reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
-    hidden: list[int] = Field([256, 256], min_length=1, description="MLP hidden widths")
-    network: Literal["mlp", "dueling", "action_in"] = Field(
-        "action_in", description="Q-network: MLP, dueling MLP, or action_in (weights shared across actions)"
-    )
-    head: int = Field(64, ge=1, description="width of the action_in per-action head")
     target_update: Literal["soft", "hard"] = Field("soft", description="SoftUpdate (tau) or HardUpdate (interval)")
     tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate per gradient step")
     hard_update_interval: int = Field(1000, ge=1, description="gradient steps between HardUpdate copies")
-    # logger / validation / checkpoints
+
+
+class ModelSettings(Strict):
+    """The Q-network."""
+
+    network: Literal["mlp", "dueling", "action_in"] = Field(
+        "action_in", description="Q-network: MLP, dueling MLP, or action_in (weights shared across actions)"
+    )
+    hidden: list[int] = Field([256, 256], min_length=1, description="MLP hidden widths")
+    head: int = Field(64, ge=1, description="width of the action_in per-action head")
+
+
+class LoggerSettings(Strict):
+    """Scalar logs, validations, figures and checkpoints."""
+
+    log_every_frames: int = Field(10_000, ge=1, description="frames between scalar logs")
     val_every_frames: int = Field(100_000, ge=1, description="frames between greedy validations")
     val_cases: int = Field(128, ge=1, description="validation (object, start cell) cases")
     val_seed: int = Field(1_000_003, description="seed of the validation cases (held-out uses another)")
@@ -90,28 +122,29 @@ class DQNSettings(Strict):
     keep_best: bool = Field(
         True, description="the final checkpoint's model is the best-validated one (model_last: the last weights)"
     )
-    log_every_frames: int = Field(10_000, ge=1, description="frames between scalar logs")
+
+
+class DQNSettings(Strict):
+    """Every hyper-parameter of the DQN, grouped as TorchRL's own configs are (a key in the wrong group, or
+    an ungrouped one, is refused with its right place)."""
+
+    env: EnvSettings = EnvSettings()
+    collector: CollectorSettings = CollectorSettings()
+    buffer: BufferSettings = BufferSettings()
+    optim: OptimSettings = OptimSettings()
+    loss: LossSettings = LossSettings()
+    model: ModelSettings = ModelSettings()
+    logger: LoggerSettings = LoggerSettings()
 
     @model_validator(mode="after")
     def _consistent(self):
-        if self.frames_per_batch % self.num_envs:
-            raise ValueError(f"frames_per_batch {self.frames_per_batch} is not a multiple of num_envs {self.num_envs}")
-        if self.network == "action_in" and self.observation in ("plain", "points"):
-            raise ValueError("network action_in needs per-action features: use observation rich, rich2 or after")
-        if self.eps_end > self.eps_init:
-            raise ValueError(f"eps_end {self.eps_end} is above eps_init {self.eps_init}")
+        per_batch, n = self.collector.frames_per_batch, self.env.num_envs
+        if per_batch % n:
+            raise ValueError(f"collector.frames_per_batch {per_batch} is not a multiple of env.num_envs {n}")
+        if self.model.network == "action_in" and self.env.observation in ("plain", "points"):
+            need = "use env.observation rich, rich2 or after"
+            raise ValueError(f"model.network action_in needs per-action features: {need}")
         return self
-
-
-def check_prioritized() -> None:
-    """Refuse prioritized replay, in one line, where torchrl's compiled extension does not load."""
-    from torchrl.data import PrioritizedSampler
-
-    try:
-        PrioritizedSampler(max_capacity=2, alpha=0.6, beta=0.4)
-    except RuntimeError as err:
-        raise ValueError(f"prioritized replay is unavailable here ({err}); set prioritized: false") from None
-    raise ValueError("prioritized replay is not implemented by this learner; set prioritized: false")
 
 
 def train(
@@ -121,41 +154,45 @@ def train(
     ``resume`` continues its last periodic checkpoint."""
     s: DQNSettings = config.settings
     budget = budget or Budget()
-    if s.prioritized:
-        check_prioritized()
-    device = torch.device(device or s.device)
-    torch.set_num_threads(s.threads)
+    device = torch.device(device or s.env.device)
+    torch.set_num_threads(s.env.threads)
     torch.manual_seed(config.seed)
     if not run.config_path.is_file():  # the train command prepares the directory; a direct call does it here
         run.prepare(config, resume)
 
     # env and model
     world = World(config.world, device, seed=config.seed)
-    env = U.make_env(world, s.num_envs, s.observation)
-    net = U.make_network(world, s.observation, s.network, s.hidden, s.head).to(device)
+    env = U.make_env(world, s.env.num_envs, s.env.observation)
+    net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head).to(device)
     actor = U.make_actor(net, env)
-    egreedy = EGreedyModule(env.action_spec_unbatched, s.eps_init, s.eps_end, s.eps_frames, device=device)
+    egreedy = EGreedyModule(
+        env.action_spec_unbatched, s.collector.eps_init, s.collector.eps_end, s.collector.eps_frames, device=device
+    )
     policy = TensorDictSequential(actor, egreedy)
 
     # loss, target network, optimizer, buffer
     spec = env.action_spec_unbatched
-    loss = DQNLoss(actor, loss_function=s.loss_function, delay_value=True, double_dqn=True, action_space=spec)
-    loss.make_value_estimator(gamma=s.gamma)
-    if s.target_update == "soft":
-        target = SoftUpdate(loss, tau=s.tau)
+    loss = DQNLoss(actor, loss_function=s.loss.loss_function, delay_value=True, double_dqn=True, action_space=spec)
+    loss.make_value_estimator(gamma=s.loss.gamma)
+    if s.loss.target_update == "soft":
+        target = SoftUpdate(loss, tau=s.loss.tau)
     else:
-        target = HardUpdate(loss, value_network_update_interval=s.hard_update_interval)
-    optim = torch.optim.Adam(loss.parameters(), lr=s.lr)
+        target = HardUpdate(loss, value_network_update_interval=s.loss.hard_update_interval)
+    optim = torch.optim.Adam(loss.parameters(), lr=s.optim.lr)
     buffer = ReplayBuffer(
-        storage=LazyTensorStorage(s.buffer_size, device=device), sampler=RandomSampler(), batch_size=s.batch_size
+        storage=LazyTensorStorage(s.buffer.buffer_size, device=device),
+        sampler=RandomSampler(),
+        batch_size=s.buffer.batch_size,
     )
 
     # validation cases, scored against the grid oracle (for continuous kinematics a reference only)
     val_world = World(config.world, device, seed=0)
-    validation = Validation(val_world, *validation_set(reference_world(val_world), s.val_cases, s.val_seed))
-    greedy = U.GreedyQPolicy(net, s.observation)
+    validation = Validation(
+        val_world, *validation_set(reference_world(val_world), s.logger.val_cases, s.logger.val_seed)
+    )
+    greedy = U.GreedyQPolicy(net, s.env.observation)
     # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
-    multistep = MultiStepTransform(s.n_steps, s.gamma) if s.n_steps > 1 else None
+    multistep = MultiStepTransform(s.loss.n_steps, s.loss.gamma) if s.loss.n_steps > 1 else None
 
     frames, history, best = 0, [], None
     if resume:
@@ -164,27 +201,35 @@ def train(
     logger = MetricsLogger(run.root, purge_step=frames + 1 if resume else None)
     if not resume:
         logger.hyperparameters(config)
-    end = min(s.total_frames, budget.frames or s.total_frames)  # environment steps of this run
+    end = min(s.collector.total_frames, budget.frames or s.collector.total_frames)  # environment steps of this run
 
     collector = Collector(
         env,
         policy,
-        frames_per_batch=s.frames_per_batch,
-        total_frames=_round_up(max(end - frames, 1), s.frames_per_batch),
-        init_random_frames=_round_up(max(s.init_random_frames - frames, 0), s.frames_per_batch),
+        frames_per_batch=s.collector.frames_per_batch,
+        total_frames=_round_up(max(end - frames, 1), s.collector.frames_per_batch),
+        init_random_frames=_round_up(max(s.collector.init_random_frames - frames, 0), s.collector.frames_per_batch),
         device=device,
         storing_device=device,
         auto_register_policy_transforms=False,
     )
-    learn_after = s.init_random_frames if not resume else min(len(buffer) + s.frames_per_batch, s.init_random_frames)
-    next_log, next_val = _after(frames, s.log_every_frames), _after(frames, s.val_every_frames)
-    next_fig, next_ckpt = _after(frames, s.figure_every_frames), _after(frames, s.checkpoint_every_frames)
+    learn_after = (
+        s.collector.init_random_frames
+        if not resume
+        else min(len(buffer) + s.collector.frames_per_batch, s.collector.init_random_frames)
+    )
+    next_log, next_val = _after(frames, s.logger.log_every_frames), _after(frames, s.logger.val_every_frames)
+    next_fig, next_ckpt = _after(frames, s.logger.figure_every_frames), _after(frames, s.logger.checkpoint_every_frames)
     bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
     stats = _Stats()
     t_start = time.perf_counter()
 
     def out_of_time() -> bool:
-        return budget.spent(frames) or s.time_limit_s is not None and time.perf_counter() - t_start > s.time_limit_s
+        return (
+            budget.spent(frames)
+            or s.collector.time_limit_s is not None
+            and time.perf_counter() - t_start > s.collector.time_limit_s
+        )
 
     def validate() -> None:
         nonlocal best
@@ -206,20 +251,22 @@ def train(
         egreedy.step(n)
         stats.episodes(batch)
         batch = batch.exclude("collector")
-        batch["next", "reward"] = batch["next", "reward"] * s.reward_scale
+        batch["next", "reward"] = batch["next", "reward"] * s.loss.reward_scale
         if multistep is not None:
             batch = multistep.inv(batch)  # [N, T] -> the T transitions whose n-step window is complete
         if batch is not None:
             buffer.extend(batch.reshape(-1))
-        if len(buffer) >= max(learn_after, s.batch_size):
-            for _ in range(s.updates_per_batch):
+        if len(buffer) >= max(learn_after, s.buffer.batch_size):
+            for _ in range(s.optim.updates_per_batch):
                 sample = buffer.sample()
                 out = loss(sample)
                 optim.zero_grad()
                 out["loss"].backward()
-                torch.nn.utils.clip_grad_norm_(loss.parameters(), s.max_grad_norm)
+                torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
                 for group in optim.param_groups:
-                    group["lr"] = s.lr * (1 - (1 - s.lr_end_factor) * min(frames / s.total_frames, 1.0))
+                    group["lr"] = s.optim.lr * (
+                        1 - (1 - s.optim.lr_end_factor) * min(frames / s.collector.total_frames, 1.0)
+                    )
                 optim.step()
                 target.step()
                 stats.update(out["loss"], sample)
@@ -228,22 +275,22 @@ def train(
         bar.update(min(n, bar.total - bar.n))  # the last batch may run past total_frames: the bar ends at it
 
         if frames >= next_log:
-            next_log = _after(frames, s.log_every_frames)
+            next_log = _after(frames, s.logger.log_every_frames)
             stats.log(logger, frames, egreedy.eps.item())
         if frames >= next_val or frames >= end or out_of_time():
-            next_val = _after(frames, s.val_every_frames)
+            next_val = _after(frames, s.logger.val_every_frames)
             validate()
         if frames >= next_fig:
-            next_fig = _after(frames, s.figure_every_frames)
+            next_fig = _after(frames, s.logger.figure_every_frames)
             shape, cell = validation.shapes[0].to(val_world.device, val_world.dtype), validation.start_cells[0]
             path, cams = U.record_episode(val_world, greedy, shape, cell)
             validation.solve(torch.tensor([0]))
             title = f"frames {frames}: {len(cams)} steps (oracle {int(validation.optimum[0])})"
             logger.figure("validation/greedy_episode", U.episode_figure(val_world, shape, path, cams, title), frames)
         if frames >= next_ckpt and frames < end:
-            next_ckpt = _after(frames, s.checkpoint_every_frames)
+            next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
             data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
-            if s.checkpoint_buffer:
+            if s.buffer.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
             atomic_save(data, run.periodic_checkpoint(frames))
         stats.t_last = time.perf_counter()
@@ -253,7 +300,7 @@ def train(
     collector.shutdown()
     final = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
     kept = history[-1]
-    if s.keep_best and best is not None:
+    if s.logger.keep_best and best is not None:
         final.update(model=best["model"], model_last=final["model"], selected=best["summary"])
         kept = best["summary"]
     final["validation"] = {k: kept[k] for k in VALIDATION_KEYS}
@@ -265,10 +312,10 @@ def train(
 def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.GreedyQPolicy:
     """The greedy policy of a DQN checkpoint ``data`` (stored config ``config``): (world, state) -> actions [B]."""
     s: DQNSettings = config.settings
-    net = U.make_network(world, s.observation, s.network, s.hidden, s.head)
+    net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head)
     net.load_state_dict(data["model"])
     net.to(world.device).eval()
-    return U.GreedyQPolicy(net, s.observation)
+    return U.GreedyQPolicy(net, s.env.observation)
 
 
 # ----------------------------------------------------------------- helpers
