@@ -13,7 +13,7 @@ import sys
 
 from deepcov import __version__
 
-COMMANDS = ("inspect", "bench", "train", "evaluate", "compare", "render")
+COMMANDS = ("inspect", "bench", "train", "evaluate", "compare", "render", "sweep")
 
 
 class UsageError(Exception):

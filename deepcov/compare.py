@@ -39,14 +39,16 @@ from deepcov.runs import CheckpointError, load_checkpoint
 
 LEARNERS = ("tabular", "dqn", "greedy", "random", "optimal")
 DEFAULT_CHECKPOINTS = {"tabular": shipped.TABULAR_RANDOM, "dqn": shipped.DQN}  # found from any directory
-ROW_KEYS = ("learner", "success_rate", "mean_steps", "ratio_to_optimal", "collisions")
+ROW_KEYS = ("learner", "checkpoint", "success_rate", "mean_steps", "ratio_to_optimal", "collisions")
 
 
 @dataclass
 class Comparison:
-    """Rows in ``LEARNERS`` order (learners without a checkpoint left out), and the per-case data.
+    """Rows in ``LEARNERS`` order (learners without a checkpoint left out; several checkpoints of one
+    learner in the order given), and the per-case data.
 
-    episodes: learner -> one ``{"steps", "success", "collisions", "covered"}`` per case (the
+    episodes: entrant label (as in ``load_learned``; the baselines' learner names) -> one
+    ``{"steps", "success", "collisions", "covered"}`` per case (the
     oracle's: its fewest steps, success where full coverage is possible); optimum: long [n],
     the oracle's fewest steps per case, -1 where the P points cannot all be covered.
     """
@@ -70,10 +72,11 @@ def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tens
     return shapes.cpu().to(torch.float64), cells.cpu()
 
 
-def row(learner: str, episodes: list[dict], optimum: torch.Tensor) -> dict:
-    """One row: the learner's name and ``evaluation.summarize`` of its episodes against the per-case optimum."""
+def row(learner: str, episodes: list[dict], optimum: torch.Tensor, checkpoint: str | None = None) -> dict:
+    """One row: the learner's name, its checkpoint (None for the baselines) and ``evaluation.summarize``
+    of its episodes against the per-case optimum."""
     summary = summarize(episodes, optimum.tolist())
-    return {"learner": learner, **{k: summary[k] for k in ROW_KEYS[1:]}}
+    return {"learner": learner, "checkpoint": checkpoint, **{k: summary[k] for k in ROW_KEYS[2:]}}
 
 
 def oracle_episodes(optimum: torch.Tensor, n_points: int) -> list[dict]:
@@ -84,26 +87,31 @@ def oracle_episodes(optimum: torch.Tensor, n_points: int) -> list[dict]:
 
 
 def load_learned(
-    paths: dict[str, str | None], explicit: set[str], device: str | torch.device = "cpu"
-) -> tuple[dict[str, tuple[dict, WorldConfig]], list[str]]:
-    """Load the learned policies' checkpoints: learner -> (checkpoint dict, its world config).
+    paths: dict[str, str | list[str] | None], explicit: set[str], device: str | torch.device = "cpu"
+) -> tuple[dict[str, tuple[dict, WorldConfig, str]], list[str]]:
+    """Load the learned policies' checkpoints: label -> (checkpoint dict, its world config, its path).
 
-    paths: learner -> checkpoint path (None = not wanted). A missing checkpoint the user named
-    (``explicit``) raises CheckpointError (one line); a missing default one is skipped with a
-    warning on stderr. Returns the loaded ones and the names skipped.
+    paths: learner -> one checkpoint path or several (None = not wanted). The label is the learner's
+    name when it has one checkpoint, ``learner:path`` when it has several. A missing checkpoint the
+    user named (``explicit``) raises CheckpointError (one line); a missing default one is skipped with
+    a warning on stderr. Returns the loaded ones and the learners skipped.
     """
     loaded, skipped = {}, []
-    for learner, path in paths.items():
-        if path is None:
+    for learner, given in paths.items():
+        if given is None:
             continue
-        if learner not in explicit and not Path(path).is_file():
-            print(f"deepcov: warning: {learner}: default checkpoint {path} not found; row skipped", file=sys.stderr)
-            skipped.append(learner)
-            continue
-        data = load_checkpoint(path)
-        if data.get("learner") != learner:
-            raise CheckpointError(f"--{learner} {path}: checkpoint was made by learner {data.get('learner')!r}")
-        loaded[learner] = (data, checkpoint_config(data).world)
+        many = [given] if isinstance(given, str | Path) else list(given)
+        if len(set(map(str, many))) < len(many):
+            raise CheckpointError(f"--{learner}: a checkpoint is named twice")
+        for path in map(str, many):
+            if learner not in explicit and not Path(path).is_file():
+                print(f"deepcov: warning: {learner}: default checkpoint {path} not found; row skipped", file=sys.stderr)
+                skipped.append(learner)
+                continue
+            data = load_checkpoint(path)
+            if data.get("learner") != learner:
+                raise CheckpointError(f"--{learner} {path}: checkpoint was made by learner {data.get('learner')!r}")
+            loaded[learner if len(many) == 1 else f"{learner}:{path}"] = (data, checkpoint_config(data).world, path)
     return loaded, skipped
 
 
@@ -135,12 +143,12 @@ def compare(
     world of the baselines (default: the checkpoints' common world); seed: the random
     policy's generator. Raises ValueError (one line) for a bad case.
     """
-    config = world_config or common_world({k: w for k, (_, w) in learned.items()})
+    config = world_config or common_world({k: w for k, (_, w, _) in learned.items()})
     world = evaluation_world(config, device)
     check_cases(world, shapes, start_cells)
     generator = torch.Generator(device=world.device)
     generator.manual_seed(seed)
-    policies: dict[str, Callable] = {k: policy_for_checkpoint(data, world) for k, (data, _) in learned.items()}
+    policies: dict[str, Callable] = {k: policy_for_checkpoint(data, world) for k, (data, _, _) in learned.items()}
     policies.update(greedy=GreedyPolicy(), random=random_policy(generator))
     bar = tqdm(total=len(policies) + 1, desc="compare", unit="learner", disable=not progress, leave=False)
     bar.set_postfix_str("optimal")
@@ -153,7 +161,13 @@ def compare(
             episodes[learner] = run_episodes(world, policy, shapes, start_cells)
         bar.update()
     bar.close()
-    rows = [row(k, episodes[k], optimum) for k in LEARNERS if k in episodes]
+
+    def learner_of(label):
+        return learned[label][0]["learner"] if label in learned else label
+
+    rows = []
+    for k in sorted(episodes, key=lambda k: LEARNERS.index(learner_of(k))):  # stable: checkpoints in given order
+        rows.append(row(learner_of(k), episodes[k], optimum, learned[k][2] if k in learned else None))
     return Comparison(rows=rows, episodes=episodes, optimum=optimum)
 
 
@@ -167,9 +181,11 @@ def format_table(rows: list[dict]) -> str:
         "| learner | success rate | mean steps (successful) | ratio to optimal | collisions per episode |",
         "|---|---:|---:|---:|---:|",
     ]
+    labels = [r["learner"] for r in rows]
     for r in rows:
+        label = f"{r['learner']} ({r['checkpoint']})" if labels.count(r["learner"]) > 1 else r["learner"]
         lines.append(
-            f"| {r['learner']} | {num(r['success_rate'], '.3f')} | {num(r['mean_steps'], '.2f')} | "
+            f"| {label} | {num(r['success_rate'], '.3f')} | {num(r['mean_steps'], '.2f')} | "
             f"{num(r['ratio_to_optimal'], '.3f')} | {num(r['collisions'], '.3f')} |"
         )
     return "\n".join(lines)
