@@ -10,6 +10,8 @@
   object defaults to (8, 8, 2).
 - ``--curves RUN_DIR [RUN_DIR ...] --out FILE.png``: the learning curves of training runs from their
   TensorBoard logs, as in Fig. 5 (``deepcov.render.curves_figure``).
+- ``--curves SWEEP_DIR --out FILE.png``: a ``deepcov sweep`` directory's validation curves, one line
+  per group: the mean over seeds with a 95 % bootstrap band (``deepcov.plots_sweep``).
 """
 
 from __future__ import annotations
@@ -29,7 +31,9 @@ def add_parser(subparsers) -> None:
     what.add_argument("--optimal", action="store_true", help="draw the oracle's optimal plan")
     what.add_argument("--greedy", action="store_true", help="draw the greedy heuristic's episode")
     what.add_argument("--sensor", action="store_true", help="draw the sensor model (FOV rotations, occlusion)")
-    what.add_argument("--curves", nargs="+", metavar="RUN_DIR", help="draw the learning curves of these runs")
+    what.add_argument(
+        "--curves", nargs="+", metavar="DIR", help="draw the learning curves of these runs, or of one sweep directory"
+    )
     p.add_argument("--a", type=float, help="height a (m)")
     p.add_argument("--b", type=float, help="centre b (m)")
     p.add_argument("--c", type=float, help="width c (m)")
@@ -53,6 +57,22 @@ def _shape(args, default=None) -> tuple[float, float, float]:
     return tuple(given)
 
 
+def _curves(dirs: list[str]):
+    from pathlib import Path
+
+    from deepcov import render
+    from deepcov.sweep import SUMMARY_FILE
+
+    sweeps = [d for d in dirs if (Path(d) / SUMMARY_FILE).is_file()]
+    if not sweeps:
+        return render.curves_figure({path: path for path in dirs})
+    if len(dirs) > 1:
+        raise UsageError(f"--curves takes one sweep directory ({sweeps[0]}) or run directories, not both")
+    from deepcov.plots_sweep import sweep_curves_figure
+
+    return sweep_curves_figure(sweeps[0])
+
+
 def run(args) -> int:
     from deepcov import plots, render, shipped
     from deepcov.config import WorldConfig
@@ -71,7 +91,7 @@ def run(args) -> int:
     if args.curves:
         if any(v is not None for v in (args.a, args.b, args.c)):
             raise UsageError("--a, --b, --c do not go with --curves")
-        fig = render.curves_figure({path: path for path in args.curves})
+        fig = _curves(args.curves)
     elif args.sensor:
         shape = _shape(args, default=(8.0, 8.0, 2.0))
         fig = plots.sensor_figure(evaluation_world(WorldConfig(dtype="float64")), shape)
