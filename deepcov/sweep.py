@@ -132,6 +132,20 @@ def check_same_plan(stored: dict, trials: list[Trial], sweep_dir: Path) -> None:
         raise SweepError(f"--resume: {sweep_dir} was started with another config, grid or number of seeds")
 
 
+def ray_environment(address: str | None = None) -> None:
+    """Settings Ray reads from the environment when it is first imported (call before ``import ray``).
+
+    Tune's newer console output ignores verbose=0 and prints to stdout, which ``--json`` keeps for the
+    summary (the sweep's own progress bar replaces it); a driver joining a cluster uses token
+    authentication where a token exists, as ``ray start`` does on the head.
+    """
+    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
+    if address is not None and "RAY_AUTH_MODE" not in os.environ:
+        token_file = Path(os.environ.get("RAY_AUTH_TOKEN_PATH") or Path.home() / ".ray" / "auth_token")
+        if os.environ.get("RAY_AUTH_TOKEN") or token_file.is_file():
+            os.environ["RAY_AUTH_MODE"] = "token"
+
+
 # ------------------------------------------------------------------------------ outcomes and summary
 def trial_record(spec: dict, result: dict | None = None, error: str | None = None) -> dict:
     """One entry of summary.json's ``trials``.

@@ -31,6 +31,7 @@ from deepcov.sweep import (
     build_summary,
     check_same_plan,
     plan_record,
+    ray_environment,
     trial_record,
     write_json,
 )
@@ -44,8 +45,9 @@ INSTALL_HINT = 'deepcov sweep needs Ray Tune, rliable and pandas<3: pip install 
 CONNECT_TIMEOUT_S = 5.0
 
 
-def import_tune():
+def import_tune(address: str | None = None):
     """(ray, tune), or SweepError with the install command when Ray Tune is not installed."""
+    ray_environment(address)
     try:
         import ray
         from ray import tune
@@ -117,7 +119,10 @@ def start_ray(ray, address: str | None) -> bool:
     try:
         ray.init(address=address, **options)
     except (ConnectionError, RuntimeError, ValueError) as err:
-        raise SweepError(f"--address {address}: cannot join the Ray cluster ({str(err).splitlines()[0]})") from None
+        raise SweepError(
+            f"--address {address}: cannot join the Ray cluster ({str(err).splitlines()[0]}; a cluster with token "
+            "authentication needs its token in ~/.ray/auth_token or RAY_AUTH_TOKEN)"
+        ) from None
     return True
 
 
@@ -155,10 +160,7 @@ def run_sweep(
     callbacks: extra ``ray.tune.Callback`` objects (picklable: Tune stores them with the experiment, and
     a resumed sweep gets back the ones it started with).
     """
-    # Tune's newer console output ignores verbose=0 and prints to stdout (which --json keeps for the summary);
-    # the progress bar below replaces it.
-    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
-    ray, tune = import_tune()
+    ray, tune = import_tune(address)
     sweep_dir = Path(sweep_dir).resolve()
     tune_dir = sweep_dir / TUNE_DIR
     plan_path = sweep_dir / PLAN_FILE

@@ -43,6 +43,8 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     from deepcov import sweep
     from deepcov.cli import UsageError
+
+    sweep.ray_environment(args.address)  # before Ray is first imported
     from deepcov.sweep_tune import import_tune, run_sweep
 
     if args.time_limit is not None and not args.time_limit > 0:
