@@ -78,9 +78,7 @@ def train_trial(params: dict) -> None:
         stored = validate_run_config(read_mapping(run.config_path), str(run.config_path))
         if stored != config:
             raise SweepError(f"run directory {run.root} holds another run (its config.yaml differs)")
-    result = run_training(
-        config, run.root, resume=resume, device=params.get("device"), time_limit_s=params.get("time_limit_s")
-    )
+    result = run_training(config, run.root, resume=resume, time_limit_s=params.get("time_limit_s"))
     checkpoint = Path(result["checkpoint"])
     try:
         checkpoint = checkpoint.resolve().relative_to(sweep_dir.resolve())
