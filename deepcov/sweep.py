@@ -21,6 +21,7 @@ import json
 import math
 import os
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -139,8 +140,9 @@ def ray_environment(address: str | None = None) -> None:
     summary (the sweep's own progress bar replaces it); a driver joining a cluster uses token
     authentication where a token exists, as ``ray start`` does on the head.
     """
-    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
-    if address is not None and "RAY_AUTH_MODE" not in os.environ:
+    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # read when a Tuner runs
+    # The authentication mode is read when Ray is imported; a caller that imported it has chosen.
+    if address is not None and "RAY_AUTH_MODE" not in os.environ and "ray" not in sys.modules:
         token_file = Path(os.environ.get("RAY_AUTH_TOKEN_PATH") or Path.home() / ".ray" / "auth_token")
         if os.environ.get("RAY_AUTH_TOKEN") or token_file.is_file():
             os.environ["RAY_AUTH_MODE"] = "token"

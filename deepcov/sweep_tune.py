@@ -111,7 +111,7 @@ def start_ray(ray, address: str | None) -> bool:
         return False  # a session the caller started (tests share one)
     options = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     if address is None:
-        ray.init(num_cpus=os.cpu_count(), **options)
+        ray.init(address="local", num_cpus=os.cpu_count(), **options)  # a new instance, even beside `ray start`
         return True
     _check_reachable(address)
     try:

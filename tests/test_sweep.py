@@ -22,7 +22,7 @@ from deepcov.cli import main
 TINY = {
     "learner": "tabular",
     "seed": 1,
-    "world": {"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]},
+    "world": {"shapes": [[8.0, 8.0, 2.0]]},  # the shipped DQN's world, objects aside: compare takes both
     "settings": {"episodes": 150, "checkpoint_every": 50, "eval_every": 50, "epsilon_decay": 0.999},
 }
 TRIAL_KEYS = ["name", "seed", "overrides", "run_dir", "checkpoint", "validation"]
@@ -192,7 +192,7 @@ def test_summary_schema_and_groups_on_known_numbers():
 def ray_session():
     """One local Ray instance for every sweep of this module (the sweeps join it)."""
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     yield ray
     ray.shutdown()
 
@@ -283,9 +283,8 @@ def test_compare_sweep_rows_per_group(swept, capsys):
 
 
 @pytest.mark.slow
-def test_compare_two_checkpoints_of_one_learner(swept, capsys, monkeypatch, tmp_path):
+def test_compare_two_checkpoints_of_one_learner(swept, capsys):
     out, *_ = swept
-    monkeypatch.chdir(tmp_path)  # no default DQN checkpoint here (it was trained on another world)
     summary = json.loads((out / "summary.json").read_text())
     a, b = (str(out / t["checkpoint"]) for t in summary["trials"][:2])
     code, text, _ = run_cli(capsys, ["compare", "--shapes", "4", "--seed", "5", "--tabular", a, b, "--dqn", a])
@@ -294,7 +293,7 @@ def test_compare_two_checkpoints_of_one_learner(swept, capsys, monkeypatch, tmp_
     assert code == 0, text
     rows = json.loads(text)["rows"]
     assert [(r["learner"], r["checkpoint"]) for r in rows[:2]] == [("tabular", a), ("tabular", b)]
-    assert [r["learner"] for r in rows[2:]] == ["greedy", "random", "optimal"]
+    assert [r["learner"] for r in rows[2:]] == ["dqn", "greedy", "random", "optimal"]  # the shipped DQN
     assert all(r["checkpoint"] is None for r in rows if r["learner"] in ("greedy", "random", "optimal"))
     code, table, _ = run_cli(capsys, ["compare", "--shapes", "4", "--seed", "5", "--tabular", a, b])
     assert f"| tabular ({a}) |" in table and f"| tabular ({b}) |" in table
