@@ -107,13 +107,14 @@ def _check_reachable(address: str) -> None:
 
 def start_ray(ray, address: str | None) -> bool:
     """Join the cluster at ``address`` or start a local instance; True when this call started Ray."""
+    if address is not None:
+        _check_reachable(address)
     if ray.is_initialized():
         return False  # a session the caller started (tests share one)
     options = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     if address is None:
         ray.init(address="local", num_cpus=os.cpu_count(), **options)  # a new instance, even beside `ray start`
         return True
-    _check_reachable(address)
     try:
         ray.init(address=address, **options)
     except (ConnectionError, RuntimeError, ValueError) as err:
@@ -206,8 +207,13 @@ def run_sweep(
                 run_config=run_config,
             )
         # A failed trial's traceback goes to DIR/tune/<trial>/error.txt; its one-line error to the summary.
-        logging.getLogger("ray.tune").setLevel(logging.CRITICAL)
-        results = tuner.fit()
+        tune_logger = logging.getLogger("ray.tune")
+        level = tune_logger.level
+        tune_logger.setLevel(logging.CRITICAL)
+        try:
+            results = tuner.fit()
+        finally:
+            tune_logger.setLevel(level)
         records = {}
         for result in results:
             if not result.config:
