@@ -19,11 +19,17 @@ BOOTSTRAP_REPS = 5000
 BOOTSTRAP_SEED = 0  # fixed, so the same runs always give the same interval
 
 
+class StatisticsUnavailable(ValueError):
+    """rliable cannot be imported (a ValueError, so the command line reports it in one line)."""
+
+
 def _rliable():
     try:
         from rliable import library, metrics
-    except ImportError as err:  # rliable's dependency arch fails to import under pandas 3
-        raise ImportError(f'statistics need rliable and pandas<3: pip install "deepcov[sweep]" ({err})') from None
+    except ImportError as err:  # not installed, or its dependency arch under pandas 3
+        raise StatisticsUnavailable(
+            f'statistics need rliable and pandas<3: pip install "deepcov[sweep]" ({err})'
+        ) from None
     return library, metrics
 
 

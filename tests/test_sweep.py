@@ -73,6 +73,12 @@ def test_aggregate_on_known_numbers():
     assert stats.aggregate(values) == agg  # a fixed bootstrap seed: the same runs give the same interval
 
 
+def test_without_rliable_statistics_say_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "rliable", None)
+    with pytest.raises(ValueError, match=r'pip install "deepcov\[sweep\]"'):
+        stats.aggregate([1.0, 2.0])
+
+
 def test_mean_ci_per_column_matches_an_independent_bootstrap():
     scores = np.array([[0.0, 1.0], [1.0, 1.0], [0.5, 1.0], [0.25, 1.0]])
     lo, hi = stats.mean_ci(scores)
