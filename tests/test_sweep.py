@@ -248,6 +248,23 @@ def test_sweep_end_to_end(swept):
 
 
 @pytest.mark.slow
+def test_a_trial_trains_exactly_as_deepcov_train(swept, tmp_path, capsys):
+    import torch
+
+    from deepcov.learners.tabular import dense_table
+    from deepcov.runs import load_checkpoint
+
+    out, *_ = swept
+    trial = json.loads((out / "summary.json").read_text())["trials"][1]  # alpha 0.1, seed 2
+    cfg = str(out.parent / "cfg.yaml")
+    code, *_ = run_cli(capsys, ["train", cfg, "--run-dir", str(tmp_path / "run"), "settings.alpha=0.1", "seed=2"])
+    assert code == 0
+    swept_q = dense_table(load_checkpoint(out / trial["checkpoint"])["table"])
+    trained_q = dense_table(load_checkpoint(tmp_path / "run" / "checkpoint.pt")["table"])
+    assert torch.equal(swept_q, trained_q) and swept_q.abs().sum() > 0
+
+
+@pytest.mark.slow
 def test_sweep_refuses_to_overwrite_or_resume_another_plan(swept, tmp_path, capsys):
     out, *_ = swept
     cfg = str(out.parent / "cfg.yaml")
