@@ -20,7 +20,7 @@ def add_parser(subparsers) -> None:
         help="train a config over seeds and a grid of overrides on Ray Tune; statistics with 95%% CIs",
         description="Run every (grid point x seed) of a config as a Ray Tune trial (the training of deepcov train), "
         "locally or on a Ray cluster, and summarize the validation metrics per grid point: mean, interquartile "
-        "mean and 95%% bootstrap confidence interval of the mean over seeds (DIR/summary.json).",
+        "mean and 95 % bootstrap confidence interval of the mean over seeds (DIR/summary.json).",
     )
     p.add_argument("config", help="run config YAML (e.g. configs/paper_single.yaml)")
     p.add_argument("--out", required=True, help="sweep directory: trials/<name>/ run directories, summary.json")
