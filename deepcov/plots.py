@@ -289,7 +289,7 @@ def episode_figure(world: World, episode: Episode, ax: Axes | None = None, title
     (white: never covered); the FOV triangle and rays are drawn only at steps that covered a
     point for the first time. Returns the new Figure (or None when drawing into ``ax``).
     """
-    fig, ax = _figure(ax)
+    fig, ax = _figure(ax, size=(7.0, 7.6))
     shape = torch.as_tensor(episode.shape, dtype=world.dtype, device=world.device).reshape(1, 3)
     obj = world.objects(shape)
     points = obj["points"][0]
@@ -319,7 +319,30 @@ def episode_figure(world: World, episode: Episode, ax: Axes | None = None, title
     ax.set_title(title or summary, fontsize=9)
     if fig is not None:
         fig.colorbar(_scalar_mappable(norm), ax=ax, label="time step t", shrink=0.7)
+        fig.legend(handles=episode_legend_handles(), loc="outside lower center", ncol=3, fontsize=7)
+    else:
+        ax.legend(handles=episode_legend_handles(), loc="upper right", fontsize=6, framealpha=0.85)
     return fig
+
+
+def episode_legend_handles() -> list:
+    """Legend entries for every mark of ``episode_figure``."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    mid = TIME_CMAP(0.5)
+    return [
+        Line2D([], [], color="#9a9a9a", ls=":", label="f(x)"),
+        Line2D([], [], color=OBJECT_COLOUR, lw=1.4, label="object segments"),
+        Line2D([], [], color=HULL_COLOUR, lw=0.8, ls="--", label="convex hull (collision)"),
+        Line2D([], [], ls="", marker="s", ms=7, mfc=mid, mec=mid, label="agent at step t (number: t)"),
+        Line2D([], [], ls="", marker="o", ms=6, color=mid, mec="black", label="point (colour: step covering it)"),
+        Line2D([], [], ls="", marker="o", ms=6, color="white", mec="black", label="point never covered"),
+        Patch(facecolor=mid, alpha=0.25, edgecolor=mid, label="FOV of a step that covered a point"),
+        Line2D([], [], color=mid, lw=0.6, ls=":", label="ray, whole length"),
+        Line2D([], [], color=mid, lw=1.0, marker="D", ms=3, label="ray from its last hit to the sensor"),
+        Patch(facecolor=COLLIDING_COLOUR, edgecolor="#d0d0d0", label="colliding cell"),
+    ]
 
 
 def _scalar_mappable(norm):

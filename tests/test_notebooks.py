@@ -1,30 +1,41 @@
-"""The notebooks: stored with outputs, in sync with ``notebooks/build_notebooks.py``, and executing cleanly.
+"""The notebooks: jupytext percent scripts (``notebooks/*.py``) are the source; the paired ``.ipynb``
+are stored executed, with their outputs, and in sync with the scripts; every script executes cleanly.
 
-Each notebook is executed top to bottom in a fresh kernel (nbclient); any cell error fails the
-test. Notebooks 02 and 03 read the shipped checkpoints; 04 starts two small training runs.
+Each notebook is executed top to bottom in a fresh kernel (nbclient) from its jupytext source; any cell
+error fails the test. Notebooks 02 and 03 read the shipped checkpoints; 04 starts two small training runs.
+Rebuild a stored notebook after editing its script (or the checkpoints):
+``jupytext --set-formats ipynb,py:percent --execute notebooks/NAME.py``.
 """
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
+import jupytext
 import nbformat
 import pytest
+from nbclient import NotebookClient
 
-ROOT = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location("build_notebooks", ROOT / "notebooks" / "build_notebooks.py")
-build_notebooks = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(build_notebooks)
-NAMES = list(build_notebooks.NOTEBOOKS)
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+NAMES = sorted(p.stem for p in NOTEBOOKS.glob("[0-9][0-9]_*.py"))
+
+
+def _sources(nb) -> list[tuple[str, str]]:
+    return [(c.cell_type, c.source) for c in nb.cells]
+
+
+def test_every_notebook_has_its_jupytext_source():
+    assert NAMES == ["01_world", "02_tabular_q_values", "03_dqn_q_values", "04_learning_curves"]
+    assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == NAMES
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_stored_notebook_is_generated_and_executed(name):
-    stored = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
-    fresh = build_notebooks.build(name)
-    assert [(c.cell_type, c.source) for c in stored.cells] == [(c.cell_type, c.source) for c in fresh.cells], (
-        f"notebooks/{name}.ipynb is out of date: run notebooks/build_notebooks.py {name[:2]}"
+def test_stored_notebook_matches_its_source_and_was_executed(name):
+    source = jupytext.read(NOTEBOOKS / f"{name}.py")
+    stored = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    assert "py:percent" in source.metadata["jupytext"]["formats"], f"{name}.py is not paired with its .ipynb"
+    assert _sources(stored) == _sources(source), (
+        f"notebooks/{name}.ipynb is out of date: jupytext --set-formats ipynb,py:percent --execute notebooks/{name}.py"
     )
     for cell in stored.cells:
         if cell.cell_type == "code":
@@ -34,8 +45,18 @@ def test_stored_notebook_is_generated_and_executed(name):
     assert images >= 2, f"{name}: stored without its figures"
 
 
+@pytest.mark.parametrize("name", ["02_tabular_q_values", "03_dqn_q_values"])
+def test_q_value_notebooks_have_a_parameter_cell_and_controls(name):
+    nb = jupytext.read(NOTEBOOKS / f"{name}.py")
+    first_code = next(c for c in nb.cells if c.cell_type == "code")
+    assert "parameters" in first_code.metadata.get("tags", []) and "checkpoints/" in first_code.source
+    assert any("explorer(world" in c.source for c in nb.cells)  # the ipywidgets controls
+    assert any("explorer_figure(" in c.source for c in nb.cells)  # and their static figure
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
-def test_notebook_executes(name):
-    nb = build_notebooks.execute(build_notebooks.build(name))  # raises CellExecutionError on any error
+def test_notebook_executes_from_its_jupytext_source(name):
+    nb = jupytext.read(NOTEBOOKS / f"{name}.py")
+    NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
     assert all(c.execution_count for c in nb.cells if c.cell_type == "code")

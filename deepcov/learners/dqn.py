@@ -305,6 +305,9 @@ def train(
         kept = best["summary"]
     final["validation"] = {k: kept[k] for k in VALIDATION_KEYS}
     atomic_save(final, run.final_checkpoint)
+    from deepcov.plots_training import plot_dqn_history, shapes_title
+
+    plot_dqn_history(history, run.root, f"observation {s.observation}, {shapes_title(config.world)}")
     logger.close()
     return TrainResult(steps=frames, validation=final["validation"])
 

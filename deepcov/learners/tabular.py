@@ -611,7 +611,7 @@ def train(
         timing = dict(train_s=seconds, **trainer.timing)
         final = trainer.checkpoint(final=True, train_seconds=seconds, timing=timing, validation=validation)
         atomic_save(final, run.final_checkpoint)
-        plot_training(episodes, run.root, random_objects=config.world.shapes is None, gamma=config.settings.gamma)
+        plot_training(episodes, run.root, config.world.shapes is None, config.settings.gamma, config.world)
         rate = (trainer.env_steps - steps0) / max(seconds, 1e-9)
         logger.text("timing", f"{seconds:.1f} s, {rate:.0f} env steps/s, {trainer.episode} episodes")
     return TrainResult(steps=trainer.env_steps, validation=validation)

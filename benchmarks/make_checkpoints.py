@@ -1,0 +1,79 @@
+"""Re-make the shipped checkpoints from their configs.
+
+    python benchmarks/make_checkpoints.py [--only tabular_single,tabular_random,dqn] [--runs DIR] [--dry-run]
+
+Each checkpoint is the final ``checkpoint.pt`` of one ``deepcov train CONFIG --run-dir DIR`` (the
+commands the README shows), copied into ``checkpoints/`` atomically:
+
+- ``tabular_single.pt``: ``configs/paper_single.yaml`` (about 10-30 s on 2 CPU cores). Training is
+  seeded and runs on tabulated dynamics, so the table comes out bit for bit the same on the same code
+  (``tests/test_reproduce_checkpoints.py`` checks it);
+- ``tabular_random.pt``: ``configs/paper_random.yaml`` (about 30-90 s);
+- ``dqn.pt``: ``configs/dqn_random.yaml`` (30 minutes: its ``time_limit_s``; not bit-reproducible, as
+  the frames reached in the time limit depend on the machine). Not re-made unless named in ``--only``.
+
+Run directories go under ``--runs`` (default ``runs/make_checkpoints``); an existing one is replaced.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECKPOINTS = {  # shipped file -> its config
+    "tabular_single": "configs/paper_single.yaml",
+    "tabular_random": "configs/paper_random.yaml",
+    "dqn": "configs/dqn_random.yaml",
+}
+DEFAULT = ("tabular_single", "tabular_random")  # the DQN takes 30 minutes: only when asked for
+
+
+def command(name: str, run_dir: Path) -> list[str]:
+    return [sys.executable, "-m", "deepcov.cli", "train", CHECKPOINTS[name], "--run-dir", str(run_dir)]
+
+
+def make(name: str, runs: Path, out_dir: Path, dry_run: bool = False) -> Path:
+    """Train ``name``'s config into ``runs/name`` and copy its final checkpoint to ``out_dir/name.pt``."""
+    run_dir = runs / name
+    target = out_dir / f"{name}.pt"
+    cmd = command(name, run_dir)
+    print(
+        " ".join(["deepcov", *cmd[3:]]), f"  # -> {target.relative_to(ROOT) if target.is_relative_to(ROOT) else target}"
+    )
+    if dry_run:
+        return target
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    subprocess.run(cmd, cwd=ROOT, env=env, check=True)
+    tmp = target.with_suffix(".pt.tmp")
+    shutil.copyfile(run_dir / "checkpoint.pt", tmp)
+    os.replace(tmp, target)  # atomic: a reader never sees half a checkpoint
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--only", default=",".join(DEFAULT), help=f"comma-separated, of {', '.join(CHECKPOINTS)}")
+    p.add_argument("--runs", type=Path, default=ROOT / "runs" / "make_checkpoints", help="where the runs go")
+    p.add_argument("--out", type=Path, default=ROOT / "checkpoints", help="where the checkpoints go")
+    p.add_argument("--dry-run", action="store_true", help="print the commands only")
+    args = p.parse_args(argv)
+    names = [n for n in args.only.split(",") if n]
+    unknown = [n for n in names if n not in CHECKPOINTS]
+    if unknown or not names:
+        p.error(
+            f"--only: unknown checkpoint(s) {', '.join(unknown) or '(none given)'} (known: {', '.join(CHECKPOINTS)})"
+        )
+    for name in names:
+        make(name, args.runs.resolve(), args.out.resolve(), args.dry_run)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
