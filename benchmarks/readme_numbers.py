@@ -101,7 +101,7 @@ def single(runs: Path) -> None:
     print("\n## paper_single: (8, 8, 2), the shipped checkpoints/tabular_single.pt (seed 0)\n")
     print("| | deepcov |\n|---|---|")
     print(f"| greedy policy covers all 11 points from every free start cell | {wins} / {len(ev['results'])} |")
-    print(f"| greedy mean steps over the free starts | {s['mean_steps']:.2f} |")
+    print(f"| greedy mean steps over the free starts (successful episodes) | {s['mean_steps']:.2f} |")
     print(f"| coverage time during training after episode 2000 | {c['after_2000']:.2f} |")
     print(f"| plateau: 200-episode mean of the coverage time within 10 % of its final level | episode {c['plateau']} |")
     print(f"| first 500 episodes | mean {c['first_500']:.1f} steps, {100 * c['first_500_finished']:.0f} % finished |")
@@ -141,10 +141,10 @@ def random(runs: Path) -> None:
     print("\n## paper_random: 100 000 episodes, the shipped checkpoints/tabular_random.pt\n")
     print("| | deepcov |\n|---|---|")
     print(f"| discounted reward over the last 20 000 episodes | {c['last_20000_discounted']:.2f} per episode |")
-    print(
-        f"| greedy policy on its 512 validation cases (val_seed 12345) | {100 * s['success_rate']:.1f} % success, "
-        f"mean {s['mean_steps']:.1f} steps |"
-    )
+    won = "" if s["mean_steps"] is None else f"; {s['mean_steps']:.2f} mean steps over the successful episodes"
+    ratio = "" if s["ratio_to_optimal"] is None else f", {s['ratio_to_optimal']:.2f}x the optimum on those cases"
+    rate = f"{100 * s['success_rate']:.1f} % success"
+    print(f"| greedy policy on its 512 validation cases (val_seed 12345) | {rate}{won}{ratio} |")
     print(
         f"| training episodes, last 20 000 | mean {c['last_20000']:.1f} steps, "
         f"{100 * c['last_20000_finished']:.1f} % finished |"

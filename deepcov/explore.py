@@ -92,7 +92,7 @@ def explorer_figure(
         right.set_title(f"start cell {start_cell} collides with the object: pick another", fontsize=9)
         return fig
     episode = masked_episode(world, policy, shape, start_cell, covered)
-    from deepcov.compare import optimal_steps
+    from deepcov.oracle import case_optimal_steps as optimal_steps
 
     best = int(optimal_steps(world, torch.tensor([[a, b, cc]]), torch.tensor([start_cell]))[0])
     plots.episode_figure(world, episode, ax=right)

@@ -77,7 +77,7 @@ def oracle_mean_steps(world_config, cases: int = 16, seed: int = 12345) -> tuple
         steps = oracle.optimal_steps(world, shapes)  # [F, C], -1 colliding or walled in
         ok = steps[steps >= 0].double()
         return float(ok.mean()), f"oracle's optimum, mean over the {ok.numel()} free starts"
-    from deepcov.compare import optimal_steps
+    from deepcov.oracle import case_optimal_steps as optimal_steps
 
     shapes, cells = validation_set(world, cases, seed)
     best = optimal_steps(world, shapes, cells).double()

@@ -138,3 +138,9 @@ def test_dqn_config_file_validates():
     config = load_run_config("configs/dqn_random.yaml")
     assert config.learner == "dqn" and config.world.shapes is None
     assert isinstance(config.settings, dqn.DQNSettings)
+
+
+@pytest.mark.slow
+def test_training_writes_its_learning_curve_png(trained):
+    png = trained.root / "learning_curve.png"
+    assert png.is_file() and png.stat().st_size > 10_000
