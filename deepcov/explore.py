@@ -96,6 +96,13 @@ def explorer_figure(
 
     best = int(optimal_steps(world, torch.tensor([[a, b, cc]]), torch.tensor([start_cell]))[0])
     plots.episode_figure(world, episode, ax=right)
+    if bool(covered.any()):  # the points covered before the start: grey, not "never covered"
+        from matplotlib.lines import Line2D
+
+        pts = plots._np(state.points[0])[covered.numpy()]
+        right.scatter(pts[:, 0], pts[:, 1], s=40, c="0.45", edgecolors="black", linewidths=0.8, zorder=6)
+        start = Line2D([], [], ls="", marker="o", ms=6, color="0.45", mec="black", label="covered before the start")
+        right.legend(handles=[*plots.episode_legend_handles(), start], loc="upper right", fontsize=6, framealpha=0.85)
     done = int(((episode.first_covered > 0) | covered.numpy()).sum())
     right.set_title(
         f"greedy episode from cell {start_cell}: {len(episode.cameras)} steps, {done}/{c.n_points} covered "

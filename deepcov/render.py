@@ -183,35 +183,87 @@ def read_scalars(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]
     return {tag: (np.array(sorted(d)), np.array([d[s] for s in sorted(d)], dtype=float)) for tag, d in merged.items()}
 
 
-def curves_figure(runs: dict[str, str | Path], window: int | None = None) -> Figure:
-    """Learning curves of run directories as in the paper's Fig. 5, one row per run.
+def run_world_config(run_dir: str | Path):
+    """The world of a run directory's ``config.yaml`` (None when it has none)."""
+    import yaml
 
-    runs: label -> run directory. Columns: the undiscounted episodic return, the coverage time and
+    from deepcov.config import WorldConfig
+
+    path = Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        return None
+    return WorldConfig.model_validate((yaml.safe_load(path.read_text()) or {}).get("world") or {})
+
+
+CURVE_YLABELS = {
+    metrics.EPISODIC_RETURN: "episodic return (undiscounted)",
+    metrics.EPISODIC_LENGTH: "coverage time (steps per episode)",
+    "validation/success_rate": "validation success rate",
+}
+
+
+def curves_figure(runs: dict[str, str | Path], window: int | None = None, optimum: bool = True) -> Figure:
+    """Learning curves of run directories as in the paper's Fig. 5, every run on shared axes.
+
+    runs: label -> run directory. Panels: the undiscounted episodic return, the coverage time and
     the validation success rate, against environment steps, from the metrics every learner logs
-    (``deepcov.metrics``); the return and coverage time as logged (light) and as a trailing mean over
-    ``window`` points (default: a fiftieth of the series, at least 5).
+    (``deepcov.metrics``); one colour per run, the return and coverage time as logged (light) and
+    as a trailing mean over ``window`` points (default: a fiftieth of the series, at least 5). With
+    ``optimum`` the coverage-time panel draws the oracle's mean fewest steps of each run's world
+    (``plots_training.oracle_mean_steps``: exact for fixed objects, a reference level for random ones).
     """
-    from deepcov.plots_training import moving_mean
+    from matplotlib import colormaps
+    from matplotlib.lines import Line2D
 
-    fig = Figure(figsize=(13, 3.2 * len(runs)), layout="constrained")
-    axes = fig.subplots(len(runs), 3, squeeze=False)
-    for row, (label, run_dir) in zip(axes, runs.items(), strict=True):
+    from deepcov.plots_training import moving_mean, oracle_mean_steps, shapes_title
+
+    fig = Figure(figsize=(14, 4.6), layout="constrained")
+    axes = fig.subplots(1, 3, squeeze=True)
+    colours = colormaps["tab10"].colors
+    optima: dict[str, tuple[float, str]] = {}
+    handles, ends = [], []
+    for k, (label, run_dir) in enumerate(runs.items()):
         scalars = read_scalars(run_dir)
-        for ax, (tag, name) in zip(row, CURVE_PANELS, strict=True):
-            ax.set_title(f"{label}: {name}", fontsize=9)
-            ax.set_xlabel("environment steps")
-            ax.grid(alpha=0.3)
+        colour = colours[k % len(colours)]
+        world = run_world_config(run_dir)
+        short = "random objects" if world is not None and not world.shapes else shapes_title(world)
+        name = f"{Path(str(label)).name or label}" + (f": {short}" if short else "")
+        if optimum and world is not None and short not in optima:
+            best = oracle_mean_steps(world)
+            if best is not None:
+                optima[short] = best
+        handles.append(Line2D([], [], color=colour, lw=1.5, marker="o", ms=3, label=name))
+        for ax, (tag, _) in zip(axes, CURVE_PANELS, strict=True):
             if tag not in scalars:
-                ax.text(0.5, 0.5, f"no {tag} in this run", ha="center", va="center", transform=ax.transAxes)
                 continue
             x, y = scalars[tag]
+            ends.append(float(x[-1]) if len(x) else 0.0)
             if tag.startswith("validation/"):
-                ax.plot(x, y, "o-", ms=3, color="tab:green")
-                ax.set_ylim(-0.02, 1.02)
+                ax.plot(x, y, "o-", ms=3, color=colour)
             else:
                 w = window or max(5, len(y) // 50)
-                ax.plot(x, y, color="tab:blue", alpha=0.3, lw=0.6)
-                ax.plot(x, moving_mean(y, w), color="tab:blue", lw=1.5, label=f"mean of {w} points")
-                ax.legend(fontsize=7)
-            ax.set_ylabel(tag, fontsize=7)
+                ax.plot(x, y, color=colour, alpha=0.25, lw=0.6)
+                ax.plot(x, moving_mean(y, w), color=colour, lw=1.5)
+    styles = ("--", ":", "-.")
+    for j, (short, (value, what)) in enumerate(optima.items()):
+        axes[1].axhline(value, color="black", ls=styles[j % 3], lw=1.0, label=f"{short}: {what}, {value:.2f}")
+    spread = max(ends, default=1) / max(min(ends, default=1), 1)
+    for ax, (tag, title) in zip(axes, CURVE_PANELS, strict=True):
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("environment steps" + (" (log scale)" if spread > 20 else ""))
+        if spread > 20:  # runs of very different lengths: a log axis keeps the short ones visible
+            ax.set_xscale("log")
+        ax.set_ylabel(CURVE_YLABELS.get(tag, tag))
+        ax.grid(alpha=0.3)
+    if optima:
+        axes[1].legend(fontsize=7, loc="upper right")
+    fig.legend(
+        handles=handles,
+        loc="outside lower center",
+        ncol=min(len(handles), 3),
+        fontsize=8,
+        title="runs (light: as logged; bold: trailing mean; dots: validations)",
+        title_fontsize=8,
+    )
+    axes[2].set_ylim(-0.02, 1.02)
     return fig
