@@ -1,6 +1,8 @@
 """Shipped checkpoints from any directory; episodes animated as GIFs."""
 
 import json
+import re
+from pathlib import Path
 
 import pytest
 import torch
@@ -11,6 +13,8 @@ from deepcov.cli import main
 from deepcov.config import WorldConfig
 from deepcov.evaluation import evaluation_world
 from deepcov.oracle import case_optimal_steps
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _main(capsys, argv):
@@ -109,3 +113,17 @@ def test_bench_repeats_each_measurement_and_prints_the_spread(capsys):
     code, text, _ = _main(capsys, argv)
     assert code == 0 and "median of 2 runs" in text and "±" in text
     assert _main(capsys, ["bench", "--repeats", "0"])[0] == 2
+
+
+@pytest.mark.slow
+def test_progress_bar_ends_at_its_total(tmp_path, capsys):
+    # batches of 128 frames pass 1000 frames at 1024: the bar must stop at 1000 / 1000, not run past it
+    argv = ["train", str(ROOT / "configs" / "dqn_random.yaml"), "--run-dir", str(tmp_path / "run")]
+    argv += ["settings.total_frames=1000", "settings.num_envs=16", "settings.frames_per_batch=128"]
+    argv += ["settings.init_random_frames=256", "settings.eps_frames=512", "settings.log_every_frames=256"]
+    argv += ["settings.val_every_frames=100000", "settings.val_cases=4", "settings.checkpoint_every_frames=100000"]
+    argv += ["settings.figure_every_frames=100000", "settings.hidden=[16]", "settings.head=8"]
+    code, _, err = _main(capsys, argv)
+    assert code == 0, err
+    counts = [tuple(map(int, m)) for m in re.findall(r"\b(\d+)/(\d+) \[", err)]
+    assert counts and counts[-1] == (1000, 1000) and all(done <= total for done, total in counts)
