@@ -61,15 +61,15 @@ s = config.settings
 world = evaluation_world(config.world)
 policy = policy_for_checkpoint(data, world)
 print(
-    f"{DQN}: {data['frames']} frames, observation {s.observation!r}, hidden {s.hidden}, gamma {s.gamma}, "
-    f"reward_scale {s.reward_scale}"
+    f"{DQN}: {data['frames']} frames, observation {s.env.observation!r}, hidden {s.model.hidden}, "
+    f"gamma {s.loss.gamma}, reward_scale {s.loss.reward_scale}"
 )
 
 
 @torch.no_grad()
 def q_values(state):
     # the network's action values [B, A], in reward units
-    return policy.net(policy.build(world, state)).double() / s.reward_scale
+    return policy.net(policy.build(world, state)).double() / s.loss.reward_scale
 
 
 def bits(covered):
@@ -199,7 +199,7 @@ def distinct(states):
 
 states = distinct(visited_states(shape))
 qnet = q_values(states)  # [N, A]
-qstar = oracle.optimal_q_values(world, shape, gamma=s.gamma)[states.cell, bits(states.covered)]  # [N, A]
+qstar = oracle.optimal_q_values(world, shape, gamma=s.loss.gamma)[states.cell, bits(states.covered)]  # [N, A]
 finite = torch.isfinite(qstar).all(-1)
 qnet, qstar, states = qnet[finite], qstar[finite], states.index(finite.nonzero().squeeze(1))
 v_net, v_star = qnet.amax(-1), qstar.amax(-1)
@@ -271,7 +271,7 @@ for sh in shapes.tolist():
     st = distinct(visited_states(tuple(sh)))
     sub = st.index(torch.arange(0, st.batch_size, max(1, st.batch_size // 300)))
     qn = q_values(sub)
-    qs = oracle.optimal_q_values(world, tuple(sh), gamma=s.gamma)[sub.cell, bits(sub.covered)]
+    qs = oracle.optimal_q_values(world, tuple(sh), gamma=s.loss.gamma)[sub.cell, bits(sub.covered)]
     fin = torch.isfinite(qs).all(-1)
     qn, qs = qn[fin], qs[fin]
     rg = qs.amax(-1) - qs.gather(1, qn.argmax(-1, keepdim=True)).squeeze(1)

@@ -119,10 +119,12 @@ def test_bench_repeats_each_measurement_and_prints_the_spread(capsys):
 def test_progress_bar_ends_at_its_total(tmp_path, capsys):
     # batches of 128 frames pass 1000 frames at 1024: the bar must stop at 1000 / 1000, not run past it
     argv = ["train", str(ROOT / "configs" / "dqn_random.yaml"), "--run-dir", str(tmp_path / "run")]
-    argv += ["settings.total_frames=1000", "settings.num_envs=16", "settings.frames_per_batch=128"]
-    argv += ["settings.init_random_frames=256", "settings.eps_frames=512", "settings.log_every_frames=256"]
-    argv += ["settings.val_every_frames=100000", "settings.val_cases=4", "settings.checkpoint_every_frames=100000"]
-    argv += ["settings.figure_every_frames=100000", "settings.hidden=[16]", "settings.head=8"]
+    argv += ["settings.collector.total_frames=1000", "settings.env.num_envs=16"]
+    argv += ["settings.collector.frames_per_batch=128", "settings.collector.init_random_frames=256"]
+    argv += ["settings.collector.eps_frames=512", "settings.logger.log_every_frames=256"]
+    argv += ["settings.logger.val_every_frames=100000", "settings.logger.val_cases=4"]
+    argv += ["settings.logger.checkpoint_every_frames=100000", "settings.logger.figure_every_frames=100000"]
+    argv += ["settings.model.hidden=[16]", "settings.model.head=8"]
     code, _, err = _main(capsys, argv)
     assert code == 0, err
     counts = [tuple(map(int, m)) for m in re.findall(r"\b(\d+)/(\d+) \[", err)]

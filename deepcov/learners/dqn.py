@@ -307,7 +307,7 @@ def train(
     atomic_save(final, run.final_checkpoint)
     from deepcov.plots_training import plot_dqn_history, shapes_title
 
-    plot_dqn_history(history, run.root, f"observation {s.observation}, {shapes_title(config.world)}")
+    plot_dqn_history(history, run.root, f"observation {s.env.observation}, {shapes_title(config.world)}")
     logger.close()
     return TrainResult(steps=frames, validation=final["validation"])
 
