@@ -1,4 +1,4 @@
-"""Training speed of the tabular learner (issue 3, "Speed"): the shipped configs, end to end.
+"""Training speed of the tabular learner: the shipped configs, end to end.
 
 Each case runs ``deepcov train CONFIG --run-dir TMP [overrides]`` as a subprocess and reports
 the wall time of the whole command (Python start-up, imports, the transition table, training,

@@ -1,4 +1,4 @@
-"""Throughput of the batched world against a per-environment numpy implementation (issue 2, "Speed").
+"""Throughput of the batched world against a per-environment numpy implementation.
 
 Three loops, each timed after a warm-up, on the same device and thread count:
 

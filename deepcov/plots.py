@@ -228,7 +228,7 @@ def scene_figure(world: World, shape, cell: int, camera: int, ax: Axes | None = 
         f"cell {cell}{where}, camera {camera} ({float(world.camera_deg[camera]):g}°) covers {seen}",
         fontsize=9,
     )
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(handles=[*ax.get_legend_handles_labels()[0], *view_legend_handles()], loc="upper right", fontsize=7)
     return fig
 
 
@@ -323,6 +323,21 @@ def episode_figure(world: World, episode: Episode, ax: Axes | None = None, title
     else:
         ax.legend(handles=episode_legend_handles(), loc="upper right", fontsize=6, framealpha=0.85)
     return fig
+
+
+def view_legend_handles(colour=FOV_COLOUR) -> list:
+    """Legend entries for the marks of ``draw_view``: FOV, rays, seen segments, covered points, the agent."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    return [
+        Patch(facecolor=colour, alpha=0.25, edgecolor=colour, label="field of view"),
+        Line2D([], [], color=colour, lw=0.6, ls=":", label="ray, whole length"),
+        Line2D([], [], color=colour, lw=1.0, marker="D", ms=3, label="ray from its last hit to the sensor"),
+        Line2D([], [], color=colour, lw=3, alpha=0.6, label="segment a ray sees"),
+        Line2D([], [], ls="", marker="o", ms=9, mfc="none", mec=colour, label="covered by this view"),
+        Line2D([], [], ls="", marker="s", ms=7, color=colour, mec="black", label="agent (sensor)"),
+    ]
 
 
 def episode_legend_handles() -> list:
@@ -433,6 +448,7 @@ def sensor_figure(world: World, shape=(8.0, 8.0, 2.0), position=(10.0, 15.0), vi
         )[0]
     ).astype(bool)
     draw_points(right, points, crossed=inside & ~covered, label="occluded")
+    right.legend(handles=[*right.get_legend_handles_labels()[0], *view_legend_handles()], loc="upper right", fontsize=7)
     hidden = ", ".join(f"p{k}" for k in np.flatnonzero(inside & ~covered)) or "none"
     right.set_title(
         f"cell {cell}, camera {deg:g}°: rays stop at the last segment hit;\n"

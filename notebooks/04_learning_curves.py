@@ -48,7 +48,8 @@ import tempfile
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from deepcov import render
-from deepcov.plots_training import moving_mean
+from deepcov.config import WorldConfig
+from deepcov.plots_training import moving_mean, oracle_mean_steps
 
 tmp = Path(tempfile.mkdtemp(prefix="deepcov_curves_"))
 COMMANDS = {
@@ -111,19 +112,23 @@ for label, run_dir in RUNS.items():
 
 # %%
 tab = np.load(RUNS["tabular (8, 8, 2)"] / "episodes.npz")
+best, what = oracle_mean_steps(WorldConfig(shapes=[(8.0, 8.0, 2.0)]))  # the oracle, over the free starts
 fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 3.8), layout="constrained")
-for axis, key, name, colour in (
-    (ax, "discounted", "(a) discounted reward", "tab:blue"),
-    (bx, "steps", "(b) coverage time (steps)", "tab:red"),
+for axis, key, name, ylabel, colour in (
+    (ax, "discounted", "(a) discounted reward, (a, b, c) = (8, 8, 2)", "discounted episodic reward", "tab:blue"),
+    (bx, "steps", "(b) coverage time, (a, b, c) = (8, 8, 2)", "coverage time (steps per episode)", "tab:red"),
 ):
     y = tab[key]
     x = np.arange(1, len(y) + 1)
-    axis.plot(x, y, color=colour, alpha=0.3, lw=0.6)
+    axis.plot(x, y, color=colour, alpha=0.3, lw=0.6, label="per episode")
     axis.plot(x, moving_mean(y, 25), color=colour, lw=1.6, label="mean of 25 episodes")
-    axis.set_xlabel("episode")
+    axis.set_xlabel("training episode")
+    axis.set_ylabel(ylabel)
     axis.set_title(name, fontsize=10)
     axis.grid(alpha=0.3)
-    axis.legend()
+bx.axhline(best, color="black", ls="--", lw=1.0, label=f"{what}: {best:.2f}")
+for axis in (ax, bx):
+    axis.legend(fontsize=8)
 
 # %% [markdown]
 # ## All curves of both runs

@@ -490,7 +490,7 @@ PAPER_SHAPES = [(8.0, 8.0, 2.0), (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0
 
 
 def test_float32_and_float64_visibility_tables_agree(device):
-    # SPEC §9 and issue 2: float32 by default, float64 available, the two agree on the spec's cases.
+    # SPEC §9: float32 by default, float64 available, the two agree on the spec's cases.
     tables = {}
     for dtype in ("float32", "float64"):
         world = make_world(dtype, device)

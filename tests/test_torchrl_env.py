@@ -1,4 +1,4 @@
-"""The TorchRL adapter (issue 2) and the observation builders."""
+"""The TorchRL adapter and the observation builders."""
 
 import pytest
 import torch

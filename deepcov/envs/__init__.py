@@ -1,4 +1,4 @@
-"""Thin environment adapters over the batched ``World`` (issue 2, "The environments").
+"""Thin environment adapters over the batched ``World``.
 
 - ``CoverageEnv``: a ``gymnasium.Env`` (batch 1), registered as ``deepcov/Coverage-v0``
   by ``import deepcov``, so ``gymnasium.make("deepcov/Coverage-v0", shapes=[(8, 8, 2)])`` works, and

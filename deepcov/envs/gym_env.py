@@ -1,4 +1,4 @@
-"""Gymnasium adapter: one coverage episode as a ``gymnasium.Env`` (issue 2, "The environments").
+"""Gymnasium adapter: one coverage episode as a ``gymnasium.Env``.
 
 ``CoverageEnv`` wraps a ``World`` with batch size 1 and only translates: a numpy action
 in, the world's reward, flags and observations out. Geometry, kinematics and rewards

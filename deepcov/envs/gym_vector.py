@@ -1,4 +1,4 @@
-"""Gymnasium vector adapter: N coverage episodes stepped by one batched ``World`` (issue 2).
+"""Gymnasium vector adapter: N coverage episodes stepped by one batched ``World``.
 
 ``CoverageVectorEnv`` holds one ``State`` of batch N; every call is a single batched
 ``World.step`` / ``World.reset`` (no loop over sub-environments), converted to numpy at

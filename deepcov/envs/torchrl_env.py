@@ -1,4 +1,4 @@
-"""TorchRL adapter: a batched, stateful ``EnvBase`` over one ``World`` (issue 2).
+"""TorchRL adapter: a batched, stateful ``EnvBase`` over one ``World``.
 
 ``CoverageTorchRLEnv(world, num_envs)`` has ``batch_size=[num_envs]``; it holds the
 current ``State`` and only translates: actions in, the world's reward and done flags
