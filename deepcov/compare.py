@@ -117,7 +117,7 @@ def load_learned(
 
 def common_world(configs: dict[str, WorldConfig]) -> WorldConfig:
     """The world every entrant shares (objects aside); ValueError when checkpoints disagree."""
-    worlds = {k: v.model_copy(update={"shapes": None}) for k, v in configs.items()}
+    worlds = {k: v.random_objects() for k, v in configs.items()}
     if not worlds:
         return WorldConfig()
     (first, base), *rest = worlds.items()

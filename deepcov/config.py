@@ -26,6 +26,7 @@ class Strict(BaseModel):
 
 
 Shape = tuple[float, float, float]
+Points = list[tuple[float, float]]
 
 
 class ShapeRanges(Strict):
@@ -66,6 +67,12 @@ class WorldConfig(Strict):
     shapes: list[Shape] | None = Field(
         None, description="fixed objects (a, b, c), one drawn per episode; null = random objects"
     )
+    points: list[Points] | None = Field(
+        None, description="fixed objects given by their P boundary points [[x, y], ...] (instead of shapes)"
+    )
+    families: dict[str, float] = Field(
+        {"bell": 1.0}, description="random objects: shape family -> weight in the mix (deepcov.objects.FAMILIES)"
+    )
     shape_ranges: ShapeRanges = ShapeRanges()
     dtype: Literal["float32", "float64"] = "float32"
 
@@ -85,11 +92,44 @@ class WorldConfig(Strict):
     def n_actions(self) -> int:
         return 9 * self.n_cameras  # SPEC §4: move * n_cameras + camera
 
+    @property
+    def fixed(self) -> bool:
+        """Objects come from a fixed list (``shapes`` or ``points``), not drawn at random."""
+        return self.shapes is not None or self.points is not None
+
+    @property
+    def bells_only(self) -> bool:
+        """Random objects are all bells (the paper's mix)."""
+        return set(self.families) == {"bell"}
+
     @model_validator(mode="after")
     def _shapes_valid(self):
         for shape in self.shapes or []:
             check_shape(*shape, workspace=self.workspace)
+        if self.shapes is not None and self.points is not None:
+            raise ValueError("shapes and points are exclusive (fixed objects are either bells or point objects)")
+        if self.points is not None:
+            from deepcov.objects import check_points
+
+            if not self.points:
+                raise ValueError("points: give at least one object")
+            for i, pts in enumerate(self.points):
+                try:
+                    check_points(pts, self.n_points, self.workspace)
+                except ValueError as err:
+                    raise ValueError(f"points[{i}]: {err}") from None
+        from deepcov.objects import FAMILIES
+
+        unknown = sorted(set(self.families) - set(FAMILIES))
+        if unknown:
+            raise ValueError(f"families: unknown family {unknown[0]!r} (known: {', '.join(FAMILIES)})")
+        if any(not w >= 0 for w in self.families.values()) or not sum(self.families.values()) > 0:
+            raise ValueError("families: weights must be non-negative with a positive sum")
         return self
+
+    def random_objects(self) -> WorldConfig:
+        """This world with random objects instead of its fixed list (the evaluation world)."""
+        return self.model_copy(update={"shapes": None, "points": None})
 
 
 def check_shape(a: float, b: float, c: float, workspace: float = 20.0) -> None:

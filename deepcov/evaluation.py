@@ -1,6 +1,6 @@
 """Greedy evaluation of any learner's checkpoint on given cases (objects and start cells).
 
-A case is an object (a, b, c) and a start cell. ``run_episodes`` runs one greedy episode
+A case is an object, a bell (a, b, c) or its boundary points, and a start cell. ``run_episodes`` runs one greedy episode
 per case, batched over the cases (the loop is over time only); ``summarize`` is the one
 summary of such episodes (success rate, mean steps, ratio to the optimum, collisions) and
 ``Validation`` runs and summarizes a policy on fixed cases, as every learner validates.
@@ -25,11 +25,11 @@ RESULT_KEYS = ("steps", "success", "collisions", "covered")
 
 
 def load_cases(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:
-    """Read a JSON list of ``{"a", "b", "c", "start_cell"}``.
+    """Read a JSON list of ``{"a", "b", "c", "start_cell"}`` or ``{"points": [[x, y], ...], "start_cell"}``.
 
-    Returns shapes float64 [n, 3] and start cells long [n]. Raises ValueError (one line)
-    for an unreadable or malformed file; start cells are checked against a world by
-    ``check_cases``.
+    Returns the objects, float64 shapes [n, 3] or points [n, P, 2] (one kind per file), and start
+    cells long [n]. Raises ValueError (one line) for an unreadable or malformed file; points and
+    start cells are checked against a world by ``check_cases``.
     """
     path = Path(path)
     try:
@@ -41,47 +41,72 @@ def load_cases(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:
     if not isinstance(data, list) or not data:
         raise ValueError(f"cases file {path} must hold a non-empty JSON list of cases")
     shapes, cells = [], []
+    kinds = {"bell": {"a", "b", "c", "start_cell"}, "points": {"points", "start_cell"}}
+    first = None
     for i, case in enumerate(data):
-        if not isinstance(case, dict) or set(case) != {"a", "b", "c", "start_cell"}:
-            raise ValueError(f"cases file {path}: case {i} must be an object with exactly a, b, c, start_cell")
-        values = [case[k] for k in ("a", "b", "c")]
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-            raise ValueError(f"cases file {path}: case {i}: a, b, c must be numbers")
+        kind = next((k for k, keys in kinds.items() if isinstance(case, dict) and set(case) == keys), None)
+        if kind is None:
+            raise ValueError(
+                f"cases file {path}: case {i} must be an object with exactly a, b, c, start_cell or points, start_cell"
+            )
+        first = first or kind
+        if kind != first:
+            raise ValueError(f"cases file {path}: case {i} mixes points and (a, b, c) cases: use one kind per file")
         cell = case["start_cell"]
         if not isinstance(cell, int) or isinstance(cell, bool):
             raise ValueError(f"cases file {path}: case {i}: start_cell must be an integer")
+        cells.append(cell)
+        if kind == "points":
+            pts = case["points"]
+            ok = isinstance(pts, list) and all(
+                isinstance(p, list) and len(p) == 2 and all(_number(v) for v in p) for p in pts
+            )
+            if not ok or (shapes and len(pts) != len(shapes[0])):
+                raise ValueError(f"cases file {path}: case {i}: points must be a list of [x, y] numbers, as many per case")
+            shapes.append([[float(x), float(y)] for x, y in pts])
+            continue
+        values = [case[k] for k in ("a", "b", "c")]
+        if not all(_number(v) for v in values):
+            raise ValueError(f"cases file {path}: case {i}: a, b, c must be numbers")
         try:
             check_shape(*map(float, values))
         except ValueError as err:
             raise ValueError(f"cases file {path}: case {i}: {err}") from None
         shapes.append([float(v) for v in values])
-        cells.append(cell)
     return torch.tensor(shapes, dtype=torch.float64), torch.tensor(cells, dtype=torch.long)
 
 
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def evaluation_world(config: WorldConfig, device: str | torch.device = "cpu") -> World:
-    """The checkpoint's world in random-object mode, so any shape can be given at reset."""
-    return World(config.model_copy(update={"shapes": None}), device=device, seed=0)
+    """The checkpoint's world in random-object mode, so any object can be given at reset."""
+    return World(config.random_objects(), device=device, seed=0)
 
 
 def check_cases(world: World, shapes: torch.Tensor, start_cells: torch.Tensor) -> None:
-    """Raise ValueError (one line) for a bad shape or a start cell out of range or colliding."""
+    """Raise ValueError (one line) for a bad object (shape or points) or a start cell out of range or colliding."""
+    from deepcov.objects import check_points
+
     c = world.config
     for i, shape in enumerate(shapes.tolist()):
         try:
-            check_shape(*shape, workspace=c.workspace)
+            if shapes.ndim == 2:
+                check_shape(*shape, workspace=c.workspace)
+            else:
+                check_points(shape, c.n_points, c.workspace, world.cell_centres)
         except ValueError as err:
             raise ValueError(f"case {i}: {err}") from None
     cells = start_cells.tolist()
     for i, cell in enumerate(cells):
         if not 0 <= cell < c.n_cells:
             raise ValueError(f"case {i}: start_cell {cell} is out of range 0..{c.n_cells - 1}")
-    free = world.objects(shapes.to(world.device, world.dtype))["free"]  # [n, C]
+    free = world.objects(world.as_objects(shapes))["free"]  # [n, C]
     ok = free.gather(1, start_cells.to(world.device)[:, None]).squeeze(1).tolist()
     for i, good in enumerate(ok):
         if not good:
-            a, b, cc = shapes[i].tolist()
-            raise ValueError(f"case {i}: start_cell {cells[i]} collides with the object ({a:g}, {b:g}, {cc:g})")
+            raise ValueError(f"case {i}: start_cell {cells[i]} collides with the {world.describe_object(shapes[i])}")
 
 
 def all_start_cases(world: World, shape) -> tuple[torch.Tensor, torch.Tensor]:
@@ -94,7 +119,8 @@ def all_start_cases(world: World, shape) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """The fixed greedy-evaluation cases: (shapes [n, 3], start cells [n]).
+    """The fixed greedy-evaluation cases: (objects, start cells [n]); objects are shapes [n, 3], or
+    points [n, P, 2] for fixed point objects and for random objects from a mix of families.
 
     Fixed objects: every free start cell of every object. Random objects: ``size`` objects
     and start cells drawn with ``seed``, keeping only objects whose points are all coverable
@@ -105,27 +131,28 @@ def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, to
     if world.fixed:
         free = world.fixed_objects["free"]  # [F, C]
         obj, cell = free.nonzero(as_tuple=True)
-        return world.fixed_shapes[obj], cell
-    draw = World(world.config.model_copy(update={"shapes": None}), device=world.device, seed=seed)
+        return world.fixed_inputs[obj], cell
+    draw = World(world.config.random_objects(), device=world.device, seed=seed)
+    field = "shape" if world.config.bells_only else "points"
     shapes, cells = [], []
     while sum(len(s) for s in shapes) < size:
         state = draw.reset(batch_size=size)
         table = draw.visibility_table(state.points)  # [n, C, K, P]
         reach = draw.reachable_cells(state.free, state.cell)  # free cells only, so this implies coverable
         keep = coverable_points(table, reach).all(-1)  # every point seen from a cell the start reaches
-        shapes.append(state.shape[keep])
+        shapes.append(getattr(state, field)[keep])
         cells.append(state.cell[keep])
     return torch.cat(shapes)[:size], torch.cat(cells)[:size]
 
 
 def run_episodes(world: World, policy, shapes: torch.Tensor, start_cells: torch.Tensor) -> list[dict]:
-    """One episode of ``policy`` per case: objects ``shapes`` [n, 3], ``start_cells`` [n].
+    """One episode of ``policy`` per case: objects ``shapes`` ([n, 3] or points [n, P, 2]), ``start_cells`` [n].
 
     Batched over the cases, the loop runs over time only. Returns, in case order,
     ``{"steps": int, "success": bool, "collisions": int, "covered": int}`` (covered: target
     points covered at the end).
     """
-    shapes = torch.as_tensor(shapes).to(world.device, world.dtype)
+    shapes = world.as_objects(shapes)
     state = world.reset(shapes=shapes, start_cell=torch.as_tensor(start_cells).to(world.device))
     out = rollout(world, policy, state)
     cols = [out[k].tolist() for k in RESULT_KEYS]

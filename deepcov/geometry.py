@@ -88,10 +88,20 @@ def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tenso
     side = torch.einsum("bhk,bpk->bhp", n, points) - (n * pi).sum(-1, keepdim=True)  # [B, H, P]
     # A pair's own endpoints lie on its line exactly; rounding must not reject the edge.
     side = side.masked_fill(own, 0.0)
-    all_right = side.amax(-1) <= tol  # outward normal is n (a float reduction beats a bool one)
-    all_left = side.amin(-1) >= -tol  # outward normal is -n
+    # Collinear points (the sides of a box or a polygon) must not be split by rounding: the side
+    # test allows the dtype's rounding of coordinates of size |p| (1e-9 m in float64 stays 1e-9).
+    scale = points.abs().amax(dim=(1, 2), keepdim=True)  # [B, 1, 1]
+    tol = torch.clamp(64 * torch.finfo(points.dtype).eps * scale, min=tol)
+    all_right = side.amax(-1, keepdim=True) <= tol  # outward normal is n (a float reduction beats a bool one)
+    all_left = side.amin(-1, keepdim=True) >= -tol  # outward normal is -n
+    # Of the pairs on one hull line keep the extreme one (every other point on the line lies
+    # between its ends): a hull of P points then has at most P edges, whatever is collinear.
+    along = torch.einsum("bhk,bpk->bhp", d, points) - (d * pi).sum(-1, keepdim=True)
+    along = along / (d * d).sum(-1, keepdim=True).clamp_min(torch.finfo(points.dtype).tiny)  # [B, H, P]: 0 .. 1 between
+    beyond = (side.abs() <= tol) & ((along < -1e-6) | (along > 1 + 1e-6))
+    all_right, all_left = all_right[..., 0], all_left[..., 0]
     sign = torch.where(all_right, 1.0, -1.0).to(points.dtype)
-    is_edge = all_right | all_left
+    is_edge = (all_right | all_left) & ~beyond.any(-1)
     normals = torch.where(is_edge[..., None], n * sign[..., None], torch.zeros_like(n))
     offsets = torch.where(is_edge, (normals * pi).sum(-1), torch.ones_like(sign))
     # A hull of P points has at most P edges (more only as duplicates of collinear points):
@@ -127,12 +137,18 @@ def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tenso
 def object_geometry(
     shape: torch.Tensor, cells: torch.Tensor, n_points: int, n_samples: int, workspace: float
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Everything a reset derives from objects ``shape`` [B, 3] (SPEC §2, §3): points [B, P, 2],
+    """Everything a reset derives from bells ``shape`` [B, 3] (SPEC §2, §3): points [B, P, 2],
     hull normals [B, H, 2] and offsets [B, H], and which cell centres ``cells`` [C, 2] are free [B, C]."""
     points = boundary_points(shape, n_points, n_samples, workspace)
+    return (points, *points_geometry(points, cells))
+
+
+def points_geometry(points: torch.Tensor, cells: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The hull of objects ``points`` [B, P, 2] (normals [B, H, 2], offsets [B, H]) and which cell
+    centres ``cells`` [C, 2] lie outside it [B, C] (SPEC §3): all the world needs of any object."""
     normals, offsets = hull_halfplanes(points)
-    free = ~collides(cells.expand(shape.shape[0], -1, -1), normals, offsets)
-    return points, normals, offsets, free
+    free = ~collides(cells.expand(points.shape[0], -1, -1), normals, offsets)
+    return normals, offsets, free
 
 
 # --------------------------------------------------------------------------- SPEC §5

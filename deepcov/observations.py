@@ -69,7 +69,7 @@ class Rich:
 
     Grid kinematics: what a cell centre sees depends on the object only, so each instance keeps
     a lazily filled table of (cell, camera) views [B, C, K, P] per batch entry, keyed by the
-    entry's object (a, b, c); rows follow their object when the batch is re-indexed, and only
+    entry's object (``object_key``); rows follow their object when the batch is re-indexed, and only
     destinations not yet seen for that object are traced. Continuous kinematics: ``lookahead``
     (B * 45 steps). ``cache=False`` uses ``lookahead`` for grid too (the tests' reference).
     """
@@ -78,7 +78,7 @@ class Rich:
         self.depth = depth
         self.after = after
         self.cache = cache
-        self._key: torch.Tensor | None = None  # [B, 3] the object each table row belongs to
+        self._key: torch.Tensor | None = None  # [B, 4] the object each table row belongs to (object_key)
         self._table: torch.Tensor | None = None  # [B, C, K, P] bool
         self._known: torch.Tensor | None = None  # [B, C] bool
 
@@ -188,18 +188,27 @@ class Rich:
         """Re-key the table to ``state``'s objects: each row takes the old row of the same object, if any."""
         c = world.config
         b = state.batch_size
-        fresh = self._key is None or self._key.device != state.shape.device
+        key = object_key(state)
+        fresh = self._key is None or self._key.device != key.device
         if fresh or b * self._key.shape[0] > 1 << 22:  # matching [B, B_old] would be too big: start afresh
-            self._key = state.shape.clone()
+            self._key = key
             self._table = torch.zeros(b, c.n_cells, c.n_cameras, c.n_points, dtype=torch.bool, device=world.device)
             self._known = torch.zeros(b, c.n_cells, dtype=torch.bool, device=world.device)
             return
-        match = (state.shape[:, None] == self._key[None]).all(-1)  # [B, B_old]
+        match = (key[:, None] == self._key[None]).all(-1)  # [B, B_old]
         has = match.any(1)
         src = match.to(torch.uint8).argmax(1)
-        self._key = state.shape.clone()
+        self._key = key
         self._table = self._table[src]
         self._known = self._known[src] & has[:, None]
+
+
+def object_key(state: State) -> torch.Tensor:
+    """A key [B, 4] that tells objects apart: (a, b, c) and a fixed weighted sum of the points (point
+    objects can share their ``bell_equivalent``). Equal objects give equal keys (same arithmetic)."""
+    p = state.points.flatten(1)
+    weights = torch.arange(1, p.shape[1] + 1, dtype=p.dtype, device=p.device)
+    return torch.cat([state.shape, (p * weights).sum(-1, keepdim=True)], -1)
 
 
 def _grid_moves(world: World, free: torch.Tensor, cell: torch.Tensor):
@@ -238,7 +247,7 @@ def get_builder(kind: str) -> Builder:
 def observation_size(world: World, kind: str) -> int:
     """Length D of the observation ``kind`` for this world."""
     # a probe object (the world's generator is not used)
-    shape = world.fixed_shapes[:1] if world.fixed else ((world.shape_low + world.shape_high) / 2)[None]
+    shape = world.fixed_inputs[:1] if world.fixed else ((world.shape_low + world.shape_high) / 2)[None]
     start = world.objects(shape)["free"].to(torch.long).argmax(1)
     return get_builder(kind)(world, world.reset(shapes=shape, start_cell=start)).shape[-1]
 

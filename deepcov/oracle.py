@@ -84,14 +84,14 @@ def _solve_chunk(world: World, table: torch.Tensor, free: torch.Tensor, targets:
 
 
 def _object_tables(world: World, shapes: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor]:
-    shapes = torch.as_tensor(shapes, dtype=world.dtype, device=world.device).reshape(-1, 3)
-    obj = world.objects(shapes)
+    obj = world.objects(world.as_objects(shapes))
     table = world.visibility_table(obj["points"])  # [n, C, K, P]
     return obj, table, coverable_points(table, obj["free"])
 
 
 def coverable(world: World, shapes: torch.Tensor) -> torch.Tensor:
-    """Points covered from some free cell centre with some camera (SPEC §7). shapes [n, 3] -> bool [n, P]."""
+    """Points covered from some free cell centre with some camera (SPEC §7). shapes [n, 3] or points [n, P, 2]
+    (``World.as_objects``) -> bool [n, P]."""
     return _object_tables(world, shapes)[2]
 
 
@@ -108,13 +108,14 @@ def _report(cover: torch.Tensor) -> dict[int, list[int]]:
     return out
 
 
-def _warn_uncoverable(shapes: torch.Tensor, cover: torch.Tensor) -> None:
+def _warn_uncoverable(world: World, shapes: torch.Tensor, cover: torch.Tensor) -> None:
     report = _report(cover)
     if report:
-        shown = "; ".join(
-            f"object {i} {tuple(round(v, 3) for v in shapes[i].tolist())}: points {ks}"
-            for i, ks in list(report.items())[:5]
-        )
+        def name(i: int) -> str:
+            values = tuple(round(v, 3) for v in shapes[i].reshape(-1).tolist())
+            return f"object {i} {values}" if shapes.ndim == 2 else f"object {i} (points from {values[:2]})"
+
+        shown = "; ".join(f"{name(i)}: points {ks}" for i, ks in list(report.items())[:5])
         more = f" (and {len(report) - 5} more objects)" if len(report) > 5 else ""
         warnings.warn(f"uncoverable points, left out of the targets: {shown}{more}", stacklevel=3)
 
@@ -122,12 +123,13 @@ def _warn_uncoverable(shapes: torch.Tensor, cover: torch.Tensor) -> None:
 def optimal_steps(world: World, shapes: torch.Tensor, chunk: int = 8) -> torch.Tensor:
     """Fewest steps to cover every coverable point from each start cell (SPEC §9).
 
-    shapes: [n, 3] (a, b, c). Returns long [n, C]: -1 for colliding cells and where full
-    coverage is impossible within ``max_steps``. Warns when an object has uncoverable points.
+    shapes: [n, 3] (a, b, c) or points [n, P, 2] (``World.as_objects``). Returns long [n, C]: -1 for
+    colliding cells and where full coverage is impossible within ``max_steps``. Warns when an object
+    has uncoverable points.
     """
-    shapes = torch.as_tensor(shapes, dtype=world.dtype, device=world.device).reshape(-1, 3)
+    shapes = world.as_objects(shapes)
     obj, table, cover = _object_tables(world, shapes)
-    _warn_uncoverable(shapes, cover)
+    _warn_uncoverable(world, shapes, cover)
     free = obj["free"]
     steps = [
         solve(world, table[s : s + chunk], free[s : s + chunk], cover[s : s + chunk], chunk)[:, :, 0]
@@ -152,9 +154,11 @@ def case_optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Te
 def _single(world: World, shape) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One object's free [C], next cells [C, 9], seen bits [C, K], target bits [] and D [C, M]."""
     _grid_only(world)
-    shape = torch.as_tensor(shape, dtype=world.dtype, device=world.device).reshape(1, 3)
+    shape = world.as_objects(shape)
+    if shape.shape[0] != 1:
+        raise ValueError("give one object: (a, b, c) or its points [P, 2]")
     obj, table, cover = _object_tables(world, shape)
-    _warn_uncoverable(shape, cover)
+    _warn_uncoverable(world, shape, cover)
     dist = solve(world, table, obj["free"], cover)
     return obj["free"][0], world.next_cells(obj["free"])[0], seen_bits(table[0]), seen_bits(cover[0]), dist[0]
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import torch
 
-from deepcov import geometry
+from deepcov import geometry, objects
 from deepcov.config import WorldConfig
 
 # SPEC §4: move 0 stays, move m = 1..8 heads (m - 1) * 45 degrees; grid offsets in cells.
@@ -39,8 +39,8 @@ OBJECT_FIELDS = frozenset({"shape", "points", "normals", "offsets", "free", "tar
 class State:
     """Everything that changes between episodes and steps; every field is [B, ...]."""
 
-    shape: torch.Tensor  # [B, 3] (a, b, c)
-    points: torch.Tensor  # [B, P, 2] boundary points, metres
+    shape: torch.Tensor  # [B, 3] (a, b, c): the bell's, or ``objects.bell_equivalent`` of any other object
+    points: torch.Tensor  # [B, P, 2] boundary points, metres: the object itself
     normals: torch.Tensor  # [B, H, 2] hull half-planes (SPEC §3)
     offsets: torch.Tensor  # [B, H]
     free: torch.Tensor  # [B, C] bool, cell centre outside the hull
@@ -112,6 +112,9 @@ class World:
         self._visible = torch.compile(geometry.visible_local, dynamic=True) if compile else geometry.visible_local
         # Object generation (a reset's cost) is fused too: about 1.4x on a CPU.
         self._geometry = torch.compile(geometry.object_geometry, dynamic=True) if compile else geometry.object_geometry
+        self._points_geometry = (
+            torch.compile(geometry.points_geometry, dynamic=True) if compile else geometry.points_geometry
+        )
         self.device = torch.device(device)
         self.dtype = getattr(torch, config.dtype)
         self.generator = torch.Generator(device=self.device)
@@ -147,30 +150,67 @@ class World:
     @property
     def fixed(self) -> bool:
         """True when objects come from the config's fixed list (stepping by table lookup)."""
-        return self.config.shapes is not None
+        return self.config.fixed
 
     def _init_fixed_objects(self) -> None:
         if not self.fixed:
             return
-        shapes = torch.tensor(self.config.shapes, dtype=self.dtype, device=self.device)
-        obj = self.objects(shapes)
-        self.fixed_shapes = shapes  # [F, 3]
+        given = self.config.shapes if self.config.shapes is not None else self.config.points
+        inputs = torch.tensor(given, dtype=self.dtype, device=self.device)
+        obj = self.objects(inputs)
+        self.fixed_inputs = inputs  # [F, 3] bells or [F, P, 2] points: how the config gives them
+        self.fixed_shapes = obj["shape"]  # [F, 3]
         self.fixed_objects = obj
         # SPEC §7: the visibility of every (cell, camera) pair, computed once.
         self.fixed_table = self.visibility_table(obj["points"])  # [F, C, K, P]
         self.fixed_table_flat = self.fixed_table.reshape(-1, self.config.n_points)  # [F * C * K, P]
         self.fixed_coverable = coverable_points(self.fixed_table, obj["free"])  # [F, P]
-        for shape, ok in zip(self.config.shapes, self.fixed_coverable.tolist(), strict=True):
+        for i, ok in enumerate(self.fixed_coverable.tolist()):
             if not all(ok):
                 missing = [k for k, v in enumerate(ok) if not v]
-                message = f"object {tuple(shape)}: points {missing} cannot be covered from any free cell"
+                message = f"{self.describe_object(inputs[i])}: points {missing} cannot be covered from any free cell"
                 warnings.warn(message, stacklevel=3)
 
-    def objects(self, shape: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Points, hull and free cells of objects ``shape`` [n, 3] (SPEC §2, §3)."""
+    def as_objects(self, given) -> torch.Tensor:
+        """A batch of objects in this world's dtype and device: bells (a, b, c) [n, 3] or boundary
+        points [n, P, 2]; one object ([3] or [P, 2], any array-like) becomes a batch of one."""
+        t = torch.as_tensor(given).to(dtype=self.dtype, device=self.device)
+        if t.ndim == 1 or (t.ndim == 2 and t.shape[-1] == 2 and t.shape[0] == self.config.n_points):
+            t = t[None]
+        if not ((t.ndim == 2 and t.shape[1] == 3) or (t.ndim == 3 and t.shape[1:] == (self.config.n_points, 2))):
+            raise ValueError(f"objects must be (a, b, c) [n, 3] or points [n, {self.config.n_points}, 2]")
+        return t
+
+    def describe_object(self, given) -> str:
+        """A short name of one object for messages: its (a, b, c), or its first point for point objects."""
+        t = torch.as_tensor(given).reshape(-1).tolist()
+        if len(t) == 3:
+            return "object (" + ", ".join(f"{v:g}" for v in t) + ")"
+        return f"object with points ({t[0]:g}, {t[1]:g}), ..."
+
+    def objects(self, given: torch.Tensor, shape: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Shape, points, hull and free cells of objects (SPEC §2, §3).
+
+        given: bells (a, b, c) [n, 3] or boundary points [n, P, 2] (see ``as_objects``; points are
+        assumed valid, ``objects.check_points``). shape: the (a, b, c) to record for point objects
+        (default ``objects.bell_equivalent``).
+        """
         c = self.config
-        points, normals, offsets, free = self._geometry(shape, self.cell_centres, c.n_points, c.n_samples, c.workspace)
-        return dict(shape=shape, points=points, normals=normals, offsets=offsets, free=free)
+        if given.ndim == 2:
+            points, normals, offsets, free = self._geometry(
+                given, self.cell_centres, c.n_points, c.n_samples, c.workspace
+            )
+            return dict(shape=given, points=points, normals=normals, offsets=offsets, free=free)
+        normals, offsets, free = self._points_geometry(given, self.cell_centres)
+        shape = objects.bell_equivalent(given, c.shape_ranges) if shape is None else shape
+        return dict(shape=shape, points=given, normals=normals, offsets=offsets, free=free)
+
+    def sample_objects(self, n: int) -> dict[str, torch.Tensor]:
+        """n random objects from the config's family mix (``objects.draw``; bells only: ``sample_shapes``)."""
+        if self.config.bells_only:
+            return self.objects(self.sample_shapes(n))
+        shape, points, _ = objects.draw(self.config, n, self.generator, self.dtype, self.device, self.cell_centres)
+        return self.objects(points, shape=shape)
 
     def sample_shapes(self, n: int) -> torch.Tensor:
         """n random objects, uniform in the config's ranges (SPEC §2). Returns [n, 3]."""
@@ -227,12 +267,13 @@ class World:
     ) -> State:
         """A new state, or ``state`` with the entries under ``mask`` [B] re-drawn.
 
-        shapes [n, 3] and start_cell [n] (n = number of re-drawn entries) fix the objects
-        and start cells instead of drawing them; a given start cell must be free.
+        shapes and start_cell [n] (n = number of re-drawn entries) fix the objects and start
+        cells instead of drawing them: shapes are bells (a, b, c) [n, 3] or boundary points
+        [n, P, 2] (``as_objects``); a given start cell must be free.
         """
         if state is None:
             if batch_size is None:
-                batch_size = shapes.shape[0] if shapes is not None else 1
+                batch_size = self.as_objects(shapes).shape[0] if shapes is not None else 1
             return self._fresh(batch_size, shapes, start_cell)
         if mask is None:
             return self._fresh(state.batch_size, shapes, start_cell)
@@ -240,32 +281,37 @@ class World:
         if idx.numel() == 0:
             return state
         # One fixed object: every entry holds the same object, so its tensors need no copy.
-        same = OBJECT_FIELDS if self.fixed and len(self.config.shapes) == 1 else frozenset()
+        same = OBJECT_FIELDS if self.fixed and self.fixed_shapes.shape[0] == 1 else frozenset()
         return state.scatter(idx, self._fresh(idx.numel(), shapes, start_cell), skip=same)
 
     def _fresh(self, n: int, shapes: torch.Tensor | None, start_cell: torch.Tensor | None) -> State:
         kw = dict(device=self.device)
+        if shapes is not None:
+            shapes = self.as_objects(shapes)
+            if shapes.shape[0] != n:
+                raise ValueError(f"{shapes.shape[0]} objects given for {n} entries")
         if shapes is not None and self.fixed:
-            shapes = torch.as_tensor(shapes, dtype=self.dtype, device=self.device).reshape(n, 3)
-            # A fixed world steps by table lookup: a given shape must be one of its objects.
-            match = torch.isclose(shapes[:, None, :], self.fixed_shapes[None], rtol=0, atol=1e-6).all(-1)  # [n, F]
+            # A fixed world steps by table lookup: a given object must be one of its objects.
+            fixed = self.fixed_inputs
+            same_kind = shapes.ndim == fixed.ndim
+            close = torch.isclose(shapes[:, None], fixed[None], rtol=0, atol=1e-6) if same_kind else None
+            match = close.flatten(2).all(-1) if same_kind else torch.zeros(n, 1, dtype=torch.bool)  # [n, F]
             if not bool(match.any(-1).all()):
-                raise ValueError("a given shape is not one of the fixed shapes (use a world with random objects)")
+                raise ValueError("a given object is not one of the fixed objects (use a world with random objects)")
             object_id = match.to(torch.int8).argmax(-1)
             obj = {k: v[object_id] for k, v in self.fixed_objects.items()}
             targets = self.fixed_coverable[object_id]
         elif shapes is not None:
-            shapes = torch.as_tensor(shapes, dtype=self.dtype, device=self.device).reshape(n, 3)
             obj = self.objects(shapes)
             object_id = torch.full((n,), -1, dtype=torch.long, **kw)
             # SPEC §7: a user-given object's targets are its coverable points.
             targets = self.coverable(obj["points"], obj["free"])
         elif self.fixed:
-            object_id = torch.randint(len(self.config.shapes), (n,), generator=self.generator, **kw)
+            object_id = torch.randint(self.fixed_shapes.shape[0], (n,), generator=self.generator, **kw)
             obj = {k: v[object_id] for k, v in self.fixed_objects.items()}
             targets = self.fixed_coverable[object_id]
         else:
-            obj = self.objects(self.sample_shapes(n))
+            obj = self.sample_objects(n)
             object_id = torch.full((n,), -1, dtype=torch.long, **kw)
             targets = torch.ones(n, self.config.n_points, dtype=torch.bool, **kw)
         free = obj["free"]

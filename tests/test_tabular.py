@@ -48,7 +48,7 @@ def test_exact_index_by_hand():
 
 def test_exact_index_matches_given_shapes_and_refuses_unknown_objects():
     world = World(run_config({"n_points": 3}).world, seed=0)  # random-object world
-    known = torch.tensor([[2.0, 10.0, 3.0], [5.0, 6.0, 1.4]])
+    known = world.objects(torch.tensor([[2.0, 10.0, 3.0], [5.0, 6.0, 1.4]]))["points"]  # matched by their points
     state = world.reset(shapes=torch.tensor([[5.0, 6.0, 1.4]]), start_cell=torch.tensor([0]))
     assert tabular.exact_index(world, state, known).item() == (1 * 100 + 0) * 8
     with pytest.raises(ValueError, match="only knows"):

@@ -120,7 +120,7 @@ class GreedyQPolicy:
 @torch.no_grad()
 def record_episode(world: World, policy, shape: torch.Tensor, start_cell: torch.Tensor):
     """One episode from one case: positions [T + 1, 2] (metres) and the camera index of each step."""
-    state = world.reset(shapes=shape.reshape(1, 3), start_cell=start_cell.reshape(1))
+    state = world.reset(shapes=world.as_objects(shape), start_cell=start_cell.reshape(1))
     path, cams = [state.position[0]], []
     done = False
     while not done:
@@ -140,12 +140,13 @@ def episode_figure(world: World, shape: torch.Tensor, path: torch.Tensor, camera
     import matplotlib.pyplot as plt
 
     c = world.config
-    obj = world.objects(shape.reshape(1, 3))
+    obj = world.objects(world.as_objects(shape))
     pts = obj["points"][0].cpu()
     fig, ax = plt.subplots(figsize=(4, 4))
-    x = torch.linspace(0, c.workspace, 400)
-    a, b, s = shape.reshape(3).tolist()
-    ax.plot(x, a * torch.exp(-((x - b) ** 2) / (2 * s * s)), color="0.6", lw=1)
+    if shape.numel() == 3:  # a bell: its curve beside the polygon
+        x = torch.linspace(0, c.workspace, 400)
+        a, b, s = shape.reshape(3).tolist()
+        ax.plot(x, a * torch.exp(-((x - b) ** 2) / (2 * s * s)), color="0.6", lw=1)
     ax.fill(pts[:, 0], pts[:, 1], color="0.85")
     ax.scatter(pts[:, 0], pts[:, 1], color="k", s=12, zorder=3)
     ax.plot(path[:, 0], path[:, 1], "-o", color="tab:blue", ms=3)

@@ -78,33 +78,32 @@ def check_run(config: RunConfig) -> None:
     """Raise ValueError (one line) when the settings cannot run on this world."""
     s, w = config.settings, config.world
     if s.state == "exact":
-        if w.shapes is None or w.kinematics != "grid":
-            raise ValueError("settings.state=exact needs fixed world.shapes and grid kinematics")
+        if not w.fixed or w.kinematics != "grid":
+            raise ValueError("settings.state=exact needs fixed objects (world.shapes or world.points) and grid kinematics")
         if n_exact_states(w) > MAX_EXACT_STATES:
             raise ValueError(f"settings.state=exact: {n_exact_states(w)} states exceed {MAX_EXACT_STATES}")
 
 
 def n_exact_states(w: WorldConfig) -> int:
-    return len(w.shapes or ()) * w.n_cells * 2**w.n_points
+    return len(w.shapes or w.points or ()) * w.n_cells * 2**w.n_points
 
 
 # ----------------------------------------------------------------------------- state indices
-def exact_index(world: World, state: State, shapes: torch.Tensor | None = None) -> torch.Tensor:
+def exact_index(world: World, state: State, points: torch.Tensor | None = None) -> torch.Tensor:
     """Exact-MDP index ``(object * C + cell) * 2**P + mask`` [B] long.
 
-    The object is ``state.object_id``; entries reset with explicit shapes (id -1) are matched
-    against ``shapes`` [F, 3] (the training world's fixed objects). Raises ValueError for an
-    object the table does not know.
+    The object is ``state.object_id``; entries reset with explicit objects (id -1) are matched
+    by their points against ``points`` [F, P, 2] (the training world's fixed objects). Raises
+    ValueError for an object the table does not know.
     """
     c = world.config
     bits = (state.covered.long() << torch.arange(c.n_points, device=state.covered.device)).sum(-1)
     obj = state.object_id
     if bool((obj < 0).any()):
-        known = shapes.to(state.shape) if shapes is not None else state.shape.new_zeros(0, 3)
-        match = torch.isclose(state.shape[:, None], known[None], rtol=0, atol=1e-5).all(-1)  # [B, F]
+        known = points.to(state.points) if points is not None else state.points.new_zeros(0, c.n_points, 2)
+        match = torch.isclose(state.points[:, None], known[None], rtol=0, atol=1e-4).flatten(2).all(-1)  # [B, F]
         if not bool(match.any(-1).all()):
-            names = ", ".join(str(tuple(s)) for s in known.tolist())
-            raise ValueError(f"the exact-state tabular policy only knows the objects {names or '(none)'}")
+            raise ValueError(f"the exact-state tabular policy only knows its {known.shape[0]} training objects")
         obj = torch.where(obj < 0, match.long().argmax(-1), obj)
     return (obj * c.n_cells + state.cell) * 2**c.n_points + bits
 
@@ -145,7 +144,7 @@ class TransitionTable:
 
     def __init__(self, world: World, chunk: int = 2**18):
         c = world.config
-        f_count, cells, p, a = len(c.shapes), c.n_cells, c.n_points, c.n_actions
+        f_count, cells, p, a = world.fixed_shapes.shape[0], c.n_cells, c.n_points, c.n_actions
         masks = 2**p
         cells_per_chunk = max(1, chunk // (masks * a))
         n = f_count * cells * masks * a
@@ -195,7 +194,7 @@ class TransitionTable:
     @staticmethod
     def fits(config: WorldConfig) -> bool:
         return (
-            config.shapes is not None
+            config.fixed
             and config.kinematics == "grid"
             and n_exact_states(config) * config.n_actions <= MAX_TABLE_TRANSITIONS
         )
@@ -281,9 +280,7 @@ class Trainer:
         self.log = EpisodeLog(self.s.log_every)
         self.evals: list[dict] = []
         self.timing = dict(table_s=0.0, eval_s=0.0, log_s=0.0, checkpoint_s=0.0)  # this session's seconds
-        self.fixed_shapes = (
-            torch.tensor(config.world.shapes, dtype=torch.float64) if config.world.shapes is not None else None
-        )
+        self.fixed_points = self.world.fixed_objects["points"] if self.world.fixed else None
         self.validation = Validation(self.world, *validation_set(self.world, self.s.val_size, self.s.val_seed))
         self.budget = Budget()
 
@@ -332,7 +329,7 @@ class Trainer:
 
     # --------------------------------------------------------------- evaluation
     def policy(self) -> TabularPolicy:
-        return TabularPolicy(self.q, self.kind, self.fixed_shapes)
+        return TabularPolicy(self.q, self.kind, self.fixed_points)
 
     def evaluate(self) -> dict:
         """``summarize`` of the greedy policy on the validation cases."""
@@ -546,12 +543,12 @@ def dense_table(table: dict, device="cpu") -> torch.Tensor:
 class TabularPolicy:
     """Greedy policy of a Q table: ``policy(world, state) -> [B]`` actions (ties: lowest index)."""
 
-    def __init__(self, q: torch.Tensor, kind: str, fixed_shapes: torch.Tensor | None):
-        self.q, self.kind, self.fixed_shapes = q, kind, fixed_shapes
+    def __init__(self, q: torch.Tensor, kind: str, fixed_points: torch.Tensor | None):
+        self.q, self.kind, self.fixed_points = q, kind, fixed_points
 
     def __call__(self, world: World, state: State) -> torch.Tensor:
         if self.kind == "exact":
-            row = exact_index(world, state, self.fixed_shapes)
+            row = exact_index(world, state, self.fixed_points)
         else:
             row = world.tabular_index(state)
         return self.q[row.to(self.q.device)].argmax(-1).to(world.device)
@@ -564,13 +561,14 @@ def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> Tabul
         q = dense_table(table, world.device)
     except (KeyError, TypeError, RuntimeError, ValueError) as err:
         raise CheckpointError(f"tabular checkpoint is malformed ({type(err).__name__}: {err})") from None
-    shapes = torch.tensor(config.world.shapes, dtype=torch.float64) if config.world.shapes else None
+    given = config.world.shapes or config.world.points
+    points = world.objects(world.as_objects(given))["points"] if given else None
     expected = n_exact_states(config.world) if kind == "exact" else world.n_tabular_states
     if q.shape != (expected, world.config.n_actions):
         raise CheckpointError(
             f"tabular checkpoint has a {tuple(q.shape)} table; this world needs ({expected}, {world.config.n_actions})"
         )
-    return TabularPolicy(q, kind, shapes)
+    return TabularPolicy(q, kind, points)
 
 
 # ----------------------------------------------------------------------------- entry point
@@ -611,7 +609,7 @@ def train(
         timing = dict(train_s=seconds, **trainer.timing)
         final = trainer.checkpoint(final=True, train_seconds=seconds, timing=timing, validation=validation)
         atomic_save(final, run.final_checkpoint)
-        plot_training(episodes, run.root, config.world.shapes is None, config.settings.gamma, config.world)
+        plot_training(episodes, run.root, not config.world.fixed, config.settings.gamma, config.world)
         rate = (trainer.env_steps - steps0) / max(seconds, 1e-9)
         logger.text("timing", f"{seconds:.1f} s, {rate:.0f} env steps/s, {trainer.episode} episodes")
     return TrainResult(steps=trainer.env_steps, validation=validation)
