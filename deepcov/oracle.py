@@ -139,12 +139,12 @@ def optimal_steps(world: World, shapes: torch.Tensor, chunk: int = 8) -> torch.T
 
 
 def case_optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Tensor) -> torch.Tensor:
-    """Fewest steps of each case: object ``shapes`` [n, 3] from ``start_cells`` [n] (SPEC §9).
+    """Fewest steps of each case: objects ``shapes`` ([n, 3] or points [n, P, 2]) from ``start_cells`` [n] (SPEC §9).
 
     Returns long [n]: -1 where the coverable points cannot all be covered within ``max_steps``
-    (or the start collides). Each distinct shape is solved once.
+    (or the start collides). Each distinct object is solved once.
     """
-    shapes = torch.as_tensor(shapes, dtype=world.dtype, device=world.device).reshape(-1, 3)
+    shapes = world.as_objects(shapes) if torch.as_tensor(shapes).numel() else torch.zeros(0, 3)
     if shapes.shape[0] == 0:
         return torch.zeros(0, dtype=torch.long, device=world.device)
     unique, inverse = torch.unique(shapes, dim=0, return_inverse=True)

@@ -122,10 +122,12 @@ def draw_cells(ax: Axes, world: World, free=None, labels: bool = False) -> None:
 
 
 def draw_object(ax: Axes, world: World, shape, points, hull: bool = True) -> None:
-    """The bell curve f(x) = a exp(-(x - b)^2 / 2c^2), the closed polygon of segments and the hull."""
-    a, b, c = _np(shape).tolist()
-    x = np.linspace(0, world.config.workspace, 800)
-    ax.plot(x, a * np.exp(-((x - b) ** 2) / (2 * c * c)), color="#9a9a9a", lw=0.8, ls=":", label="f(x)")
+    """For a bell ``shape`` (a, b, c) its curve f(x) = a exp(-(x - b)^2 / 2c^2) (nothing for point
+    objects), then the closed polygon of segments and the hull."""
+    if _np(shape).size == 3:
+        a, b, c = _np(shape).reshape(3).tolist()
+        x = np.linspace(0, world.config.workspace, 800)
+        ax.plot(x, a * np.exp(-((x - b) ** 2) / (2 * c * c)), color="#9a9a9a", lw=0.8, ls=":", label="f(x)")
     pts = _np(points)
     ring = np.vstack([pts, pts[:1]])
     ax.plot(ring[:, 0], ring[:, 1], color=OBJECT_COLOUR, lw=1.4, label="segments")
@@ -205,12 +207,12 @@ def _figure(ax: Axes | None, size=(6.4, 6.4)) -> tuple[Figure | None, Axes]:
 def scene_figure(world: World, shape, cell: int, camera: int, ax: Axes | None = None, labels: bool = True):
     """The scene of ``deepcov inspect --out``: cells, object, points, hull and one view.
 
-    shape: (a, b, c); cell: index of the view's cell centre; camera: camera index. Uncoverable
+    shape: (a, b, c) or points [P, 2]; cell: index of the view's cell centre; camera: camera index. Uncoverable
     points (no free cell centre and camera covers them) are marked with a red x.
     Returns the new Figure (or None when drawing into a given ``ax``).
     """
     fig, ax = _figure(ax)
-    obj = world.objects(torch.as_tensor(_np(shape), dtype=world.dtype, device=world.device).reshape(1, 3))
+    obj = world.objects(world.as_objects(_np(shape)))
     points, free = obj["points"][0], obj["free"][0]
     table = world.visibility_table(obj["points"])[0]  # [C, K, P]
     coverable = (table & free[:, None, None]).any(dim=(0, 1))
@@ -218,18 +220,26 @@ def scene_figure(world: World, shape, cell: int, camera: int, ax: Axes | None = 
     draw_object(ax, world, shape, points)
     covered = draw_view(ax, world, points, world.cell_centres[cell], camera, covered=table[cell, camera])
     draw_points(ax, points, crossed=~coverable)
-    a, b, c = _np(shape).tolist()
     seen = ", ".join(f"p{k}" for k in np.flatnonzero(covered)) or "nothing"
     where = "" if bool(free[cell]) else " (colliding)"
     missing = ", ".join(f"p{k}" for k in np.flatnonzero(_np(~coverable)))
     ax.set_title(
-        f"(a, b, c) = ({a:g}, {b:g}, {c:g}): {int(free.sum())} free cells, {int(coverable.sum())}/{len(points)} "
+        f"{object_name(shape)}: {int(free.sum())} free cells, {int(coverable.sum())}/{len(points)} "
         f"coverable{f' (uncoverable: {missing})' if missing else ''}\n"
         f"cell {cell}{where}, camera {camera} ({float(world.camera_deg[camera]):g}°) covers {seen}",
         fontsize=9,
     )
     ax.legend(handles=[*ax.get_legend_handles_labels()[0], *view_legend_handles()], loc="upper right", fontsize=7)
     return fig
+
+
+def object_name(shape) -> str:
+    """A title for an object: its (a, b, c), or "object of P points"."""
+    v = _np(shape)
+    if v.size == 3:
+        a, b, c = v.reshape(3).tolist()
+        return f"(a, b, c) = ({a:g}, {b:g}, {c:g})"
+    return f"object of {len(v)} points"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -258,7 +268,7 @@ def record_episode(world: World, shape, start_cell: int, actions=None, policy=No
     (``policy(world, state) -> [1]`` actions) until done or ``max_steps`` (default: the world's)."""
     if (actions is None) == (policy is None):
         raise ValueError("record_episode needs exactly one of actions and policy")
-    shape_t = torch.as_tensor(_np(shape), dtype=world.dtype, device=world.device).reshape(1, 3)
+    shape_t = world.as_objects(_np(shape))
     state = world.reset(shapes=shape_t, start_cell=torch.tensor([start_cell], device=world.device))
     positions, cameras, seen, collided = [state.position[0]], [], [], []
     limit = len(actions) if actions is not None else (max_steps or world.config.max_steps)
@@ -290,8 +300,7 @@ def episode_figure(world: World, episode: Episode, ax: Axes | None = None, title
     point for the first time. Returns the new Figure (or None when drawing into ``ax``).
     """
     fig, ax = _figure(ax, size=(7.0, 7.6))
-    shape = torch.as_tensor(episode.shape, dtype=world.dtype, device=world.device).reshape(1, 3)
-    obj = world.objects(shape)
+    obj = world.objects(world.as_objects(episode.shape))
     points = obj["points"][0]
     steps = len(episode.cameras)
     norm = Normalize(0, max(steps, 1))
@@ -369,7 +378,7 @@ def _scalar_mappable(norm):
 def occluding_view(world: World, shape) -> tuple[int, int]:
     """A (free cell, camera) whose FOV holds a point the object hides: the one with the most
     occluded points in the FOV (then the most covered ones), for ``sensor_figure``."""
-    obj = world.objects(torch.as_tensor(_np(shape), dtype=world.dtype, device=world.device).reshape(1, 3))
+    obj = world.objects(world.as_objects(_np(shape)))
     points, free = obj["points"], obj["free"][0]
     c = world.config
     cells, cams, p = world.cell_centres.shape[0], len(c.cameras_deg), c.n_points
@@ -432,7 +441,7 @@ def sensor_figure(world: World, shape=(8.0, 8.0, 2.0), position=(10.0, 15.0), vi
     left.set_title(f"FOV at the {len(c.cameras_deg)} camera rotations, {c.n_rays} rays each", fontsize=9)
 
     cell, camera = view if view is not None else occluding_view(world, shape)
-    obj = world.objects(torch.as_tensor(_np(shape), dtype=world.dtype, device=world.device).reshape(1, 3))
+    obj = world.objects(world.as_objects(_np(shape)))
     points, free = obj["points"][0], obj["free"][0]
     draw_cells(right, world, free)
     draw_object(right, world, shape, points, hull=False)

@@ -29,17 +29,17 @@ CAMERA_COLOURS = ("tab:red", "tab:orange", "tab:green", "tab:blue", "tab:purple"
 
 
 # --------------------------------------------------------------------------- episodes (Fig. 6)
-def record(world: World, shape: Sequence[float], start_cell: int, policy: Callable | None = None) -> plots.Episode:
+def record(world: World, shape: Sequence, start_cell: int, policy: Callable | None = None) -> plots.Episode:
     """One episode from ``start_cell``: ``policy`` (greedy, until done or ``max_steps``), or with
     ``policy=None`` the oracle's optimal plan (``oracle.optimal_plan``). Raises ValueError (one line)
     for a colliding start cell."""
     from deepcov import oracle
 
-    free = world.objects(torch.tensor([list(shape)], dtype=world.dtype, device=world.device))["free"][0]
+    free = world.objects(world.as_objects(shape))["free"][0]
     if not 0 <= start_cell < world.config.n_cells:
         raise ValueError(f"start cell {start_cell} is outside 0..{world.config.n_cells - 1}")
     if not bool(free[start_cell]):
-        raise ValueError(f"start cell {start_cell} collides with the object {tuple(shape)}")
+        raise ValueError(f"start cell {start_cell} collides with the {world.describe_object(shape)}")
     if policy is None:
         return plots.record_episode(world, shape, start_cell, actions=oracle.optimal_plan(world, shape, start_cell))
     with torch.no_grad():
@@ -47,18 +47,17 @@ def record(world: World, shape: Sequence[float], start_cell: int, policy: Callab
 
 
 def render_episode(
-    world: World, shape: Sequence[float], start_cell: int, label: str, policy: Callable | None = None
+    world: World, shape: Sequence, start_cell: int, label: str, policy: Callable | None = None
 ) -> Figure:
     """The Fig. 6 drawing of ``record``'s episode, titled with ``label``, its result and the optimum."""
     from deepcov.oracle import case_optimal_steps
 
     episode = record(world, shape, start_cell, policy)
-    best = int(case_optimal_steps(world, torch.tensor([list(shape)]), torch.tensor([start_cell]))[0])
+    best = int(case_optimal_steps(world, world.as_objects(shape), torch.tensor([start_cell]))[0])
     covered = int((episode.first_covered > 0).sum())
     steps = len(episode.cameras)
-    a, b, c = shape
     title = (
-        f"{label}: (a, b, c) = ({a:g}, {b:g}, {c:g}), start cell {start_cell}\n"
+        f"{label}: {plots.object_name(shape)}, start cell {start_cell}\n"
         f"{steps} steps, {covered}/{len(episode.first_covered)} points covered, "
         f"{int(episode.collided.sum())} collisions; optimum {best if best >= 0 else 'unreachable'} steps"
     )
@@ -68,7 +67,7 @@ def render_episode(
 # --------------------------------------------------------------------------- value maps
 def grid_states(
     world: World,
-    shape: Sequence[float],
+    shape: Sequence,
     covered: Sequence[bool] | torch.Tensor,
     camera: int = -1,
     t: int = 0,
@@ -80,7 +79,7 @@ def grid_states(
     taken; n_new: points newly covered by the last step (the paper's state). Returns a State [C].
     """
     c = world.config
-    shape_t = torch.tensor([list(shape)], dtype=world.dtype, device=world.device)
+    shape_t = world.as_objects(shape)
     free = world.objects(shape_t)["free"][0]
     start = world.reset(shapes=shape_t, start_cell=free.long().argmax()[None])
     cells = torch.arange(c.n_cells, device=world.device)

@@ -1,6 +1,8 @@
 """``deepcov inspect``: one object's points, free cells, visibility table and optimum (SPEC §2-§7, §9).
 
-Everything is computed in float64 from a ``World`` whose only object is (a, b, c). With
+The object is a bell (``--a --b --c``) or any boundary of P points (``--points FILE``, a JSON file
+``{"points": [[x, y], ...]}``, checked by ``objects.check_points``). Everything is computed in
+float64 from a ``World`` whose only object it is. With
 ``--json`` the output is exactly one JSON object with the keys ``points``, ``free``,
 ``visibility``, ``coverable`` and ``optimal_steps`` (see ``inspect_object``). With ``--out`` the
 scene is drawn (``deepcov.plots.scene_figure``) for one view: ``--cell`` and ``--camera``, or by
@@ -25,12 +27,14 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "inspect",
         help="points, free cells, visibility and the optimum for one object",
-        description="Inspect the object f(x) = a exp(-(x - b)^2 / 2c^2): its 11 boundary points, the free cells, "
-        "what every cell and camera covers, and the oracle's fewest steps from every start cell.",
+        description="Inspect the object f(x) = a exp(-(x - b)^2 / 2c^2), or any object given by its boundary points: "
+        "its 11 boundary points, the free cells, what every cell and camera covers, and the oracle's fewest steps "
+        "from every start cell.",
     )
-    p.add_argument("--a", type=float, required=True, help="height a (m), positive")
-    p.add_argument("--b", type=float, required=True, help="centre b (m)")
-    p.add_argument("--c", type=float, required=True, help="width c (m), positive")
+    p.add_argument("--a", type=float, help="height a (m), positive")
+    p.add_argument("--b", type=float, help="centre b (m)")
+    p.add_argument("--c", type=float, help="width c (m), positive")
+    p.add_argument("--points", metavar="FILE", help='instead of --a --b --c: JSON file {"points": [[x, y], ...]}')
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", help="draw the scene into this image file (e.g. scene.png)")
     p.add_argument("--cell", type=int, help="cell of the drawn view, i + 10 j (default: the best view)")
@@ -47,9 +51,22 @@ def add_parser(subparsers) -> None:
 def make_world(a: float, b: float, c: float, kinematics: str = "grid") -> World:
     """A float64 CPU world whose only object is (a, b, c); raises ValueError (one line) for a bad shape."""
     check_shape(a, b, c)
+    return _world(kinematics, shapes=[(a, b, c)])
+
+
+def make_points_world(points, kinematics: str = "grid") -> World:
+    """A float64 CPU world whose only object is given by its points; ValueError (one line) for bad points."""
+    from deepcov.objects import check_points
+
+    probe = World(WorldConfig(dtype="float64"), seed=0)  # its cell centres: an object must leave one free
+    check_points(points, probe.config.n_points, probe.config.workspace, probe.cell_centres)
+    return _world(kinematics, points=[[tuple(p) for p in points]])
+
+
+def _world(kinematics: str, **objects) -> World:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # uncoverable points are reported by ``inspect_object``
-        return World(WorldConfig(shapes=[(a, b, c)], kinematics=kinematics, dtype="float64"), seed=0)
+        return World(WorldConfig(**objects, kinematics=kinematics, dtype="float64"), seed=0)
 
 
 def inspect_object(world: World) -> dict:
@@ -70,7 +87,7 @@ def inspect_object(world: World) -> dict:
     if world.config.kinematics == "grid":
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # reported once, by the command
-            steps = oracle.optimal_steps(world, world.fixed_shapes).tolist()[0]
+            steps = oracle.optimal_steps(world, world.fixed_inputs).tolist()[0]
     else:
         steps = [-1] * len(free)
     return {
@@ -102,13 +119,24 @@ def choose_view(world: World, cell: int | None, camera: int | None) -> tuple[int
 
 
 def run(args) -> int:
-    world = make_world(args.a, args.b, args.c, args.kinematics)
+    bell = [args.a, args.b, args.c]
+    if args.points is not None:
+        if any(v is not None for v in bell):
+            raise UsageError("--points goes instead of --a, --b, --c")
+        from deepcov.objects import load_points
+
+        world = make_points_world(load_points(args.points), args.kinematics)
+    elif any(v is None for v in bell):
+        raise UsageError("give --a, --b and --c, or --points FILE")
+    else:
+        world = make_world(args.a, args.b, args.c, args.kinematics)
+    name = _name(world)
     cell, camera = choose_view(world, args.cell, args.camera)
     report = inspect_object(world)
     missing = [k for k, ok in enumerate(world.fixed_coverable[0].tolist()) if not ok]
     if missing:
         print(
-            f"deepcov: warning: points {missing} of ({args.a:g}, {args.b:g}, {args.c:g}) cannot be covered "
+            f"deepcov: warning: points {missing} of {name} cannot be covered "
             "from any free cell; they are left out of the targets",
             file=sys.stderr,
         )
@@ -117,7 +145,7 @@ def run(args) -> int:
     if args.out:
         from deepcov import plots
 
-        fig = plots.scene_figure(world, world.fixed_shapes[0], cell, camera)
+        fig = plots.scene_figure(world, world.fixed_inputs[0], cell, camera)
         try:
             fig.savefig(args.out, dpi=130)
         except (OSError, ValueError) as err:
@@ -132,9 +160,8 @@ def run(args) -> int:
 def _summary(world: World, report: dict, cell: int, camera: int, out: str | None) -> str:
     n = world.config.n_points
     steps = [s for s in report["optimal_steps"] if s is not None]
-    a, b, c = world.config.shapes[0]
     lines = [
-        f"object (a, b, c) = ({a:g}, {b:g}, {c:g})",
+        f"object {_name(world)}",
         "points: " + "  ".join(f"p{k} ({x:.2f}, {y:.2f})" for k, (x, y) in enumerate(report["points"])),
         f"free cells: {sum(report['free'])} of {len(report['free'])}",
         f"coverable points: {bin(report['coverable']).count('1')} of {n} (bitmask {report['coverable']})",
@@ -153,3 +180,10 @@ def _summary(world: World, report: dict, cell: int, camera: int, out: str | None
     if out:
         lines.append(f"wrote {out}")
     return "\n".join(lines)
+
+
+def _name(world: World) -> str:
+    if world.config.shapes:
+        a, b, c = world.config.shapes[0]
+        return f"(a, b, c) = ({a:g}, {b:g}, {c:g})"
+    return f"of {world.config.n_points} given points"

@@ -23,7 +23,7 @@ from deepcov.config import ConfigError, WorldConfig, check_shape
 from deepcov.observations import Builder, get_builder, observation_bounds
 from deepcov.world import State, World
 
-RESET_OPTIONS = ("shape", "start_cell")
+RESET_OPTIONS = ("shape", "points", "start_cell")
 
 
 def world_config(config: WorldConfig | dict | None = None, **overrides: Any) -> WorldConfig:
@@ -64,8 +64,13 @@ def tabular_info(world: World, state: State) -> dict[str, np.ndarray]:
 
 
 def reset_info(state: State) -> dict[str, np.ndarray]:
-    """What a reset drew: "shape" float64 [B, 3] (a, b, c) and "cell" int64 [B] start cell."""
-    return {"shape": to_numpy(state.shape, np.float64), "cell": to_numpy(state.cell, np.int64)}
+    """What a reset drew: "shape" float64 [B, 3] (a, b, c), "points" float64 [B, P, 2] (the object) and
+    "cell" int64 [B] start cell."""
+    return {
+        "shape": to_numpy(state.shape, np.float64),
+        "points": to_numpy(state.points, np.float64),
+        "cell": to_numpy(state.cell, np.int64),
+    }
 
 
 def step_info(step) -> dict[str, np.ndarray]:
@@ -79,18 +84,23 @@ def step_info(step) -> dict[str, np.ndarray]:
 
 
 def parse_reset_options(options: dict | None, world: World, n: int) -> tuple[torch.Tensor | None, torch.Tensor | None]:
-    """Shapes [n, 3] and start cells [n] from reset options (None where not given).
+    """Objects (shapes [n, 3] or points [n, P, 2]) and start cells [n] from reset options (None where not given).
 
-    options: {"shape": (a, b, c) or [n, 3], "start_cell": k or [n]}; either may be left
-    out (then drawn by the world). Raises ValueError (one line) for an unknown key, a bad
-    shape (``config.check_shape``) or a start cell outside 0 .. C - 1; the world itself
-    refuses a start cell that collides with the object.
+    options: {"shape": (a, b, c) or [n, 3]} or {"points": [[x, y], ...] (P of them) or [n, P, 2]},
+    and {"start_cell": k or [n]}; each may be left out (then drawn by the world). Raises ValueError
+    (one line) for an unknown key, a bad shape (``config.check_shape``), bad points
+    (``objects.check_points``) or a start cell outside 0 .. C - 1; the world itself refuses a
+    start cell that collides with the object.
     """
     options = options or {}
     unknown = sorted(set(options) - set(RESET_OPTIONS))
     if unknown:
         raise ValueError(f"unknown reset option(s) {', '.join(unknown)} (known: {', '.join(RESET_OPTIONS)})")
     shapes = cells = None
+    if options.get("shape") is not None and options.get("points") is not None:
+        raise ValueError("reset options shape and points are exclusive: give the object one way")
+    if options.get("points") is not None:
+        shapes = _points_option(options["points"], world, n)
     if options.get("shape") is not None:
         raw = np.asarray(options["shape"], dtype=np.float64)
         if raw.shape not in ((3,), (n, 3)):
@@ -108,6 +118,25 @@ def parse_reset_options(options: dict | None, world: World, n: int) -> tuple[tor
             raise ValueError(f"reset option start_cell must lie in 0 .. {n_cells - 1}, got {given!r}")
         cells = torch.as_tensor(np.broadcast_to(raw, (n,)).copy(), dtype=torch.long, device=world.device)
     return shapes, cells
+
+
+def _points_option(given, world: World, n: int) -> torch.Tensor:
+    from deepcov.objects import check_points
+
+    p = world.config.n_points
+    try:
+        raw = np.asarray(given, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"reset option points must be {p} [x, y] pairs of numbers or [{n}, {p}, 2]") from None
+    if raw.shape not in ((p, 2), (n, p, 2)):
+        raise ValueError(f"reset option points must be {p} [x, y] pairs or [{n}, {p}, 2], got shape {raw.shape}")
+    raw = np.broadcast_to(raw, (n, p, 2)).copy()
+    for obj in np.unique(raw, axis=0):  # validation of user input, once per reset
+        try:
+            check_points(obj, p, world.config.workspace, world.cell_centres)
+        except ValueError as err:
+            raise ValueError(f"reset option points: {err}") from None
+    return torch.as_tensor(raw, dtype=world.dtype, device=world.device)
 
 
 def check_in_bounds(obs: np.ndarray, space: spaces.Box, shapes: torch.Tensor | None) -> None:
@@ -135,8 +164,10 @@ class CoverageEnv(gymnasium.Env):
     move * 5 + camera (SPEC §4).
 
     ``reset(seed=, options=)``: a seed re-seeds the world's generator (objects and start
-    cells); options {"shape": (a, b, c), "start_cell": k} fix the object and the start.
-    Reset info: "shape" float64 [3], "cell" int, "tabular_state" (the paper's state index, SPEC §8).
+    cells); options {"shape": (a, b, c)} or {"points": [[x, y], ...]}, and {"start_cell": k}, fix the
+    object and the start (a point object's "shape" in the observation is ``objects.bell_equivalent``).
+    Reset info: "shape" float64 [3], "points" float64 [P, 2], "cell" int, "tabular_state" (the paper's
+    state index, SPEC §8).
     ``step`` returns the world's reward (SPEC §7), ``terminated`` at full coverage of the targets,
     ``truncated`` at ``max_steps`` (the world truncates; the registration adds no ``TimeLimit``),
     and info "collided", "blocked" (bool), "covered" (points covered so far), "n_new" (points first
@@ -177,7 +208,8 @@ class CoverageEnv(gymnasium.Env):
         self.state = state
         info = reset_info(state)
         tab = tabular_info(self.world, state)["tabular_state"]
-        return obs[0], {"shape": info["shape"][0], "cell": int(info["cell"][0]), "tabular_state": int(tab[0])}
+        first = {"shape": info["shape"][0], "points": info["points"][0], "cell": int(info["cell"][0])}
+        return obs[0], {**first, "tabular_state": int(tab[0])}
 
     def step(self, action):
         if self.state is None:

@@ -52,12 +52,12 @@ class CoverageVectorEnv(VectorEnv):
 
     Info follows gymnasium's vector convention: each key holds an array [N] (or [N, 3]) and
     ``"_" + key`` a bool mask of the entries it holds for. Step keys: collided, blocked
-    (bool), covered, n_new (int64); reset keys: shape (float64 [N, 3]), cell (int64); both:
-    tabular_state (int64, the paper's state index).
+    (bool), covered, n_new (int64); reset keys: shape (float64 [N, 3]), points (float64 [N, P, 2]),
+    cell (int64); both: tabular_state (int64, the paper's state index).
 
     ``reset(seed=, options=)``: an int seed re-seeds the world's generator (one generator
     for the batch, so a list of per-entry seeds is refused). Options: "shape" ((a, b, c) or
-    [N, 3]), "start_cell" (k or [N]) and gymnasium's "reset_mask" (bool [N]: reset only
+    [N, 3]) or "points" ([[x, y], ...] or [N, P, 2]), "start_cell" (k or [N]) and gymnasium's "reset_mask" (bool [N]: reset only
     those entries; shape and start rows are then taken at the masked entries).
     """
 

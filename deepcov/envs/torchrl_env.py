@@ -25,6 +25,8 @@ class CoverageTorchRLEnv(EnvBase):
     observation: name of a builder in ``deepcov.observations.BUILDERS``.
     Keys: ``observation`` [N, D] float, ``action`` [N] long in 0..44, ``reward`` [N, 1],
     ``done``/``terminated``/``truncated`` [N, 1] bool, ``steps`` [N, 1] long (steps taken).
+    ``reset(TensorDict(points=[N, P, 2] or shape=[N, 3], start_cell=[N]))`` fixes the objects and
+    starts (with ``"_reset"``, only the masked rows are used).
     """
 
     batch_locked = True
@@ -59,14 +61,37 @@ class CoverageTorchRLEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
+        shapes, cells = self._given(tensordict)
         if self.state is None or mask is None:
-            self.state = self.world.reset(batch_size=self.batch_size[0])
+            self.state = self.world.reset(batch_size=self.batch_size[0], shapes=shapes, start_cell=cells)
         else:
-            self.state = self.world.reset(self.state, mask.reshape(-1))
+            mask = mask.reshape(-1)
+            shapes = None if shapes is None else shapes[mask]
+            cells = None if cells is None else cells[mask]
+            self.state = self.world.reset(self.state, mask, shapes=shapes, start_cell=cells)
         out = self._observation()
         no = torch.zeros(*self.batch_size, 1, dtype=torch.bool, device=self.device)
         out.update(done=no, terminated=no.clone(), truncated=no.clone())
         return out
+
+    def _given(self, tensordict: TensorDictBase | None):
+        """The reset's fixed objects and starts: optional entries "shape" [N, 3] or "points" [N, P, 2]
+        and "start_cell" [N] of the tensordict passed to ``reset`` (ValueError, one line, for bad points)."""
+        if tensordict is None:
+            return None, None
+        shapes, points = tensordict.get("shape", None), tensordict.get("points", None)
+        if shapes is not None and points is not None:
+            raise ValueError("reset entries shape and points are exclusive: give the objects one way")
+        if points is not None:
+            from deepcov.objects import check_points
+
+            c = self.world.config
+            for obj in torch.unique(points.reshape(-1, c.n_points, 2).double().cpu(), dim=0):
+                check_points(obj, c.n_points, c.workspace, self.world.cell_centres.cpu())
+            shapes = points
+        cells = tensordict.get("start_cell", None)
+        cells = None if cells is None else cells.reshape(-1).long()
+        return (None if shapes is None else self.world.as_objects(shapes)), cells
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         step = self.world.step(self.state, tensordict.get("action"))
