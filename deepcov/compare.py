@@ -116,8 +116,9 @@ def load_learned(
 
 
 def common_world(configs: dict[str, WorldConfig]) -> WorldConfig:
-    """The world every entrant shares (objects aside); ValueError when checkpoints disagree."""
-    worlds = {k: v.random_objects() for k, v in configs.items()}
+    """The world every entrant shares (objects aside: fixed objects and the training mix of families;
+    ``--shapes`` draws bells); ValueError when checkpoints disagree."""
+    worlds = {k: v.random_objects().model_copy(update={"families": {"bell": 1.0}}) for k, v in configs.items()}
     if not worlds:
         return WorldConfig()
     (first, base), *rest = worlds.items()
@@ -139,7 +140,7 @@ def compare(
 ) -> Comparison:
     """Run every learner on the cases and summarize (rows in ``LEARNERS`` order).
 
-    shapes [n, 3], start_cells [n]; learned: ``load_learned``'s output; world_config: the
+    shapes [n, 3] or points [n, P, 2], start_cells [n]; learned: ``load_learned``'s output; world_config: the
     world of the baselines (default: the checkpoints' common world); seed: the random
     policy's generator. Raises ValueError (one line) for a bad case.
     """

@@ -210,6 +210,22 @@ def load_points(path) -> list[list[float]]:
     return [[float(x), float(y)] for x, y in pts]
 
 
+def read_points(path, config=None) -> list[list[float]]:
+    """``load_points`` checked by ``check_points`` for a world ``config`` (default: the paper's);
+    ValueError (one line) naming the file and what is wrong."""
+    from deepcov.config import WorldConfig
+
+    config = config or WorldConfig()
+    pts = load_points(path)
+    ij = torch.stack(torch.meshgrid(torch.arange(config.grid), torch.arange(config.grid), indexing="xy"), -1)
+    centres = (ij.reshape(-1, 2).double() + 0.5) * config.cell_size
+    try:
+        check_points(pts, config.n_points, config.workspace, centres)
+    except ValueError as err:
+        raise ValueError(f"points file {path}: {err}") from None
+    return pts
+
+
 # --------------------------------------------------------------------------- families
 @dataclass(frozen=True)
 class Draw:

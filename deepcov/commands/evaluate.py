@@ -23,7 +23,8 @@ def add_parser(subparsers) -> None:
         "evaluate",
         help="run a checkpoint's greedy policy on given cases",
         description="Run the greedy policy of a checkpoint (tabular or DQN) for one episode per case. A cases file "
-        'is a JSON list of {"a": .., "b": .., "c": .., "start_cell": ..}.',
+        'is a JSON list of {"a": .., "b": .., "c": .., "start_cell": ..} or of {"points": [[x, y], ...], '
+        '"start_cell": ..}.',
     )
     p.add_argument("--checkpoint", required=True, help="checkpoint file (e.g. checkpoints/tabular_single.pt)")
     src = p.add_mutually_exclusive_group(required=True)
@@ -85,9 +86,10 @@ def run(args) -> int:
     if args.json:
         print(json.dumps({"results": results, "summary": summary}))
         return 0
-    for (a, b, c), cell, r in zip(shapes.tolist(), cells.tolist(), results, strict=True):
+    for i, (cell, r) in enumerate(zip(cells.tolist(), results, strict=True)):
+        name = "({:g}, {:g}, {:g})".format(*shapes[i].tolist()) if shapes.ndim == 2 else f"case {i}"
         print(
-            f"({a:g}, {b:g}, {c:g}) start {cell:3d}: steps {r['steps']:3d}  success {str(r['success']):5s}  "
+            f"{name} start {cell:3d}: steps {r['steps']:3d}  success {str(r['success']):5s}  "
             f"collisions {r['collisions']}  covered {r['covered']}  optimum {_num(r['optimal_steps'], 'd')}  "
             f"ratio {_num(r['ratio_to_optimal'], '.2f')}"
         )

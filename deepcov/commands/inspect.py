@@ -55,11 +55,7 @@ def make_world(a: float, b: float, c: float, kinematics: str = "grid") -> World:
 
 
 def make_points_world(points, kinematics: str = "grid") -> World:
-    """A float64 CPU world whose only object is given by its points; ValueError (one line) for bad points."""
-    from deepcov.objects import check_points
-
-    probe = World(WorldConfig(dtype="float64"), seed=0)  # its cell centres: an object must leave one free
-    check_points(points, probe.config.n_points, probe.config.workspace, probe.cell_centres)
+    """A float64 CPU world whose only object is given by its points (checked by ``objects.read_points``)."""
     return _world(kinematics, points=[[tuple(p) for p in points]])
 
 
@@ -123,9 +119,9 @@ def run(args) -> int:
     if args.points is not None:
         if any(v is not None for v in bell):
             raise UsageError("--points goes instead of --a, --b, --c")
-        from deepcov.objects import load_points
+        from deepcov.objects import read_points
 
-        world = make_points_world(load_points(args.points), args.kinematics)
+        world = make_points_world(read_points(args.points), args.kinematics)
     elif any(v is None for v in bell):
         raise UsageError("give --a, --b and --c, or --points FILE")
     else:

@@ -12,6 +12,11 @@
   TensorBoard logs, as in Fig. 5 (``deepcov.render.curves_figure``).
 - ``--curves SWEEP_DIR --out FILE.png``: a ``deepcov sweep`` directory's validation curves, one line
   per group: the mean over seeds with a 95 % bootstrap band (``deepcov.plots_sweep``).
+- ``--families --out FILE.png [--seed S]``: random objects of every shape family
+  (``deepcov.plots_objects.families_figure``).
+
+Episodes and the sensor model take any object: ``--points FILE`` (JSON ``{"points": [[x, y], ...]}``)
+instead of ``--a --b --c``.
 """
 
 from __future__ import annotations
@@ -34,10 +39,13 @@ def add_parser(subparsers) -> None:
     what.add_argument(
         "--curves", nargs="+", metavar="DIR", help="draw the learning curves of these runs, or of one sweep directory"
     )
+    what.add_argument("--families", action="store_true", help="draw random objects of every shape family")
     p.add_argument("--a", type=float, help="height a (m)")
     p.add_argument("--b", type=float, help="centre b (m)")
     p.add_argument("--c", type=float, help="width c (m)")
+    p.add_argument("--points", metavar="FILE", help='instead of --a --b --c: JSON file {"points": [[x, y], ...]}')
     p.add_argument("--start-cell", type=int, help="start cell i + 10 j of the episode")
+    p.add_argument("--seed", type=int, default=0, help="with --families: seed of the drawn objects (default 0)")
     p.add_argument(
         "--out", required=True, help="image file to write (episode.png; episode.gif: animated, one frame per step)"
     )
@@ -45,10 +53,17 @@ def add_parser(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _shape(args, default=None) -> tuple[float, float, float]:
+def _shape(args, default=None):
+    """The object of the command line: (a, b, c), or the points of ``--points FILE`` ([P, 2] list)."""
     from deepcov.config import check_shape
 
     given = [args.a, args.b, args.c]
+    if args.points is not None:
+        if any(v is not None for v in given):
+            raise UsageError("--points goes instead of --a, --b, --c")
+        from deepcov.objects import read_points
+
+        return read_points(args.points)
     if all(v is None for v in given) and default is not None:
         return default
     if any(v is None for v in given):
@@ -82,16 +97,20 @@ def run(args) -> int:
 
     if args.dpi < 10:
         raise UsageError(f"--dpi {args.dpi} is too small")
-    episode = not (args.sensor or args.curves)
+    episode = not (args.sensor or args.curves or args.families)
     if not episode and args.start_cell is not None:
         raise UsageError("--start-cell goes with --checkpoint, --optimal or --greedy")
     gif = str(args.out).lower().endswith(".gif")
     if gif and not episode:
         raise UsageError("--out FILE.gif animates an episode: it goes with --checkpoint, --optimal or --greedy")
+    if (args.curves or args.families) and any(v is not None for v in (args.a, args.b, args.c, args.points)):
+        raise UsageError("--a, --b, --c and --points do not go with --curves or --families")
     if args.curves:
-        if any(v is not None for v in (args.a, args.b, args.c)):
-            raise UsageError("--a, --b, --c do not go with --curves")
         fig = _curves(args.curves)
+    elif args.families:
+        from deepcov.plots_objects import families_figure
+
+        fig = families_figure(WorldConfig(), seed=args.seed)
     elif args.sensor:
         shape = _shape(args, default=(8.0, 8.0, 2.0))
         fig = plots.sensor_figure(evaluation_world(WorldConfig(dtype="float64")), shape)
