@@ -62,7 +62,7 @@ def load_cases(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:
                 isinstance(p, list) and len(p) == 2 and all(_number(v) for v in p) for p in pts
             )
             if not ok or (shapes and len(pts) != len(shapes[0])):
-                raise ValueError(f"cases file {path}: case {i}: points must be a list of [x, y] numbers, as many per case")
+                raise ValueError(f"cases file {path}: case {i}: points must be [x, y] numbers, as many in every case")
             shapes.append([[float(x), float(y)] for x, y in pts])
             continue
         values = [case[k] for k in ("a", "b", "c")]

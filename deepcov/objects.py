@@ -144,7 +144,7 @@ def valid_points(points: torch.Tensor, workspace: float, cells: torch.Tensor | N
     return ~torch.stack([f.reshape(f.shape[0], -1).any(-1) for f in faults.values()], -1).any(-1)
 
 
-def check_points(points, n_points: int = 11, workspace: float = 20.0, cells: torch.Tensor | None = None) -> torch.Tensor:
+def check_points(points, n_points: int = 11, workspace: float = 20.0, cells: torch.Tensor | None = None):
     """One object's boundary points, validated: float64 [P, 2]; ValueError (one line) naming what is wrong.
 
     points: a sequence of P [x, y] pairs (or an array [P, 2]); cells: the world's cell centres

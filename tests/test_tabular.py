@@ -170,7 +170,8 @@ def test_exact_state_converges_to_the_discounted_optimum_on_a_small_object():
     shapes, cells = all_start_cases(ew, (8.0, 8.0, 2.0))
     learned = summarize(run_episodes(ew, trainer.policy(), shapes, cells))
     qstar = oracle.optimal_q_values(trainer.world, (8.0, 8.0, 2.0), gamma=config.settings.gamma)
-    best = tabular.TabularPolicy(torch.nan_to_num(qstar, nan=-1e9).float().reshape(-1, 45), "exact", trainer.fixed_points)
+    q_best = torch.nan_to_num(qstar, nan=-1e9).float().reshape(-1, 45)
+    best = tabular.TabularPolicy(q_best, "exact", trainer.fixed_points)
     optimum = summarize(run_episodes(ew, best, shapes, cells))
     assert learned["success_rate"] == 1.0
     assert learned["mean_steps"] <= optimum["mean_steps"] + 0.1

@@ -57,8 +57,9 @@ class CoverageVectorEnv(VectorEnv):
 
     ``reset(seed=, options=)``: an int seed re-seeds the world's generator (one generator
     for the batch, so a list of per-entry seeds is refused). Options: "shape" ((a, b, c) or
-    [N, 3]) or "points" ([[x, y], ...] or [N, P, 2]), "start_cell" (k or [N]) and gymnasium's "reset_mask" (bool [N]: reset only
-    those entries; shape and start rows are then taken at the masked entries).
+    [N, 3]) or "points" ([[x, y], ...] or [N, P, 2]), "start_cell" (k or [N]) and gymnasium's
+    "reset_mask" (bool [N]: reset only those entries; shape and start rows are then taken at the
+    masked entries).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}

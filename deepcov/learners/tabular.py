@@ -79,7 +79,7 @@ def check_run(config: RunConfig) -> None:
     s, w = config.settings, config.world
     if s.state == "exact":
         if not w.fixed or w.kinematics != "grid":
-            raise ValueError("settings.state=exact needs fixed objects (world.shapes or world.points) and grid kinematics")
+            raise ValueError("settings.state=exact needs fixed objects (world.shapes or points) and grid kinematics")
         if n_exact_states(w) > MAX_EXACT_STATES:
             raise ValueError(f"settings.state=exact: {n_exact_states(w)} states exceed {MAX_EXACT_STATES}")
 
