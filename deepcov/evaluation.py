@@ -110,12 +110,14 @@ def check_cases(world: World, shapes: torch.Tensor, start_cells: torch.Tensor) -
 
 
 def all_start_cases(world: World, shape) -> tuple[torch.Tensor, torch.Tensor]:
-    """Every free start cell of one object: shapes [n, 3] float64, start cells [n]."""
-    check_shape(*map(float, shape), workspace=world.config.workspace)
-    shape = torch.tensor([list(map(float, shape))], dtype=torch.float64)
-    free = world.objects(shape.to(world.device, world.dtype))["free"][0]
+    """Every free start cell of one object, (a, b, c) or points [P, 2]: objects [n, 3] or [n, P, 2]
+    float64, start cells [n]."""
+    shape = torch.as_tensor(shape, dtype=torch.float64)
+    if shape.ndim == 1:
+        check_shape(*shape.tolist(), workspace=world.config.workspace)
+    free = world.objects(world.as_objects(shape))["free"][0]
     cells = free.nonzero().squeeze(1).cpu()
-    return shape.expand(cells.numel(), 3).clone(), cells
+    return shape[None].expand(cells.numel(), *shape.shape).clone(), cells
 
 
 def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:

@@ -15,6 +15,8 @@ greedy policy, the TorchRL environment and the evaluation share one definition.
   most points it and the best second action would newly cover.
 - ``after``: ``rich`` plus each action's afterstate: which targets would still be uncovered after
   it, and where its move ends, so a network can read where the remaining points lie from there.
+- ``after_points``: ``after`` without (a, b, c): the object is seen only through its points (relative
+  to the agent) and the look-ahead, so one network serves any object (``deepcov.objects``).
 """
 
 from __future__ import annotations
@@ -74,9 +76,10 @@ class Rich:
     (B * 45 steps). ``cache=False`` uses ``lookahead`` for grid too (the tests' reference).
     """
 
-    def __init__(self, depth: int = 1, cache: bool = True, after: bool = False):
+    def __init__(self, depth: int = 1, cache: bool = True, after: bool = False, shape: bool = True):
         self.depth = depth
         self.after = after
+        self.shape = shape  # False: the plain part without (a, b, c)
         self.cache = cache
         self._key: torch.Tensor | None = None  # [B, 4] the object each table row belongs to (object_key)
         self._table: torch.Tensor | None = None  # [B, C, K, P] bool
@@ -106,7 +109,8 @@ class Rich:
         in_range = ((far <= c.range_m).to(dt) * uncovered[:, None]).sum(-1) / p  # [B, 9]
         t = (state.t.to(dt) / c.max_steps)[:, None]
         left = uncovered.sum(-1, keepdim=True) / p
-        parts = [world.observe(state), rel.reshape(b, -1), centroid, dist, gain, per_move]
+        plain = world.observe(state) if self.shape else world.observe(state)[:, :-3]  # (a, b, c) last
+        parts = [plain, rel.reshape(b, -1), centroid, dist, gain, per_move]
         parts += [collided.to(dt), blocked.to(dt), nearest, in_range, t, left]
         if self.depth > 1:
             # [B, 9, K, 1, 1, P] | [B, 9, 1, 9, K, P]: first action, then every second action
@@ -130,7 +134,7 @@ class Rich:
         """
         c = world.config
         p, k, a, m = c.n_points, c.n_cameras, c.n_actions, N_MOVES
-        plain = world.observation_size
+        plain = world.observation_size - (0 if self.shape else 3)
         rel_end = plain + 2 * p + 3
         gain, per_move = rel_end, rel_end + a
         flags = per_move + m * p  # collided, blocked, nearest, in_range: 9 each
@@ -234,6 +238,7 @@ BUILDERS: dict[str, Callable[[], Builder]] = {
     "rich": Rich,
     "rich2": lambda: Rich(depth=2),
     "after": lambda: Rich(after=True),
+    "after_points": lambda: Rich(after=True, shape=False),
 }
 
 

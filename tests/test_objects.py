@@ -278,3 +278,63 @@ def test_inspect_points_json_is_the_bells_format(tmp_path, capsys):
     assert main(["inspect", "--points", str(path)]) == 2
     assert capsys.readouterr().err.strip().endswith("points 3 and 4 coincide")
     assert main(["inspect", "--points", str(path), "--a", "8"]) == 2
+
+
+# --------------------------------------------------------------------------- the learner on any object
+def test_after_points_observation_is_after_without_the_shape():
+    from deepcov.observations import get_builder
+
+    world = World(WorldConfig(families={"box": 1.0, "blob": 1.0}), seed=0)
+    state = world.reset(batch_size=6)
+    after, points = get_builder("after")(world, state), get_builder("after_points")(world, state)
+    plain = world.observation_size
+    assert torch.equal(points, torch.cat([after[:, : plain - 3], after[:, plain:]], 1))
+    layout = get_builder("after_points").layout(world)
+    assert int(layout["act"].max()) < points.shape[1] and int(layout["glob"].max()) < points.shape[1]
+    torch.testing.assert_close(points[:, layout["rel"]], after[:, get_builder("after").layout(world)["rel"]])
+
+
+def test_dqn_trains_on_a_family_mix_and_evaluates_point_cases(tmp_path, capsys):
+    from deepcov.cli import main
+    from deepcov.learners import dqn
+    from deepcov.runs import RunDir
+
+    config = validate_run_config(
+        {
+            "learner": "dqn",
+            "seed": 1,
+            "world": {"families": {"box": 1.0, "star": 1.0, "bell": 1.0}, "max_steps": 30},
+            "settings": {
+                "observation": "after_points",
+                "network": "action_in",
+                "num_envs": 8,
+                "total_frames": 512,
+                "frames_per_batch": 64,
+                "init_random_frames": 128,
+                "buffer_size": 1024,
+                "batch_size": 32,
+                "hidden": [32],
+                "head": 16,
+                "val_every_frames": 512,
+                "val_cases": 8,
+                "figure_every_frames": 512,
+                "checkpoint_every_frames": 512,
+                "log_every_frames": 256,
+            },
+        }
+    )
+    run = RunDir(tmp_path / "run")
+    dqn.train(config, run)
+    cases = tmp_path / "cases.json"
+    cases.write_text(json.dumps([{"points": OVERHANG, "start_cell": c} for c in (0, 9, 99)]))
+    capsys.readouterr()  # the training's own output
+    assert main(["evaluate", "--checkpoint", str(run.final_checkpoint), "--cases", str(cases), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["results"]) == 3 and out["summary"]["learner"] == "dqn"
+
+
+def test_objects_config_file_validates():
+    from deepcov.config import load_run_config
+
+    config = load_run_config("configs/dqn_objects.yaml")
+    assert set(config.world.families) == set(objects.FAMILIES) and config.settings.observation == "after_points"

@@ -1,4 +1,6 @@
-"""``deepcov evaluate --checkpoint PATH (--cases FILE | --shape A B C (--all-starts | --start-cell N)) [--json]``.
+"""``deepcov evaluate --checkpoint PATH (--cases FILE | (--shape A B C | --points FILE) (--all-starts | --start-cell N))``.
+
+``[--json]``; ``--points FILE`` holds one object ``{"points": [[x, y], ...]}``.
 
 Runs the checkpoint's greedy policy (any learner: the checkpoint names it) for one
 episode per case, beside the oracle's fewest steps of the same case. With ``--json`` prints
@@ -30,9 +32,10 @@ def add_parser(subparsers) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--cases", help="JSON file of cases")
     src.add_argument("--shape", nargs=3, type=float, metavar=("A", "B", "C"), help="one object (a, b, c)")
+    src.add_argument("--points", metavar="FILE", help='one object given by its points: JSON {"points": [[x, y], ...]}')
     starts = p.add_mutually_exclusive_group()
-    starts.add_argument("--all-starts", action="store_true", help="with --shape: every free start cell")
-    starts.add_argument("--start-cell", type=int, help="with --shape: one start cell i + 10 j")
+    starts.add_argument("--all-starts", action="store_true", help="with --shape or --points: every free start cell")
+    starts.add_argument("--start-cell", type=int, help="with --shape or --points: one start cell i + 10 j")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
     p.set_defaults(run=run)
@@ -55,20 +58,27 @@ def run(args) -> int:
     from deepcov.learners import checkpoint_config, policy_for_checkpoint
     from deepcov.runs import load_checkpoint
 
-    if args.shape is not None and not (args.all_starts or args.start_cell is not None):
-        raise UsageError("--shape needs --all-starts or --start-cell N")
+    one = "--shape" if args.shape is not None else "--points" if args.points is not None else None
+    if one and not (args.all_starts or args.start_cell is not None):
+        raise UsageError(f"{one} needs --all-starts or --start-cell N")
     if args.cases is not None and (args.all_starts or args.start_cell is not None):
-        raise UsageError("--all-starts and --start-cell go with --shape, not --cases")
+        raise UsageError("--all-starts and --start-cell go with --shape or --points, not --cases")
     if args.device == "cuda" and not torch.cuda.is_available():
         raise UsageError("--device cuda: no CUDA device is available")
     data = load_checkpoint(shipped.resolve(args.checkpoint))
     world = evaluation_world(checkpoint_config(data).world, args.device)
+    if args.points is not None:
+        from deepcov.objects import read_points
+
+        obj = read_points(args.points, world.config)
+    else:
+        obj = args.shape
     if args.cases is not None:
         shapes, cells = load_cases(args.cases)
     elif args.all_starts:
-        shapes, cells = all_start_cases(world, args.shape)
+        shapes, cells = all_start_cases(world, obj)
     else:
-        shapes, cells = torch.tensor([args.shape], dtype=torch.float64), torch.tensor([args.start_cell])
+        shapes, cells = torch.tensor([obj], dtype=torch.float64), torch.tensor([args.start_cell])
     check_cases(world, shapes, cells)
     validation = Validation(world, shapes, cells)
     validation.solve(torch.arange(len(validation)))  # every case's optimum, reported beside its result

@@ -43,7 +43,7 @@ from deepcov.world import World
 class EnvSettings(Strict):
     """The batched TorchRL env and where everything runs."""
 
-    observation: Literal["plain", "points", "rich", "rich2", "after"] = Field(
+    observation: Literal["plain", "points", "rich", "rich2", "after", "after_points"] = Field(
         "after", description="observation builder (deepcov.observations); rich2 needs grid kinematics"
     )
     num_envs: int = Field(64, ge=1, description="environments stepped together by the batched env")
