@@ -218,7 +218,7 @@ def test_gym_envs_reset_with_points():
     env = CoverageEnv()
     obs, info = env.reset(options={"points": BOX, "start_cell": 0})
     assert info["points"].tolist() == [[float(x), float(y)] for x, y in BOX] and info["cell"] == 0
-    assert env.observation_space["observation"].contains(obs["observation"])
+    assert env.observation_space.contains(obs)
     with pytest.raises(ValueError, match=r"reset option points: point 0 \(4, -0.5\) lies below the ground"):
         env.reset(options={"points": _with(0, [4, -0.5])})
     with pytest.raises(ValueError, match="exclusive"):

@@ -1,6 +1,6 @@
-"""``deepcov evaluate --checkpoint PATH (--cases FILE | (--shape A B C | --points FILE) (--all-starts | --start-cell N))``.
+"""``deepcov evaluate --checkpoint PATH (--cases FILE | OBJECT (--all-starts | --start-cell N)) [--json]``.
 
-``[--json]``; ``--points FILE`` holds one object ``{"points": [[x, y], ...]}``.
+OBJECT is ``--shape A B C`` or ``--points FILE`` (one object ``{"points": [[x, y], ...]}``).
 
 Runs the checkpoint's greedy policy (any learner: the checkpoint names it) for one
 episode per case, beside the oracle's fewest steps of the same case. With ``--json`` prints
