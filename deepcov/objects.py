@@ -315,7 +315,7 @@ def house(draw: Draw, n: int, workspace: float) -> torch.Tensor:
 
 def star(draw: Draw, n: int, workspace: float) -> torch.Tensor:
     """A random polygon star-shaped about the middle of its base: 4 .. 8 vertices at random angles
-    and radii 0.35 .. 1 of the footprint (simple by construction; it may overhang)."""
+    and radii 0.35 .. 1 of the footprint, the base spanning it (simple by construction; it may overhang)."""
     cx, w, h = _footprint(draw, n, workspace)
     inner = 8
     count = draw.integers(n, 4, 8)  # vertices over the ground; the unused slots repeat the last one
@@ -324,7 +324,8 @@ def star(draw: Draw, n: int, workspace: float) -> torch.Tensor:
     angle = torch.where(used, angle, angle.gather(1, (count - 1)[:, None]).expand(-1, inner))
     radius = draw.uniform(n, 0.35, 1.0, inner + 2)
     last = radius[:, 1:-1].gather(1, (count - 1)[:, None]).expand(-1, inner)
-    radius = torch.cat([radius[:, :1], torch.where(used, radius[:, 1:-1], last), radius[:, -1:]], 1)
+    ends = torch.ones_like(radius[:, :1])  # the base spans the footprint: nothing undercuts its ends
+    radius = torch.cat([ends, torch.where(used, radius[:, 1:-1], last), ends], 1)
     pi_, zero_ = torch.full_like(cx, math.pi), torch.zeros_like(cx)
     angle = torch.cat([pi_, angle, zero_], 1)
     return _xy(cx + w * radius * torch.cos(angle), h * radius * torch.sin(angle))
