@@ -1,7 +1,7 @@
 """Checkpoints on the held-out cases of every shape family, against the oracle.
 
     python benchmarks/family_heldout.py --checkpoints checkpoints/dqn_objects.pt [more.pt ...] \
-        [--cases-dir benchmarks/family_cases] [--families bell box ...] [--json OUT.json]
+        [--cases-dir benchmarks/family_cases] [--families bell box ...] [--limit N] [--json OUT.json]
 
 For each family's cases file (``benchmarks/family_cases.py``) the oracle's fewest steps are computed
 once; every checkpoint's greedy policy runs one episode per case in its checkpoint's world (random-object
@@ -16,11 +16,13 @@ import argparse
 import json
 from pathlib import Path
 
-from deepcov.compare import optimal_steps, summarize
+from deepcov.compare import row as summary_row
 from deepcov.config import WorldConfig
-from deepcov.evaluation import evaluation_world, load_cases, policy_for_checkpoint, run_episodes
+from deepcov.evaluation import evaluation_world, load_cases, run_episodes
+from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.objects import FAMILIES
-from deepcov.runs import checkpoint_config, load_checkpoint
+from deepcov.oracle import case_optimal_steps
+from deepcov.runs import load_checkpoint
 
 
 def main() -> None:
@@ -28,6 +30,7 @@ def main() -> None:
     p.add_argument("--checkpoints", nargs="+", required=True)
     p.add_argument("--cases-dir", default="benchmarks/family_cases")
     p.add_argument("--families", nargs="+", default=list(FAMILIES))
+    p.add_argument("--limit", type=int, help="only the first N cases of each file")
     p.add_argument("--json", help="also write the rows here")
     args = p.parse_args()
     loaded = {path: load_checkpoint(path) for path in args.checkpoints}
@@ -36,12 +39,13 @@ def main() -> None:
     rows = []
     for name in args.families:
         shapes, cells = load_cases(Path(args.cases_dir) / f"{name}.json")
-        optimum = optimal_steps(oracle_world, shapes, cells).cpu()
+        shapes, cells = shapes[: args.limit], cells[: args.limit]
+        optimum = case_optimal_steps(oracle_world, shapes, cells).cpu()
         row = {"family": name, "cases": len(cells), "optimal_mean_steps": optimum.double().mean().item()}
         for path, data in loaded.items():
             world = worlds[path]
             episodes = run_episodes(world, policy_for_checkpoint(data, world), shapes, cells)
-            row[path] = summarize(path, episodes, optimum)
+            row[path] = summary_row(path, episodes, optimum)
         rows.append(row)
         print(json.dumps(row), flush=True)
     header = "| family | cases | optimum |" + "".join(f" {p}: success | steps | / optimum |" for p in loaded)
@@ -51,7 +55,7 @@ def main() -> None:
         cols = [row["family"], str(row["cases"]), f"{row['optimal_mean_steps']:.2f}"]
         for path in loaded:
             r = row[path]
-            cols += [f"{r['success_rate']:.3f}", _fmt(r["mean_steps"]), _fmt(r["mean_ratio_to_optimal"], ".3f")]
+            cols += [f"{r['success_rate']:.3f}", _fmt(r["mean_steps"]), _fmt(r["ratio_to_optimal"], ".3f")]
         print("| " + " | ".join(cols) + " |")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")

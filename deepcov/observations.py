@@ -265,6 +265,8 @@ def observation_bounds(world: World, kind: str) -> tuple[torch.Tensor, torch.Ten
     a_max is the tallest object the world can draw (the points reach up to a).
     """
     low, high = world.observation_bounds()
+    if kind == "after_points":  # its plain part leaves out (a, b, c), the last three entries
+        low, high = low[:-3], high[:-3]
     size = observation_size(world, kind)
     a_max = float(world.shape_high[0])
     if world.fixed:
