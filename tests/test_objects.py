@@ -11,7 +11,8 @@ import scalar_reference as ref
 import torch
 
 from deepcov import objects, oracle
-from deepcov.config import ConfigError, WorldConfig, validate_run_config
+from deepcov.config import ConfigError, WorldConfig
+from deepcov.learners import validate_run_config
 from deepcov.world import World
 
 # Hand-built objects of 11 points: a box, an L-shaped step and an overhanging (inverted) trapezoid.
@@ -334,7 +335,7 @@ def test_dqn_trains_on_a_family_mix_and_evaluates_point_cases(tmp_path, capsys):
 
 
 def test_objects_config_file_validates():
-    from deepcov.config import load_run_config
+    from deepcov.learners import load_run_config
 
     config = load_run_config("configs/dqn_objects.yaml")
     assert set(config.world.families) == set(objects.FAMILIES) and config.settings.observation == "after_points"
