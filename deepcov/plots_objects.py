@@ -16,7 +16,7 @@ COLOURS = ("#1f77b4", "#d62728", "#2ca02c")
 
 def families_figure(config: WorldConfig | None = None, per_family: int = 3, seed: int = 0) -> Figure:
     """One panel per family: ``per_family`` random objects (closed polygon and points) on the workspace,
-    drawn by a world whose mix is that family alone (seeded with ``seed``)."""
+    drawn by a world whose mix is that family alone (the k-th family's world seeded ``seed + k``)."""
     config = config or WorldConfig()
     cols = 5
     rows = -(-len(FAMILIES) // cols)
@@ -24,7 +24,8 @@ def families_figure(config: WorldConfig | None = None, per_family: int = 3, seed
     w = config.workspace
     for k, name in enumerate(FAMILIES):
         ax = fig.add_subplot(rows, cols, k + 1)
-        world = World(config.model_copy(update={"families": {name: 1.0}, "shapes": None, "points": None}), seed=seed)
+        mix = {"families": {name: 1.0}, "shapes": None, "points": None}
+        world = World(config.model_copy(update=mix), seed=seed + k)
         state = world.reset(batch_size=per_family)
         for pts, colour in zip(state.points.double().numpy(), COLOURS, strict=False):
             ring = list(pts) + [pts[0]]

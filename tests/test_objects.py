@@ -339,3 +339,28 @@ def test_objects_config_file_validates():
 
     config = load_run_config("configs/dqn_objects.yaml")
     assert set(config.world.families) == set(objects.FAMILIES) and config.settings.observation == "after_points"
+
+
+def test_render_draws_point_objects_and_the_families(tmp_path, capsys):
+    from deepcov.cli import main
+
+    path = tmp_path / "step.json"
+    path.write_text(json.dumps({"points": STEP}))
+    out = tmp_path / "episode.png"
+    assert main(["render", "--optimal", "--points", str(path), "--start-cell", "0", "--out", str(out)]) == 0
+    assert out.stat().st_size > 0
+    assert main(["render", "--families", "--out", str(tmp_path / "families.png")]) == 0
+    assert (tmp_path / "families.png").stat().st_size > 0
+    assert main(["render", "--optimal", "--points", str(path), "--a", "8", "--start-cell", "0", "--out", str(out)]) == 2
+    assert "instead of" in capsys.readouterr().err
+
+
+def test_evaluate_all_starts_of_a_points_file(tmp_path, capsys):
+    from deepcov.cli import main
+
+    path = tmp_path / "box.json"
+    path.write_text(json.dumps({"points": BOX}))
+    ckpt = "checkpoints/tabular_random.pt"
+    assert main(["evaluate", "--checkpoint", ckpt, "--points", str(path), "--all-starts", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["results"]) == 85  # the box's free cells
