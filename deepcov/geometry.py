@@ -69,14 +69,20 @@ def segments(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 # --------------------------------------------------------------------------- SPEC §3
-def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tensor, torch.Tensor]:
+def hull_halfplanes(points: torch.Tensor, tol: float = TOL, merge: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
     """The convex hull of the points as half-planes ``normal . x <= offset`` (SPEC §3).
 
     Every pair of points is a candidate edge; a pair is a hull edge when all points lie
-    on one side of its line (within ``tol``). Unused slots hold the always-true half-plane
-    ``0 . x <= 1`` so the result has a fixed size H for every batch entry.
+    on one side of its line (within ``tol``, or the dtype's rounding of coordinates of size
+    |p| when that is larger: collinear points, the sides of a box, must not be split by
+    rounding). Unused slots hold the always-true half-plane ``0 . x <= 1`` so the result has
+    a fixed size H for every batch entry.
 
-    points: [B, P, 2]. Returns normals [B, H, 2] (unit, outward) and offsets [B, H].
+    points: [B, P, 2]. A hull of P points has at most P edges, more only as repeats: every pair of
+    collinear points on a hull line is an edge. ``merge`` drops the edges whose half-plane repeats an
+    earlier one's (within the tolerance), so that objects with collinear points (boxes, polygons) fit
+    in the 2P slots kept; the bell's points are in general position and skip it. Returns normals
+    [B, 2P, 2] (unit, outward) and offsets [B, 2P].
     """
     # Under torch.compile the constants are traced into the graph instead (dynamo warns on a cache).
     pairs = _pairs.__wrapped__ if torch.compiler.is_compiling() else _pairs
@@ -88,24 +94,22 @@ def hull_halfplanes(points: torch.Tensor, tol: float = TOL) -> tuple[torch.Tenso
     side = torch.einsum("bhk,bpk->bhp", n, points) - (n * pi).sum(-1, keepdim=True)  # [B, H, P]
     # A pair's own endpoints lie on its line exactly; rounding must not reject the edge.
     side = side.masked_fill(own, 0.0)
-    # Collinear points (the sides of a box or a polygon) must not be split by rounding: the side
-    # test allows the dtype's rounding of coordinates of size |p| (1e-9 m in float64 stays 1e-9).
-    scale = points.abs().amax(dim=(1, 2), keepdim=True)  # [B, 1, 1]
-    tol = torch.clamp(64 * torch.finfo(points.dtype).eps * scale, min=tol)
-    all_right = side.amax(-1, keepdim=True) <= tol  # outward normal is n (a float reduction beats a bool one)
-    all_left = side.amin(-1, keepdim=True) >= -tol  # outward normal is -n
-    # Of the pairs on one hull line keep the extreme one (every other point on the line lies
-    # between its ends): a hull of P points then has at most P edges, whatever is collinear.
-    along = torch.einsum("bhk,bpk->bhp", d, points) - (d * pi).sum(-1, keepdim=True)
-    along = along / (d * d).sum(-1, keepdim=True).clamp_min(torch.finfo(points.dtype).tiny)  # [B, H, P]: 0 .. 1 between
-    beyond = (side.abs() <= tol) & ((along < -1e-6) | (along > 1 + 1e-6))
-    all_right, all_left = all_right[..., 0], all_left[..., 0]
+    scale = points.abs().amax(dim=(1, 2))[:, None]  # [B, 1]
+    tol = torch.clamp(64 * torch.finfo(points.dtype).eps * scale, min=tol)  # float64: stays 1e-9
+    all_right = side.amax(-1) <= tol  # outward normal is n (a float reduction beats a bool one)
+    all_left = side.amin(-1) >= -tol  # outward normal is -n
     sign = torch.where(all_right, 1.0, -1.0).to(points.dtype)
-    is_edge = (all_right | all_left) & ~beyond.any(-1)
+    is_edge = all_right | all_left
+    if merge:  # an edge on the line of an earlier edge, same side, adds nothing
+        outward = n * sign[..., None]
+        offset = (outward * pi).sum(-1)
+        close_n = (outward[:, :, None] - outward[:, None]).abs().amax(-1) <= (8 * tol / scale)[..., None]
+        close_o = (offset[:, :, None] - offset[:, None]).abs() <= 8 * tol[..., None]
+        earlier = torch.ones(n.shape[1], n.shape[1], dtype=torch.bool, device=n.device).tril(-1)  # [h, h' < h]
+        is_edge = is_edge & ~(close_n & close_o & earlier & is_edge[:, None, :]).any(-1)
     normals = torch.where(is_edge[..., None], n * sign[..., None], torch.zeros_like(n))
     offsets = torch.where(is_edge, (normals * pi).sum(-1), torch.ones_like(sign))
-    # A hull of P points has at most P edges (more only as duplicates of collinear points):
-    # keep the edges first and 2P slots, so collision tests cost [B, 2P] instead of [B, H].
+    # Keep the edges first and 2P slots, so collision tests cost [B, 2P] instead of [B, H].
     keep = min(normals.shape[1], 2 * points.shape[1])
     order = torch.argsort(is_edge.to(torch.int8), dim=1, descending=True, stable=True)[:, :keep]
     return normals.gather(1, order[..., None].expand(-1, -1, 2)), offsets.gather(1, order)
@@ -140,13 +144,16 @@ def object_geometry(
     """Everything a reset derives from bells ``shape`` [B, 3] (SPEC §2, §3): points [B, P, 2],
     hull normals [B, H, 2] and offsets [B, H], and which cell centres ``cells`` [C, 2] are free [B, C]."""
     points = boundary_points(shape, n_points, n_samples, workspace)
-    return (points, *points_geometry(points, cells))
+    return (points, *_free_cells(points, cells, *hull_halfplanes(points)))
 
 
 def points_geometry(points: torch.Tensor, cells: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The hull of objects ``points`` [B, P, 2] (normals [B, H, 2], offsets [B, H]) and which cell
     centres ``cells`` [C, 2] lie outside it [B, C] (SPEC §3): all the world needs of any object."""
-    normals, offsets = hull_halfplanes(points)
+    return _free_cells(points, cells, *hull_halfplanes(points, merge=True))
+
+
+def _free_cells(points, cells, normals, offsets):
     free = ~collides(cells.expand(points.shape[0], -1, -1), normals, offsets)
     return normals, offsets, free
 

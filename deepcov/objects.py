@@ -132,7 +132,7 @@ def point_faults(points: torch.Tensor, workspace: float, cells: torch.Tensor | N
         "flat": polygon_area(safe).abs() <= TOL,
     }
     if cells is not None:
-        normals, offsets = geometry.hull_halfplanes(safe)
+        normals, offsets = geometry.hull_halfplanes(safe, merge=True)
         free = ~geometry.collides(cells.to(safe).expand(safe.shape[0], -1, -1), normals, offsets)
         faults["no_free"] = ~free.any(-1)
     return faults

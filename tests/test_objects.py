@@ -156,11 +156,24 @@ def test_hull_of_collinear_points_keeps_every_side():
     for dtype in (torch.float32, torch.float64):
         from deepcov import geometry
 
-        normals, offsets = geometry.hull_halfplanes(torch.tensor([BOX], dtype=dtype))
+        normals, offsets = geometry.hull_halfplanes(torch.tensor([BOX], dtype=dtype), merge=True)
         edges = normals.norm(dim=-1) > 0
         assert int(edges.sum()) == 4
         got = sorted((tuple(n.round().tolist()), float(o)) for n, o in zip(normals[edges], offsets[edges], strict=True))
         assert got == [((-1.0, 0.0), -4.0), ((0.0, -1.0), 0.0), ((0.0, 1.0), 9.0), ((1.0, 0.0), 10.0)]
+
+
+@pytest.mark.parametrize("name", [k for k in objects.FAMILIES if k != "bell"])
+def test_float32_hulls_of_family_objects_agree_with_float64(name):
+    """Rounding must not drop a hull edge: free cells agree wherever a cell is not within 1 mm of the hull."""
+    world64 = World(WorldConfig(families={name: 1.0}, dtype="float64"), seed=5)
+    state = world64.reset(batch_size=128)
+    world32 = World(WorldConfig(dtype="float32"))
+    free32 = world32.objects(state.points.float())["free"]
+    excess = torch.einsum("bhk,ck->bch", state.normals, world64.cell_centres) - state.offsets[:, None]
+    margin = excess.amax(-1).abs()  # [B, C] metres from the float64 hull's boundary (outside: distance)
+    clear = margin > 1e-3
+    assert torch.equal(free32[clear], state.free[clear])
 
 
 def test_point_object_episode_matches_reference_step_by_step():
