@@ -24,7 +24,7 @@ QValues = Callable[[State], torch.Tensor]  # states [B] -> action values [B, A]
 
 def masked_episode(world: World, policy, shape, start_cell: int, covered: torch.Tensor) -> plots.Episode:
     """The greedy episode of ``policy`` from ``start_cell`` with the points ``covered`` [P] already covered."""
-    shape_t = torch.as_tensor(shape, dtype=world.dtype, device=world.device).reshape(1, 3)
+    shape_t = world.as_objects(shape)
     state = world.reset(shapes=shape_t, start_cell=torch.tensor([start_cell], device=world.device))
     state = state.replace(covered=covered.to(world.device).reshape(1, -1) & state.targets)
     positions, cameras, seen, collided = [state.position[0]], [], [], []

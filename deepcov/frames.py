@@ -11,7 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import torch
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -28,12 +27,11 @@ def draw_state(
 ) -> None:
     """One moment of an episode on ``ax``.
 
-    shape: (a, b, c); position [2] metres; camera: index of the last camera (-1: none yet, as
+    shape: (a, b, c) or points [P, 2]; position [2] metres; camera: index of the last camera (-1: none yet, as
     after reset: no FOV drawn); covered [P] bool: points covered so far; path [T, 2]: the
     positions visited so far (drawn as a line).
     """
-    shape_t = torch.as_tensor(plots._np(shape), dtype=world.dtype, device=world.device).reshape(1, 3)
-    obj = world.objects(shape_t)
+    obj = world.objects(world.as_objects(plots._np(shape)))
     points = obj["points"][0]
     plots.draw_cells(ax, world, obj["free"][0])
     plots.draw_object(ax, world, shape, points, hull=False)

@@ -319,21 +319,17 @@ def test_dqn_trains_on_a_family_mix_and_evaluates_point_cases(tmp_path, capsys):
             "seed": 1,
             "world": {"families": {"box": 1.0, "star": 1.0, "bell": 1.0}, "max_steps": 30},
             "settings": {
-                "observation": "after_points",
-                "network": "action_in",
-                "num_envs": 8,
-                "total_frames": 512,
-                "frames_per_batch": 64,
-                "init_random_frames": 128,
-                "buffer_size": 1024,
-                "batch_size": 32,
-                "hidden": [32],
-                "head": 16,
-                "val_every_frames": 512,
-                "val_cases": 8,
-                "figure_every_frames": 512,
-                "checkpoint_every_frames": 512,
-                "log_every_frames": 256,
+                "env": {"observation": "after_points", "num_envs": 8},
+                "collector": {"total_frames": 512, "frames_per_batch": 64, "init_random_frames": 128},
+                "buffer": {"buffer_size": 1024, "batch_size": 32},
+                "model": {"network": "action_in", "hidden": [32], "head": 16},
+                "logger": {
+                    "val_every_frames": 512,
+                    "val_cases": 8,
+                    "figure_every_frames": 512,
+                    "checkpoint_every_frames": 512,
+                    "log_every_frames": 256,
+                },
             },
         }
     )
@@ -351,7 +347,7 @@ def test_objects_config_file_validates():
     from deepcov.learners import load_run_config
 
     config = load_run_config("configs/dqn_objects.yaml")
-    assert set(config.world.families) == set(objects.FAMILIES) and config.settings.observation == "after_points"
+    assert set(config.world.families) == set(objects.FAMILIES) and config.settings.env.observation == "after_points"
 
 
 def test_render_draws_point_objects_and_the_families(tmp_path, capsys):
