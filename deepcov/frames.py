@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -65,9 +66,8 @@ def draw_state(
 
 
 def state_title(world: World, shape, t: int, covered) -> str:
-    a, b, c = plots._np(shape).tolist()
     covered = plots._np(covered).astype(bool)
-    return f"(a, b, c) = ({a:.3g}, {b:.3g}, {c:.3g}), step {t}: {int(covered.sum())}/{covered.size} points covered"
+    return f"{plots.object_name(shape)}, step {t}: {int(covered.sum())}/{covered.size} points covered"
 
 
 def state_frame(world: World, state: State, index: int = 0, size_px: int = 480) -> np.ndarray:
@@ -76,6 +76,8 @@ def state_frame(world: World, state: State, index: int = 0, size_px: int = 480) 
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     shape, covered = state.shape[index], state.covered[index]
+    if not torch.equal(world.objects(shape[None])["points"][0], state.points[index]):
+        shape = state.points[index]  # not a bell: the object is its points
     draw_state(
         ax,
         world,

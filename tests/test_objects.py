@@ -373,3 +373,19 @@ def test_evaluate_all_starts_of_a_points_file(tmp_path, capsys):
     assert main(["evaluate", "--checkpoint", ckpt, "--points", str(path), "--all-starts", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert len(out["results"]) == 85  # the box's free cells
+
+
+def test_gif_and_gym_frames_draw_the_point_object(tmp_path):
+    from deepcov.cli import main
+    from deepcov.envs.gym_env import CoverageEnv
+
+    path = tmp_path / "step.json"
+    path.write_text(json.dumps({"points": STEP}))
+    out = tmp_path / "episode.gif"
+    assert main(["render", "--optimal", "--points", str(path), "--start-cell", "0", "--out", str(out)]) == 0
+    assert out.stat().st_size > 0
+    env = CoverageEnv(render_mode="rgb_array")
+    env.reset(options={"points": BOX, "start_cell": 0})
+    frame = env.render()
+    env.reset(options={"shape": (2.0, 16.0, 1.0), "start_cell": 0})  # another object, far from the box
+    assert frame.shape == (480, 480, 3) and not np.array_equal(frame, env.render())
