@@ -387,5 +387,5 @@ def test_gif_and_gym_frames_draw_the_point_object(tmp_path):
     env = CoverageEnv(render_mode="rgb_array")
     env.reset(options={"points": BOX, "start_cell": 0})
     frame = env.render()
-    env.reset(options={"shape": (2.0, 16.0, 1.0), "start_cell": 0})  # another object, far from the box
+    env.reset(options={"shape": (2.0, 15.0, 1.0), "start_cell": 0})  # another object, away from the box
     assert frame.shape == (480, 480, 3) and not np.array_equal(frame, env.render())
