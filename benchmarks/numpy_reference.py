@@ -1,6 +1,6 @@
-"""A straightforward per-environment numpy implementation of SPEC.md, for ``deepcov bench``.
+"""A straightforward per-environment numpy implementation of docs/world.md, for ``deepcov bench``.
 
-Written from SPEC.md alone, as someone new to the project would write it: one Python
+Written from docs/world.md alone, as someone new to the project would write it: one Python
 object per environment, float64, numpy vectorised over the rays and segments of one
 view (and over the cells at reset), and a Python loop over environments in the caller.
 Grid kinematics and random objects only (what the benchmark steps). Its step agrees
@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-# SPEC §1-§7, the paper's setup.
+# world.md §1-§7, the paper's setup.
 WORKSPACE, GRID, CELL = 20.0, 10, 2.0
 N_POINTS, N_SAMPLES = 11, 2001
 SHAPE_LOW, SHAPE_HIGH = np.array([1.0, 5.0, 1.0]), np.array([18.0, 15.0, 4.0])
@@ -22,7 +22,7 @@ FOV_DEG, RANGE_M, N_RAYS = 40.0, 10.0, 5
 CAMERAS_DEG = (-85.0, -42.5, 0.0, 42.5, 85.0)
 W1, W2, W3, MAX_STEPS = 1.0, 100.0, 2.0, 100
 TOL = 1e-9
-# SPEC §4: move 0 stays, move m heads (m - 1) * 45 degrees, snapped to the neighbouring cell.
+# world.md §4: move 0 stays, move m heads (m - 1) * 45 degrees, snapped to the neighbouring cell.
 MOVES = np.array([(0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)])
 SIDE = RANGE_M / math.cos(math.radians(FOV_DEG) / 2)  # s_l, paper eq. 2
 BASE = 2 * SIDE * math.sin(math.radians(FOV_DEG) / 2)  # b_l
@@ -31,7 +31,7 @@ CENTRES = np.stack([(_I.ravel() + 0.5) * CELL, (_J.ravel() + 0.5) * CELL], -1)  
 
 
 def boundary_points(a: float, b: float, c: float) -> np.ndarray:
-    """SPEC §2: 11 points uniform in arc length along the bell over [b - 3c, b + 3c] ∩ [0, W]. -> [11, 2]."""
+    """world.md §2: 11 points uniform in arc length along the bell over [b - 3c, b + 3c] ∩ [0, W]. -> [11, 2]."""
     x = np.linspace(max(0.0, b - 3 * c), min(WORKSPACE, b + 3 * c), N_SAMPLES)
     y = a * np.exp(-((x - b) ** 2) / (2 * c * c))
     length = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
@@ -40,7 +40,7 @@ def boundary_points(a: float, b: float, c: float) -> np.ndarray:
 
 
 def convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """SPEC §3: hull edges as unit outward normals [E, 2] and offsets [E] (Andrew's monotone chain)."""
+    """world.md §3: hull edges as unit outward normals [E, 2] and offsets [E] (Andrew's monotone chain)."""
     pts = sorted(map(tuple, points))
 
     def half(seq):
@@ -69,14 +69,14 @@ def rotation(theta: float) -> np.ndarray:
 
 
 class CoverageEnv:
-    """One environment of SPEC.md; ``rng`` draws its objects and start cells."""
+    """One environment of docs/world.md; ``rng`` draws its objects and start cells."""
 
     def __init__(self, rng: np.random.Generator):
         self.rng = rng
         self.reset()
 
     def reset(self, shape=None, start_cell: int | None = None) -> None:
-        """SPEC §2-§4, §7: a new object (random unless given) and a start cell among the free ones."""
+        """world.md §2-§4, §7: a new object (random unless given) and a start cell among the free ones."""
         if shape is None:
             shape = SHAPE_LOW + (SHAPE_HIGH - SHAPE_LOW) * self.rng.random(3)
         self.points = boundary_points(*shape)
@@ -88,11 +88,11 @@ class CoverageEnv:
         self.t = 0
 
     def collides(self, x: np.ndarray) -> np.ndarray:
-        """SPEC §3 (eq. 17): positions [n, 2] inside the hull, boundary included. -> bool [n]."""
+        """world.md §3 (eq. 17): positions [n, 2] inside the hull, boundary included. -> bool [n]."""
         return (x @ self.normals.T <= self.offsets + TOL).all(-1)
 
     def step(self, action: int) -> tuple[float, bool, bool]:
-        """SPEC §4, §7: apply action = move * 5 + camera; return (reward, terminated, truncated)."""
+        """world.md §4, §7: apply action = move * 5 + camera; return (reward, terminated, truncated)."""
         move, camera = divmod(int(action), len(CAMERAS_DEG))
         i, j = self.cell % GRID + MOVES[move, 0], self.cell // GRID + MOVES[move, 1]
         collided = False
@@ -109,7 +109,7 @@ class CoverageEnv:
         return -W1 - W2 * collided + W3 * n_new, terminated, self.t >= MAX_STEPS and not terminated
 
     def view(self, x: np.ndarray, theta: float) -> np.ndarray:
-        """SPEC §5-§6: points covered from position x [2] with camera angle theta (radians). -> bool [11]."""
+        """world.md §5-§6: points covered from position x [2] with camera angle theta (radians). -> bool [11]."""
         q = rotation(theta)
         # FOV triangle: apex x, base corners Q [-+b_l/2, -h] + x; closed, with a distance tolerance.
         corners = np.array([[0.0, 0.0], [-BASE / 2, -RANGE_M], [BASE / 2, -RANGE_M]]) @ q.T + x

@@ -34,8 +34,15 @@ CASES = {
     "single_batched": ("configs/paper_single.yaml", ["settings.mode=batched", "settings.n_envs=64"]),
     "exact": ("configs/paper_single_exact.yaml", []),
     "random": ("configs/paper_random.yaml", []),
-    "random_sequential": ("configs/paper_random.yaml", ["settings.mode=sequential", "settings.episodes=300",
-                                                        "settings.eval_every=0", "settings.checkpoint_every=1000"]),
+    "random_sequential": (
+        "configs/paper_random.yaml",
+        [
+            "settings.mode=sequential",
+            "settings.episodes=300",
+            "settings.eval_every=0",
+            "settings.checkpoint_every=1000",
+        ],
+    ),
 }
 
 
@@ -83,12 +90,16 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps({"device": args.device, "results": rows}, indent=1))
     else:
-        print(f"{'case':18s} {'wall s':>7s} {'train s':>7s} {'table s':>7s} {'eval s':>7s} {'log s':>6s} "
-              f"{'episodes':>8s} {'env steps':>9s} {'ep/s':>7s} {'steps/s':>8s} {'loop steps/s':>12s} {'ckpt kB':>7s}")
+        print(
+            f"{'case':18s} {'wall s':>7s} {'train s':>7s} {'table s':>7s} {'eval s':>7s} {'log s':>6s} "
+            f"{'episodes':>8s} {'env steps':>9s} {'ep/s':>7s} {'steps/s':>8s} {'loop steps/s':>12s} {'ckpt kB':>7s}"
+        )
         for r in rows:
-            print(f"{r['case']:18s} {r['wall_s']:7.1f} {r['train_s']:7.1f} {r['table_s']:7.1f} {r['eval_s']:7.1f} "
-                  f"{r['log_s']:6.1f} {r['episodes']:8d} {r['env_steps']:9d} {r['episodes_per_s']:7.0f} "
-                  f"{r['env_steps_per_s']:8d} {r['loop_env_steps_per_s']:12d} {r['checkpoint_bytes'] / 1e3:7.0f}")
+            print(
+                f"{r['case']:18s} {r['wall_s']:7.1f} {r['train_s']:7.1f} {r['table_s']:7.1f} {r['eval_s']:7.1f} "
+                f"{r['log_s']:6.1f} {r['episodes']:8d} {r['env_steps']:9d} {r['episodes_per_s']:7.0f} "
+                f"{r['env_steps_per_s']:8d} {r['loop_env_steps_per_s']:12d} {r['checkpoint_bytes'] / 1e3:7.0f}"
+            )
     return 0
 
 

@@ -1,10 +1,10 @@
-# DQN with continuous kinematics (SPEC §4 option: x += 2 [cos, sin]), same learner.
+# DQN with continuous kinematics (world.md §4 option: x += 2 [cos, sin]), same learner.
 # Train: deepcov train configs/dqn_continuous.yaml --run-dir runs/dqn_continuous
 learner: dqn
 seed: 0
 world:
   kinematics: continuous
-  shapes: null          # random objects (SPEC §2)
+  shapes: null          # random objects (world.md §2)
 settings:
   env:
     observation: after    # rich2 needs grid kinematics

@@ -4,7 +4,7 @@ learner: dqn
 seed: 0
 world:
   kinematics: grid
-  shapes: null          # random objects (SPEC §2)
+  shapes: null          # random objects (world.md §2)
 settings:
   env:
     observation: rich2    # plain | rich | rich2 (deepcov/observations.py)

@@ -1,4 +1,4 @@
-# The paper's single-object run (SPEC §8, §9; Fig. 5a, 5b): 5000 episodes on (a, b, c) = (8, 8, 2),
+# The paper's single-object run (world.md §8, §9; Fig. 5a, 5b): 5000 episodes on (a, b, c) = (8, 8, 2),
 # the paper's state (cell, n_new, d̂), one environment, ε decayed after every step.
 learner: tabular
 seed: 0

@@ -2,7 +2,7 @@
 # the same object and the paper's α, γ, ε0. The paper's schedule (5000 episodes, ε <- 0.9999 ε) ends
 # exploring long before this much larger state space is learnt, so this config explores for longer:
 # 1024 environments share the table and ε decays 0.99999986 per environment step (about 0.3 at the end).
-# Its greedy policy is compared with the oracle's optimum (SPEC §9: 5.42 steps on average).
+# Its greedy policy is compared with the oracle's optimum (world.md §9: 5.42 steps on average).
 learner: tabular
 seed: 0
 world:

@@ -1,4 +1,4 @@
-# The paper's tabular learner (SPEC §8) on one object that is not a bell: the L-shaped step of
+# The paper's tabular learner (world.md §8) on one object that is not a bell: the L-shaped step of
 # docs/object_step.json, given by its 11 boundary points. A sanity anchor beside the DQN on families.
 # Train: deepcov train configs/tabular_step.yaml --run-dir runs/tabular_step
 # The exact-state variant (as configs/paper_single_exact.yaml): configs/tabular_step_exact.yaml

@@ -6,7 +6,7 @@ Three loops, each timed after a warm-up, on the same device and thread count:
   environments re-drawn by a masked reset (``st = world.step(s, a); s = world.reset(st.state,
   st.done)``), so object generation and tracing are both in the figure;
 - fixed object: the same loop on ``WorldConfig(shapes=[(8, 8, 2)])``, where stepping is a lookup
-  in the cached (cell, camera) visibility table (SPEC §7);
+  in the cached (cell, camera) visibility table (world.md §7);
 - numpy reference: ``benchmarks/numpy_reference.py``, one Python object per environment.
 
 The episode clocks of the batched loops start staggered over the 100-step horizon, so resets
@@ -29,7 +29,7 @@ import torch
 from deepcov.config import WorldConfig
 from deepcov.world import World
 
-FIXED_SHAPE = (8.0, 8.0, 2.0)  # SPEC §8: the paper's single object
+FIXED_SHAPE = (8.0, 8.0, 2.0)  # world.md §8: the paper's single object
 NUMPY_REFERENCE = Path(__file__).resolve().parents[1] / "benchmarks" / "numpy_reference.py"
 
 

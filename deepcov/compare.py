@@ -5,7 +5,7 @@ policy runs one greedy episode per case, batched over the cases (``run_episodes`
 loop is over time only); the oracle's row is the exact fewest steps of each case
 (``oracle.case_optimal_steps``).
 
-Success means every target point (the object's coverable points, SPEC §7) is covered
+Success means every target point (the object's coverable points, world.md §7) is covered
 within ``max_steps``. Each row is ``evaluation.summarize`` of the learner's episodes
 (docs/metrics.md): ``success_rate``; ``mean_steps`` of the successful episodes (for
 ``optimal``, the oracle's mean fewest steps over every case where full coverage is

@@ -1,6 +1,6 @@
 """Typed settings, loaded from YAML and validated at load time.
 
-Every number of SPEC.md is a field here (the "paper" preset is the default). Learner
+Every number of docs/world.md is a field here (the "paper" preset is the default). Learner
 settings live beside their learner; ``deepcov.learners`` types a run config's ``settings``
 with the named learner's model (``load_run_config``). Unknown keys, wrong types and
 out-of-range values raise ``ConfigError`` with a one-line message.
@@ -30,7 +30,7 @@ Points = list[tuple[float, float]]
 
 
 class ShapeRanges(Strict):
-    """Uniform ranges of random objects (SPEC §2)."""
+    """Uniform ranges of random objects (world.md §2)."""
 
     a: tuple[float, float] = (1.0, 18.0)
     b: tuple[float, float] = (5.0, 15.0)
@@ -48,7 +48,7 @@ class ShapeRanges(Strict):
 
 
 class WorldConfig(Strict):
-    """The world of SPEC.md; defaults are the paper's setup."""
+    """The world of docs/world.md; defaults are the paper's setup."""
 
     workspace: float = Field(20.0, gt=0, description="side of the square workspace W, metres (§1)")
     grid: int = Field(10, ge=2, le=64, description="cells per side (§1)")
@@ -90,7 +90,7 @@ class WorldConfig(Strict):
 
     @property
     def n_actions(self) -> int:
-        return 9 * self.n_cameras  # SPEC §4: move * n_cameras + camera
+        return 9 * self.n_cameras  # world.md §4: move * n_cameras + camera
 
     @property
     def fixed(self) -> bool:

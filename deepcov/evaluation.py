@@ -6,7 +6,7 @@ summary of such episodes (success rate, mean steps, ratio to the optimum, collis
 ``Validation`` runs and summarizes a policy on fixed cases, as every learner validates.
 Learned policies are run on a world in random-object mode with the cases' shapes given at
 reset (``evaluation_world``), so any object can be evaluated; the targets are then the
-object's coverable points (SPEC §7). A checkpoint's policy comes from
+object's coverable points (world.md §7). A checkpoint's policy comes from
 ``deepcov.learners.policy_for_checkpoint``.
 """
 
@@ -126,7 +126,7 @@ def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, to
 
     Fixed objects: every free start cell of every object. Random objects: ``size`` objects
     and start cells drawn with ``seed``, keeping only objects whose points are all coverable
-    (SPEC §7: evaluation sets check) and start cells from which they can all be covered: some
+    (world.md §7: evaluation sets check) and start cells from which they can all be covered: some
     cell the start reaches sees each point (a free pocket walled in by the object and the
     workspace edge is left out; about 1 start in 200). This is where the oracle's fewest steps is -1.
     """

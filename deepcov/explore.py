@@ -36,7 +36,7 @@ def masked_episode(world: World, policy, shape, start_cell: int, covered: torch.
             state = step.state
             positions.append(state.position[0])
             cameras.append(int(state.camera[0]))
-            seen.append(world.trace(state.points, state.position, state.camera)[0])
+            seen.append(step.seen[0])
             collided.append(bool(step.collided[0]))
             if bool(step.done[0]):
                 break

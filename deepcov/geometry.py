@@ -1,4 +1,4 @@
-"""Batched, device-agnostic geometry of the coverage world (SPEC §2, §3, §5, §6).
+"""Batched, device-agnostic geometry of the coverage world (world.md §2, §3, §5, §6).
 
 Pure tensor functions with a leading batch dimension ``B``; no Python loop over
 environments, rays, points or segments. Shapes are written ``[B, ...]``; lengths are
@@ -16,10 +16,10 @@ import math
 
 import torch
 
-TOL = 1e-9  # SPEC §3, §5, §6: the one geometric tolerance
+TOL = 1e-9  # world.md §3, §5, §6: the one geometric tolerance
 
 
-# --------------------------------------------------------------------------- SPEC §2
+# --------------------------------------------------------------------------- world.md §2
 def x_interval(shape: torch.Tensor, workspace: float) -> tuple[torch.Tensor, torch.Tensor]:
     """The bell's sampled x-range ``[max(0, b - 3c), min(W, b + 3c)]``.
 
@@ -34,7 +34,7 @@ def x_interval(shape: torch.Tensor, workspace: float) -> tuple[torch.Tensor, tor
 def boundary_points(
     shape: torch.Tensor, n_points: int = 11, n_samples: int = 2001, workspace: float = 20.0
 ) -> torch.Tensor:
-    """Points uniform in arc length along the bell curve (SPEC §2).
+    """Points uniform in arc length along the bell curve (world.md §2).
 
     shape: [B, 3] (a, b, c) with a, c > 0 and a non-empty x-range.
     Returns points [B, P, 2], p_0 leftmost, p_(P-1) rightmost.
@@ -60,7 +60,7 @@ def boundary_points(
 
 
 def segments(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The closed polygon p_0 -> ... -> p_(P-1) -> p_0 (SPEC §2).
+    """The closed polygon p_0 -> ... -> p_(P-1) -> p_0 (world.md §2).
 
     points: [B, P, 2]. Returns (start, end), each [B, S, 2]; segment k joins p_k and
     p_(k+1 mod P), so segment P-1 is the base chord.
@@ -68,9 +68,9 @@ def segments(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return points, points.roll(-1, dims=1)
 
 
-# --------------------------------------------------------------------------- SPEC §3
+# --------------------------------------------------------------------------- world.md §3
 def hull_halfplanes(points: torch.Tensor, tol: float = TOL, merge: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
-    """The convex hull of the points as half-planes ``normal . x <= offset`` (SPEC §3).
+    """The convex hull of the points as half-planes ``normal . x <= offset`` (world.md §3).
 
     Every pair of points is a candidate edge; a pair is a hull edge when all points lie
     on one side of its line (within ``tol``, or the dtype's rounding of coordinates of size
@@ -127,7 +127,7 @@ def _pairs(p: int, device: torch.device) -> tuple[torch.Tensor, torch.Tensor, to
 
 
 def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tensor, tol: float = TOL) -> torch.Tensor:
-    """True where a position lies in the hull, boundary included (paper eq. 17, SPEC §3).
+    """True where a position lies in the hull, boundary included (paper eq. 17, world.md §3).
 
     position: [B, ..., 2]; normals [B, H, 2]; offsets [B, H]. Returns bool [B, ...]:
     the extra dims of ``position`` (e.g. all cells) are broadcast against the hull.
@@ -141,7 +141,7 @@ def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tenso
 def object_geometry(
     shape: torch.Tensor, cells: torch.Tensor, n_points: int, n_samples: int, workspace: float
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Everything a reset derives from bells ``shape`` [B, 3] (SPEC §2, §3): points [B, P, 2],
+    """Everything a reset derives from bells ``shape`` [B, 3] (world.md §2, §3): points [B, P, 2],
     hull normals [B, H, 2] and offsets [B, H], and which cell centres ``cells`` [C, 2] are free [B, C]."""
     points = boundary_points(shape, n_points, n_samples, workspace)
     return (points, *_free_cells(points, cells, *hull_halfplanes(points)))
@@ -149,7 +149,7 @@ def object_geometry(
 
 def points_geometry(points: torch.Tensor, cells: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The hull of objects ``points`` [B, P, 2] (normals [B, H, 2], offsets [B, H]) and which cell
-    centres ``cells`` [C, 2] lie outside it [B, C] (SPEC §3): all the world needs of any object."""
+    centres ``cells`` [C, 2] lie outside it [B, C] (world.md §3): all the world needs of any object."""
     return _free_cells(points, cells, *hull_halfplanes(points, merge=True))
 
 
@@ -158,7 +158,7 @@ def _free_cells(points, cells, normals, offsets):
     return normals, offsets, free
 
 
-# --------------------------------------------------------------------------- SPEC §5
+# --------------------------------------------------------------------------- world.md §5
 def fov_lengths(fov_deg: float, range_m: float) -> tuple[float, float]:
     """Side length s and base length b_l of the FOV triangle (paper eq. 2)."""
     half = math.radians(fov_deg) / 2
@@ -167,15 +167,29 @@ def fov_lengths(fov_deg: float, range_m: float) -> tuple[float, float]:
 
 
 def rotation(theta: torch.Tensor) -> torch.Tensor:
-    """The paper's Q(theta) = [[cos, sin], [-sin, cos]] (eq. 4). theta [...] -> [..., 2, 2]."""
+    """The paper's Q(theta) = [[cos, sin], [-sin, cos]] (eq. 4), the one camera rotation. theta [...] -> [..., 2, 2].
+
+    A camera-frame point q is at q Q^T + x_t in the world (rows as points); ``camera_frame`` is
+    the inverse, written out elementwise for speed.
+    """
     c, s = torch.cos(theta), torch.sin(theta)
     return torch.stack([torch.stack([c, s], -1), torch.stack([-s, c], -1)], -2)
+
+
+def camera_axis(theta: torch.Tensor) -> torch.Tensor:
+    """The camera's centre line Q(theta) (0, -1) = (-sin theta, -cos theta) (world.md §5). theta [...] -> [..., 2]."""
+    return -rotation(theta)[..., :, 1]
+
+
+def to_world(local: torch.Tensor, position: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
+    """Camera-frame points local [B, M, 2] of views at ``position`` [B, 2], ``theta`` [B] -> world points [B, M, 2]."""
+    return local @ rotation(theta).transpose(-1, -2) + position[:, None]
 
 
 def camera_frame(
     points: torch.Tensor, position: torch.Tensor, theta: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Points in the camera's frame: F_o coordinates, Q(theta)^T (p - x_t) (SPEC §5).
+    """Points in the camera's frame: F_o coordinates, Q(theta)^T (p - x_t) (world.md §5).
 
     In this frame the apex is at the origin and the FOV faces -y. Rotations keep the
     dot and cross products that the ray test uses, so every test below runs here.
@@ -188,7 +202,7 @@ def camera_frame(
 
 
 def in_fov_local(lx: torch.Tensor, ly: torch.Tensor, fov_deg: float, range_m: float, tol: float = TOL) -> torch.Tensor:
-    """Whether camera-frame points lie in the closed triangle F_o (SPEC §5). [B, P] -> bool [B, P]."""
+    """Whether camera-frame points lie in the closed triangle F_o (world.md §5). [B, P] -> bool [B, P]."""
     slope = math.tan(math.radians(fov_deg) / 2)
     norm = math.hypot(1.0, slope)  # edge distances in metres, so tol is in metres
     return (ly >= -range_m - tol) & ((lx + slope * ly) / norm <= tol) & ((slope * ly - lx) / norm <= tol)
@@ -202,7 +216,7 @@ def in_fov(
 
 
 def ray_offsets(fov_deg: float, range_m: float, n_rays: int, dtype=torch.float64, device=None) -> torch.Tensor:
-    """x-coordinate of each ray's origin on the FOV base in the camera frame (SPEC §6).
+    """x-coordinate of each ray's origin on the FOV base in the camera frame (world.md §6).
 
     Ray i starts at rho_i = (x_i, -h) with x_i = -b_l/2 + i b_l/(R-1) and ends at the
     sensor (0, 0). Returns [R].
@@ -211,11 +225,11 @@ def ray_offsets(fov_deg: float, range_m: float, n_rays: int, dtype=torch.float64
     return -base / 2 + torch.arange(n_rays, dtype=dtype, device=device) * (base / (n_rays - 1))
 
 
-# --------------------------------------------------------------------------- SPEC §6
+# --------------------------------------------------------------------------- world.md §6
 def visible_local(
     lx: torch.Tensor, ly: torch.Tensor, range_m: float, offsets: torch.Tensor, tol: float = TOL
 ) -> torch.Tensor:
-    """Points seen along at least one ray under the last-hit rule (paper eq. 15-16, SPEC §6).
+    """Points seen along at least one ray under the last-hit rule (paper eq. 15-16, world.md §6).
 
     In the camera frame ray i runs from rho_i = (x_i, -h) to the sensor at the origin,
     direction d_i = (-x_i, h). A point q has side c = d_i x q = -(h q_x + x_i q_y) of the
@@ -228,6 +242,15 @@ def visible_local(
 
     lx, ly: [B, P] camera-frame points; offsets: [R] from ``ray_offsets``. Returns bool [B, P].
     """
+    u, nearest, tol_u, _ = _ray_segment_hits(lx, ly, range_m, offsets, tol)
+    seen_segment = (u <= nearest + tol_u).any(dim=1)  # [B, S]
+    return seen_segment | seen_segment.roll(1, dims=1)  # point k ends segments k-1 and k
+
+
+def _ray_segment_hits(lx: torch.Tensor, ly: torch.Tensor, range_m: float, offsets: torch.Tensor, tol: float):
+    """The ray algebra of ``visible_local``: u [B, R, S], where ray i meets segment k, scaled by |d_i|^2 (inf
+    for a miss); nearest [B, R, 1], the smallest u of each ray (-inf for a ray that hits nothing); the
+    scaled tolerance tol_u and the scale |d_i|^2, each [1, R, 1]."""
     x = offsets.to(lx.dtype)[None, :, None]  # [1, R, 1]
     # Points with the first one repeated at the end: segment k joins columns k and k+1.
     qx = torch.cat([lx, lx[:, :1]], dim=1)[:, None, :]  # [B, 1, P+1]
@@ -244,8 +267,37 @@ def visible_local(
     u = u.masked_fill_(miss, math.inf)
     nearest = u.amin(dim=2, keepdim=True)  # [B, R, 1]
     nearest = nearest.masked_fill_(nearest == math.inf, -math.inf)  # a ray that hits nothing sees nothing
-    seen_segment = (u <= nearest + tol_u).any(dim=1)  # [B, S]
-    return seen_segment | seen_segment.roll(1, dims=1)  # point k ends segments k-1 and k
+    return u, nearest, tol_u, scale
+
+
+def ray_origins(position: torch.Tensor, theta: torch.Tensor, range_m: float, offsets: torch.Tensor) -> torch.Tensor:
+    """The rays' origins rho_i = Q(theta) (x_i, -h) + x_t on the FOV base (world.md §6). [B, 2], [B] -> [B, R, 2]."""
+    x = offsets.to(position.dtype)
+    local = torch.stack([x, torch.full_like(x, -range_m)], -1).expand(position.shape[0], -1, -1)
+    return to_world(local, position, theta)
+
+
+def ray_hits(
+    points: torch.Tensor,
+    position: torch.Tensor,
+    theta: torch.Tensor,
+    range_m: float,
+    offsets: torch.Tensor,
+    tol: float = TOL,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Where each ray of a view is last hit before the sensor, and the segments it sees (world.md §6): the
+    tracer's own algebra (``visible_local``), for drawing.
+
+    points [B, P, 2], position [B, 2], theta [B] radians, offsets [R]. Returns hits [B, R, 2] (NaN for a
+    ray that meets no segment) and seen [B, R, S] bool (ties included).
+    """
+    lx, ly = camera_frame(points, position, theta)
+    u, nearest, tol_u, scale = _ray_segment_hits(lx, ly, range_m, offsets, tol)
+    along = (nearest / scale)[..., 0].clamp(0, 1)  # [B, R]: 0 at the sensor, 1 at rho_i
+    origins = ray_origins(position, theta, range_m, offsets)
+    hits = position[:, None] + along[..., None] * (origins - position[:, None])
+    hits = torch.where(torch.isfinite(nearest), hits, torch.nan)
+    return hits, u <= nearest + tol_u
 
 
 def covered_points(
@@ -258,7 +310,7 @@ def covered_points(
     tol: float = TOL,
     visible=visible_local,
 ) -> torch.Tensor:
-    """Points covered from a view: in the FOV and visible along a ray (SPEC §6).
+    """Points covered from a view: in the FOV and visible along a ray (world.md §6).
 
     points: [B, P, 2]; position: [B, 2]; theta: [B] radians; offsets: [R] ray origins
     (``ray_offsets``). Returns bool [B, P]. A view with no point in its FOV covers nothing,

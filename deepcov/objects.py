@@ -1,15 +1,15 @@
 """Objects of interest beyond the bell: boundary points, their validation and a registry of shape families.
 
 An object is P boundary points standing on the ground; the world uses only them: the closed
-polygon p_0 -> ... -> p_(P-1) -> p_0, closed by the base chord (SPEC §2), and their convex hull
-(SPEC §3). An object is given either by its points or by a shape family:
+polygon p_0 -> ... -> p_(P-1) -> p_0, closed by the base chord (world.md §2), and their convex hull
+(world.md §3). An object is given either by its points or by a shape family:
 
 - ``check_points``: the one rule for user-given points (finite, inside the workspace, on or above
   the ground, a simple polygon with an area, leaving some cell free), refused with one line.
 - ``FAMILIES``: the registry. Each family draws random outlines from its own ranges (a profile
   from p_0's end to p_(P-1)'s end); ``resample`` turns an outline into P points uniform in arc
-  length (SPEC §2's rule: cumulative chord length, linear interpolation). The paper's bell stays
-  the default family and keeps its exact SPEC §2 sampling.
+  length (world.md §2's rule: cumulative chord length, linear interpolation). The paper's bell stays
+  the default family and keeps its exact world.md §2 sampling.
 - ``draw``: a batch of objects from a weighted mix of families (``WorldConfig.families``).
 
 ``bell_equivalent`` gives every object an (a, b, c): observations that read the bell's parameters
@@ -35,11 +35,11 @@ SIDE = 2.0  # metres: footprints leave a column of cells free beside them (a wal
 
 # --------------------------------------------------------------------------- arc-length rule
 def resample(outline: torch.Tensor, n_points: int) -> torch.Tensor:
-    """P points uniform in arc length along polylines ``outline`` [B, N, 2] (SPEC §2's rule).
+    """P points uniform in arc length along polylines ``outline`` [B, N, 2] (world.md §2's rule).
 
     The cumulative chord length L of the outline's vertices; the k-th point is the linear
     interpolation at L_total * k / (P - 1). Exact for polygons (their vertices suffice) and the
-    SPEC §2 rule for dense samples of a curve. Returns [B, P, 2]; p_0 and p_(P-1) are the ends.
+    world.md §2 rule for dense samples of a curve. Returns [B, P, 2]; p_0 and p_(P-1) are the ends.
     """
     n_vertices = outline.shape[1]
     length = torch.nn.functional.pad(outline.diff(dim=1).norm(dim=-1).cumsum(dim=1), (1, 0))  # [B, N]
@@ -385,11 +385,12 @@ class Family:
     """A kind of object: ``outline(draw, n, workspace)`` draws n outlines [n, N, 2] from its own ranges."""
 
     name: str
-    outline: Callable[[Draw, int, float], torch.Tensor] | None  # None: the paper's bell (SPEC §2)
+    outline: Callable[[Draw, int, float], torch.Tensor] | None  # None: the paper's bell (world.md §2)
 
     @property
     def description(self) -> str:
-        return "the paper's bell a exp(-(x - b)^2 / 2c^2) (SPEC §2)" if self.outline is None else self.outline.__doc__
+        bell = "the paper's bell a exp(-(x - b)^2 / 2c^2) (world.md §2)"
+        return bell if self.outline is None else self.outline.__doc__
 
 
 # The registry: one table names every family (the bell first, the default).

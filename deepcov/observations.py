@@ -1,48 +1,164 @@
-"""Observation builders for the DQN: functions ``(world, state) -> [B, D]`` float tensors.
+"""Every encoding of a state for a learner: the DQN's observations and the tabular state indices.
 
-Every builder is computed from the known object and the current state only, so the
-greedy policy, the TorchRL environment and the evaluation share one definition.
+The world keeps only the dynamics; how a learner sees a state lives here. The observation
+builders are functions ``(world, state) -> [B, D]`` float tensors, computed from the known
+object and the current state only, so the greedy policy, the TorchRL and gymnasium
+environments and the evaluation share one definition:
 
-- ``plain``: ``World.observe`` (pose, camera one-hot, coverage mask, (a, b, c) normalised);
-  the baseline;
+- ``plain``: pose, camera one-hot, coverage mask, (a, b, c) normalised; the baseline;
 - ``points``: ``plain`` plus every boundary point relative to the agent, from the object's closed
   form (no ray tracing, no look-ahead): the cheapest observation that says where the object is;
 - ``rich`` (``Rich``): ``plain`` plus what the world can compute from the object: the uncovered
   points relative to the agent, the centroid, and a one-step look-ahead of all 45 actions
   (points each action would newly cover, whether its move collides or is blocked, how far
-  the uncovered points are from where it ends), honouring every rule of SPEC §4.
+  the uncovered points are from where it ends), honouring every rule of world.md §4.
 - ``rich2``: ``rich`` plus a two-step look-ahead (grid kinematics only): for each action, the
   most points it and the best second action would newly cover.
 - ``after``: ``rich`` plus each action's afterstate: which targets would still be uncovered after
   it, and where its move ends, so a network can read where the remaining points lie from there.
 - ``after_points``: ``after`` without (a, b, c): the object is seen only through its points (relative
   to the agent) and the look-ahead, so one network serves any object (``deepcov.objects``).
+
+The ``rich`` layouts are built from named blocks (``Layout``) whose sizes give the offsets. The
+tabular learner's indices: ``paper_index`` (the paper's state (cell, n_new, d̂), world.md §8) and
+``exact_index`` (the exact MDP of fixed objects: object, cell, coverage mask).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import torch
 
+from deepcov.config import WorldConfig
 from deepcov.world import N_MOVES, State, World
 
 Builder = Callable[[World, State], torch.Tensor]
+DISTANCE_BIN_M = 0.5  # world.md §8: the paper's state rounds the distance to the centroid to multiples of this
+
+
+# ----------------------------------------------------------------------------- the plain observation
+def plain_size(config: WorldConfig) -> int:
+    """Length of ``plain``: 2 + K + P + 3."""
+    return 2 + config.n_cameras + config.n_points + 3
+
+
+def scale_shape(world: World, shape: torch.Tensor) -> torch.Tensor:
+    """(a, b, c) [..., 3] scaled so that the world's random ranges map to [0, 1]."""
+    return (shape - world.shape_low) / (world.shape_high - world.shape_low).clamp_min(1e-9)
 
 
 def plain(world: World, state: State) -> torch.Tensor:
-    """``World.observe``: [B, 2 + K + P + 3], entries in [0, 1]."""
-    return world.observe(state)
+    """The DQN's continuous observation [B, 2 + K + P + 3], every entry in [0, 1].
+
+    Layout: position / workspace (x, y); one-hot of the last camera (all zeros after reset);
+    coverage mask; (a, b, c) scaled so the random ranges map to [0, 1] (a fixed shape outside
+    those ranges maps outside [0, 1]).
+    """
+    c = world.config
+    pos = state.position / c.workspace
+    cam = torch.nn.functional.one_hot(state.camera + 1, c.n_cameras + 1)[:, 1:]
+    return torch.cat([pos, cam.to(world.dtype), state.covered.to(world.dtype), scale_shape(world, state.shape)], -1)
+
+
+def plain_bounds(world: World) -> tuple[torch.Tensor, torch.Tensor]:
+    """Exact (low, high) [D] of ``plain`` for this world's objects.
+
+    Everything lies in [0, 1] except the scaled shape, which is widened to include every fixed
+    shape of the config (these may lie outside the random ranges).
+    """
+    low = torch.zeros(plain_size(world.config), dtype=world.dtype, device=world.device)
+    high = torch.ones_like(low)
+    if world.fixed:
+        scaled = scale_shape(world, world.fixed_shapes)
+        low[-3:] = scaled.amin(0).clamp(max=0.0)
+        high[-3:] = scaled.amax(0).clamp(min=1.0)
+    return low, high
 
 
 def points(world: World, state: State) -> torch.Tensor:
     """``plain`` plus the boundary points relative to the agent, (p_k - x) / W: [B, 2 + K + P + 3 + 2P]."""
     rel = (state.points - state.position[:, None]) / world.config.workspace
-    return torch.cat([world.observe(state), rel.reshape(state.batch_size, -1)], dim=-1)
+    return torch.cat([plain(world, state), rel.reshape(state.batch_size, -1)], dim=-1)
+
+
+# ----------------------------------------------------------------------------- tabular state indices
+def n_distance_bins(config: WorldConfig) -> int:
+    """|D̂|: multiples of DISTANCE_BIN_M up to ceil(sqrt(2) W) (world.md §8: 59 for W = 20)."""
+    return int(math.ceil(math.sqrt(2) * config.workspace) / DISTANCE_BIN_M) + 1
+
+
+def n_paper_states(config: WorldConfig) -> int:
+    """Rows of the paper's state space: C * (P + 1) * |D̂| (70 800 for the paper's world)."""
+    return config.n_cells * (config.n_points + 1) * n_distance_bins(config)
+
+
+def paper_index(world: World, state: State) -> torch.Tensor:
+    """The paper's state index (cell * (P + 1) + n_new) * |D̂| + d̂ (world.md §8). Returns [B] long."""
+    bins = n_distance_bins(world.config)
+    d = torch.linalg.vector_norm(state.position - state.points.mean(dim=1), dim=-1)
+    d_hat = torch.round(d / DISTANCE_BIN_M).long().clamp_(0, bins - 1)
+    return (state.cell * (world.config.n_points + 1) + state.n_new) * bins + d_hat
+
+
+def n_exact_states(config: WorldConfig) -> int:
+    """Rows of the exact state space of the config's fixed objects: F * C * 2**P."""
+    return len(config.shapes or config.points or ()) * config.n_cells * 2**config.n_points
+
+
+def exact_index(world: World, state: State, points: torch.Tensor | None = None) -> torch.Tensor:
+    """Exact-MDP index ``(object * C + cell) * 2**P + mask`` [B] long, bit k of mask = point k covered.
+
+    The object is ``state.object_id``; entries reset with explicit objects (id -1) are matched
+    by their points against ``points`` [F, P, 2] (the training world's fixed objects). Raises
+    ValueError for an object the table does not know.
+    """
+    c = world.config
+    bits = (state.covered.long() << torch.arange(c.n_points, device=state.covered.device)).sum(-1)
+    obj = state.object_id
+    if bool((obj < 0).any()):
+        known = points.to(state.points) if points is not None else state.points.new_zeros(0, c.n_points, 2)
+        match = torch.isclose(state.points[:, None], known[None], rtol=0, atol=1e-4).flatten(2).all(-1)  # [B, F]
+        if not bool(match.any(-1).all()):
+            raise ValueError(f"the exact-state tabular policy only knows its {known.shape[0]} training objects")
+        obj = torch.where(obj < 0, match.long().argmax(-1), obj)
+    return (obj * c.n_cells + state.cell) * 2**c.n_points + bits
+
+
+# ----------------------------------------------------------------------------- named blocks
+class Layout:
+    """An observation made of named blocks, in order; each block's size gives the next one's offset.
+
+    blocks: (name, count, width): ``count`` rows of ``width`` features each, 1 row for a
+    state-wide block, one per action (A) or per move (9) for a look-ahead block.
+    """
+
+    def __init__(self, blocks: list[tuple[str, int, int]]):
+        self.blocks = blocks
+        self.offsets: dict[str, int] = {}
+        offset = 0
+        for name, count, width in blocks:
+            self.offsets[name] = offset
+            offset += count * width
+        self.size = offset
+        self.shapes = {name: (count, width) for name, count, width in blocks}
+
+    def index(self, name: str) -> torch.Tensor:
+        """The columns of block ``name``: long [count, width]."""
+        count, width = self.shapes[name]
+        return self.offsets[name] + torch.arange(count * width).reshape(count, width)
+
+    def concat(self, parts: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The observation [B, size] from one tensor [B, count * width] per block (sizes checked)."""
+        for name, count, width in self.blocks:
+            if parts[name].shape[-1] != count * width:
+                raise ValueError(f"block {name}: {parts[name].shape[-1]} features, the layout says {count * width}")
+        return torch.cat([parts[name] for name, _, _ in self.blocks], dim=-1)
 
 
 def lookahead(world: World, state: State):
-    """Every action tried from every entry: ``World.step`` on B * A copies (SPEC §4-§7).
+    """Every action tried from every entry: ``World.step`` on B * A copies (world.md §4-§7).
 
     Returns the Step with fields shaped [B * A, ...], entry b * A + a holding action a of env b.
     """
@@ -55,19 +171,20 @@ def lookahead(world: World, state: State):
 class Rich:
     """The ``rich`` builders: plain observation plus look-ahead features.
 
-    Layout after the plain part (lengths in metres divided by the workspace W):
-    - uncovered points relative to the agent, (p_k - x) / W, zero for covered points [2P];
-    - centroid relative to the agent / W [2] and its distance / W [1];
-    - points newly covered by each action / P [A = 9 * K];
-    - for each move, the points newly covered by at least one camera from its destination [9 * P];
-    - for each move, whether it collides [9] and whether it is blocked by the workspace edge [9];
-    - for each move, the distance from its destination to the nearest uncovered point / W (2 when
-      none is left) [9] and the fraction of points uncovered within the sensing range h there [9];
-    - steps taken / max_steps [1] and the fraction of targets still uncovered [1];
-    - ``depth=2`` only (grid kinematics): for each action, the most points newly covered by it
-      followed by the best second action / P [A] (a two-step look-ahead).
-    - ``after=True`` only: for each action, the targets still uncovered after it (0/1) [A * P],
-      then for each move, its destination relative to the agent / W [9 * 2].
+    The named blocks, in order (``blocks``; lengths in metres divided by the workspace W):
+    - ``plain``: the plain observation [2 + K + P + 3];
+    - ``rel``: uncovered points relative to the agent, (p_k - x) / W, zero for covered points [P x 2];
+    - ``centroid``: the centroid relative to the agent / W [2]; ``centroid_dist``: its distance / W [1];
+    - ``gain``: points newly covered by each action / P [A = 9 * K];
+    - ``move_gain``: for each move, the points newly covered by at least one camera from its destination [9 x P];
+    - ``collided``, ``blocked``: for each move, whether it collides, whether the workspace edge blocks it [9];
+    - ``nearest``: for each move, the distance from its destination to the nearest uncovered point / W
+      (2 when none is left) [9]; ``in_range``: the fraction of points uncovered within the range h there [9];
+    - ``time``: steps taken / max_steps [1]; ``open``: the fraction of targets still uncovered [1];
+    - ``gain2``, ``depth=2`` only (grid kinematics): for each action, the most points newly covered by it
+      followed by the best second action / P [A] (a two-step look-ahead);
+    - ``after=True`` only: ``open_after``, for each action the targets still uncovered after it (0/1)
+      [A x P], then ``offset``, for each move its destination relative to the agent / W [9 x 2].
 
     Grid kinematics: what a cell centre sees depends on the object only, so each instance keeps
     a lazily filled table of (cell, camera) views [B, C, K, P] per batch entry, keyed by the
@@ -107,19 +224,43 @@ class Rich:
         far = torch.where(uncovered[:, None] > 0, d, torch.full_like(d, 2 * c.workspace))
         nearest = far.min(-1).values / c.workspace  # [B, 9]
         in_range = ((far <= c.range_m).to(dt) * uncovered[:, None]).sum(-1) / p  # [B, 9]
-        t = (state.t.to(dt) / c.max_steps)[:, None]
-        left = uncovered.sum(-1, keepdim=True) / p
-        plain = world.observe(state) if self.shape else world.observe(state)[:, :-3]  # (a, b, c) last
-        parts = [plain, rel.reshape(b, -1), centroid, dist, gain, per_move]
-        parts += [collided.to(dt), blocked.to(dt), nearest, in_range, t, left]
+        parts = {
+            "plain": plain(world, state) if self.shape else plain(world, state)[:, :-3],  # (a, b, c) last
+            "rel": rel.reshape(b, -1),
+            "centroid": centroid,
+            "centroid_dist": dist,
+            "gain": gain,
+            "move_gain": per_move,
+            "collided": collided.to(dt),
+            "blocked": blocked.to(dt),
+            "nearest": nearest,
+            "in_range": in_range,
+            "time": (state.t.to(dt) / c.max_steps)[:, None],
+            "open": uncovered.sum(-1, keepdim=True) / p,
+        }
         if self.depth > 1:
             # [B, 9, K, 1, 1, P] | [B, 9, 1, 9, K, P]: first action, then every second action
             both = (seen[:, :, :, None, None] | second[:, :, None]) & ~state.covered[:, None, None, None, None]
-            parts.append(both.sum(-1).amax(dim=(3, 4)).reshape(b, -1).to(dt) / p)
+            parts["gain2"] = both.sum(-1).amax(dim=(3, 4)).reshape(b, -1).to(dt) / p
         if self.after:
             left = (state.targets & ~state.covered)[:, None, None] & ~seen  # [B, 9, K, P] targets still open
-            parts += [left.reshape(b, -1).to(dt), ((dest - state.position[:, None]) / c.workspace).reshape(b, -1)]
-        return torch.cat(parts, dim=-1)
+            parts["open_after"] = left.reshape(b, -1).to(dt)
+            parts["offset"] = ((dest - state.position[:, None]) / c.workspace).reshape(b, -1)
+        return self.blocks(world.config).concat(parts)
+
+    def blocks(self, config: WorldConfig) -> Layout:
+        """The named blocks of this builder's observation, in order (see the class docstring)."""
+        p, a, m = config.n_points, config.n_actions, N_MOVES
+        width = plain_size(config) - (0 if self.shape else 3)  # after_points leaves out (a, b, c)
+        blocks = [("plain", 1, width), ("rel", p, 2), ("centroid", 1, 2), ("centroid_dist", 1, 1)]
+        blocks += [("gain", a, 1), ("move_gain", m, p)]
+        blocks += [(name, m, 1) for name in ("collided", "blocked", "nearest", "in_range")]
+        blocks += [("time", 1, 1), ("open", 1, 1)]
+        if self.depth > 1:
+            blocks.append(("gain2", a, 1))
+        if self.after:
+            blocks += [("open_after", a, p), ("offset", m, 2)]
+        return Layout(blocks)
 
     def layout(self, world: World) -> dict[str, torch.Tensor]:
         """Where the state-wide and the per-action features sit in the observation.
@@ -133,33 +274,26 @@ class Rich:
         after each action) and ``offset`` [A, 2] (where each action's move ends, relative).
         """
         c = world.config
-        p, k, a, m = c.n_points, c.n_cameras, c.n_actions, N_MOVES
-        plain = world.observation_size - (0 if self.shape else 3)
-        rel_end = plain + 2 * p + 3
-        gain, per_move = rel_end, rel_end + a
-        flags = per_move + m * p  # collided, blocked, nearest, in_range: 9 each
-        tail = flags + 4 * m  # t, left
-        glob = torch.cat([torch.arange(rel_end), torch.tensor([tail, tail + 1])])
-        act = torch.arange(a)
-        move = act // k
-        cols = [gain + act[:, None], per_move + move[:, None] * p + torch.arange(p)]
-        cols += [flags + i * m + move[:, None] for i in range(4)]
-        end = tail + 2
-        if self.depth > 1:
-            cols.append(end + act[:, None])
-            end += a
+        blocks = self.blocks(c)
+        move = torch.arange(c.n_actions) // c.n_cameras  # the move of each action
+
+        def per_action(name: str) -> torch.Tensor:  # [A, width]: a per-move block read at each action's move
+            cols = blocks.index(name)
+            return cols if cols.shape[0] == c.n_actions else cols[move]
+
+        state_wide = ("plain", "rel", "centroid", "centroid_dist", "time", "open")
+        glob = torch.cat([blocks.index(name).flatten() for name in state_wide])
+        own = ["gain", "move_gain", "collided", "blocked", "nearest", "in_range"] + ["gain2"] * (self.depth > 1)
         out = {"glob": glob}
         if self.after:
-            out["rel"] = plain + torch.arange(2 * p).reshape(p, 2)
-            out["left"] = end + act[:, None] * p + torch.arange(p)
-            out["offset"] = end + a * p + move[:, None] * 2 + torch.arange(2)
-            cols += [out["left"], out["offset"]]
-        out["act"] = torch.cat(cols, 1)
+            out.update(rel=blocks.index("rel"), left=per_action("open_after"), offset=per_action("offset"))
+            own += ["open_after", "offset"]
+        out["act"] = torch.cat([per_action(name) for name in own], 1)
         return out
 
     def _grid_views(self, world: World, state: State):
         """Views of each move's destination [B, 9, K, P] (and, depth 2, of each second move [B, 9, 9, K, P]);
-        collided, blocked [B, 9]; destination positions [B, 9, 2]. SPEC §3-§4 grid rules."""
+        collided, blocked [B, 9]; destination positions [B, 9, 2]. world.md §3-§4 grid rules."""
         rows = torch.arange(state.batch_size, device=world.device)
         blocked = world.move_blocked[state.cell]  # [B, 9] off the grid: stay
         collided, final = _grid_moves(world, state.free, state.cell)  # into the object: stay
@@ -260,11 +394,11 @@ def observation_size(world: World, kind: str) -> int:
 def observation_bounds(world: World, kind: str) -> tuple[torch.Tensor, torch.Tensor]:
     """(low, high) [D] that hold every observation ``kind`` of this world (a gymnasium ``Box``).
 
-    The plain part is exact (``World.observation_bounds``). The features after it are offsets and
+    The plain part is exact (``plain_bounds``). The features after it are offsets and
     distances over the workspace, gains and flags: all lie within r = 2 max(1, a_max / W), where
     a_max is the tallest object the world can draw (the points reach up to a).
     """
-    low, high = world.observation_bounds()
+    low, high = plain_bounds(world)
     if kind == "after_points":  # its plain part leaves out (a, b, c), the last three entries
         low, high = low[:-3], high[:-3]
     size = observation_size(world, kind)

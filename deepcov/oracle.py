@@ -1,4 +1,4 @@
-"""The exact optimum of grid coverage: fewest steps over (cell, coverage mask) (SPEC §4, §7, §9).
+"""The exact optimum of grid coverage: fewest steps over (cell, coverage mask) (world.md §4, §7, §9).
 
 The state of a grid episode that matters for the future is the agent's cell and the set
 of points covered so far, a bitmask ``m`` over the P points (bit k = point k, so 2**P
@@ -9,23 +9,22 @@ masks). Everything the agent can see is in the visibility table ``[n, C, K, P]``
     D[c, m] = 0                                    when m covers every target,
     D[c, m] = 1 + min_(move, camera) D[c', m | seen(c', camera)]   otherwise,
 
-where c' is the move's destination under SPEC §4 (a move off the grid or into the
+where c' is the move's destination under world.md §4 (a move off the grid or into the
 object stays in c; the step still counts). Each DP iteration is one Bellman backup; the
 loop over iterations stops when nothing changes, or after ``max_steps`` iterations (so
 distances above the truncation horizon read as unreachable).
 
-Targets are the coverable points (SPEC §7): the points covered from some free cell centre
+Targets are the coverable points (world.md §7): the points covered from some free cell centre
 with some camera. ``uncoverable`` reports the others.
 """
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 
 import torch
 
-from deepcov.world import World, coverable_points
+from deepcov.world import World, coverable_points, warn_uncoverable
 
 
 def _grid_only(world: World) -> None:
@@ -89,39 +88,14 @@ def _object_tables(world: World, shapes: torch.Tensor) -> tuple[dict[str, torch.
     return obj, table, coverable_points(table, obj["free"])
 
 
-def coverable(world: World, shapes: torch.Tensor) -> torch.Tensor:
-    """Points covered from some free cell centre with some camera (SPEC §7). shapes [n, 3] or points [n, P, 2]
-    (``World.as_objects``) -> bool [n, P]."""
-    return _object_tables(world, shapes)[2]
-
-
 def uncoverable(world: World, shapes: torch.Tensor) -> dict[int, list[int]]:
-    """Object index -> indices of its points that no free cell centre covers (empty when all are coverable)."""
-    return _report(coverable(world, shapes))
-
-
-def _report(cover: torch.Tensor) -> dict[int, list[int]]:
-    rows = (~cover).nonzero().tolist()
-    out: dict[int, list[int]] = {}
-    for i, k in rows:
-        out.setdefault(i, []).append(k)
-    return out
-
-
-def _warn_uncoverable(world: World, shapes: torch.Tensor, cover: torch.Tensor) -> None:
-    report = _report(cover)
-    if report:
-        def name(i: int) -> str:
-            values = tuple(round(v, 3) for v in shapes[i].reshape(-1).tolist())
-            return f"object {i} {values}" if shapes.ndim == 2 else f"object {i} (points from {values[:2]})"
-
-        shown = "; ".join(f"{name(i)}: points {ks}" for i, ks in list(report.items())[:5])
-        more = f" (and {len(report) - 5} more objects)" if len(report) > 5 else ""
-        warnings.warn(f"uncoverable points, left out of the targets: {shown}{more}", stacklevel=3)
+    """Object index -> indices of its points that no free cell centre covers (only objects that have some)."""
+    cover = _object_tables(world, shapes)[2]
+    return {i: ks for i, row in enumerate(cover.tolist()) if (ks := [k for k, ok in enumerate(row) if not ok])}
 
 
 def optimal_steps(world: World, shapes: torch.Tensor, chunk: int = 8) -> torch.Tensor:
-    """Fewest steps to cover every coverable point from each start cell (SPEC §9).
+    """Fewest steps to cover every coverable point from each start cell (world.md §9).
 
     shapes: [n, 3] (a, b, c) or points [n, P, 2] (``World.as_objects``). Returns long [n, C]: -1 for
     colliding cells and where full coverage is impossible within ``max_steps``. Warns when an object
@@ -129,7 +103,7 @@ def optimal_steps(world: World, shapes: torch.Tensor, chunk: int = 8) -> torch.T
     """
     shapes = world.as_objects(shapes)
     obj, table, cover = _object_tables(world, shapes)
-    _warn_uncoverable(world, shapes, cover)
+    warn_uncoverable(shapes, cover)
     free = obj["free"]
     steps = [
         solve(world, table[s : s + chunk], free[s : s + chunk], cover[s : s + chunk], chunk)[:, :, 0]
@@ -139,7 +113,8 @@ def optimal_steps(world: World, shapes: torch.Tensor, chunk: int = 8) -> torch.T
 
 
 def case_optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Tensor) -> torch.Tensor:
-    """Fewest steps of each case: objects ``shapes`` ([n, 3] or points [n, P, 2]) from ``start_cells`` [n] (SPEC §9).
+    """Fewest steps of each case (world.md §9): objects ``shapes`` ([n, 3] or points [n, P, 2]) from
+    ``start_cells`` [n].
 
     Returns long [n]: -1 where the coverable points cannot all be covered within ``max_steps``
     (or the start collides). Each distinct object is solved once.
@@ -158,7 +133,7 @@ def _single(world: World, shape) -> tuple[torch.Tensor, torch.Tensor, torch.Tens
     if shape.shape[0] != 1:
         raise ValueError("give one object: (a, b, c) or its points [P, 2]")
     obj, table, cover = _object_tables(world, shape)
-    _warn_uncoverable(world, shape, cover)
+    warn_uncoverable(shape, cover)
     dist = solve(world, table, obj["free"], cover)
     return obj["free"][0], world.next_cells(obj["free"])[0], seen_bits(table[0]), seen_bits(cover[0]), dist[0]
 
@@ -188,7 +163,7 @@ def optimal_plan(world: World, shape: Sequence[float] | torch.Tensor, start_cell
 
 
 def optimal_q_values(world: World, shape: Sequence[float] | torch.Tensor, gamma: float = 1.0) -> torch.Tensor:
-    """The true optimal action values Q*(cell, mask, action) of one object, in reward units (SPEC §7).
+    """The true optimal action values Q*(cell, mask, action) of one object, in reward units (world.md §7).
 
     Q*(c, m, a) is the largest return sum_t gamma**t r_t of an episode that takes action
     a = move * K + camera in cell c with covered-mask m (bit k = point k) and acts optimally

@@ -11,14 +11,14 @@ so a notebook can compose them; the figure functions put them together:
 - ``sensor_figure``: the sensor model as in Fig. 1 and 4 — the FOV at every camera rotation with
   its rays, and a view where the object blocks rays so that a point inside the FOV is occluded.
 
-Ray hits for drawing come from ``ray_hits`` (float64 numpy, SPEC §6); which points a view
-covers always comes from ``World.trace``, the world's own rule.
+Rays, their hits and the hull are the world's own (``deepcov.geometry``: ``ray_hits``,
+``hull_halfplanes``, ``rotation``); which points a view covers always comes from ``World.trace``
+or from the episode's own ``Step.seen``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import torch
@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 
 from deepcov import geometry
-from deepcov.world import World
+from deepcov.world import World, coverable_points
 
 # The paper's Fig. 6 colours states from black (start) through blue, cyan, green and yellow to deep red (end).
 TIME_CMAP = LinearSegmentedColormap.from_list("deepcov_time", ["black", "blue", "cyan", "green", "gold", "darkred"])
@@ -41,66 +41,45 @@ def _np(x) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- geometry for drawing
-def fov_triangle(position, camera_deg: float, fov_deg: float, range_m: float) -> np.ndarray:
-    """Corners [3, 2] of F_t = Q(theta) F_o + x_t (SPEC §5): apex, then the base corners."""
-    _, base = geometry.fov_lengths(fov_deg, range_m)
-    local = np.array([[0.0, 0.0], [-base / 2, -range_m], [base / 2, -range_m]])
-    return local @ _rotation(camera_deg).T + _np(position)
+# Everything drawn comes from the world's own geometry (deepcov.geometry): no second tracer or hull here.
+def _view(world: World, position, camera_deg: float) -> tuple[torch.Tensor, torch.Tensor]:
+    kw = dict(dtype=world.dtype, device=world.device)
+    return torch.as_tensor(_np(position), **kw).reshape(1, 2), torch.deg2rad(torch.tensor([float(camera_deg)], **kw))
 
 
-def _rotation(camera_deg: float) -> np.ndarray:
-    t = math.radians(camera_deg)
-    return np.array([[math.cos(t), math.sin(t)], [-math.sin(t), math.cos(t)]])  # the paper's Q (eq. 4)
+def fov_triangle(world: World, position, camera_deg: float) -> np.ndarray:
+    """Corners [3, 2] of F_t = Q(theta) F_o + x_t (world.md §5): apex, then the base corners."""
+    c = world.config
+    _, base = geometry.fov_lengths(c.fov_deg, c.range_m)
+    pos, theta = _view(world, position, camera_deg)
+    local = torch.tensor([[0.0, 0.0], [-base / 2, -c.range_m], [base / 2, -c.range_m]], dtype=pos.dtype)
+    return _np(geometry.to_world(local[None].to(pos.device), pos, theta)[0])
 
 
-def ray_origins(position, camera_deg: float, fov_deg: float, range_m: float, n_rays: int) -> np.ndarray:
-    """Ray origins rho_i = Q(theta) [-b_l/2 + i b_l/(R-1), -h] + x_t on the FOV base (SPEC §6). -> [R, 2]."""
-    _, base = geometry.fov_lengths(fov_deg, range_m)
-    local = np.stack([-base / 2 + np.arange(n_rays) * base / (n_rays - 1), np.full(n_rays, -range_m)], -1)
-    return local @ _rotation(camera_deg).T + _np(position)
+def ray_origins(world: World, position, camera_deg: float) -> np.ndarray:
+    """The view's ray origins rho_i on the FOV base (world.md §6, ``geometry.ray_origins``) -> [R, 2]."""
+    pos, theta = _view(world, position, camera_deg)
+    return _np(geometry.ray_origins(pos, theta, world.config.range_m, world.ray_offsets)[0])
 
 
-def ray_hits(points, position, camera_deg: float, fov_deg: float, range_m: float, n_rays: int, tol: float = 1e-9):
-    """Where each ray is last hit before the sensor, for drawing (SPEC §6, float64).
-
-    points [P, 2], position [2]. Returns (origins [R, 2] = rho_i, hits [R, 2] (NaN for a ray
-    that meets no segment), seen [R, S] bool: the segments each ray sees, ties included).
-    """
-    pts, x = _np(points), _np(position)
-    rho = ray_origins(x, camera_deg, fov_deg, range_m, n_rays)  # [R, 2]
-    d = (x - rho)[:, None]  # [R, 1, 2]
-    e = (np.roll(pts, -1, axis=0) - pts)[None]  # [1, S, 2]
-    w = pts[None] - rho[:, None]  # [R, S, 2]
-    det = e[..., 0] * d[..., 1] - d[..., 0] * e[..., 1]
-    ok = np.abs(det) > tol
-    safe = np.where(ok, det, 1.0)
-    s = (e[..., 0] * w[..., 1] - w[..., 0] * e[..., 1]) / safe  # along the ray, 1 at the sensor
-    r = (d[..., 0] * w[..., 1] - w[..., 0] * d[..., 1]) / safe  # along the segment
-    hit = ok & (s >= -tol) & (s <= 1 + tol) & (r >= -tol) & (r <= 1 + tol)
-    s = np.where(hit, s, -np.inf)
-    last = s.max(1)  # [R]
-    seen = hit & (s >= last[:, None] - tol)
-    hits = np.where(np.isfinite(last)[:, None], rho + np.clip(last, 0, 1)[:, None] * (x - rho), np.nan)
-    return rho, hits, seen
+def ray_hits(world: World, points, position, camera_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """``geometry.ray_hits`` of one view: hits [R, 2] (NaN for a ray that meets nothing), seen segments [R, S]."""
+    pos, theta = _view(world, position, camera_deg)
+    pts = torch.as_tensor(_np(points), dtype=world.dtype, device=world.device)[None]
+    hits, seen = geometry.ray_hits(pts, pos, theta, world.config.range_m, world.ray_offsets)
+    return _np(hits[0]), _np(seen[0]).astype(bool)
 
 
 def hull_ring(points) -> np.ndarray:
-    """The convex hull's corners [H, 2], counter-clockwise (SPEC §3; drawing only)."""
-    pts = sorted(map(tuple, _np(points)))
-
-    def chain(seq):
-        out = []
-        for p in seq:
-            while (
-                len(out) >= 2
-                and (out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])
-                <= 0
-            ):
-                out.pop()
-            out.append(p)
-        return out[:-1]
-
-    return np.array(chain(pts) + chain(pts[::-1]))
+    """The convex hull's corners [H, 2] in counter-clockwise order, from the world's own half-planes
+    (``geometry.hull_halfplanes``, world.md §3): the points on some hull edge, sorted by angle."""
+    pts = torch.as_tensor(_np(points))[None]
+    normals, offsets = geometry.hull_halfplanes(pts)
+    edge = normals.abs().sum(-1) > 0  # [1, H] the real edges (the rest are padding)
+    on = ((pts @ normals.transpose(1, 2) - offsets[:, None]).abs() <= 1e-6) & edge[:, None]  # [1, P, H]
+    corners = pts[0][on[0].any(-1)].unique(dim=0)
+    rel = corners - corners.mean(0)
+    return _np(corners[torch.argsort(torch.atan2(rel[:, 1], rel[:, 0]))])
 
 
 # --------------------------------------------------------------------------- building blocks
@@ -151,17 +130,17 @@ def draw_points(
 
 
 def draw_fov(ax: Axes, world: World, position, camera_deg: float, colour=FOV_COLOUR, alpha: float = 0.15) -> None:
-    """The closed FOV triangle of one view (SPEC §5), filled lightly."""
-    corners = fov_triangle(position, camera_deg, world.config.fov_deg, world.config.range_m)
+    """The closed FOV triangle of one view (world.md §5), filled lightly."""
+    corners = fov_triangle(world, position, camera_deg)
     ax.add_patch(Polygon(corners, closed=True, facecolor=colour, edgecolor=colour, alpha=alpha, lw=1))
     ax.add_patch(Polygon(corners, closed=True, fill=False, edgecolor=colour, lw=0.8))
 
 
 def draw_rays(ax: Axes, world: World, points, position, camera_deg: float, colour=FOV_COLOUR) -> np.ndarray:
-    """The view's rays rho_i -> x_t (SPEC §6): dotted over their whole length, solid from the
+    """The view's rays rho_i -> x_t (world.md §6): dotted over their whole length, solid from the
     last hit to the sensor, the hit marked. Returns the seen segments [S] bool."""
-    c = world.config
-    rho, hits, seen = ray_hits(points, position, camera_deg, c.fov_deg, c.range_m, c.n_rays)
+    rho = ray_origins(world, position, camera_deg)
+    hits, seen = ray_hits(world, points, position, camera_deg)
     x = _np(position)
     for origin, hit in zip(rho, hits, strict=True):
         ax.plot([origin[0], x[0]], [origin[1], x[1]], color=colour, lw=0.6, ls=":")
@@ -215,7 +194,7 @@ def scene_figure(world: World, shape, cell: int, camera: int, ax: Axes | None = 
     obj = world.objects(world.as_objects(_np(shape)))
     points, free = obj["points"][0], obj["free"][0]
     table = world.visibility_table(obj["points"])[0]  # [C, K, P]
-    coverable = (table & free[:, None, None]).any(dim=(0, 1))
+    coverable = coverable_points(table[None], free[None])[0]
     draw_cells(ax, world, free, labels=labels)
     draw_object(ax, world, shape, points)
     covered = draw_view(ax, world, points, world.cell_centres[cell], camera, covered=table[cell, camera])
@@ -278,7 +257,7 @@ def record_episode(world: World, shape, start_cell: int, actions=None, policy=No
         state = step.state
         positions.append(state.position[0])
         cameras.append(int(state.camera[0]))
-        seen.append(world.trace(state.points, state.position, state.camera)[0])
+        seen.append(step.seen[0])
         collided.append(bool(step.collided[0]))
         if policy is not None and bool(step.done[0]):
             break
@@ -411,7 +390,7 @@ def sensor_figure(world: World, shape=(8.0, 8.0, 2.0), position=(10.0, 15.0), vi
     side, base = geometry.fov_lengths(c.fov_deg, c.range_m)
     for deg, colour in zip(c.cameras_deg, colours, strict=True):
         draw_fov(left, world, x, deg, colour, alpha=0.1)
-        rho = ray_origins(x, deg, c.fov_deg, c.range_m, c.n_rays)
+        rho = ray_origins(world, x, deg)
         for origin in rho:
             left.plot([origin[0], x[0]], [origin[1], x[1]], color=colour, lw=0.6)
         left.annotate(
@@ -424,7 +403,7 @@ def sensor_figure(world: World, shape=(8.0, 8.0, 2.0), position=(10.0, 15.0), vi
         )
     left.scatter([x[0]], [x[1]], marker="s", s=60, color="black", zorder=7)
     left.annotate("$x_t$", x, xytext=(6, 6), textcoords="offset points")
-    apex, lo, hi = fov_triangle(x, 0.0, c.fov_deg, c.range_m)
+    apex, lo, hi = fov_triangle(world, x, 0.0)
     left.annotate(
         f"h = {c.range_m:g} m",
         (x[0], x[1] - c.range_m / 2),

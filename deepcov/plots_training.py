@@ -1,4 +1,4 @@
-"""Training curves from a run's per-episode log (the paper's Fig. 5, SPEC §9).
+"""Training curves from a run's per-episode log (the paper's Fig. 5, world.md §9).
 
 ``episodes`` is the dict saved as ``episodes.npz`` in a run directory: arrays over
 episodes of ``reward`` (undiscounted return), ``discounted`` (Σ γ^t r_t, what the paper

@@ -1,4 +1,4 @@
-"""Baseline policies on the batched world, and a batched episode runner (SPEC §4, §7).
+"""Baseline policies on the batched world, and a batched episode runner (world.md §4, §7).
 
 A policy is a callable ``policy(world, state) -> LongTensor [B]`` of actions
 (move * K + camera). Both baselines work for grid and continuous kinematics, fixed and
@@ -11,6 +11,7 @@ import math
 
 import torch
 
+from deepcov import geometry
 from deepcov.world import N_MOVES, State, World
 
 
@@ -72,8 +73,7 @@ class GreedyPolicy:
         gap = torch.linalg.vector_norm(dest - goal[:, None], dim=-1).masked_fill(~moved, math.inf)  # [B, 9]
         move = torch.where(moved.any(-1), gap.argmin(-1), 0)
         look = goal - dest[torch.arange(b, device=device), move]  # [B, 2]
-        theta = torch.deg2rad(world.camera_deg)
-        axis = torch.stack([-torch.sin(theta), -torch.cos(theta)], -1)  # [K, 2] Q(theta) (0, -1), SPEC §5
+        axis = geometry.camera_axis(world.camera_theta)  # [K, 2] each camera's centre line, world.md §5
         camera = (look @ axis.T).argmax(-1)
         return torch.where(best_gain > 0, cover_action, move * k + camera)
 

@@ -150,7 +150,7 @@ def camera_legend(ax: Axes, world: World) -> None:
 
 
 def action_name(world: World, action: int) -> str:
-    """``"NE, θ=42.5°"`` for an action index (move * K + camera, SPEC §4)."""
+    """``"NE, θ=42.5°"`` for an action index (move * K + camera, world.md §4)."""
     move, cam = divmod(int(action), world.config.n_cameras)
     return f"{MOVE_NAMES[move] if move < N_MOVES else move}, θ={world.config.cameras_deg[cam]:g}°"
 

@@ -1,4 +1,4 @@
-"""The batched coverage world: state, masked reset and step (SPEC §1-§8).
+"""The batched coverage world: state, masked reset and step (world.md §1-§8).
 
 ``World`` holds only constants (the config, the camera's rays, the cell centres, the
 tables of fixed objects) and a random generator; every episode datum lives in a
@@ -11,7 +11,6 @@ only translate this API.
 from __future__ import annotations
 
 import dataclasses
-import math
 import warnings
 from dataclasses import dataclass
 
@@ -20,15 +19,41 @@ import torch
 from deepcov import geometry, objects
 from deepcov.config import WorldConfig
 
-# SPEC §4: move 0 stays, move m = 1..8 heads (m - 1) * 45 degrees; grid offsets in cells.
+# world.md §4: move 0 stays, move m = 1..8 heads (m - 1) * 45 degrees; grid offsets in cells.
 MOVE_OFFSETS = ((0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
 N_MOVES = len(MOVE_OFFSETS)
 TRACE_CHUNK = 4096  # views traced at once (bounds temporaries, not a loop over environments)
 
 
 def coverable_points(table: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
-    """Points some free cell centre covers with some camera (SPEC §7). table [n, C, K, P], free [n, C] -> [n, P]."""
+    """The coverable-points rule (world.md §7): points some free cell centre covers with some camera.
+
+    table [n, C, K, P] (``World.visibility_table``), free [n, C] -> bool [n, P]. Every other
+    notion of "coverable" (targets, the oracle, validation sets, drawings) goes through this.
+    """
     return (table & free[:, :, None, None]).any(dim=(1, 2))
+
+
+def warn_uncoverable(given, cover: torch.Tensor, stacklevel: int = 3) -> None:
+    """The one warning for objects with uncoverable points (``cover`` [n, P] False), if any.
+
+    given: the objects as bells (a, b, c) [n, 3] or boundary points [n, P, 2] (``World.as_objects``).
+    """
+    missing = {i: ks for i, row in enumerate(cover.tolist()) if (ks := [k for k, ok in enumerate(row) if not ok])}
+    if not missing:
+        return
+    given = torch.as_tensor(given)
+
+    def name(i: int) -> str:
+        values = tuple(round(v, 3) for v in given[i].reshape(-1).tolist())
+        return f"object {i} {values}" if given.ndim == 2 else f"object {i} (points from {values[:2]})"
+
+    shown = "; ".join(f"{name(i)}: points {ks}" for i, ks in list(missing.items())[:5])
+    more = f" (and {len(missing) - 5} more objects)" if len(missing) > 5 else ""
+    warnings.warn(
+        f"points that cannot be covered from any free cell, left out of the targets: {shown}{more}",
+        stacklevel=stacklevel,
+    )
 
 
 # The State fields that describe the object (the rest describe the agent and the episode).
@@ -41,7 +66,7 @@ class State:
 
     shape: torch.Tensor  # [B, 3] (a, b, c): the bell's, or ``objects.bell_equivalent`` of any other object
     points: torch.Tensor  # [B, P, 2] boundary points, metres: the object itself
-    normals: torch.Tensor  # [B, H, 2] hull half-planes (SPEC §3)
+    normals: torch.Tensor  # [B, H, 2] hull half-planes (world.md §3)
     offsets: torch.Tensor  # [B, H]
     free: torch.Tensor  # [B, C] bool, cell centre outside the hull
     targets: torch.Tensor  # [B, P] bool, points that must be covered
@@ -68,9 +93,7 @@ class State:
         """A copy with entries ``idx`` replaced by the sub-batch ``sub``; fields named in
         ``skip`` (equal in both by construction) are shared with ``self``, not copied."""
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        return State(
-            **{k: v if k in skip else v.index_copy(0, idx, getattr(sub, k)) for k, v in fields.items()}
-        )
+        return State(**{k: v if k in skip else v.index_copy(0, idx, getattr(sub, k)) for k, v in fields.items()})
 
     def to(self, device) -> State:
         return State(**{f.name: getattr(self, f.name).to(device) for f in dataclasses.fields(self)})
@@ -78,7 +101,7 @@ class State:
 
 @dataclass(frozen=True)
 class Step:
-    """The outcome of one step; every field is [B]."""
+    """The outcome of one step; every field is [B] unless noted."""
 
     state: State
     reward: torch.Tensor  # float
@@ -86,6 +109,7 @@ class Step:
     truncated: torch.Tensor  # bool, max_steps reached without termination
     collided: torch.Tensor  # bool, the move's destination was in the object
     blocked: torch.Tensor  # bool, the move would have left the workspace
+    seen: torch.Tensor  # [B, P] bool, the points this step's view covered (new or not): no need to trace again
 
     @property
     def done(self) -> torch.Tensor:
@@ -126,7 +150,7 @@ class World:
         g = config.grid
         ij = torch.stack(torch.meshgrid(torch.arange(g), torch.arange(g), indexing="xy"), -1).reshape(-1, 2)
         self.cell_ij = ij.to(self.device)  # [C, 2] (i, j) with cell = i + grid * j
-        self.cell_centres = ((self.cell_ij.to(self.dtype) + 0.5) * config.cell_size)  # [C, 2]
+        self.cell_centres = (self.cell_ij.to(self.dtype) + 0.5) * config.cell_size  # [C, 2]
         self.move_offsets = torch.tensor(MOVE_OFFSETS, device=self.device)  # [9, 2]
         # Grid kinematics as a table: destination cell of every (cell, move), blocked moves stay.
         ij = self.cell_ij[:, None, :] + self.move_offsets[None]  # [C, 9, 2]
@@ -161,15 +185,11 @@ class World:
         self.fixed_inputs = inputs  # [F, 3] bells or [F, P, 2] points: how the config gives them
         self.fixed_shapes = obj["shape"]  # [F, 3]
         self.fixed_objects = obj
-        # SPEC §7: the visibility of every (cell, camera) pair, computed once.
+        # world.md §7: the visibility of every (cell, camera) pair, computed once.
         self.fixed_table = self.visibility_table(obj["points"])  # [F, C, K, P]
         self.fixed_table_flat = self.fixed_table.reshape(-1, self.config.n_points)  # [F * C * K, P]
         self.fixed_coverable = coverable_points(self.fixed_table, obj["free"])  # [F, P]
-        for i, ok in enumerate(self.fixed_coverable.tolist()):
-            if not all(ok):
-                missing = [k for k, v in enumerate(ok) if not v]
-                message = f"{self.describe_object(inputs[i])}: points {missing} cannot be covered from any free cell"
-                warnings.warn(message, stacklevel=3)
+        warn_uncoverable(inputs, self.fixed_coverable, stacklevel=4)
 
     def as_objects(self, given) -> torch.Tensor:
         """A batch of objects in this world's dtype and device: bells (a, b, c) [n, 3] or boundary
@@ -189,7 +209,7 @@ class World:
         return f"object with points ({t[0]:g}, {t[1]:g}), ..."
 
     def objects(self, given: torch.Tensor, shape: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-        """Shape, points, hull and free cells of objects (SPEC §2, §3).
+        """Shape, points, hull and free cells of objects (world.md §2, §3).
 
         given: bells (a, b, c) [n, 3] or boundary points [n, P, 2] (see ``as_objects``; points are
         assumed valid, ``objects.check_points``). shape: the (a, b, c) to record for point objects
@@ -213,12 +233,12 @@ class World:
         return self.objects(points, shape=shape)
 
     def sample_shapes(self, n: int) -> torch.Tensor:
-        """n random objects, uniform in the config's ranges (SPEC §2). Returns [n, 3]."""
+        """n random objects, uniform in the config's ranges (world.md §2). Returns [n, 3]."""
         u = torch.rand(n, 3, generator=self.generator, dtype=self.dtype, device=self.device)
         return self.shape_low + (self.shape_high - self.shape_low) * u
 
     def visibility_table(self, points: torch.Tensor, chunk: int = 128) -> torch.Tensor:
-        """Points covered from every cell centre with every camera (SPEC §6).
+        """Points covered from every cell centre with every camera (world.md §6).
 
         points: [n, P, 2]. Returns bool [n, C, K, P]. Colliding cells are included: the
         table says what would be seen from the centre, whether or not it can be reached.
@@ -238,7 +258,7 @@ class World:
         return torch.cat(out) if out else torch.zeros(0, cells, cams, p, dtype=torch.bool, device=self.device)
 
     def coverable(self, points: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
-        """Points covered from some free cell centre with some camera (SPEC §7). [n, P, 2], [n, C] -> bool [n, P]."""
+        """``coverable_points`` of objects with ``points`` [n, P, 2] and ``free`` cells [n, C] -> bool [n, P]."""
         return coverable_points(self.visibility_table(points), free)
 
     def trace(self, points: torch.Tensor, position: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
@@ -304,7 +324,7 @@ class World:
         elif shapes is not None:
             obj = self.objects(shapes)
             object_id = torch.full((n,), -1, dtype=torch.long, **kw)
-            # SPEC §7: a user-given object's targets are its coverable points.
+            # world.md §7: a user-given object's targets are its coverable points.
             targets = self.coverable(obj["points"], obj["free"])
         elif self.fixed:
             object_id = torch.randint(self.fixed_shapes.shape[0], (n,), generator=self.generator, **kw)
@@ -316,7 +336,7 @@ class World:
             targets = torch.ones(n, self.config.n_points, dtype=torch.bool, **kw)
         free = obj["free"]
         if start_cell is None:
-            # SPEC §4: uniform among free cells (an object covering every cell cannot be drawn).
+            # world.md §4: uniform among free cells (an object covering every cell cannot be drawn).
             # The argmax of iid uniforms over the free cells is uniform among them.
             u = torch.rand(free.shape, generator=self.generator, dtype=self.dtype, device=self.device)
             cell = u.masked_fill_(~free, -1.0).argmax(-1)
@@ -335,14 +355,14 @@ class World:
             position=self.cell_centres[cell],
             cell=cell,
             camera=torch.full((n,), -1, dtype=torch.long, **kw),
-            covered=torch.zeros(n, self.config.n_points, dtype=torch.bool, **kw),  # SPEC §7
+            covered=torch.zeros(n, self.config.n_points, dtype=torch.bool, **kw),  # world.md §7
             n_new=torch.zeros(n, dtype=torch.long, **kw),
             t=torch.zeros(n, dtype=torch.long, **kw),
         )
 
     # ------------------------------------------------------------------ step
     def step(self, state: State, action: torch.Tensor) -> Step:
-        """Apply actions [B] (move * K + camera, SPEC §4) and score them (SPEC §7)."""
+        """Apply actions [B] (move * K + camera, world.md §4) and score them (world.md §7)."""
         c = self.config
         action = action.to(device=self.device, dtype=torch.long).reshape(-1)
         move, camera = action // c.n_cameras, action % c.n_cameras
@@ -354,7 +374,7 @@ class World:
             collided = ~state.free.gather(1, dest[:, None]).squeeze(1)
             cell = torch.where(collided, state.cell, dest)
             position = self.cell_centres.index_select(0, cell)
-        else:  # SPEC §4 option: eq. 14 exactly
+        else:  # world.md §4 option: eq. 14 exactly
             dest = state.position + self.move_steps[move]
             blocked = ((dest < 0) | (dest > c.workspace)).any(-1)
             dest = torch.where(blocked[:, None], state.position, dest)
@@ -371,16 +391,16 @@ class World:
         terminated = (covered >= state.targets).view(torch.uint8).amin(-1).bool()  # every target covered
         truncated = (t >= c.max_steps) & ~terminated
         new = state.replace(position=position, cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
-        return Step(new, reward, terminated, truncated, collided, blocked)
+        return Step(new, reward, terminated, truncated, collided, blocked, seen)
 
     def _seen(self, state: State, position: torch.Tensor, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
-        if self.fixed and self.config.kinematics == "grid":  # SPEC §7: a lookup in the cached table
+        if self.fixed and self.config.kinematics == "grid":  # world.md §7: a lookup in the cached table
             cells, cams = self.config.n_cells, self.config.n_cameras
             return self.fixed_table_flat.index_select(0, (state.object_id * cells + cell) * cams + camera)
         return self.trace(state.points, position, camera)
 
     def grid_moves(self, free: torch.Tensor, cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Every move from cells ``cell`` [n, M] of objects with free cells ``free`` [n, C] (SPEC §4).
+        """Every move from cells ``cell`` [n, M] of objects with free cells ``free`` [n, C] (world.md §4).
 
         Returns collided [n, M, 9] and the cell where each move ends [n, M, 9]: a move off the
         grid or into the object stays. ``step`` applies the same rule to one move per entry.
@@ -395,7 +415,7 @@ class World:
         return self.grid_moves(free, cells)[1]
 
     def reachable_cells(self, free: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
-        """Cells the agent can reach from ``start`` [n] by grid moves (SPEC §4), free [n, C] -> bool [n, C].
+        """Cells the agent can reach from ``start`` [n] by grid moves (world.md §4), free [n, C] -> bool [n, C].
 
         A flood fill over ``next_cells``: a start in a pocket walled in by the object and the
         workspace edge reaches only the pocket. Every reached cell is free.
@@ -415,57 +435,3 @@ class World:
         g = self.config.grid
         ij = torch.floor(position / self.config.cell_size).long().clamp_(0, g - 1)
         return ij[..., 0] + g * ij[..., 1]
-
-    # ------------------------------------------------------------------ observations
-    @property
-    def observation_size(self) -> int:
-        c = self.config
-        return 2 + c.n_cameras + c.n_points + 3
-
-    def observation_bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """Exact (low, high) [D] of ``observe`` for this world's objects.
-
-        Everything lies in [0, 1] except the scaled shape, which is widened to include every
-        fixed shape of the config (these may lie outside the random ranges).
-        """
-        low = torch.zeros(self.observation_size, dtype=self.dtype, device=self.device)
-        high = torch.ones_like(low)
-        if self.fixed:
-            scaled = self.scale_shape(self.fixed_shapes)
-            low[-3:] = scaled.amin(0).clamp(max=0.0)
-            high[-3:] = scaled.amax(0).clamp(min=1.0)
-        return low, high
-
-    def scale_shape(self, shape: torch.Tensor) -> torch.Tensor:
-        """(a, b, c) [..., 3] scaled so that the random ranges map to [0, 1]."""
-        return (shape - self.shape_low) / (self.shape_high - self.shape_low).clamp_min(1e-9)
-
-    def observe(self, state: State) -> torch.Tensor:
-        """The DQN's continuous observation [B, 2 + K + P + 3], every entry in [0, 1].
-
-        Layout: position / workspace (x, y); one-hot of the last camera (all zeros after
-        reset); coverage mask; (a, b, c) scaled so the random ranges map to [0, 1]
-        (a fixed shape outside those ranges maps outside [0, 1]).
-        """
-        c = self.config
-        pos = state.position / c.workspace
-        cam = torch.nn.functional.one_hot(state.camera + 1, c.n_cameras + 1)[:, 1:]
-        shape = self.scale_shape(state.shape)
-        return torch.cat([pos, cam.to(self.dtype), state.covered.to(self.dtype), shape], dim=-1)
-
-    @property
-    def n_distance_bins(self) -> int:
-        """|D̂|: multiples of 0.5 m up to ceil(sqrt(2) W) (SPEC §8: 59 for W = 20)."""
-        return int(math.ceil(math.sqrt(2) * self.config.workspace) / 0.5) + 1
-
-    @property
-    def n_tabular_states(self) -> int:
-        return self.config.n_cells * (self.config.n_points + 1) * self.n_distance_bins
-
-    def tabular_index(self, state: State) -> torch.Tensor:
-        """The paper's state index (cell * (P + 1) + n_new) * |D̂| + d̂ (SPEC §8). Returns [B] long."""
-        centroid = state.points.mean(dim=1)
-        d = torch.linalg.vector_norm(state.position - centroid, dim=-1)
-        d_hat = torch.round(d / 0.5).long().clamp_(0, self.n_distance_bins - 1)
-        return (state.cell * (self.config.n_points + 1) + state.n_new) * self.n_distance_bins + d_hat
-

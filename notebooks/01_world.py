@@ -64,7 +64,7 @@ print(
 shapes = [(8, 8, 2), (18, 10, 1), (1, 10, 4), (12, 5, 1.5), (12, 15, 3), (17, 12, 4)]
 shape_t = torch.tensor(shapes, dtype=torch.float64)
 obj = world.objects(shape_t)
-cover = oracle.coverable(world, shape_t)
+cover = world.coverable(obj["points"], obj["free"])
 fig, axes = plt.subplots(2, 3, figsize=(13, 8.6), layout="constrained")
 for ax, shape, pts, free, ok in zip(axes.flat, shapes, obj["points"], obj["free"], cover):
     plots.draw_cells(ax, world, free)
@@ -75,7 +75,7 @@ for ax, shape, pts, free, ok in zip(axes.flat, shapes, obj["points"], obj["free"
 # %%
 # 500 random objects from the paper's ranges: how much room they leave, and whether every point is coverable
 draw = World(WorldConfig(), seed=1).reset(batch_size=500)
-ok = oracle.coverable(world, draw.shape.double()).all(-1)
+ok = world.coverable(draw.points.double(), draw.free).all(-1)
 print(
     f"free cells: mean {draw.free.sum(-1).float().mean():.1f}, min {int(draw.free.sum(-1).min())}, "
     f"max {int(draw.free.sum(-1).max())}; objects with an uncoverable point: {int((~ok).sum())} of 500"
@@ -136,7 +136,7 @@ display(plots.scene_figure(world, shape, cell=best_cell, camera=best_camera, lab
 # ## The oracle: fewest steps to cover every point
 #
 # `deepcov.oracle` solves the grid episode exactly by dynamic programming over (cell, coverage mask),
-# $2^{11}$ masks per cell. For (8, 8, 2) SPEC §9 expects 88 free start cells, a mean of 5.42 steps,
+# $2^{11}$ masks per cell. For (8, 8, 2) world.md §9 expects 88 free start cells, a mean of 5.42 steps,
 # minimum 4 and maximum 8.
 
 # %%

@@ -16,7 +16,7 @@
 # %% [markdown]
 # # 02 · The paper's tabular Q-values
 #
-# The paper's learner (SPEC §8) is Q-learning over the state $s = (\text{cell}, n_\text{new}, \hat d)$: the
+# The paper's learner (world.md §8) is Q-learning over the state $s = (\text{cell}, n_\text{new}, \hat d)$: the
 # cell, the number of points the last step covered for the first time, and the distance to the centroid in
 # 0.5 m bins. This notebook loads the shipped checkpoints — `tabular_single.pt` (5000 episodes on (8, 8, 2))
 # and `tabular_random.pt` (random objects) — draws the learned values over the grid, shows why this state
@@ -51,6 +51,7 @@ from deepcov.evaluation import all_start_cases, evaluation_world, run_episodes
 from deepcov.explore import explorer, explorer_figure
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.learners.tabular import dense_table
+from deepcov.observations import paper_index
 from deepcov.runs import load_checkpoint
 
 SINGLE, RANDOM = shipped.resolve(SINGLE), shipped.resolve(RANDOM)
@@ -81,7 +82,7 @@ empty = torch.zeros(11, dtype=torch.bool)
 
 def q_cells(n_new):
     # Q(cell, n_new, ·) of every cell: [C, A]
-    return q[world.tabular_index(render.grid_states(world, shape, empty, n_new=n_new))]
+    return q[paper_index(world, render.grid_states(world, shape, empty, n_new=n_new))]
 
 
 Q = torch.stack([q_cells(k) for k in range(12)])  # [n_new, C, A]
@@ -210,7 +211,7 @@ fig.suptitle(
 # ## The learned policy against the optimum
 #
 # The greedy policy of `tabular_single.pt` from every free start cell of (8, 8, 2), against the oracle's
-# fewest steps from the same cell (SPEC §9: the paper reports about 12 steps; the optimum averages 5.42).
+# fewest steps from the same cell (world.md §9: the paper reports about 12 steps; the optimum averages 5.42).
 
 # %%
 policy = policy_for_checkpoint(data, world)
@@ -248,7 +249,7 @@ display(render.render_episode(world, shape, start, "tabular_single (greedy)", po
 # %% [markdown]
 # ## Random objects
 #
-# `tabular_random.pt` learned with the same state on a new random object every episode (SPEC §9: it barely
+# `tabular_random.pt` learned with the same state on a new random object every episode (world.md §9: it barely
 # learns). On held-out random cases, next to the greedy heuristic, the random policy and the oracle:
 
 # %%
@@ -271,7 +272,7 @@ print(compare.format_table(result.rows))
 # %%
 def table_q(state):
     # the table's action values [B, A] for states of the paper's kind
-    return q[world.tabular_index(state)]
+    return q[paper_index(world, state)]
 
 
 half = [i <= 4 for i in range(11)]

@@ -1,4 +1,4 @@
-"""A plain scalar float64 implementation of SPEC §2-§7, written from SPEC.md for the tests.
+"""A plain scalar float64 implementation of world.md §2-§7, written from docs/world.md for the tests.
 
 One object, one position, one camera at a time, in numpy and Python floats; no batching
 and nothing shared with ``deepcov``: the batched torch world is checked against this.
@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-TOL = 1e-9  # SPEC §3, §5, §6
-CAMERAS_DEG = (-85.0, -42.5, 0.0, 42.5, 85.0)  # SPEC §4, index 0 .. 4
-FOV_DEG, RANGE_M, N_RAYS = 40.0, 10.0, 5  # SPEC §5, §6
-WORKSPACE, GRID = 20.0, 10  # SPEC §1
+TOL = 1e-9  # world.md §3, §5, §6
+CAMERAS_DEG = (-85.0, -42.5, 0.0, 42.5, 85.0)  # world.md §4, index 0 .. 4
+FOV_DEG, RANGE_M, N_RAYS = 40.0, 10.0, 5  # world.md §5, §6
+WORKSPACE, GRID = 20.0, 10  # world.md §1
 MOVES = [(0.0, 0.0)] + [(math.cos(math.radians(45 * m)), math.sin(math.radians(45 * m))) for m in range(8)]  # §4
 
 
@@ -27,7 +27,7 @@ def bell(a: float, b: float, c: float, x: np.ndarray) -> np.ndarray:
 
 
 def boundary_points(a: float, b: float, c: float, n_points: int = 11, n_samples: int = 2001) -> np.ndarray:
-    """SPEC §2 word for word: 2001 x samples, cumulative chord length, linear interpolation. -> [P, 2]."""
+    """world.md §2 word for word: 2001 x samples, cumulative chord length, linear interpolation. -> [P, 2]."""
     lo, hi = max(0.0, b - 3 * c), min(WORKSPACE, b + 3 * c)
     x = np.linspace(lo, hi, n_samples)
     y = bell(a, b, c, x)
@@ -37,7 +37,7 @@ def boundary_points(a: float, b: float, c: float, n_points: int = 11, n_samples:
 
 
 def segments(points) -> list:
-    """Segment k joins p_k and p_(k+1 mod P) (SPEC §2)."""
+    """Segment k joins p_k and p_(k+1 mod P) (world.md §2)."""
     n = len(points)
     return [(points[k], points[(k + 1) % n]) for k in range(n)]
 
@@ -76,7 +76,7 @@ def hull_excess(points: np.ndarray, x) -> float:
 
 
 def collides(points: np.ndarray, x) -> bool:
-    """Paper eq. 17: x in the closed convex hull of the points, tolerance 1e-9 (SPEC §3)."""
+    """Paper eq. 17: x in the closed convex hull of the points, tolerance 1e-9 (world.md §3)."""
     return hull_excess(points, x) <= TOL
 
 
@@ -114,7 +114,7 @@ def fov_excess(point, triangle: np.ndarray) -> float:
 
 # --------------------------------------------------------------------------- §6 rays
 def ray_origins(position, theta_deg: float, fov_deg: float = FOV_DEG, range_m: float = RANGE_M) -> np.ndarray:
-    """rho_i = Q(theta) [-b_l/2 + i b_l/4, -h] + x_t, i = 0 .. 4 (SPEC §6). -> [5, 2]."""
+    """rho_i = Q(theta) [-b_l/2 + i b_l/4, -h] + x_t, i = 0 .. 4 (world.md §6). -> [5, 2]."""
     side = range_m / math.cos(math.radians(fov_deg) / 2)
     base = 2 * side * math.sin(math.radians(fov_deg) / 2)
     local = np.array([[-base / 2 + i * base / (N_RAYS - 1), -range_m] for i in range(N_RAYS)])
@@ -143,7 +143,7 @@ def point_segment_distance(p, u, v) -> float:
 
 @dataclass
 class View:
-    """What one view sees (SPEC §5, §6) and how close it came to a decision boundary.
+    """What one view sees (world.md §5, §6) and how close it came to a decision boundary.
 
     ``margin``: distance (metres; m^2 for the eq. 16 determinant) of the closest decision
     from its threshold *with* the 1e-9 tolerances, for comparing float64 implementations.
@@ -162,7 +162,7 @@ class View:
 
 
 def view(points: np.ndarray, position, theta_deg: float, fov_deg: float = FOV_DEG, range_m: float = RANGE_M) -> View:
-    """Coverage of the points from one position and camera angle, by SPEC §5-§6."""
+    """Coverage of the points from one position and camera angle, by world.md §5-§6."""
     points = [(float(x), float(y)) for x, y in np.asarray(points, dtype=float)]
     x_t = (float(position[0]), float(position[1]))
     n = len(points)
@@ -225,7 +225,7 @@ class StepResult:
 
 
 def step(points, position, covered: int, move: int, camera: int, kinematics: str = "grid", step_m: float = 2.0):
-    """One step of SPEC §4/§7 with (w1, w2, w3) = (1, 100, 2) -> StepResult.
+    """One step of world.md §4/§7 with (w1, w2, w3) = (1, 100, 2) -> StepResult.
 
     Grid kinematics: the agent sits on cell centres and goes to the neighbouring cell in
     the move's direction; continuous kinematics: eq. 14, x += step_m [cos, sin].

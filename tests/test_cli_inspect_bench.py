@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib.path
 import numpy as np
 import pytest
 import torch
@@ -62,10 +63,10 @@ def test_inspect_json_keys_types_and_lengths(inspect_882):
 
 def test_inspect_json_values_for_the_papers_object(inspect_882):
     d = inspect_882
-    # SPEC §2: p_0 and p_10 at the ends of [b - 3c, b + 3c] = [2, 14], p_5 on the peak (8, 8).
+    # world.md §2: p_0 and p_10 at the ends of [b - 3c, b + 3c] = [2, 14], p_5 on the peak (8, 8).
     assert d["points"][0][0] == pytest.approx(2.0) and d["points"][10][0] == pytest.approx(14.0)
     assert d["points"][5] == pytest.approx([8.0, 8.0], abs=1e-6)
-    assert sum(d["free"]) == 88  # SPEC §9
+    assert sum(d["free"]) == 88  # world.md §9
     assert d["coverable"] == 2047
     steps = d["optimal_steps"]
     assert [s is None for s in steps] == [not f for f in d["free"]]  # null exactly for colliding cells
@@ -317,13 +318,13 @@ def test_episode_and_sensor_figures(tmp_path):
 
 
 def test_ray_hits_match_the_tracer():
-    """The drawing's ray hits see the same points as the world (ignoring the FOV test)."""
+    """The drawing's ray hits (the tracer's own algebra) see the same points as the world (ignoring the FOV test)."""
     world = World(WorldConfig(dtype="float64"))
     points = world.objects(torch.tensor([[8.0, 8.0, 2.0]], dtype=torch.float64))["points"][0]
     c = world.config
     for cell, camera in [(54, 2), (21, 0), (42, 2)]:
         deg = c.cameras_deg[camera]
-        _, hits, seen = plots.ray_hits(points, world.cell_centres[cell], deg, c.fov_deg, c.range_m, c.n_rays)
+        hits, seen = plots.ray_hits(world, points, world.cell_centres[cell], deg)
         segs = seen.any(0)
         visible = segs | np.roll(segs, 1)
         from deepcov import geometry
@@ -333,3 +334,23 @@ def test_ray_hits_match_the_tracer():
         covered = world.trace(points[None], world.cell_centres[cell][None], torch.tensor([camera]))[0]
         assert ((visible & inside.numpy()) == covered.numpy()).all(), (cell, camera)
         assert np.isfinite(hits).all(axis=1).sum() >= 1
+
+
+def test_drawn_hits_lie_on_their_rays_and_the_hull_ring_is_the_worlds():
+    from deepcov import geometry
+
+    world = World(WorldConfig(dtype="float64"))
+    obj = world.objects(torch.tensor([[8.0, 8.0, 2.0]], dtype=torch.float64))
+    points, position = obj["points"][0], world.cell_centres[54]
+    rho = plots.ray_origins(world, position, 0.0)
+    hits, _ = plots.ray_hits(world, points, position, 0.0)
+    x = position.numpy()
+    for origin, hit in zip(rho, hits, strict=True):
+        if np.isfinite(hit).all():  # on the segment from rho_i to the sensor
+            d, e = x - origin, hit - origin
+            assert abs(d[0] * e[1] - d[1] * e[0]) < 1e-9 and 0 <= e @ d <= d @ d + 1e-9
+    ring = plots.hull_ring(points)
+    centres = world.cell_centres
+    inside = matplotlib.path.Path(ring).contains_points(centres.numpy())
+    hull = geometry.collides(centres[None], obj["normals"], obj["offsets"])[0].numpy()
+    assert (inside == hull).all()  # the drawn ring holds exactly the colliding cell centres

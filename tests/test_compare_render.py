@@ -132,7 +132,7 @@ def test_optimal_row_matches_the_oracle_and_spec(result):
     shapes, cells = _shapes_cells()
     per_cell = oracle.optimal_steps(world, shapes)  # targets: the coverable points (all 11 here)
     assert result.optimum.tolist() == per_cell[torch.arange(len(CASES)), cells].tolist()
-    # SPEC §9: (8, 8, 2) from all 88 free starts: mean 5.42, min 4, max 8.
+    # world.md §9: (8, 8, 2) from all 88 free starts: mean 5.42, min 4, max 8.
     steps = oracle.case_optimal_steps(world, torch.tensor([[8.0, 8.0, 2.0]]).expand(100, 3), torch.arange(100))
     free = world.objects(torch.tensor([[8.0, 8.0, 2.0]]))["free"][0]
     ok = steps[free]

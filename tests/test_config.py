@@ -1,4 +1,4 @@
-"""Typed settings (deepcov.config): SPEC defaults, one-line ConfigErrors, dotted overrides."""
+"""Typed settings (deepcov.config): docs/world.md defaults, one-line ConfigErrors, dotted overrides."""
 
 from __future__ import annotations
 

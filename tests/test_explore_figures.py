@@ -46,7 +46,7 @@ def test_training_figures_name_the_object_and_draw_the_optimum(tmp_path):
     rng = np.random.default_rng(0)
     episodes = {"steps": rng.integers(5, 100, 300), "discounted": rng.normal(size=300)}
     config = WorldConfig(shapes=[(8.0, 8.0, 2.0)])
-    assert oracle_mean_steps(config)[0] == pytest.approx(477 / 88)  # SPEC §9: 5.42 over the 88 free starts
+    assert oracle_mean_steps(config)[0] == pytest.approx(477 / 88)  # world.md §9: 5.42 over the 88 free starts
     assert shapes_title(config) == "(a, b, c) = (8, 8, 2)" and "random objects" in shapes_title(WorldConfig())
     paths = plot_training(episodes, tmp_path, False, 0.8, config)
     assert [p.name for p in paths] == ["fig5a_reward.png", "fig5b_coverage_time.png"]

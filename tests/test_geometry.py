@@ -1,10 +1,10 @@
-"""Geometry of the world (SPEC §2, §3, §5, §6): hand-computed cases, then property tests
+"""Geometry of the world (world.md §2, §3, §5, §6): hand-computed cases, then property tests
 of the batched torch code against the scalar float64 reference in ``scalar_reference.py``.
 
 Hand-computed numbers are worked out in the comments. A few use point coordinates of
-the bell objects; those come from the SPEC §2 rule and are quoted rounded to 4 decimals.
+the bell objects; those come from the world.md §2 rule and are quoted rounded to 4 decimals.
 Knife-edge cases (a point exactly on a FOV edge, a ray exactly through a vertex) are
-tested in float64, where the 1e-9 tolerances of the SPEC are meaningful.
+tested in float64, where the 1e-9 tolerances of the world's rules are meaningful.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def ref_covered(points, position, camera: int) -> list[int]:
     return [k for k, c in enumerate(ref.view(np.asarray(points), position, ref.CAMERAS_DEG[camera]).covered) if c]
 
 
-# =========================================================================== SPEC §2
+# =========================================================================== world.md §2
 def test_points_of_the_paper_object():
     # (8, 8, 2): x-range [max(0, 8 - 6), min(20, 8 + 6)] = [2, 14]; f(2) = f(14) = 8 e^-4.5.
     # The curve is symmetric about x = 8, so p_5 is the peak (8, 8) and p_k mirrors p_(10-k).
@@ -102,7 +102,7 @@ def test_segments_close_the_polygon():
         assert end[0, k].tolist() == list(TENT[(k + 1) % 11])
 
 
-# =========================================================================== SPEC §3
+# =========================================================================== world.md §3
 # The hull of (8, 8, 2), by hand from its points (rounded):
 #   p_0 (2, 0.0889), p_1 (3.8607, 0.9396), p_2 (5.0298, 2.6556), p_3 (5.8793, 4.5597),
 #   p_4 (6.7001, 6.4767), p_5 (8, 8), p_6..p_10 mirrored about x = 8.
@@ -113,7 +113,7 @@ def test_segments_close_the_polygon():
 # on [6.7001, 8], mirrored on [8, 14]; its lower boundary is the base y = 0.0889.
 # Cell centres (odd x, y = 1, 3, 5, 7): upper hull at x = 3: 1.448, x = 5: 4.166, x = 7: 6.828,
 # x = 9, 11, 13 mirror x = 7, 5, 3. So the colliding centres are y = 1 at x = 3; y = 1, 3 at x = 5;
-# y = 1, 3, 5 at x = 7 and 9; y = 1, 3 at x = 11; y = 1 at x = 13: 12 cells, 88 free (SPEC §9).
+# y = 1, 3, 5 at x = 7 and 9; y = 1, 3 at x = 11; y = 1 at x = 13: 12 cells, 88 free (world.md §9).
 COLLIDING_8_8_2 = {1, 2, 12, 3, 13, 23, 4, 14, 24, 5, 15, 6}
 
 
@@ -149,7 +149,7 @@ def test_collision_hand_cases(position, expected):
     assert ref.collides(points[0].numpy(), position) == expected
 
 
-# =========================================================================== SPEC §5
+# =========================================================================== world.md §5
 def test_fov_triangle_lengths():
     # s = h / cos(phi / 2) = 10 / cos 20 = 10.6418 m; b_l = 2 s sin(phi / 2) = 20 tan 20 = 7.2794 m.
     side, base = geometry.fov_lengths(40.0, 10.0)
@@ -219,7 +219,7 @@ def test_fov_rotation_faces_minus_sin_minus_cos(theta):
             assert _in_fov([(5 * d[0], 5 * d[1])], theta) == [inside]
 
 
-# =========================================================================== SPEC §6
+# =========================================================================== world.md §6
 def test_ray_through_a_vertex_sees_both_segments(device):
     # Camera straight down (index 2, theta = 0) at (10, 9.5): ray 2 runs from rho_2 = (10, -0.5) up
     # the line x = 10 and leaves the tent through its apex p_5 = (10, 5), where segment 4 (r = 1) and
@@ -412,7 +412,7 @@ def _check_trace(world: World, points: torch.Tensor, view_list, margin: str, ban
 
 
 def vertex_on_ray(points: torch.Tensor, k: int, camera: int, ray: int, frac: float) -> tuple[float, float]:
-    """A sensor position whose ray ``ray`` of camera ``camera`` passes through vertex p_k (SPEC §6).
+    """A sensor position whose ray ``ray`` of camera ``camera`` passes through vertex p_k (world.md §6).
 
     rho_i - x_t = Q(theta) [-b_l/2 + i b_l/4, -h], so x_t = p_k - frac (rho_i - x_t) puts p_k on ray i
     at s = 1 - frac; frac = 1 puts it on the ray's origin, on the FOV base.
@@ -490,7 +490,7 @@ PAPER_SHAPES = [(8.0, 8.0, 2.0), (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0
 
 
 def test_float32_and_float64_visibility_tables_agree(device):
-    # SPEC §9: float32 by default, float64 available, the two agree on the spec's cases.
+    # world.md §9: float32 by default, float64 available, the two agree on the spec's cases.
     tables = {}
     for dtype in ("float32", "float64"):
         world = make_world(dtype, device)

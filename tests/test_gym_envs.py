@@ -9,6 +9,7 @@ import torch
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
+from deepcov import observations
 from deepcov.config import ConfigError, WorldConfig
 from deepcov.envs import ENV_ID, CoverageEnv, CoverageVectorEnv
 from deepcov.world import World
@@ -117,7 +118,7 @@ def test_env_rewards_match_the_world():
         step = world.step(state, torch.tensor([a]))
         state = step.state
         assert reward == step.reward.item() and term == bool(step.terminated) and trunc == bool(step.truncated)
-        np.testing.assert_array_equal(obs, world.observe(state)[0].numpy())
+        np.testing.assert_array_equal(obs, observations.plain(world, state)[0].numpy())
         if term or trunc:
             break
 

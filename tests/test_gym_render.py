@@ -10,7 +10,7 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
-from deepcov import ENV_ID
+from deepcov import ENV_ID, observations
 from deepcov.config import WorldConfig
 from deepcov.envs import CoverageEnv, CoverageVectorEnv
 from deepcov.observations import get_builder, observation_bounds
@@ -51,7 +51,7 @@ def test_points_observation_is_plain_plus_relative_points():
     world = World(WorldConfig())
     state = world.reset(shapes=torch.tensor([PAPER]), start_cell=torch.tensor([54]))
     obs = get_builder("points")(world, state)[0]
-    plain = world.observe(state)[0]
+    plain = observations.plain(world, state)[0]
     assert obs.shape == (21 + 22,) and torch.equal(obs[:21], plain)
     rel = obs[21:].reshape(11, 2) * 20 + state.position[0]
     torch.testing.assert_close(rel, state.points[0])

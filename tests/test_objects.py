@@ -93,7 +93,7 @@ def test_every_family_draws_valid_objects_reproducibly(name):
     state = World(config, seed=3).reset(batch_size=64)
     valid = objects.valid_points(state.points, config.workspace, cells())
     # About 2 % of the paper's bells, cut by the workspace edge, have a base chord crossing a low tail:
-    # the world takes them as SPEC §2 defines them; every other family draws only valid objects.
+    # the world takes them as world.md §2 defines them; every other family draws only valid objects.
     assert bool(valid.all()) if name != "bell" else valid.double().mean() > 0.9
     assert bool(state.free.gather(1, state.cell[:, None]).all())  # starts are free
     again = World(config, seed=3).reset(batch_size=64)
@@ -296,12 +296,12 @@ def test_inspect_points_json_is_the_bells_format(tmp_path, capsys):
 
 # --------------------------------------------------------------------------- the learner on any object
 def test_after_points_observation_is_after_without_the_shape():
-    from deepcov.observations import get_builder
+    from deepcov.observations import get_builder, plain_size
 
     world = World(WorldConfig(families={"box": 1.0, "blob": 1.0}), seed=0)
     state = world.reset(batch_size=6)
     after, points = get_builder("after")(world, state), get_builder("after_points")(world, state)
-    plain = world.observation_size
+    plain = plain_size(world.config)
     assert torch.equal(points, torch.cat([after[:, : plain - 3], after[:, plain:]], 1))
     layout = get_builder("after_points").layout(world)
     assert int(layout["act"].max()) < points.shape[1] and int(layout["glob"].max()) < points.shape[1]

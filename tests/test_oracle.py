@@ -1,4 +1,4 @@
-"""The exact oracle against plain-Python search over (cell, coverage mask) (SPEC §4, §7, §9)."""
+"""The exact oracle against plain-Python search over (cell, coverage mask) (world.md §4, §7, §9)."""
 
 from __future__ import annotations
 
@@ -12,10 +12,9 @@ from deepcov import oracle
 from deepcov.config import WorldConfig
 from deepcov.world import World
 
-# SPEC §4, written out independently of the world: move 0 stays, move m heads (m - 1) * 45 degrees.
+# world.md §4, written out independently of the world: move 0 stays, move m heads (m - 1) * 45 degrees.
 MOVES = [(0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
 SMALL = WorldConfig(grid=5, workspace=10.0, n_points=5)
-
 
 
 class Reference:
@@ -128,7 +127,7 @@ def test_solve_batches_objects_and_chunks():
 
 
 def test_paper_object_numbers():
-    """SPEC §9: (8, 8, 2) has 88 free starts, optimum 5.42 steps on average, 4 at least, 8 at most."""
+    """world.md §9: (8, 8, 2) has 88 free starts, optimum 5.42 steps on average, 4 at least, 8 at most."""
     steps = oracle.optimal_steps(World(), torch.tensor([[8.0, 8.0, 2.0]]))[0]
     assert steps.dtype == torch.long and steps.shape == (100,)
     free = steps[steps >= 0]
@@ -156,7 +155,7 @@ def test_horizon_cuts_long_distances():
 def test_optimal_plan_replays_to_the_optimum(shape):
     world = World()
     steps = oracle.optimal_steps(world, torch.tensor([shape]))[0]
-    for start in [int(c) for c in (steps >= 0).nonzero()[:: 17].squeeze(1)]:
+    for start in [int(c) for c in (steps >= 0).nonzero()[::17].squeeze(1)]:
         plan = oracle.optimal_plan(world, shape, start)
         assert len(plan) == int(steps[start])
         state = world.reset(shapes=torch.tensor([shape]), start_cell=torch.tensor([start]))
@@ -182,7 +181,8 @@ def test_uncoverable_points_are_reported():
     world = World(WorldConfig(range_m=2.0))
     shapes = torch.tensor([[10.0, 10.0, 2.5], [14.0, 15.0, 1.0]])
     assert oracle.uncoverable(world, shapes) == {0: [2, 8], 1: [1, 9]}
-    cover = oracle.coverable(world, shapes)
+    obj = world.objects(shapes)
+    cover = world.coverable(obj["points"], obj["free"])
     assert cover.shape == (2, 11) and cover.sum().item() == 22 - 4
     with pytest.warns(UserWarning, match=r"object 0 \(10\.0, 10\.0, 2\.5\): points \[2, 8\]"):
         steps = oracle.optimal_steps(world, shapes)

@@ -1,4 +1,4 @@
-"""Baseline policies and the batched episode runner (SPEC §4, §7)."""
+"""Baseline policies and the batched episode runner (world.md §4, §7)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from deepcov.policies import GreedyPolicy, random_policy, rollout
 from deepcov.world import World
 
 SHAPES = torch.tensor([(8.0, 8.0, 2.0), (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0, 1.0)])
-
 
 
 def _starts(world, shapes, per_shape=8, seed=0):
@@ -115,7 +114,7 @@ def test_rollout_reports_episodes():
     limit = world.config.max_steps
     assert ((result["steps"] == limit) | result["success"]).all()
     assert torch.equal(result["success"], result["covered"] == 11)
-    # Return = -w1 steps - w2 collisions + w3 covered points (SPEC §7).
+    # Return = -w1 steps - w2 collisions + w3 covered points (world.md §7).
     c = world.config
     expected = -c.w1 * result["steps"] - c.w2 * result["collisions"] + c.w3 * result["covered"]
     assert torch.allclose(result["return"], expected.to(result["return"].dtype))

@@ -1,8 +1,9 @@
-"""The tabular learner (SPEC §8): update rule, tabulated dynamics, state indices, targets, policy."""
+"""The tabular learner (world.md §8): update rule, tabulated dynamics, state indices, targets, policy."""
 
 import pytest
 import torch
 
+from deepcov import observations
 from deepcov.config import ConfigError
 from deepcov.learners import tabular, validate_run_config
 from deepcov.runs import CheckpointError
@@ -43,16 +44,16 @@ def test_exact_index_by_hand():
     world = World(run_config(ONE_STEP).world, seed=0)
     state = world.reset(batch_size=1, start_cell=torch.tensor([23]))
     state = state.replace(covered=torch.tensor([[True, False, True]]))
-    assert tabular.exact_index(world, state).item() == (0 * 100 + 23) * 8 + 0b101
+    assert observations.exact_index(world, state).item() == (0 * 100 + 23) * 8 + 0b101
 
 
 def test_exact_index_matches_given_shapes_and_refuses_unknown_objects():
     world = World(run_config({"n_points": 3}).world, seed=0)  # random-object world
     known = world.objects(torch.tensor([[2.0, 10.0, 3.0], [5.0, 6.0, 1.4]]))["points"]  # matched by their points
     state = world.reset(shapes=torch.tensor([[5.0, 6.0, 1.4]]), start_cell=torch.tensor([0]))
-    assert tabular.exact_index(world, state, known).item() == (1 * 100 + 0) * 8
+    assert observations.exact_index(world, state, known).item() == (1 * 100 + 0) * 8
     with pytest.raises(ValueError, match="only knows"):
-        tabular.exact_index(world, state, known[:1])
+        observations.exact_index(world, state, known[:1])
 
 
 def test_transition_table_agrees_with_world_step():
@@ -69,8 +70,8 @@ def test_transition_table_agrees_with_world_step():
     state = state.replace(covered=((mask[:, None] >> torch.arange(5)) & 1).bool())
     out = world.step(state, action)
     k = ((cell * 32 + mask) * 45 + action).long()
-    assert torch.equal(table.next_x[k].long(), tabular.exact_index(world, out.state))
-    assert torch.equal(table.paper[k].long(), world.tabular_index(out.state))
+    assert torch.equal(table.next_x[k].long(), observations.exact_index(world, out.state))
+    assert torch.equal(table.paper[k].long(), observations.paper_index(world, out.state))
     assert torch.equal(table.reward[k], out.reward)
     assert torch.equal(table.terminated[k], out.terminated)
     assert torch.equal(table.collided[k], out.collided)
@@ -126,7 +127,7 @@ def test_policy_from_checkpoint_checks_the_table_shape():
     world = World(config.world, seed=0)
     with pytest.raises(CheckpointError, match="table"):
         tabular.policy_from_checkpoint(data, config, world)
-    data["table"] = tabular.sparse_table(torch.zeros(world.n_tabular_states, 45))
+    data["table"] = tabular.sparse_table(torch.zeros(observations.n_paper_states(world.config), 45))
     policy = tabular.policy_from_checkpoint(data, config, world)
     state = world.reset(batch_size=4)
     assert policy(world, state).tolist() == [0, 0, 0, 0]  # ties go to the lowest action

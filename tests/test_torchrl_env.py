@@ -77,10 +77,8 @@ def test_rich_gain_matches_world_step():
             single = world.step(state.index(torch.tensor([b])), torch.tensor([a]))
             assert int(step.state.n_new[b * 45 + a]) == int(single.state.n_new[0])
             assert bool(step.collided[b * 45 + a]) == bool(single.collided[0])
-    plain = world.observe(state).shape[-1]
-    p = world.config.n_points
-    gain = obs[:, plain + 2 * p + 3 : plain + 2 * p + 3 + 45]
-    assert torch.allclose(gain * p, step.state.n_new.reshape(3, 45).float())
+    gain = obs[:, Rich().blocks(world.config).index("gain").flatten()]
+    assert torch.allclose(gain * world.config.n_points, step.state.n_new.reshape(3, 45).float())
 
 
 def test_rich_cache_equals_lookahead_through_steps_and_resets():
@@ -116,7 +114,7 @@ def test_two_step_feature_against_brute_force():
             first = world.step(one, torch.tensor([a])).state
             best = max(int(world.step(first, torch.tensor([a2])).state.covered.sum()) for a2 in range(45))
             expected = (best - int(one.covered.sum())) / p
-            assert obs[b, -45 + a].item() == pytest.approx(expected)
+            assert obs[b, Rich(depth=2).blocks(world.config).index("gain2")[a, 0]].item() == pytest.approx(expected)
 
 
 @pytest.mark.parametrize("kinematics", ["grid", "continuous"])
@@ -131,8 +129,11 @@ def test_afterstate_features_against_world_step(kinematics):
     for b in range(2):
         one = state.index(torch.tensor([b]))
         uncovered = (one.targets & ~one.covered)[0]
-        assert torch.allclose(obs[b, layout["rel"]] * world.config.workspace,
-                              (one.points[0] - one.position[0]) * uncovered[:, None], atol=1e-5)
+        assert torch.allclose(
+            obs[b, layout["rel"]] * world.config.workspace,
+            (one.points[0] - one.position[0]) * uncovered[:, None],
+            atol=1e-5,
+        )
         for a in (0, 4, 22, 44):
             after = world.step(one, torch.tensor([a])).state
             left = after.targets[0] & ~after.covered[0]

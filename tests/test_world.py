@@ -1,10 +1,10 @@
-"""The batched world (SPEC §1-§8): steps, rewards, episodes, resets, seeding, the tabular
+"""The batched world (world.md §1-§8): steps, rewards, episodes, resets, seeding, the tabular
 index; hand-computed cases, then property tests against ``scalar_reference.py``.
 
-Coverage sets quoted below for (8, 8, 2) and its cells come from the SPEC §5-§6 rules
+Coverage sets quoted below for (8, 8, 2) and its cells come from the world.md §5-§6 rules
 (computed with the scalar reference and checked by hand where a comment says why).
 Cells are ``i + 10 j`` with centre ((i + 0.5) 2, (j + 0.5) 2); an action is
-``move * 5 + camera`` with move m heading (m - 1) 45 degrees (SPEC §4).
+``move * 5 + camera`` with move m heading (m - 1) 45 degrees (world.md §4).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from conftest import requires_cuda
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from deepcov import observations
 from deepcov.config import WorldConfig
 from deepcov.world import State, World
 
@@ -53,7 +54,7 @@ def indices(covered: torch.Tensor) -> list[int]:
     return covered.nonzero().flatten().tolist()
 
 
-# =========================================================================== SPEC §1, §4, §9
+# =========================================================================== world.md §1, §4, §9
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_paper_object_has_88_free_cells_and_all_points_coverable(dtype):
     world = make_world(dtype=dtype)
@@ -75,7 +76,7 @@ def test_reset_state():
     state = start(world, 42, n=3)
     assert state.position.tolist() == [[5.0, 9.0]] * 3
     assert state.cell.tolist() == [42] * 3
-    assert not state.covered.any()  # SPEC §7: nothing covered at reset
+    assert not state.covered.any()  # world.md §7: nothing covered at reset
     assert state.camera.tolist() == [-1] * 3 and state.t.tolist() == [0] * 3 and state.n_new.tolist() == [0] * 3
     assert bool(state.targets.all())
 
@@ -96,7 +97,7 @@ def test_start_cells_are_uniform_over_free_cells():
     assert (observed > 0).all() and chi2 < 87 + 8 * math.sqrt(2 * 87)  # 87 dof: mean 87, sd 13.2
 
 
-# =========================================================================== SPEC §4 moves
+# =========================================================================== world.md §4 moves
 def test_grid_moves_follow_the_headings():
     # From cell 55 (11, 11), well above the object: move m goes to the neighbour at (m - 1) 45 deg.
     world = make_world()
@@ -188,7 +189,7 @@ def test_continuous_kinematics_blocked_and_collisions():
     assert out.state.position.tolist() == [[5.0, 5.0]]
 
 
-# =========================================================================== SPEC §7 rewards, episodes
+# =========================================================================== world.md §7 rewards, episodes
 def test_first_time_coverage_is_rewarded_once(device):
     # (8, 9, 2) from (9, 17) (cell 84): camera index 2 (0 deg, down) covers the peak p_5 = (9, 8)
     # straight below (test_geometry.py): reward -1 + 2 * 1 = 1; the same view again: -1.
@@ -202,7 +203,7 @@ def test_first_time_coverage_is_rewarded_once(device):
     assert step(world, state, act(STAY, 0)).state.covered.sum() == 0  # index 0 is -85 deg: faces +x
 
 
-# The views used below, from the SPEC rules (8, 8, 2): cell 42 (5, 9): camera 0 -> {5},
+# The views used below, from the world's rules (8, 8, 2): cell 42 (5, 9): camera 0 -> {5},
 # 1 -> {4}, 2 -> {0, 1, 2, 3}, 3, 4 -> {}; 43 (7, 9): 4 -> {}; 44 (9, 9): 3 -> {5};
 # 45 (11, 9): 2 -> {7, 8, 9, 10}, 3 -> {6}.
 PLAN = [act(STAY, 2), act(STAY, 0), act(STAY, 1), act(EAST, 4), act(EAST, 3), act(EAST, 2), act(STAY, 3)]
@@ -252,7 +253,7 @@ def test_uncoverable_points_are_reported_and_not_targets():
     # Every target covered is a full coverage: the episode terminates without p_9.
     nearly = state.replace(covered=torch.tensor([expected] * 2))
     assert step(world, nearly, act(STAY, 4), act(STAY, 4)).terminated.tolist() == [True, True]
-    # A user-given object in a world of random objects gets the same targets (SPEC §7).
+    # A user-given object in a world of random objects gets the same targets (world.md §7).
     random_world = make_world(shapes=None)
     given_shape = random_world.reset(shapes=torch.tensor([HIDDEN_TAIL, PAPER], dtype=torch.float64))
     assert given_shape.targets.tolist() == [expected, [True] * 11]
@@ -291,19 +292,20 @@ def test_step_does_not_modify_its_input():
         assert torch.equal(getattr(state, name), value), name
 
 
-# =========================================================================== SPEC §8 tabular index
+# =========================================================================== world.md §8 tabular index
 TENT = [(10 + 0.1 * (k - 5), 5.0 - abs(k - 5)) for k in range(11)]  # centroid (10, 25 / 11)
 
 
 def test_tabular_index_by_hand():
     world = make_world()
-    assert world.n_distance_bins == 59 and world.n_tabular_states == 100 * 12 * 59 == 70800
+    assert observations.n_distance_bins(world.config) == 59
+    assert observations.n_paper_states(world.config) == 100 * 12 * 59 == 70800
     state = start(world, 42)
     # (8, 8, 2): centroid (8, 3.4037) (x = 8 by symmetry); from (5, 9): d = sqrt(3^2 + 5.5963^2)
     # = sqrt(40.318) = 6.3497 -> d / 0.5 = 12.70 -> d^ = 13. Index (42 * 12 + 0) * 59 + 13 = 29749.
-    assert world.tabular_index(state).tolist() == [29749]
+    assert observations.paper_index(world, state).tolist() == [29749]
     out = step(world, state, act(STAY, 2))  # covers p_0..p_3: n_new = 4 -> (42 * 12 + 4) * 59 + 13
-    assert world.tabular_index(out.state).tolist() == [29985]
+    assert observations.paper_index(world, out.state).tolist() == [29985]
     # A crafted state: the tent's centroid is (10, 25 / 11 = 2.2727). From cell 99 (19, 19):
     # d = sqrt(9^2 + 16.7273^2) = sqrt(360.80) = 18.9948 -> 37.99 -> 38; with n_new = 3:
     # (99 * 12 + 3) * 59 + 38 = 1191 * 59 + 38 = 70269 + 38 = 70307.
@@ -314,10 +316,10 @@ def test_tabular_index_by_hand():
         cell=torch.tensor([99]),
         n_new=torch.tensor([3]),
     )
-    assert world.tabular_index(crafted).tolist() == [70307]
+    assert observations.paper_index(world, crafted).tolist() == [70307]
     # d^ is clamped to 58: the tent moved by (-30, -30) has its centroid at (-20, -27.73), d = 60.8 m.
     far = crafted.replace(points=tent - 30.0, n_new=torch.tensor([0]))
-    assert world.tabular_index(far).tolist() == [(99 * 12 + 0) * 59 + 58]
+    assert observations.paper_index(world, far).tolist() == [(99 * 12 + 0) * 59 + 58]
 
 
 # =========================================================================== resets and seeding
@@ -431,7 +433,7 @@ def test_random_object_episodes_match_reference(seed, plan, kinematics, max_step
     a, b, c = state.shape[0].tolist()
     points = ref.boundary_points(a, b, c)
     np.testing.assert_allclose(state.points[0].numpy(), points, atol=1e-9)
-    assert not ref.collides(points, tuple(state.position[0].tolist()))  # SPEC §4: a free start
+    assert not ref.collides(points, tuple(state.position[0].tolist()))  # world.md §4: a free start
     moves, cameras = zip(*plan, strict=True)
     _compare_episode(world, state, points, moves, cameras, kinematics)
 

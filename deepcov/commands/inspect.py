@@ -1,4 +1,4 @@
-"""``deepcov inspect``: one object's points, free cells, visibility table and optimum (SPEC §2-§7, §9).
+"""``deepcov inspect``: one object's points, free cells, visibility table and optimum (world.md §2-§7, §9).
 
 The object is a bell (``--a --b --c``) or any boundary of P points (``--points FILE``, a JSON file
 ``{"points": [[x, y], ...]}``, checked by ``objects.check_points``). Everything is computed in

@@ -20,7 +20,7 @@ from gymnasium import spaces
 from pydantic import ValidationError
 
 from deepcov.config import ConfigError, WorldConfig, check_shape
-from deepcov.observations import Builder, get_builder, observation_bounds
+from deepcov.observations import Builder, get_builder, observation_bounds, paper_index
 from deepcov.world import State, World
 
 RESET_OPTIONS = ("shape", "points", "start_cell")
@@ -59,8 +59,8 @@ def observe(world: World, state: State, build: Builder) -> np.ndarray:
 
 
 def tabular_info(world: World, state: State) -> dict[str, np.ndarray]:
-    """The paper's tabular state index (SPEC §8) as info: "tabular_state" int64 [B]."""
-    return {"tabular_state": to_numpy(world.tabular_index(state), np.int64)}
+    """The paper's tabular state index (world.md §8) as info: "tabular_state" int64 [B]."""
+    return {"tabular_state": to_numpy(paper_index(world, state), np.int64)}
 
 
 def reset_info(state: State) -> dict[str, np.ndarray]:
@@ -149,26 +149,26 @@ def check_in_bounds(obs: np.ndarray, space: spaces.Box, shapes: torch.Tensor | N
 
 
 class CoverageEnv(gymnasium.Env):
-    """One coverage episode of SPEC §1-§7 on a ``World`` with batch size 1.
+    """One coverage episode of world.md §1-§7 on a ``World`` with batch size 1.
 
     Constructor: ``CoverageEnv(config=None, observation="plain", render_mode=None, device="cpu",
     **overrides)``; ``config`` is a ``WorldConfig`` (or its dict), ``overrides`` are its fields
     (``shapes=[(8, 8, 2)]``, ``kinematics="continuous"``, ``max_steps=50``, ...).
 
     Observation: a flat float32 ``Box`` of the builder ``observation`` (``deepcov.observations``):
-    ``plain`` [2 + K + P + 3] = ``World.observe`` (position / W, one-hot of the last camera,
+    ``plain`` [2 + K + P + 3] = ``observations.plain`` (position / W, one-hot of the last camera,
     coverage mask, (a, b, c) scaled so the random ranges map to [0, 1]; its bounds are exact, the
     shape entries widened to every fixed shape of the config, and a reset option shape outside
     them is refused); ``points`` adds the boundary points relative to the agent; ``rich`` and
     ``after`` add the one-step look-ahead (and the afterstates). Action: ``Discrete(45)``,
-    move * 5 + camera (SPEC §4).
+    move * 5 + camera (world.md §4).
 
     ``reset(seed=, options=)``: a seed re-seeds the world's generator (objects and start
     cells); options {"shape": (a, b, c)} or {"points": [[x, y], ...]}, and {"start_cell": k}, fix the
     object and the start (a point object's "shape" in the observation is ``objects.bell_equivalent``).
     Reset info: "shape" float64 [3], "points" float64 [P, 2], "cell" int, "tabular_state" (the paper's
-    state index, SPEC §8).
-    ``step`` returns the world's reward (SPEC §7), ``terminated`` at full coverage of the targets,
+    state index, world.md §8).
+    ``step`` returns the world's reward (world.md §7), ``terminated`` at full coverage of the targets,
     ``truncated`` at ``max_steps`` (the world truncates; the registration adds no ``TimeLimit``),
     and info "collided", "blocked" (bool), "covered" (points covered so far), "n_new" (points first
     covered by this step) and "tabular_state".

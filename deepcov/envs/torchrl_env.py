@@ -19,7 +19,7 @@ from deepcov.world import State, World
 
 
 class CoverageTorchRLEnv(EnvBase):
-    """``num_envs`` coverage episodes stepped together (SPEC §4-§7).
+    """``num_envs`` coverage episodes stepped together (world.md §4-§7).
 
     world: the batched core (its device is the env's device); num_envs: batch size N;
     observation: name of a builder in ``deepcov.observations.BUILDERS``.

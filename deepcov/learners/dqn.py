@@ -282,11 +282,7 @@ def train(
             validate()
         if frames >= next_fig:
             next_fig = _after(frames, s.logger.figure_every_frames)
-            shape, cell = validation.shapes[0].to(val_world.device, val_world.dtype), validation.start_cells[0]
-            path, cams = U.record_episode(val_world, greedy, shape, cell)
-            validation.solve(torch.tensor([0]))
-            title = f"frames {frames}: {len(cams)} steps (oracle {int(validation.optimum[0])})"
-            logger.figure("validation/greedy_episode", U.episode_figure(val_world, shape, path, cams, title), frames)
+            logger.figure("validation/greedy_episode", episode_figure(val_world, greedy, validation, frames), frames)
         if frames >= next_ckpt and frames < end:
             next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
             data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
@@ -322,6 +318,18 @@ def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.Gre
 
 
 # ----------------------------------------------------------------- helpers
+def episode_figure(world: World, policy, validation: Validation, frames: int):
+    """The greedy episode of the first validation case, drawn as in the paper's Fig. 6 (``deepcov.plots``)."""
+    from deepcov import plots
+
+    shape, cell = validation.shapes[0].tolist(), int(validation.start_cells[0])
+    with torch.no_grad():
+        episode = plots.record_episode(world, shape, cell, policy=policy)
+    validation.solve(torch.tensor([0]))
+    title = f"frames {frames}: {len(episode.cameras)} steps (oracle {int(validation.optimum[0])})"
+    return plots.episode_figure(world, episode, title=title)
+
+
 def _round_up(n: int, k: int) -> int:
     return -(-n // k) * k
 

@@ -1,4 +1,4 @@
-"""Builders for the DQN (TorchRL's sota-implementations split): env, model, greedy policy, figure.
+"""Builders for the DQN (TorchRL's sota-implementations split): env, model, greedy policy.
 
 ``dqn.py`` reads as the algorithm; the pieces it assembles live here.
 """
@@ -115,60 +115,3 @@ class GreedyQPolicy:
     @torch.no_grad()
     def __call__(self, world: World, state: State) -> torch.Tensor:
         return self.net(self.build(world, state)).argmax(-1)
-
-
-@torch.no_grad()
-def record_episode(world: World, policy, shape: torch.Tensor, start_cell: torch.Tensor):
-    """One episode from one case: positions [T + 1, 2] (metres) and the camera index of each step."""
-    state = world.reset(shapes=world.as_objects(shape), start_cell=start_cell.reshape(1))
-    path, cams = [state.position[0]], []
-    done = False
-    while not done:
-        action = policy(world, state)
-        out = world.step(state, action)
-        state, done = out.state, bool(out.done[0])
-        path.append(state.position[0])
-        cams.append(int(action[0]) % world.config.n_cameras)
-    return torch.stack(path).cpu(), cams
-
-
-def episode_figure(world: World, shape: torch.Tensor, path: torch.Tensor, cameras: list[int], title: str = ""):
-    """A matplotlib figure of one episode: object, boundary points, the agent's path and camera headings."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    c = world.config
-    obj = world.objects(world.as_objects(shape))
-    pts = obj["points"][0].cpu()
-    fig, ax = plt.subplots(figsize=(4, 4))
-    if shape.numel() == 3:  # a bell: its curve beside the polygon
-        x = torch.linspace(0, c.workspace, 400)
-        a, b, s = shape.reshape(3).tolist()
-        ax.plot(x, a * torch.exp(-((x - b) ** 2) / (2 * s * s)), color="0.6", lw=1)
-    ax.fill(pts[:, 0], pts[:, 1], color="0.85")
-    ax.scatter(pts[:, 0], pts[:, 1], color="k", s=12, zorder=3)
-    ax.plot(path[:, 0], path[:, 1], "-o", color="tab:blue", ms=3)
-    for pos, cam in zip(path[1:], cameras, strict=True):
-        # Q(theta) of SPEC §5 turns the downward axis (0, -1) to (-sin theta, -cos theta).
-        th = torch.deg2rad(torch.tensor(c.cameras_deg[cam]))
-        ax.arrow(
-            float(pos[0]),
-            float(pos[1]),
-            -1.5 * float(torch.sin(th)),
-            -1.5 * float(torch.cos(th)),
-            color="tab:red",
-            width=0.05,
-            head_width=0.3,
-        )
-    ax.set_xlim(0, c.workspace)
-    ax.set_ylim(0, c.workspace)
-    ax.set_aspect("equal")
-    ax.set_xticks([i * c.cell_size for i in range(c.grid + 1)])
-    ax.set_yticks([i * c.cell_size for i in range(c.grid + 1)])
-    ax.tick_params(labelbottom=False, labelleft=False)
-    ax.grid(True, lw=0.3)
-    ax.set_title(title, fontsize=8)
-    fig.tight_layout()
-    return fig

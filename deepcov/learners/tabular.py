@@ -1,17 +1,17 @@
-"""The paper's tabular Q-learning (SPEC §8), deepcov's reference learner.
+"""The paper's tabular Q-learning (world.md §8), deepcov's reference learner.
 
 The Q table is a torch tensor ``[n_states, A]`` (A = 45 actions). Two state spaces:
 
-- ``paper``: the paper's state (cell, n_new, d̂), index ``World.tabular_index``
-  (SPEC §8: 100 * 12 * 59 = 70 800 states). It is not Markov: what a move covers depends on
+- ``paper``: the paper's state (cell, n_new, d̂), index ``observations.paper_index``
+  (world.md §8: 100 * 12 * 59 = 70 800 states). It is not Markov: what a move covers depends on
   the coverage mask, which the state does not hold.
 - ``exact``: the exact MDP of a fixed object on the grid, state (object, cell, coverage
   mask), index ``(object * C + cell) * 2**P + mask`` with bit k of ``mask`` set when point
-  k is covered (``exact_index``). Q-learning on it converges to the discounted optimum.
+  k is covered (``observations.exact_index``). Q-learning on it converges to the discounted optimum.
 
 Update rule (both modes), with α, γ from the settings:
 ``Q[s, a] += α (r + γ max_a' Q[s', a'] - Q[s, a])``, where a terminal transition (every
-target covered) bootstraps nothing and a truncated one (the 100-step limit, SPEC §7)
+target covered) bootstraps nothing and a truncated one (the 100-step limit, world.md §7)
 *does* bootstrap from s', since truncation is not termination.
 
 Modes:
@@ -43,6 +43,7 @@ from deepcov.config import RunConfig, Strict, WorldConfig
 from deepcov.evaluation import Validation, validation_set
 from deepcov.learners import TrainResult
 from deepcov.metrics import VALIDATION_KEYS, MetricsLogger
+from deepcov.observations import exact_index, n_exact_states, n_paper_states, paper_index
 from deepcov.runs import CHECKPOINT_FORMAT, Budget, CheckpointError, RunDir, atomic_save, load_checkpoint
 from deepcov.world import State, World
 
@@ -52,7 +53,7 @@ MAX_TABLE_TRANSITIONS = 2**25  # (state, action) pairs TransitionTable may tabul
 
 
 class TabularSettings(Strict):
-    """Settings of the tabular learner (defaults: the paper's single-object run, SPEC §8)."""
+    """Settings of the tabular learner (defaults: the paper's single-object run, world.md §8)."""
 
     episodes: int = Field(5000, ge=1, le=10**8, description="training episodes (batched: finished episodes)")
     alpha: float = Field(0.1, gt=0, le=1, description="learning rate α")
@@ -64,7 +65,7 @@ class TabularSettings(Strict):
     )
     n_envs: int = Field(256, ge=1, le=2**20, description="environments stepping together (batched mode only)")
     state: Literal["paper", "exact"] = Field(
-        "paper", description="paper: (cell, n_new, d̂) of SPEC §8; exact: (object, cell, coverage mask)"
+        "paper", description="paper: (cell, n_new, d̂) of world.md §8; exact: (object, cell, coverage mask)"
     )
     checkpoint_every: int = Field(1000, ge=1, description="episodes between periodic checkpoints")
     eval_every: int = Field(500, ge=0, description="episodes between greedy evaluations (0 = never)")
@@ -84,38 +85,15 @@ def check_run(config: RunConfig) -> None:
             raise ValueError(f"settings.state=exact: {n_exact_states(w)} states exceed {MAX_EXACT_STATES}")
 
 
-def n_exact_states(w: WorldConfig) -> int:
-    return len(w.shapes or w.points or ()) * w.n_cells * 2**w.n_points
-
-
 # ----------------------------------------------------------------------------- state indices
-def exact_index(world: World, state: State, points: torch.Tensor | None = None) -> torch.Tensor:
-    """Exact-MDP index ``(object * C + cell) * 2**P + mask`` [B] long.
-
-    The object is ``state.object_id``; entries reset with explicit objects (id -1) are matched
-    by their points against ``points`` [F, P, 2] (the training world's fixed objects). Raises
-    ValueError for an object the table does not know.
-    """
-    c = world.config
-    bits = (state.covered.long() << torch.arange(c.n_points, device=state.covered.device)).sum(-1)
-    obj = state.object_id
-    if bool((obj < 0).any()):
-        known = points.to(state.points) if points is not None else state.points.new_zeros(0, c.n_points, 2)
-        match = torch.isclose(state.points[:, None], known[None], rtol=0, atol=1e-4).flatten(2).all(-1)  # [B, F]
-        if not bool(match.any(-1).all()):
-            raise ValueError(f"the exact-state tabular policy only knows its {known.shape[0]} training objects")
-        obj = torch.where(obj < 0, match.long().argmax(-1), obj)
-    return (obj * c.n_cells + state.cell) * 2**c.n_points + bits
-
-
 def n_rows(world: World, kind: str) -> int:
     """Rows of the Q table for state space ``kind`` on ``world``."""
-    return n_exact_states(world.config) if kind == "exact" else world.n_tabular_states
+    return n_exact_states(world.config) if kind == "exact" else n_paper_states(world.config)
 
 
 def observe(world: World, state: State, kind: str) -> torch.Tensor:
     """The learner's state index [B] for state space ``kind`` (paper | exact)."""
-    return exact_index(world, state) if kind == "exact" else world.tabular_index(state)
+    return exact_index(world, state) if kind == "exact" else paper_index(world, state)
 
 
 # ----------------------------------------------------------------------------- update rule
@@ -186,7 +164,7 @@ class TransitionTable:
                 k0 = (f * cells + c0) * masks * a
                 sl = slice(k0, k0 + b)
                 self.next_x[sl] = exact_index(world, out.state).to("cpu", torch.int32)
-                self.paper[sl] = world.tabular_index(out.state).to("cpu", torch.int32)
+                self.paper[sl] = paper_index(world, out.state).to("cpu", torch.int32)
                 self.reward[sl] = out.reward.to("cpu", torch.float32)
                 self.terminated[sl] = out.terminated.cpu()
                 self.collided[sl] = out.collided.cpu()
@@ -550,7 +528,7 @@ class TabularPolicy:
         if self.kind == "exact":
             row = exact_index(world, state, self.fixed_points)
         else:
-            row = world.tabular_index(state)
+            row = paper_index(world, state)
         return self.q[row.to(self.q.device)].argmax(-1).to(world.device)
 
 
@@ -563,7 +541,7 @@ def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> Tabul
         raise CheckpointError(f"tabular checkpoint is malformed ({type(err).__name__}: {err})") from None
     given = config.world.shapes or config.world.points
     points = world.objects(world.as_objects(given))["points"] if given else None
-    expected = n_exact_states(config.world) if kind == "exact" else world.n_tabular_states
+    expected = n_exact_states(config.world) if kind == "exact" else n_paper_states(world.config)
     if q.shape != (expected, world.config.n_actions):
         raise CheckpointError(
             f"tabular checkpoint has a {tuple(q.shape)} table; this world needs ({expected}, {world.config.n_actions})"
@@ -575,7 +553,7 @@ def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> Tabul
 def train(
     config: RunConfig, run: RunDir, *, resume: bool = False, device: str | None = None, budget: Budget | None = None
 ) -> TrainResult:
-    """Train the tabular learner into ``run`` (SPEC §8) until ``settings.episodes`` or the ``budget`` ends;
+    """Train the tabular learner into ``run`` (world.md §8) until ``settings.episodes`` or the ``budget`` ends;
     ``resume`` continues its last periodic checkpoint. The final checkpoint keeps the last table."""
     from deepcov.plots_training import plot_training
 
@@ -621,4 +599,4 @@ def _training_part(data: dict) -> dict:
     return dict(q=dense_table(data["table"]), **data["training"])
 
 
-__all__ = ["TabularSettings", "train", "policy_from_checkpoint", "q_update", "TransitionTable", "exact_index"]
+__all__ = ["TabularSettings", "train", "policy_from_checkpoint", "q_update", "TransitionTable"]
