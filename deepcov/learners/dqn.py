@@ -108,6 +108,9 @@ class ModelSettings(Strict):
     )
     hidden: list[int] = Field([256, 256], min_length=1, description="MLP hidden widths")
     head: int = Field(64, ge=1, description="width of the action_in per-action head")
+    normalize: bool = Field(
+        False, description="mlp/dueling: map every input from its known bounds to [-1, 1] first (a fixed affine layer)"
+    )
 
 
 class LoggerSettings(Strict):
@@ -144,6 +147,8 @@ class DQNSettings(Strict):
         if self.model.network == "action_in" and self.env.observation in ("plain", "points"):
             need = "use env.observation rich, rich2 or after"
             raise ValueError(f"model.network action_in needs per-action features: {need}")
+        if self.model.normalize and self.model.network == "action_in":
+            raise ValueError("model.normalize is for network mlp or dueling (action_in forms its own features)")
         return self
 
 
@@ -163,7 +168,9 @@ def train(
     # env and model
     world = World(config.world, device, seed=config.seed)
     env = U.make_env(world, s.env.num_envs, s.env.observation)
-    net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head).to(device)
+    net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head, s.model.normalize).to(
+        device
+    )
     actor = U.make_actor(net, env)
     egreedy = EGreedyModule(
         env.action_spec_unbatched, s.collector.eps_init, s.collector.eps_end, s.collector.eps_frames, device=device
@@ -311,7 +318,7 @@ def train(
 def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.GreedyQPolicy:
     """The greedy policy of a DQN checkpoint ``data`` (stored config ``config``): (world, state) -> actions [B]."""
     s: DQNSettings = config.settings
-    net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head)
+    net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head, s.model.normalize)
     net.load_state_dict(data["model"])
     net.to(world.device).eval()
     return U.GreedyQPolicy(net, s.env.observation)

@@ -11,7 +11,7 @@ from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.modules import MLP, QValueActor
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
-from deepcov.observations import get_builder, observation_size
+from deepcov.observations import get_builder, observation_bounds, observation_size
 from deepcov.world import State, World
 
 
@@ -84,8 +84,24 @@ class ActionInNet(nn.Module):
         return self.out(z).squeeze(-1)
 
 
-def make_network(world: World, observation: str, network: str, hidden: list[int], head: int) -> nn.Module:
-    """The Q-network obs [B, D] -> Q [B, A]: ``mlp``, ``dueling`` (V + A over an MLP trunk) or ``action_in``."""
+class BoundsScaling(nn.Module):
+    """A fixed affine map of every input from its known (low, high) to [-1, 1]; no learned weights."""
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor):
+        super().__init__()
+        self.register_buffer("centre", (high + low) / 2)
+        self.register_buffer("half_width", ((high - low) / 2).clamp_min(1e-6))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs - self.centre) / self.half_width
+
+
+def make_network(
+    world: World, observation: str, network: str, hidden: list[int], head: int, normalize: bool = False
+) -> nn.Module:
+    """The Q-network obs [B, D] -> Q [B, A]: ``mlp``, ``dueling`` (V + A over an MLP trunk) or ``action_in``.
+
+    ``normalize`` (mlp and dueling) first maps each input from ``observation_bounds`` to [-1, 1]."""
     n_actions = world.config.n_actions
     if network == "action_in":
         builder = get_builder(observation)
@@ -95,8 +111,13 @@ def make_network(world: World, observation: str, network: str, hidden: list[int]
         return ActionInNet(layout, hidden, head)
     in_features = observation_size(world, observation)
     if network == "dueling":
-        return DuelingHead(in_features, n_actions, hidden)
-    return MLP(in_features=in_features, out_features=n_actions, num_cells=hidden)
+        net = DuelingHead(in_features, n_actions, hidden)
+    else:
+        net = MLP(in_features=in_features, out_features=n_actions, num_cells=hidden)
+    if not normalize:
+        return net
+    low, high = observation_bounds(world, observation)
+    return nn.Sequential(BoundsScaling(low.to(world.device), high.to(world.device)), net)
 
 
 def make_actor(net: nn.Module, env: TransformedEnv) -> QValueActor:
