@@ -10,7 +10,10 @@ commands the README shows), copied into ``checkpoints/`` atomically:
   (``tests/test_reproduce_checkpoints.py`` checks it);
 - ``tabular_random.pt``: ``configs/paper_random.yaml`` (about 30-90 s);
 - ``dqn.pt``: ``configs/dqn_random.yaml`` (30 minutes: its ``time_limit_s``; not bit-reproducible, as
-  the frames reached in the time limit depend on the machine). Not re-made unless named in ``--only``.
+  the frames reached in the time limit depend on the machine). Not re-made unless named in ``--only``;
+- ``dqn_plain.pt``, ``dqn_points.pt``: ``configs/dqn_plain.yaml``, ``configs/dqn_points.yaml`` (the plain and
+  points observations; their ``time_limit_s`` is the 30-minute budget, the shipped ones were stopped at
+  1140 s by ``deepcov train ... --time-limit 1140``; docs/dqn.md). Only when named in ``--only``.
 
 Run directories go under ``--runs`` (default ``runs/make_checkpoints``); an existing one is replaced.
 """
@@ -29,8 +32,10 @@ CHECKPOINTS = {  # shipped file -> its config
     "tabular_single": "configs/paper_single.yaml",
     "tabular_random": "configs/paper_random.yaml",
     "dqn": "configs/dqn_random.yaml",
+    "dqn_plain": "configs/dqn_plain.yaml",
+    "dqn_points": "configs/dqn_points.yaml",
 }
-DEFAULT = ("tabular_single", "tabular_random")  # the DQN takes 30 minutes: only when asked for
+DEFAULT = ("tabular_single", "tabular_random")  # the DQNs take up to 30 minutes each: only when asked for
 
 
 def command(name: str, run_dir: Path) -> list[str]:

@@ -1,5 +1,6 @@
-# DQN baseline: the plain observation (pose, camera, coverage mask, a, b, c) and a dueling MLP.
-# Train: deepcov train configs/dqn_plain.yaml --run-dir runs/dqn_plain
+# DQN on the plain observation (pose, camera, coverage mask, a, b, c): a dueling MLP of generic layers only,
+# its inputs scaled from their known bounds to [-1, 1]; the shipped checkpoints/dqn_plain.pt (docs/dqn.md).
+# Train: deepcov train configs/dqn_plain.yaml --run-dir runs/dqn_plain --time-limit 1140
 learner: dqn
 seed: 0
 world:
@@ -39,10 +40,12 @@ settings:
     hidden: [256, 256]
     network: dueling      # action_in needs per-action features
     head: 64
+    normalize: true       # a fixed affine layer from observations.observation_bounds to [-1, 1]
   logger:
-    val_every_frames: 50000
+    val_every_frames: 25000
     val_cases: 128
     val_seed: 1000003
-    figure_every_frames: 250000
+    figure_every_frames: 10000000  # no greedy-episode figures in a short run
     checkpoint_every_frames: 100000
     log_every_frames: 10000
+    keep_best: true       # the final model is the best-validated one
