@@ -1,0 +1,24 @@
+"""The shipped plain and points DQNs: tensors and plain data only, made by the config they name."""
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from deepcov.learners import checkpoint_config, load_run_config, policy_for_checkpoint
+from deepcov.world import World
+
+ROOT = Path(__file__).parent.parent
+
+
+@pytest.mark.parametrize("name, observation", [("dqn_plain", "plain"), ("dqn_points", "points")])
+def test_shipped_checkpoint_loads_weights_only_and_matches_its_config(name, observation):
+    data = torch.load(ROOT / "checkpoints" / f"{name}.pt", map_location="cpu", weights_only=True)
+    stored = checkpoint_config(data)
+    assert stored.settings.env.observation == observation and stored.settings.model.network == "dueling"
+    # the config file, as shipped, is the one the checkpoint was trained with
+    assert stored.model_dump() == load_run_config(ROOT / "configs" / f"{name}.yaml").model_dump()
+    world = World(stored.world, seed=0)
+    state = world.reset(batch_size=8)
+    actions = policy_for_checkpoint(data, world)(world, state)
+    assert actions.shape == (8,) and bool(((actions >= 0) & (actions < world.config.n_actions)).all())
