@@ -291,6 +291,30 @@ class Rich:
         out["act"] = torch.cat([per_action(name) for name in own], 1)
         return out
 
+    def column_codes(self, world: World) -> dict[str, torch.Tensor]:
+        """Which columns hold 0/1 flags and which small counts over a denominator (``column_codes``)."""
+        c = world.config
+        p, a, m = c.n_points, c.n_actions, N_MOVES
+        rel_end = world.observation_size + 2 * p + 3
+        gain, per_move = rel_end, rel_end + a
+        flags = per_move + m * p  # collided, blocked, nearest, in_range: 9 each
+        tail = flags + 4 * m  # t, left
+        bits = [plain_codes(world)["bits"], torch.arange(per_move, flags + 2 * m)]
+        counts = [
+            (torch.arange(gain, gain + a), p),
+            (torch.arange(flags + 3 * m, tail), p),
+            (torch.tensor([tail + 1]), p),
+        ]
+        if c.max_steps <= 255:
+            counts.append((torch.tensor([tail]), c.max_steps))
+        end = tail + 2
+        if self.depth > 1:
+            counts.append((torch.arange(end, end + a), p))
+            end += a
+        if self.after:
+            bits.append(torch.arange(end, end + a * p))
+        return _codes(bits, counts)
+
     def _grid_views(self, world: World, state: State):
         """Views of each move's destination [B, 9, K, P] (and, depth 2, of each second move [B, 9, 9, K, P]);
         collided, blocked [B, 9]; destination positions [B, 9, 2]. world.md §3-§4 grid rules."""
@@ -364,6 +388,36 @@ def _stepped_views(world: World, state: State):
     collided = step.collided.reshape(b, N_MOVES, k)[:, :, 0]
     blocked = step.blocked.reshape(b, N_MOVES, k)[:, :, 0]
     return seen, collided, blocked, step.state.position.reshape(b, N_MOVES, k, 2)[:, :, 0]
+
+
+def plain_codes(world: World) -> dict[str, torch.Tensor]:
+    """``World.observe``'s 0/1 columns: the camera one-hot and the coverage mask."""
+    c = world.config
+    return _codes([torch.arange(2, 2 + c.n_cameras + c.n_points)], [])
+
+
+def _codes(bits: list[torch.Tensor], counts: list[tuple[torch.Tensor, int]]) -> dict[str, torch.Tensor]:
+    dens = [torch.full((len(idx),), float(d)) for idx, d in counts]
+    return dict(
+        bits=torch.cat(bits),
+        counts=torch.cat([idx for idx, _ in counts]) if counts else torch.zeros(0, dtype=torch.long),
+        denominators=torch.cat(dens) if dens else torch.zeros(0),
+    )
+
+
+def column_codes(world: World, kind: str) -> dict[str, torch.Tensor]:
+    """How the columns of observation ``kind`` can be stored exactly (``deepcov.replay``).
+
+    ``bits`` [Nb]: columns that are always 0 or 1; ``counts`` [Nc] with ``denominators`` [Nc]:
+    columns k / d for an integer 0 <= k <= 255, computed by the builder as ``k.to(dtype) / d``.
+    Every other column is a real number. A kind that declares nothing stores every column as it is.
+    """
+    builder = get_builder(kind)
+    if hasattr(builder, "column_codes"):
+        return builder.column_codes(world)
+    if kind == "plain":
+        return plain_codes(world)
+    return _codes([torch.zeros(0, dtype=torch.long)], [])
 
 
 BUILDERS: dict[str, Callable[[], Builder]] = {

@@ -144,3 +144,21 @@ def test_dqn_config_file_validates():
 def test_training_writes_its_learning_curve_png(trained):
     png = trained.root / "learning_curve.png"
     assert png.is_file() and png.stat().st_size > 10_000
+
+
+def test_plain_dqn_target_and_compact_buffer_train(tmp_path):
+    run = RunDir(tmp_path / "single")
+    config = tiny(
+        loss={"double_dqn": False},
+        collector={"total_frames": 1024, "init_random_frames": 256},
+        logger={"checkpoint_every_frames": 512},
+    )
+    dqn.train(config, run)
+    data = load_checkpoint(run.final_checkpoint)
+    assert data["frames"] == 1024 and data["wall_s"] > 0
+    stored = load_checkpoint(run.latest_checkpoint())["buffer"]
+
+    def keys(d):
+        return [k for key, v in d.items() for k in [key, *(keys(v) if isinstance(v, dict) else [])]]
+
+    assert "observation_bits" in keys(stored) and "observation" not in keys(stored)

@@ -25,10 +25,9 @@ import torch
 from pydantic import Field, model_validator
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
 from torchrl.envs import ExplorationType, MultiStepTransform, set_exploration_type
 from torchrl.modules import EGreedyModule
-from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+from torchrl.objectives import HardUpdate, SoftUpdate
 from tqdm import tqdm
 
 from deepcov.config import RunConfig, Strict
@@ -94,6 +93,7 @@ class LossSettings(Strict):
     gamma: float = Field(0.99, gt=0, le=1, description="discount")
     n_steps: int = Field(3, ge=1, le=20, description="multi-step return length (1 = one-step TD)")
     loss_function: Literal["l2", "smooth_l1"] = Field("smooth_l1", description="TD loss")
+    double_dqn: bool = Field(True, description="the online network picks the next action, the target one values it")
     reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
     target_update: Literal["soft", "hard"] = Field("soft", description="SoftUpdate (tau) or HardUpdate (interval)")
     tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate per gradient step")
@@ -178,19 +178,13 @@ def train(
     policy = TensorDictSequential(actor, egreedy)
 
     # loss, target network, optimizer, buffer
-    spec = env.action_spec_unbatched
-    loss = DQNLoss(actor, loss_function=s.loss.loss_function, delay_value=True, double_dqn=True, action_space=spec)
-    loss.make_value_estimator(gamma=s.loss.gamma)
+    loss = U.make_loss(actor, env, s.loss.loss_function, s.loss.gamma, s.loss.double_dqn)
     if s.loss.target_update == "soft":
         target = SoftUpdate(loss, tau=s.loss.tau)
     else:
         target = HardUpdate(loss, value_network_update_interval=s.loss.hard_update_interval)
     optim = torch.optim.Adam(loss.parameters(), lr=s.optim.lr)
-    buffer = ReplayBuffer(
-        storage=LazyTensorStorage(s.buffer.buffer_size, device=device),
-        sampler=RandomSampler(),
-        batch_size=s.buffer.batch_size,
-    )
+    buffer = U.make_buffer(world, env, s.buffer.buffer_size, s.buffer.batch_size, device)
 
     # validation cases, scored against the grid oracle (for continuous kinematics a reference only)
     val_world = World(config.world, device, seed=0)
@@ -257,7 +251,7 @@ def train(
         frames += n
         egreedy.step(n)
         stats.episodes(batch)
-        batch = batch.exclude("collector")
+        batch = batch.exclude("collector", "action_value")  # the acting policy's Q-values are not replayed
         batch["next", "reward"] = batch["next", "reward"] * s.loss.reward_scale
         if multistep is not None:
             batch = multistep.inv(batch)  # [N, T] -> the T transitions whose n-step window is complete
@@ -293,6 +287,7 @@ def train(
         if frames >= next_ckpt and frames < end:
             next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
             data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
+            data["wall_s"] = budget.elapsed()  # this session's time so far, set-up included (benchmarks/dqn_speed.py)
             if s.buffer.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
             atomic_save(data, run.periodic_checkpoint(frames))
@@ -302,6 +297,7 @@ def train(
     bar.close()
     collector.shutdown()
     final = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
+    final["wall_s"] = budget.elapsed()
     kept = history[-1]
     if s.logger.keep_best and best is not None:
         final.update(model=best["model"], model_last=final["model"], selected=best["summary"])
@@ -405,7 +401,13 @@ class _Stats:
     def log(self, logger: MetricsLogger, frames: int, eps: float) -> None:
         """Write the charts and losses gathered since the last call at ``frames``, and start afresh."""
         overall = self.frames / max(self.collect_s + self.train_s, 1e-9)
-        logger.sps(frames, overall, collect=self.frames / max(self.collect_s, 1e-9))
+        # learn: frames per second of the gradient steps (with the buffer writes) alone
+        logger.sps(
+            frames,
+            overall,
+            collect=self.frames / max(self.collect_s, 1e-9),
+            learn=self.frames / max(self.train_s, 1e-9),
+        )
         logger.epsilon(frames, eps)
         returns, lengths = torch.cat(self.returns), torch.cat(self.lengths)
         if returns.numel():

@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import torch
 from torch import nn
+from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
 from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.modules import MLP, QValueActor
+from torchrl.objectives import DQNLoss
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
 from deepcov.observations import get_builder, observation_bounds, observation_size
+from deepcov.replay import CompactObservations, ObservationCodec
 from deepcov.world import State, World
 
 
@@ -57,8 +60,16 @@ class ActionInNet(nn.Module):
             self.register_buffer(name, index.clone())
         self.afterstate = "left" in layout
         n_actions, n_feat = layout["act"].shape
+        # flat copies for index_select (several times faster than advanced indexing on CPU); not saved
+        self.register_buffer("_act_flat", layout["act"].flatten().clone(), persistent=False)
         if self.afterstate:
             n_feat += 3 * layout["left"].shape[1]
+            # one row per distinct move end (actions of a move share it) and each action's row
+            ends, move_of = torch.unique(layout["offset"], dim=0, return_inverse=True)
+            self.register_buffer("_end_flat", ends.flatten().clone(), persistent=False)
+            self.register_buffer("_move_of", move_of.clone(), persistent=False)
+            self.register_buffer("_rel_flat", layout["rel"].flatten().clone(), persistent=False)
+            self.register_buffer("_left_flat", layout["left"].flatten().clone(), persistent=False)
         self.trunk = MLP(
             in_features=layout["glob"].numel(), out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True
         )
@@ -69,14 +80,24 @@ class ActionInNet(nn.Module):
 
     def action_features(self, obs: torch.Tensor) -> torch.Tensor:
         """x_a for every action [..., A, F]; with the afterstate, its last 3P columns are
-        (p_k - d_a) / W then |p_k - d_a| / W for every point k still uncovered after a (0 otherwise)."""
-        x = obs[..., self.act]
+        (p_k - d_a) / W then |p_k - d_a| / W for every point k still uncovered after a (0 otherwise).
+
+        The offsets and distances are formed once per move end [..., M, P] and shared by that move's
+        actions (the same values as forming them for each action)."""
+        batch = obs.shape[:-1]
+        n_actions = self.act.shape[0]
+        x = obs.index_select(-1, self._act_flat).view(*batch, n_actions, -1)
         if not self.afterstate:
             return x
-        left = obs[..., self.left].unsqueeze(-1)  # [..., A, P, 1]
-        rel = obs[..., self.rel].unsqueeze(-3) - obs[..., self.offset].unsqueeze(-2)  # [..., A, P, 2]
-        dist = torch.linalg.vector_norm(rel, dim=-1, keepdim=True)
-        return torch.cat([x, (rel * left).flatten(-2), (dist * left).flatten(-2)], -1)
+        p = self.rel.shape[0]
+        rel = obs.index_select(-1, self._rel_flat).view(*batch, 1, p, 2)
+        ends = obs.index_select(-1, self._end_flat).view(*batch, -1, 1, 2)
+        offset = rel - ends  # [..., M, P, 2]
+        dist = torch.linalg.vector_norm(offset, dim=-1)  # [..., M, P]
+        per_move = torch.cat([offset.flatten(-2), dist], -1).index_select(-2, self._move_of)  # [..., A, 3P]
+        left = obs.index_select(-1, self._left_flat).view(*batch, n_actions, p)
+        mask = torch.cat([left.repeat_interleave(2, -1), left], -1)
+        return torch.cat([x, per_move * mask], -1)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         h = self.state_in(self.trunk(obs[..., self.glob]))  # [..., head]
@@ -123,6 +144,28 @@ def make_network(
 def make_actor(net: nn.Module, env: TransformedEnv) -> QValueActor:
     """QValueActor over ``net``: reads ``observation``, writes ``action`` (argmax) and ``action_value``."""
     return QValueActor(net, in_keys=["observation"], spec=env.action_spec_unbatched)
+
+
+def make_loss(actor: QValueActor, env, loss_function: str, gamma: float, double_dqn: bool) -> DQNLoss:
+    """TorchRL's DQNLoss with a target network (``delay_value``), double DQN or not, and its TD(0) estimator."""
+    spec = env.action_spec_unbatched
+    loss = DQNLoss(actor, loss_function=loss_function, delay_value=True, double_dqn=double_dqn, action_space=spec)
+    loss.make_value_estimator(gamma=gamma)
+    return loss
+
+
+def make_buffer(world: World, env, size: int, batch_size: int, device) -> ReplayBuffer:
+    """Uniform replay over a ``LazyTensorStorage`` whose observations are stored compactly and exactly
+    (``deepcov.replay``: 789 instead of 5 991 bytes per ``after`` transition)."""
+    base = env.base_env
+    dim = env.observation_spec["observation"].shape[-1]
+    codec = ObservationCodec.for_observation(world, base.observation_kind, dim).to(device)
+    return ReplayBuffer(
+        storage=LazyTensorStorage(size, device=device),
+        sampler=RandomSampler(),
+        batch_size=batch_size,
+        transform=CompactObservations(codec),
+    )
 
 
 class GreedyQPolicy:

@@ -1,0 +1,324 @@
+"""Speed of the DQN learner, the first configuration beside the fast one, measured in one run.
+
+    python benchmarks/dqn_speed.py                          # the full run: about 15 minutes on 2 CPU cores
+    python benchmarks/dqn_speed.py --seconds 60 --rounds 1  # a quick one: about 5 minutes
+    python benchmarks/dqn_speed.py --devices cpu,cuda       # CUDA too (the default where a GPU is present)
+    python benchmarks/dqn_speed.py --skip-training --json out.json
+
+For each device it prints
+1. the machine: matmul GFLOP/s (float32, 2048 x 2048, the configs' thread count) and the load averages;
+2. for each configuration, interleaved over ``--rounds`` rounds (medians): collection frames/s
+   (the collector with the ε-greedy policy, no learning), the gradient step's samples/s (sample,
+   DQNLoss forward and backward, clip, Adam, target update), its FLOPs per sample (matmuls of
+   the forward and backward passes, ``torch.utils.flop_counter``) and so how close it runs to the
+   machine's matmul rate, and the replay memory per transition and at the config's buffer size;
+3. for each configuration in turn, ``deepcov train CONFIG --run-dir DIR`` limited to ``--seconds``
+   of training, its overall, collection and learning frames/s (TensorBoard ``charts/*``), and every
+   periodic checkpoint scored on the held-out cases (``benchmarks/heldout_cases.json``, never the
+   validation seed): the training time at which the weights first reach at least 99 % success and at
+   most 1.15x (then 1.05x) the oracle's optimum (mean steps / mean optimum, as in ``dqn_heldout.py``),
+   and the final ``checkpoint.pt`` (best-validated weights) scored the same way.
+
+Timings on a machine shared with other jobs vary by 2x or more: compare configurations only within one
+run of this script, and read the load averages printed beside each section.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).parent))
+CONFIGS = {"first (30 min)": "configs/dqn_random_30min.yaml", "fast": "configs/dqn_random.yaml"}
+
+
+def load() -> str:
+    return "load " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def matmul_gflops(device: str, n: int = 2048, repeat: int = 10) -> float:
+    a, b = torch.randn(n, n, device=device), torch.randn(n, n, device=device)
+    for _ in range(2):
+        a @ b
+    _sync(device)
+    t = time.perf_counter()
+    for _ in range(repeat):
+        a @ b
+    _sync(device)
+    return 2 * n**3 * repeat / (time.perf_counter() - t) / 1e9
+
+
+def _sync(device: str) -> None:
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+class Learner:
+    """One configuration's env, policy, collector, buffer, loss and optimizer, as ``dqn.train`` builds them."""
+
+    def __init__(self, path: str, device: str, fill_frames: int = 8192):
+        from tensordict.nn import TensorDictSequential
+        from torchrl.collectors import Collector
+        from torchrl.envs import MultiStepTransform
+        from torchrl.modules import EGreedyModule
+        from torchrl.objectives import SoftUpdate
+
+        from deepcov.config import load_run_config
+        from deepcov.learners import dqn_utils as U
+        from deepcov.world import World
+
+        config = load_run_config(ROOT / path)
+        s = self.s = config.settings
+        self.device = device
+        world = World(config.world, device, seed=config.seed)
+        self.env = U.make_env(world, s.env.num_envs, s.env.observation)
+        net = self.net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head).to(
+            device
+        )
+        actor = U.make_actor(net, self.env)
+        egreedy = EGreedyModule(self.env.action_spec_unbatched, 0.1, 0.1, 1, device=device)  # as late in training
+        self.policy = TensorDictSequential(actor, egreedy)
+        self.loss = U.make_loss(actor, self.env, s.loss.loss_function, s.loss.gamma, s.loss.double_dqn)
+        self.target = SoftUpdate(self.loss, tau=s.loss.tau)
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=s.optim.lr)
+        self.buffer = U.make_buffer(world, self.env, max(fill_frames, s.buffer.batch_size), s.buffer.batch_size, device)
+        self.multistep = MultiStepTransform(s.loss.n_steps, s.loss.gamma) if s.loss.n_steps > 1 else None
+        self.collector = Collector(
+            self.env,
+            self.policy,
+            frames_per_batch=s.collector.frames_per_batch,
+            total_frames=-1,
+            device=device,
+            storing_device=device,
+            auto_register_policy_transforms=False,
+        )
+        self._batches = iter(self.collector)
+        self.raw_bytes = 0
+        while len(self.buffer) < fill_frames:
+            self.collect()
+
+    def collect(self) -> int:
+        batch = next(self._batches).exclude("collector", "action_value")
+        if self.multistep is not None:
+            batch = self.multistep.inv(batch)
+        if batch is not None:
+            batch = batch.reshape(-1)
+            self.raw_bytes = batch.bytes() / batch.numel()
+            self.buffer.extend(batch)
+        return self.s.collector.frames_per_batch
+
+    def update(self) -> None:
+        sample = self.buffer.sample()
+        out = self.loss(sample)
+        self.optim.zero_grad()
+        out["loss"].backward()
+        torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.s.optim.max_grad_norm)
+        self.optim.step()
+        self.target.step()
+
+    def flops_per_sample(self) -> float:
+        """Matmul FLOPs of one gradient step per sample: the online network's forward and backward passes
+        on the observations and, without gradients, the target network's pass (and with double DQN the
+        online network's) on the next observations, as ``DQNLoss`` runs them."""
+        from torch.utils.flop_counter import FlopCounterMode
+
+        sample = self.buffer.sample()
+        counter = FlopCounterMode(display=False)
+        with counter:
+            self.net(sample["observation"]).max(-1).values.sum().backward()
+            with torch.no_grad():
+                for _ in range(2 if self.s.loss.double_dqn else 1):
+                    self.net(sample["next", "observation"])
+        self.optim.zero_grad()
+        return counter.get_total_flops() / self.s.buffer.batch_size
+
+    def replay_bytes(self) -> float:
+        storage = self.buffer.storage
+        return storage._storage.bytes() / len(storage)
+
+    def timed(self, step, seconds: float) -> float:
+        """Calls of ``step`` per second over about ``seconds`` (after one warm-up call)."""
+        step()
+        _sync(self.device)
+        n, start = 0, time.perf_counter()
+        while time.perf_counter() - start < seconds or n < 3:
+            step()
+            n += 1
+        _sync(self.device)
+        return n / (time.perf_counter() - start)
+
+    def close(self) -> None:
+        self.collector.shutdown()
+
+
+def micro(device: str, rounds: int, seconds: float) -> dict:
+    """Collection frames/s and gradient samples/s of each config, interleaved over rounds (medians)."""
+    out = {}
+    learners = {}
+    for name, path in CONFIGS.items():
+        learners[name] = Learner(path, device)
+        threads = learners[name].s.env.threads
+    torch.set_num_threads(threads)
+    gflops = matmul_gflops(device)
+    samples = {name: {"collect": [], "update": []} for name in CONFIGS}
+    for _ in range(rounds):
+        for name, learner in learners.items():
+            samples[name]["collect"].append(
+                learner.timed(learner.collect, seconds) * learner.s.collector.frames_per_batch
+            )
+            samples[name]["update"].append(learner.timed(learner.update, seconds) * learner.s.buffer.batch_size)
+    for name, learner in learners.items():
+        s = learner.s
+        flops = learner.flops_per_sample()
+        update = statistics.median(samples[name]["update"])
+        collect = statistics.median(samples[name]["collect"])
+        ratio = s.optim.updates_per_batch * s.buffer.batch_size / s.collector.frames_per_batch
+        out[name] = dict(
+            collect_frames_per_s=collect,
+            update_samples_per_s=update,
+            learn_frames_per_s=update / ratio,
+            flops_per_sample=flops,
+            update_gflops=flops * update / 1e9,
+            fraction_of_matmul=flops * update / 1e9 / gflops,
+            replay_bytes_per_transition=learner.replay_bytes(),
+            replay_mb_at_buffer_size=learner.replay_bytes() * s.buffer.buffer_size / 1e6,
+            uncompressed_mb_at_buffer_size=learner.raw_bytes * s.buffer.buffer_size / 1e6,
+        )
+        learner.close()
+    return dict(matmul_gflops=gflops, load=load(), configs=out)
+
+
+def train_and_score(path: str, device: str, seconds: float, every: int, out_dir: Path) -> dict:
+    """``deepcov train`` for ``seconds`` of training, then every checkpoint scored on the held-out cases."""
+    from dqn_heldout import score
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from deepcov import oracle
+    from deepcov.config import WorldConfig
+    from deepcov.evaluation import load_cases
+    from deepcov.learners import policy_for_checkpoint
+    from deepcov.runs import load_checkpoint
+    from deepcov.world import World
+
+    run_dir = out_dir / Path(path).stem / device
+    cmd = [sys.executable, "-m", "deepcov.cli", "train", path, "--run-dir", str(run_dir), "--device", device]
+    cmd += ["--time-limit", str(seconds), f"settings.checkpoint_every_frames={every}"]
+    before = load()
+    start = time.perf_counter()
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    command_s = time.perf_counter() - start
+    after = load()
+
+    events = EventAccumulator(str(run_dir / "tb")).Reload()
+    charts = {}
+    for tag in ("charts/SPS", "charts/collect_SPS", "charts/learn_SPS"):
+        values = [e.value for e in events.Scalars(tag)] if tag in events.Tags()["scalars"] else []
+        charts[tag.split("/")[1]] = statistics.median(values[len(values) // 4 :]) if values else None  # past warm-up
+
+    world = World(WorldConfig(), seed=0)
+    shapes, cells = load_cases(ROOT / "benchmarks/heldout_cases.json")
+    optimum = oracle.optimal_steps(world, shapes).gather(1, cells[:, None]).squeeze(1)
+    curve = []
+    for ckpt in sorted((run_dir / "checkpoints").glob("step_*.pt")) + [run_dir / "checkpoint.pt"]:
+        data = load_checkpoint(ckpt)
+        r = score(world, policy_for_checkpoint(data, world), shapes, cells, optimum)
+        curve.append(dict(checkpoint=ckpt.name, frames=data["frames"], wall_s=data.get("wall_s"), **r))
+    final = curve.pop()
+
+    def first(ratio: float):
+        for c in curve:
+            if c["success_rate"] >= 0.99 and c["steps_over_optimum"] <= ratio:
+                return dict(wall_s=c["wall_s"], frames=c["frames"])
+        return None
+
+    return dict(
+        command_s=command_s,
+        load_before=before,
+        load_after=after,
+        frames=final["frames"],
+        train_s=final["wall_s"],
+        sps=charts,
+        to_1_15=first(1.15),
+        to_1_05=first(1.05),
+        final=final,
+        curve=curve,
+    )
+
+
+def _fmt(value, spec: str = ",.0f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    default_devices = "cpu,cuda" if torch.cuda.is_available() else "cpu"
+    p.add_argument("--devices", default=default_devices, help=f"comma-separated (default here: {default_devices})")
+    p.add_argument("--seconds", type=float, default=300, help="training time of each config (default 300)")
+    p.add_argument("--checkpoint-every", type=int, default=25_000, help="frames between scored checkpoints")
+    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the throughput measurements")
+    p.add_argument("--round-seconds", type=float, default=3.0, help="seconds of each throughput measurement")
+    p.add_argument("--skip-training", action="store_true", help="throughput only (no training runs)")
+    p.add_argument("--out-dir", help="keep the training runs here (default: a temporary directory)")
+    p.add_argument("--json", help="write every number here too")
+    args = p.parse_args()
+    if "cuda" in args.devices and not torch.cuda.is_available():
+        print("--devices cuda: no CUDA device is available", file=sys.stderr)
+        sys.exit(2)
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        out_dir = Path(args.out_dir) if args.out_dir else Path(tmp)
+        for device in args.devices.split(","):
+            res = results[device] = {"micro": micro(device, args.rounds, args.round_seconds)}
+            m = res["micro"]
+            print(f"\n## {device}: matmul {m['matmul_gflops']:.0f} GFLOP/s (float32, 2048^2); {m['load']}")
+            print(
+                "| config | collection frames/s | gradient samples/s | learning frames/s | MFLOP/sample | "
+                "update GFLOP/s (of matmul) | replay B/transition | replay MB at buffer size (uncompressed) |"
+            )
+            print("|-|-|-|-|-|-|-|-|")
+            for name, r in m["configs"].items():
+                print(
+                    f"| {name} | {r['collect_frames_per_s']:,.0f} | {r['update_samples_per_s']:,.0f} | "
+                    f"{r['learn_frames_per_s']:,.0f} | {r['flops_per_sample'] / 1e6:.2f} | "
+                    f"{r['update_gflops']:.1f} ({r['fraction_of_matmul']:.0%}) | {r['replay_bytes_per_transition']:.0f}"
+                    f" | {r['replay_mb_at_buffer_size']:.0f} ({r['uncompressed_mb_at_buffer_size']:.0f}) |",
+                    flush=True,
+                )
+            if args.skip_training:
+                continue
+            res["training"] = {}
+            print(f"\n{args.seconds:.0f} s of training each; held-out: 256 cases, >= 99 % success and <= 1.15x / 1.05x")
+            print(
+                "| config | frames | overall / collection / learning frames/s | time to 1.15x | time to 1.05x | "
+                "final checkpoint: success, steps / optimum | loads before; after |"
+            )
+            print("|-|-|-|-|-|-|-|")
+            for name, path in CONFIGS.items():
+                r = res["training"][name] = train_and_score(path, device, args.seconds, args.checkpoint_every, out_dir)
+                sps, f = r["sps"], r["final"]
+                reach = [
+                    f"{x['wall_s']:.0f} s ({x['frames']:,} frames)" if x else "not reached"
+                    for x in (r["to_1_15"], r["to_1_05"])
+                ]
+                print(
+                    f"| {name} | {r['frames']:,} | {_fmt(sps['SPS'])} / {_fmt(sps['collect_SPS'])} / "
+                    f"{_fmt(sps['learn_SPS'])} | {reach[0]} | {reach[1]} | {f['success_rate']:.3f}, "
+                    f"{f['steps_over_optimum']:.3f} | {r['load_before']}; {r['load_after']} |",
+                    flush=True,
+                )
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()
