@@ -1,7 +1,7 @@
 """Speed of the DQN learner, the first configuration beside the fast one, measured in one run.
 
-    python benchmarks/dqn_speed.py                          # the full run: about 15 minutes on 2 CPU cores
-    python benchmarks/dqn_speed.py --seconds 60 --rounds 1  # a quick one: about 5 minutes
+    python benchmarks/dqn_speed.py                          # the full run: about 10 minutes on 2 quiet CPU cores
+    python benchmarks/dqn_speed.py --seconds 60 --rounds 1  # a quick one: about 3 minutes
     python benchmarks/dqn_speed.py --devices cpu,cuda       # CUDA too (the default where a GPU is present)
     python benchmarks/dqn_speed.py --skip-training --json out.json
 
@@ -12,8 +12,10 @@ For each device it prints
    DQNLoss forward and backward, clip, Adam, target update), its FLOPs per sample (matmuls of
    the forward and backward passes, ``torch.utils.flop_counter``) and so how close it runs to the
    machine's matmul rate, and the replay memory per transition and at the config's buffer size;
-3. for each configuration in turn, ``deepcov train CONFIG --run-dir DIR`` limited to ``--seconds``
-   of training, its overall, collection and learning frames/s (TensorBoard ``charts/*``), and every
+3. ``deepcov train CONFIG --run-dir DIR --time-limit SECONDS`` for both configurations at once (each
+   trains on one thread, so on a quiet 2-core machine each has a core, and on a shared one both
+   see the same load; ``--sequential``: one after the other), each run's overall, collection and
+   learning frames/s (TensorBoard ``charts/*``), and every
    periodic checkpoint scored on the held-out cases (``benchmarks/heldout_cases.json``, never the
    validation seed): the training time at which the weights first reach at least 99 % success and at
    most 1.15x (then 1.05x) the oracle's optimum (mean steps / mean optimum, as in ``dqn_heldout.py``),
@@ -198,8 +200,33 @@ def micro(device: str, rounds: int, seconds: float) -> dict:
     return dict(matmul_gflops=gflops, load=load(), configs=out)
 
 
-def train_and_score(path: str, device: str, seconds: float, every: int, out_dir: Path) -> dict:
-    """``deepcov train`` for ``seconds`` of training, then every checkpoint scored on the held-out cases."""
+def train(paths: list[str], device: str, seconds: float, every: int, out_dir: Path, together: bool) -> dict:
+    """``deepcov train CONFIG --time-limit SECONDS`` for each config, all at once (one process each, so they
+    share whatever else runs on the machine) or one after the other. Returns per config the run
+    directory, the command's wall time and the load averages before and after."""
+    runs = {}
+    for path in paths:
+        run_dir = out_dir / Path(path).stem / device
+        cmd = [sys.executable, "-m", "deepcov.cli", "train", path, "--run-dir", str(run_dir), "--device", device]
+        cmd += ["--time-limit", str(seconds), f"settings.checkpoint_every_frames={every}"]
+        runs[path] = dict(run_dir=run_dir, cmd=cmd)
+    groups = [paths] if together else [[p] for p in paths]
+    for group in groups:
+        before, start = load(), time.perf_counter()
+        procs = {
+            p: subprocess.Popen(runs[p]["cmd"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            for p in group
+        }
+        for p, proc in procs.items():
+            _, err = proc.communicate()
+            if proc.returncode:
+                raise RuntimeError(f"{' '.join(runs[p]['cmd'])} failed: {err.decode()[-2000:]}")
+            runs[p].update(command_s=time.perf_counter() - start, load_before=before, load_after=load())
+    return runs
+
+
+def score_run(run: dict) -> dict:
+    """A run's frames/s (TensorBoard ``charts/*``) and every checkpoint scored on the held-out cases."""
     from dqn_heldout import score
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -210,15 +237,7 @@ def train_and_score(path: str, device: str, seconds: float, every: int, out_dir:
     from deepcov.runs import load_checkpoint
     from deepcov.world import World
 
-    run_dir = out_dir / Path(path).stem / device
-    cmd = [sys.executable, "-m", "deepcov.cli", "train", path, "--run-dir", str(run_dir), "--device", device]
-    cmd += ["--time-limit", str(seconds), f"settings.checkpoint_every_frames={every}"]
-    before = load()
-    start = time.perf_counter()
-    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    command_s = time.perf_counter() - start
-    after = load()
-
+    run_dir = run["run_dir"]
     events = EventAccumulator(str(run_dir / "tb")).Reload()
     charts = {}
     for tag in ("charts/SPS", "charts/collect_SPS", "charts/learn_SPS"):
@@ -242,9 +261,9 @@ def train_and_score(path: str, device: str, seconds: float, every: int, out_dir:
         return None
 
     return dict(
-        command_s=command_s,
-        load_before=before,
-        load_after=after,
+        command_s=run["command_s"],
+        load_before=run["load_before"],
+        load_after=run["load_after"],
         frames=final["frames"],
         train_s=final["wall_s"],
         sps=charts,
@@ -268,6 +287,7 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the throughput measurements")
     p.add_argument("--round-seconds", type=float, default=3.0, help="seconds of each throughput measurement")
     p.add_argument("--skip-training", action="store_true", help="throughput only (no training runs)")
+    p.add_argument("--sequential", action="store_true", help="train the configs one after the other, not at once")
     p.add_argument("--out-dir", help="keep the training runs here (default: a temporary directory)")
     p.add_argument("--json", help="write every number here too")
     args = p.parse_args()
@@ -303,8 +323,11 @@ def main() -> None:
                 "final checkpoint: success, steps / optimum | loads before; after |"
             )
             print("|-|-|-|-|-|-|-|")
+            runs = train(
+                list(CONFIGS.values()), device, args.seconds, args.checkpoint_every, out_dir, not args.sequential
+            )
             for name, path in CONFIGS.items():
-                r = res["training"][name] = train_and_score(path, device, args.seconds, args.checkpoint_every, out_dir)
+                r = res["training"][name] = score_run(runs[path])
                 sps, f = r["sps"], r["final"]
                 reach = [
                     f"{x['wall_s']:.0f} s ({x['frames']:,} frames)" if x else "not reached"
