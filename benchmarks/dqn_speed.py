@@ -28,6 +28,7 @@ run of this script, and read the load averages printed beside each section.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import statistics
@@ -68,14 +69,14 @@ def _sync(device: str) -> None:
 class Learner:
     """One configuration's env, policy, collector, buffer, loss and optimizer, as ``dqn.train`` builds them."""
 
-    def __init__(self, path: str, device: str, fill_frames: int = 8192):
+    def __init__(self, path: str, device: str, fill_frames: int = 8192, collector: str = "in-process"):
         from tensordict.nn import TensorDictSequential
-        from torchrl.collectors import Collector
+        from torchrl.collectors import Collector, MultiAsyncCollector
         from torchrl.envs import MultiStepTransform
         from torchrl.modules import EGreedyModule
         from torchrl.objectives import SoftUpdate
 
-        from deepcov.config import load_run_config
+        from deepcov.learners import load_run_config
         from deepcov.learners import dqn_utils as U
         from deepcov.world import World
 
@@ -95,15 +96,28 @@ class Learner:
         self.optim = torch.optim.Adam(self.loss.parameters(), lr=s.optim.lr)
         self.buffer = U.make_buffer(world, self.env, max(fill_frames, s.buffer.batch_size), s.buffer.batch_size, device)
         self.multistep = MultiStepTransform(s.loss.n_steps, s.loss.gamma) if s.loss.n_steps > 1 else None
-        self.collector = Collector(
-            self.env,
-            self.policy,
-            frames_per_batch=s.collector.frames_per_batch,
-            total_frames=-1,
-            device=device,
-            storing_device=device,
-            auto_register_policy_transforms=False,
-        )
+        if collector == "process":  # TorchRL's collector in a worker process: it collects while this one learns
+            make = functools.partial(_make_env, config.world, config.seed, s.env.num_envs, s.env.observation, device)
+            self.collector = MultiAsyncCollector(
+                [make],
+                self.policy,
+                frames_per_batch=s.collector.frames_per_batch,
+                total_frames=-1,
+                device=device,
+                storing_device=device,
+                num_threads=1,
+                num_sub_threads=1,
+            )
+        else:
+            self.collector = Collector(
+                self.env,
+                self.policy,
+                frames_per_batch=s.collector.frames_per_batch,
+                total_frames=-1,
+                device=device,
+                storing_device=device,
+                auto_register_policy_transforms=False,
+            )
         self._batches = iter(self.collector)
         self.raw_bytes = 0
         while len(self.buffer) < fill_frames:
@@ -127,6 +141,13 @@ class Learner:
         torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.s.optim.max_grad_norm)
         self.optim.step()
         self.target.step()
+
+    def train_batch(self) -> None:
+        """One batch of the training loop: collect, the config's gradient steps, the weights to the collector."""
+        self.collect()
+        for _ in range(self.s.optim.updates_per_batch):
+            self.update()
+        self.collector.update_policy_weights_()
 
     def flops_per_sample(self) -> float:
         """Matmul FLOPs of one gradient step per sample: the online network's forward and backward passes
@@ -161,6 +182,33 @@ class Learner:
 
     def close(self) -> None:
         self.collector.shutdown()
+
+
+def _make_env(world_config, seed: int, num_envs: int, observation: str, device: str):
+    from deepcov.learners import dqn_utils as U
+    from deepcov.world import World
+
+    return U.make_env(World(world_config, device, seed=seed), num_envs, observation)
+
+
+def collectors(path: str, device: str, seconds: float) -> dict:
+    """Training frames/s (collect a batch, then the config's gradient steps) with the collector in this
+    process on 1 thread, in this process on 2 intra-op threads, and in a worker process
+    (``MultiAsyncCollector``, 1 thread each: it collects the next batch while this process learns)."""
+    out = {}
+    for mode, collector, threads in [
+        ("in-process, 1 thread", "in-process", 1),
+        ("in-process, 2 threads", "in-process", 2),
+        ("worker process + learner, 1 thread each", "process", 1),
+    ]:
+        torch.set_num_threads(threads)
+        learner = Learner(path, device, fill_frames=2048, collector=collector)
+        out[mode] = dict(
+            frames_per_s=learner.timed(learner.train_batch, seconds) * learner.s.collector.frames_per_batch, load=load()
+        )
+        learner.close()
+    torch.set_num_threads(1)
+    return out
 
 
 def micro(device: str, rounds: int, seconds: float) -> dict:
@@ -286,6 +334,12 @@ def main() -> None:
     p.add_argument("--checkpoint-every", type=int, default=25_000, help="frames between scored checkpoints")
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the throughput measurements")
     p.add_argument("--round-seconds", type=float, default=3.0, help="seconds of each throughput measurement")
+    p.add_argument(
+        "--collector-seconds",
+        type=float,
+        default=20.0,
+        help="seconds of each collector placement (in-process 1 or 2 threads, worker process); 0: skip",
+    )
     p.add_argument("--skip-training", action="store_true", help="throughput only (no training runs)")
     p.add_argument("--sequential", action="store_true", help="train the configs one after the other, not at once")
     p.add_argument("--out-dir", help="keep the training runs here (default: a temporary directory)")
@@ -314,6 +368,11 @@ def main() -> None:
                     f" | {r['replay_mb_at_buffer_size']:.0f} ({r['uncompressed_mb_at_buffer_size']:.0f}) |",
                     flush=True,
                 )
+            if args.collector_seconds > 0:
+                res["collectors"] = collectors(CONFIGS["fast"], device, args.collector_seconds)
+                print("\n| fast config, collect + learn | frames/s | load |\n|-|-|-|")
+                for mode, r in res["collectors"].items():
+                    print(f"| {mode} | {r['frames_per_s']:,.0f} | {r['load']} |", flush=True)
             if args.skip_training:
                 continue
             res["training"] = {}
