@@ -76,8 +76,8 @@ class Learner:
         from torchrl.modules import EGreedyModule
         from torchrl.objectives import SoftUpdate
 
-        from deepcov.learners import load_run_config
         from deepcov.learners import dqn_utils as U
+        from deepcov.learners import load_run_config
         from deepcov.world import World
 
         config = load_run_config(ROOT / path)
@@ -256,7 +256,7 @@ def train(paths: list[str], device: str, seconds: float, every: int, out_dir: Pa
     for path in paths:
         run_dir = out_dir / Path(path).stem / device
         cmd = [sys.executable, "-m", "deepcov.cli", "train", path, "--run-dir", str(run_dir), "--device", device]
-        cmd += ["--time-limit", str(seconds), f"settings.checkpoint_every_frames={every}"]
+        cmd += ["--time-limit", str(seconds), f"settings.logger.checkpoint_every_frames={every}"]
         runs[path] = dict(run_dir=run_dir, cmd=cmd)
     groups = [paths] if together else [[p] for p in paths]
     for group in groups:
@@ -286,7 +286,7 @@ def score_run(run: dict) -> dict:
     from deepcov.world import World
 
     run_dir = run["run_dir"]
-    events = EventAccumulator(str(run_dir / "tb")).Reload()
+    events = EventAccumulator(str(run_dir)).Reload()
     charts = {}
     for tag in ("charts/SPS", "charts/collect_SPS", "charts/learn_SPS"):
         values = [e.value for e in events.Scalars(tag)] if tag in events.Tags()["scalars"] else []
@@ -332,7 +332,9 @@ def main() -> None:
     p.add_argument("--devices", default=default_devices, help=f"comma-separated (default here: {default_devices})")
     p.add_argument("--seconds", type=float, default=300, help="training time of each config (default 300)")
     p.add_argument("--checkpoint-every", type=int, default=25_000, help="frames between scored checkpoints")
-    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the throughput measurements")
+    p.add_argument(
+        "--rounds", type=int, default=3, help="interleaved rounds of the throughput measurements (0: skip them)"
+    )
     p.add_argument("--round-seconds", type=float, default=3.0, help="seconds of each throughput measurement")
     p.add_argument(
         "--collector-seconds",
@@ -352,22 +354,24 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out_dir = Path(args.out_dir) if args.out_dir else Path(tmp)
         for device in args.devices.split(","):
-            res = results[device] = {"micro": micro(device, args.rounds, args.round_seconds)}
-            m = res["micro"]
-            print(f"\n## {device}: matmul {m['matmul_gflops']:.0f} GFLOP/s (float32, 2048^2); {m['load']}")
-            print(
-                "| config | collection frames/s | gradient samples/s | learning frames/s | MFLOP/sample | "
-                "update GFLOP/s (of matmul) | replay B/transition | replay MB at buffer size (uncompressed) |"
-            )
-            print("|-|-|-|-|-|-|-|-|")
-            for name, r in m["configs"].items():
+            res = results[device] = {}
+            if args.rounds > 0:
+                m = res["micro"] = micro(device, args.rounds, args.round_seconds)
+                print(f"\n## {device}: matmul {m['matmul_gflops']:.0f} GFLOP/s (float32, 2048^2); {m['load']}")
                 print(
-                    f"| {name} | {r['collect_frames_per_s']:,.0f} | {r['update_samples_per_s']:,.0f} | "
-                    f"{r['learn_frames_per_s']:,.0f} | {r['flops_per_sample'] / 1e6:.2f} | "
-                    f"{r['update_gflops']:.1f} ({r['fraction_of_matmul']:.0%}) | {r['replay_bytes_per_transition']:.0f}"
-                    f" | {r['replay_mb_at_buffer_size']:.0f} ({r['uncompressed_mb_at_buffer_size']:.0f}) |",
-                    flush=True,
+                    "| config | collection frames/s | gradient samples/s | learning frames/s | MFLOP/sample | "
+                    "update GFLOP/s (of matmul) | replay B/transition | replay MB at buffer size (uncompressed) |"
                 )
+                print("|-|-|-|-|-|-|-|-|")
+                for name, r in m["configs"].items():
+                    print(
+                        f"| {name} | {r['collect_frames_per_s']:,.0f} | {r['update_samples_per_s']:,.0f} | "
+                        f"{r['learn_frames_per_s']:,.0f} | {r['flops_per_sample'] / 1e6:.2f} | "
+                        f"{r['update_gflops']:.1f} ({r['fraction_of_matmul']:.0%}) | "
+                        f"{r['replay_bytes_per_transition']:.0f} | {r['replay_mb_at_buffer_size']:.0f} "
+                        f"({r['uncompressed_mb_at_buffer_size']:.0f}) |",
+                        flush=True,
+                    )
             if args.collector_seconds > 0:
                 res["collectors"] = collectors(CONFIGS["fast"], device, args.collector_seconds)
                 print("\n| fast config, collect + learn | frames/s | load |\n|-|-|-|")
