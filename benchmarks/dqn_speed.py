@@ -299,6 +299,7 @@ def score_run(run: dict) -> dict:
     for ckpt in sorted((run_dir / "checkpoints").glob("step_*.pt")) + [run_dir / "checkpoint.pt"]:
         data = load_checkpoint(ckpt)
         r = score(world, policy_for_checkpoint(data, world), shapes, cells, optimum)
+        r["eval_s"] = r.pop("wall_s")  # the scoring's own time
         curve.append(dict(checkpoint=ckpt.name, frames=data["frames"], wall_s=data.get("wall_s"), **r))
     final = curve.pop()
 
