@@ -295,7 +295,8 @@ class Rich:
         """Which columns hold 0/1 flags and which small counts over a denominator (``column_codes``)."""
         c = world.config
         p, a, m = c.n_points, c.n_actions, N_MOVES
-        rel_end = world.observation_size + 2 * p + 3
+        plain = world.observation_size - (0 if self.shape else 3)  # without (a, b, c), the last three
+        rel_end = plain + 2 * p + 3
         gain, per_move = rel_end, rel_end + a
         flags = per_move + m * p  # collided, blocked, nearest, in_range: 9 each
         tail = flags + 4 * m  # t, left

@@ -24,7 +24,14 @@ def observations(world: World, kind: str, batch: int = 128, steps: int = 12) -> 
 
 @pytest.mark.parametrize(
     "kinematics, kind",
-    [("grid", "plain"), ("grid", "rich"), ("grid", "rich2"), ("grid", "after"), ("continuous", "after")],
+    [
+        ("grid", "plain"),
+        ("grid", "rich"),
+        ("grid", "rich2"),
+        ("grid", "after"),
+        ("grid", "after_points"),
+        ("continuous", "after"),
+    ],
 )
 def test_codec_round_trip_is_exact(kinematics, kind):
     world = World(WorldConfig(kinematics=kinematics, max_steps=10), seed=0)
