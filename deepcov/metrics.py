@@ -7,7 +7,7 @@ learner shares; docs/metrics.md):
 - ``charts/episodic_return``, ``charts/episodic_length``: mean undiscounted return and mean
   length (steps) of the training episodes that ended since the previous point;
 - ``charts/SPS``: environment steps per second of training since the previous point (a
-  learner may add the rate of a part of its work, e.g. the DQN's ``charts/collect_SPS``);
+  learner may add the rate of a part of its work, e.g. the DQN's ``charts/collect_SPS`` and ``charts/learn_SPS``);
 - ``charts/epsilon``: the exploration rate ε;
 - ``losses/<name>``: the learner's losses, where it has them (the DQN's ``losses/td_loss``,
   ``losses/q_values``);
