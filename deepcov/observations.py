@@ -294,26 +294,15 @@ class Rich:
     def column_codes(self, world: World) -> dict[str, torch.Tensor]:
         """Which columns hold 0/1 flags and which small counts over a denominator (``column_codes``)."""
         c = world.config
-        p, a, m = c.n_points, c.n_actions, N_MOVES
-        plain = world.observation_size - (0 if self.shape else 3)  # without (a, b, c), the last three
-        rel_end = plain + 2 * p + 3
-        gain, per_move = rel_end, rel_end + a
-        flags = per_move + m * p  # collided, blocked, nearest, in_range: 9 each
-        tail = flags + 4 * m  # t, left
-        bits = [plain_codes(world)["bits"], torch.arange(per_move, flags + 2 * m)]
-        counts = [
-            (torch.arange(gain, gain + a), p),
-            (torch.arange(flags + 3 * m, tail), p),
-            (torch.tensor([tail + 1]), p),
-        ]
+        blocks = self.blocks(c)
+
+        def cols(*names: str) -> torch.Tensor:
+            return torch.cat([blocks.index(name).flatten() for name in names if name in blocks.shapes])
+
+        bits = [plain_codes(world)["bits"], cols("move_gain", "collided", "blocked", "open_after")]
+        counts = [(cols("gain", "in_range", "open", "gain2"), c.n_points)]  # points / P
         if c.max_steps <= 255:
-            counts.append((torch.tensor([tail]), c.max_steps))
-        end = tail + 2
-        if self.depth > 1:
-            counts.append((torch.arange(end, end + a), p))
-            end += a
-        if self.after:
-            bits.append(torch.arange(end, end + a * p))
+            counts.append((cols("time"), c.max_steps))
         return _codes(bits, counts)
 
     def _grid_views(self, world: World, state: State):
