@@ -85,9 +85,9 @@ class Learner:
         self.device = device
         world = World(config.world, device, seed=config.seed)
         self.env = U.make_env(world, s.env.num_envs, s.env.observation)
-        net = self.net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head).to(
-            device
-        )
+        net = self.net = U.make_network(
+            world, s.env.observation, s.model.network, s.model.hidden, s.model.head, s.model.normalize
+        ).to(device)
         actor = U.make_actor(net, self.env)
         egreedy = EGreedyModule(self.env.action_spec_unbatched, 0.1, 0.1, 1, device=device)  # as late in training
         self.policy = TensorDictSequential(actor, egreedy)
