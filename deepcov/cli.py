@@ -1,8 +1,16 @@
 """The ``deepcov`` command line: parses, calls into the library, prints.
 
 Each subcommand lives in ``deepcov/commands/<name>.py`` with ``add_parser(subparsers)``
-and ``run(args) -> int``. A ``UsageError`` (or a ``ValueError`` from the library) ends
-the command with a one-line message on stderr and exit status 2, never a traceback.
+and ``run(args) -> int``.
+
+One error path (``main``): bad input and faults of the machine end the command with one
+line on stderr and exit status 2, never a traceback. These are ``UsageError``, the
+library's ``ValueError`` (``ConfigError``, ``CheckpointError``, a bad case or shape),
+every ``OSError`` (missing or unwritable files, a full disk, a name too long), a
+``RecursionError`` (deeply nested input), and an allocation that cannot be made
+(``MemoryError``, ``torch.OutOfMemoryError``, or torch's ``RuntimeError`` saying so). Ctrl-C
+ends with exit status 130 and a short message. Anything else is a bug and keeps its
+traceback.
 """
 
 from __future__ import annotations
@@ -40,18 +48,78 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# torch's messages for an allocation it cannot make (CPU and CUDA)
+_ALLOCATION_FAILURES = (
+    "not enough memory",
+    "can't allocate",
+    "cannot allocate",
+    "out of memory",
+    "invalid buffer size",
+)
+
+
+def _allocation_failure(err: RuntimeError) -> bool:
+    return isinstance(err, torch_oom()) or any(m in str(err).lower() for m in _ALLOCATION_FAILURES)
+
+
+def torch_oom() -> type[BaseException]:
+    import torch
+
+    return getattr(torch, "OutOfMemoryError", MemoryError)
+
+
+def one_line(err: BaseException) -> str:
+    """The first line of an exception's message (its type where it has none)."""
+    if isinstance(err, OSError) and err.strerror:  # "No space left on device: 'run/x.pt'", never errno noise
+        where = f": {err.filename}" if err.filename else ""
+        return f"{err.strerror}{where}"
+    if isinstance(err, RecursionError):
+        return "input nested too deeply"
+    lines = str(err).strip().splitlines()
+    return lines[0] if lines else type(err).__name__
+
+
+def fail(message: str) -> int:
+    print(f"deepcov: error: {message}", file=sys.stderr)
+    return 2
+
+
 def main(argv: list[str] | None = None) -> int:
-    from deepcov.config import ConfigError
+    from deepcov.interrupt import deferred_interrupt
 
     try:
-        args = build_parser().parse_args(argv)
+        with deferred_interrupt():  # a Ctrl-C inside the imports would surface as some library's error
+            args = build_parser().parse_args(argv)
         return int(args.run(args) or 0)
-    except (UsageError, ConfigError, ValueError, FileNotFoundError) as err:
-        print(f"deepcov: error: {str(err).splitlines()[0] if str(err) else type(err).__name__}", file=sys.stderr)
-        return 2
+    except (UsageError, ValueError, OSError, RecursionError) as err:
+        if _interrupted(err):
+            return _interrupted_exit()
+        return fail(one_line(err))
+    except MemoryError:
+        return fail("not enough memory for this input")
+    except RuntimeError as err:
+        if _interrupted(err):
+            return _interrupted_exit()
+        if not _allocation_failure(err):
+            raise  # a bug: keep its traceback
+        return fail(f"not enough memory for this input ({one_line(err)})")
     except KeyboardInterrupt:
-        print("deepcov: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted_exit()
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Whether a Ctrl-C set off ``err`` (a KeyboardInterrupt inside a library can surface as another error)."""
+    seen = 0
+    while err is not None and seen < 8:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        err, seen = err.__context__, seen + 1
+    return False
+
+
+def _interrupted_exit() -> int:
+    print("deepcov: interrupted", file=sys.stderr)
+    return 130
 
 
 if __name__ == "__main__":

@@ -137,16 +137,19 @@ def compare(
     seed: int = 0,
     device: str | torch.device = "cpu",
     progress: bool = True,
+    uncoverable: str = "refuse",
 ) -> Comparison:
     """Run every learner on the cases and summarize (rows in ``LEARNERS`` order).
 
     shapes [n, 3] or points [n, P, 2], start_cells [n]; learned: ``load_learned``'s output; world_config: the
     world of the baselines (default: the checkpoints' common world); seed: the random
-    policy's generator. Raises ValueError (one line) for a bad case.
+    policy's generator. Raises ValueError (one line) for a bad case, and for a case whose points
+    cannot all be covered from its start unless ``uncoverable="score"``, which scores it as a
+    failure for every learner (the oracle's included).
     """
     config = world_config or common_world({k: w for k, (_, w, _) in learned.items()})
     world = evaluation_world(config, device)
-    check_cases(world, shapes, start_cells)
+    coverable = check_cases(world, shapes, start_cells, uncoverable)
     generator = torch.Generator(device=world.device)
     generator.manual_seed(seed)
     policies: dict[str, Callable] = {k: policy_for_checkpoint(data, world) for k, (data, _, _) in learned.items()}
@@ -155,11 +158,16 @@ def compare(
     bar.set_postfix_str("optimal")
     optimum = case_optimal_steps(reference_world(world), shapes, start_cells).cpu()
     bar.update()
+    late = coverable & (optimum < 0)  # coverable, but not within max_steps
+    if uncoverable == "refuse" and bool(late.any()):
+        i = int(late.nonzero()[0])
+        raise ValueError(f"case {i}: its points cannot all be covered within max_steps={config.max_steps}")
+    coverable = coverable & (optimum >= 0)
     episodes = {"optimal": oracle_episodes(optimum, config.n_points)}
     for learner, policy in policies.items():
         bar.set_postfix_str(learner)
         with torch.no_grad():
-            episodes[learner] = run_episodes(world, policy, shapes, start_cells)
+            episodes[learner] = run_episodes(world, policy, shapes, start_cells, coverable)
         bar.update()
     bar.close()
 

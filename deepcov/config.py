@@ -20,13 +20,37 @@ class ConfigError(ValueError):
 
 
 class Strict(BaseModel):
-    """Base of every settings group: unknown keys are errors, values are immutable."""
+    """Base of every settings group: unknown keys are errors, values are immutable, types are strict.
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    Strict types: a bool is not an integer and a string is not a number (YAML's ``true`` and
+    ``"1000"`` are refused); an integer is a valid float. Floats must be finite. User data
+    (YAML, JSON, keyword dicts) is validated through ``from_data``, which reads it as JSON so
+    that lists stand for tuples.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+    @classmethod
+    def from_data(cls, data: Any):
+        """Validate plain data (dicts, lists, numbers, strings); ConfigError for data JSON cannot hold."""
+        return cls.model_validate_json(as_json(data))
+
+
+def as_json(data: Any) -> str:
+    """JSON text of plain data; ConfigError for anything else (dates, objects) and for nesting too deep."""
+    import json
+
+    try:
+        return json.dumps(data)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"not plain data ({err})") from None
+    except RecursionError:
+        raise ConfigError("nested too deeply") from None
 
 
 Shape = tuple[float, float, float]
 Points = list[tuple[float, float]]
+FLOAT32_MAX = 3.4028234663852886e38
 
 
 class ShapeRanges(Strict):
@@ -104,6 +128,8 @@ class WorldConfig(Strict):
 
     @model_validator(mode="after")
     def _shapes_valid(self):
+        if self.shapes is not None and not self.shapes:
+            raise ValueError("shapes: give at least one (a, b, c), or null for random objects")
         for shape in self.shapes or []:
             check_shape(*shape, workspace=self.workspace)
         if self.shapes is not None and self.points is not None:
@@ -139,6 +165,8 @@ def check_shape(a: float, b: float, c: float, workspace: float = 20.0) -> None:
     for name, v in (("a", a), ("b", b), ("c", c)):
         if not math.isfinite(v):
             raise ValueError(f"shape parameter {name}={v} is not finite")
+        if abs(v) > FLOAT32_MAX:  # worlds compute in float32 by default
+            raise ValueError(f"shape parameter {name}={v:g} overflows float32 (|{name}| at most {FLOAT32_MAX:.4g})")
     if a <= 0:
         raise ValueError(f"shape parameter a={a} must be positive")
     if c <= 0:
@@ -211,7 +239,9 @@ def read_mapping(path: str | Path) -> dict:
         data = yaml.safe_load(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"config file {path} does not exist") from None
-    except (OSError, yaml.YAMLError) as err:
+    except RecursionError:
+        raise ConfigError(f"config file {path} is nested too deeply") from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
         raise ConfigError(f"config file {path} cannot be read: {str(err).splitlines()[0]}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"config file {path} is not a mapping")

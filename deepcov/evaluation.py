@@ -12,11 +12,11 @@ object's coverable points (world.md §7). A checkpoint's policy comes from
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import torch
 
+from deepcov import jsonio
 from deepcov.config import WorldConfig, check_shape
 from deepcov.policies import rollout
 from deepcov.world import World, coverable_points
@@ -33,10 +33,10 @@ def load_cases(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        data = jsonio.loads(path.read_text())
     except FileNotFoundError:
         raise ValueError(f"cases file {path} does not exist") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+    except (UnicodeDecodeError, ValueError) as err:
         raise ValueError(f"cases file {path} is not valid JSON ({str(err).splitlines()[0]})") from None
     if not isinstance(data, list) or not data:
         raise ValueError(f"cases file {path} must hold a non-empty JSON list of cases")
@@ -85,8 +85,21 @@ def evaluation_world(config: WorldConfig, device: str | torch.device = "cpu") ->
     return World(config.random_objects(), device=device, seed=0)
 
 
-def check_cases(world: World, shapes: torch.Tensor, start_cells: torch.Tensor) -> None:
-    """Raise ValueError (one line) for a bad object (shape or points) or a start cell out of range or colliding."""
+CASE_CHUNK = 4096  # cases handled at once: bounds the memory of checks and episodes on any number of cases
+
+
+def check_cases(
+    world: World, shapes: torch.Tensor, start_cells: torch.Tensor, uncoverable: str = "refuse"
+) -> torch.Tensor:
+    """Check every case; return bool [n], whether all its P points can be covered from its start.
+
+    shapes: objects (a, b, c) [n, 3] or points [n, P, 2]. Raises ValueError (one line, naming the
+    case) for a bad object, a start cell out of range or colliding, and, with
+    ``uncoverable="refuse"``, for a case whose points cannot all be covered from its start (a point
+    no free cell sees, or a start walled in by the object and the workspace edge: success would be
+    impossible). ``uncoverable="score"`` keeps such cases; they are then scored as unsuccessful
+    (``run_episodes(..., coverable=...)``).
+    """
     from deepcov.objects import check_points
 
     c = world.config
@@ -102,11 +115,28 @@ def check_cases(world: World, shapes: torch.Tensor, start_cells: torch.Tensor) -
     for i, cell in enumerate(cells):
         if not 0 <= cell < c.n_cells:
             raise ValueError(f"case {i}: start_cell {cell} is out of range 0..{c.n_cells - 1}")
-    free = world.objects(world.as_objects(shapes))["free"]  # [n, C]
-    ok = free.gather(1, start_cells.to(world.device)[:, None]).squeeze(1).tolist()
-    for i, good in enumerate(ok):
-        if not good:
+    ok = []
+    for s in range(0, len(cells), CASE_CHUNK):
+        chunk = world.as_objects(shapes[s : s + CASE_CHUNK])
+        chunk_cells = start_cells[s : s + CASE_CHUNK].to(world.device)
+        unique, inverse = torch.unique(chunk, dim=0, return_inverse=True)
+        obj = world.objects(unique)
+        free = obj["free"][inverse]  # [m, C]
+        collides = ~free.gather(1, chunk_cells[:, None]).squeeze(1)
+        if bool(collides.any()):
+            i = s + int(collides.nonzero()[0])
             raise ValueError(f"case {i}: start_cell {cells[i]} collides with the {world.describe_object(shapes[i])}")
+        seen = world.visibility_table(obj["points"]).any(2)[inverse]  # [m, C, P]: some camera sees the point
+        reach = world.reachable_cells(free, chunk_cells) if c.kinematics == "grid" else free
+        ok.append((seen & reach[:, :, None]).any(1).all(1).cpu())
+    coverable = torch.cat(ok) if ok else torch.zeros(0, dtype=torch.bool)
+    if uncoverable == "refuse" and not bool(coverable.all()):
+        i = int((~coverable).nonzero()[0])
+        raise ValueError(
+            f"case {i}: the points of the {world.describe_object(shapes[i])} cannot all be covered from start_cell "
+            f"{cells[i]}, so no policy can succeed (--uncoverable score counts such cases as failures)"
+        )
+    return coverable
 
 
 def all_start_cases(world: World, shape) -> tuple[torch.Tensor, torch.Tensor]:
@@ -117,6 +147,8 @@ def all_start_cases(world: World, shape) -> tuple[torch.Tensor, torch.Tensor]:
         check_shape(*shape.tolist(), workspace=world.config.workspace)
     free = world.objects(world.as_objects(shape))["free"][0]
     cells = free.nonzero().squeeze(1).cpu()
+    if not cells.numel():
+        raise ValueError(f"the {world.describe_object(shape)} leaves no free start cell")
     return shape[None].expand(cells.numel(), *shape.shape).clone(), cells
 
 
@@ -138,7 +170,7 @@ def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, to
     field = "shape" if world.config.bells_only else "points"
     shapes, cells = [], []
     while sum(len(s) for s in shapes) < size:
-        state = draw.reset(batch_size=size)
+        state = draw.reset(batch_size=min(size, CASE_CHUNK))  # bounded memory for any size
         table = draw.visibility_table(state.points)  # [n, C, K, P]
         reach = draw.reachable_cells(state.free, state.cell)  # free cells only, so this implies coverable
         keep = coverable_points(table, reach).all(-1)  # every point seen from a cell the start reaches
@@ -147,18 +179,30 @@ def validation_set(world: World, size: int, seed: int) -> tuple[torch.Tensor, to
     return torch.cat(shapes)[:size], torch.cat(cells)[:size]
 
 
-def run_episodes(world: World, policy, shapes: torch.Tensor, start_cells: torch.Tensor) -> list[dict]:
+def run_episodes(
+    world: World, policy, shapes: torch.Tensor, start_cells: torch.Tensor, coverable: torch.Tensor | None = None
+) -> list[dict]:
     """One episode of ``policy`` per case: objects ``shapes`` ([n, 3] or points [n, P, 2]), ``start_cells`` [n].
 
-    Batched over the cases, the loop runs over time only. Returns, in case order,
-    ``{"steps": int, "success": bool, "collisions": int, "covered": int}`` (covered: target
-    points covered at the end).
+    Batched over up to ``CASE_CHUNK`` cases at a time (the loop runs over time only), so any
+    number of cases runs in bounded memory. Returns, in case order, ``{"steps": int,
+    "success": bool, "collisions": int, "covered": int}`` (covered: target points covered at
+    the end). coverable: bool [n] from ``check_cases``; a case whose points cannot all be
+    covered is never a success.
     """
     shapes = world.as_objects(shapes)
-    state = world.reset(shapes=shapes, start_cell=torch.as_tensor(start_cells).to(world.device))
-    out = rollout(world, policy, state)
-    cols = [out[k].tolist() for k in RESULT_KEYS]
-    rows = zip(*cols, strict=True)
+    start_cells = torch.as_tensor(start_cells)
+    cols: dict[str, list] = {k: [] for k in RESULT_KEYS}
+    for s in range(0, shapes.shape[0], CASE_CHUNK):
+        state = world.reset(
+            shapes=shapes[s : s + CASE_CHUNK], start_cell=start_cells[s : s + CASE_CHUNK].to(world.device)
+        )
+        out = rollout(world, policy, state)
+        for k in RESULT_KEYS:
+            cols[k] += out[k].tolist()
+    if coverable is not None:
+        cols["success"] = [ok and can for ok, can in zip(cols["success"], coverable.tolist(), strict=True)]
+    rows = zip(*(cols[k] for k in RESULT_KEYS), strict=True)
     return [{"steps": int(s), "success": bool(ok), "collisions": int(c), "covered": int(v)} for s, ok, c, v in rows]
 
 
@@ -231,8 +275,11 @@ class Validation:
     solved yet.
     """
 
-    def __init__(self, world: World, shapes: torch.Tensor, start_cells: torch.Tensor):
+    def __init__(
+        self, world: World, shapes: torch.Tensor, start_cells: torch.Tensor, coverable: torch.Tensor | None = None
+    ):
         self.world = world
+        self.coverable = coverable  # bool [n] (``check_cases``): a case that cannot be covered never succeeds
         self.shapes = torch.as_tensor(shapes).cpu().to(torch.float64)
         self.start_cells = torch.as_tensor(start_cells).cpu().long()
         self.optimum = torch.full((len(self.start_cells),), -2, dtype=torch.long)
@@ -253,7 +300,7 @@ class Validation:
     def run(self, policy) -> tuple[list[dict], dict]:
         """One greedy episode of ``policy`` per case: (``run_episodes``'s results, their ``summarize``)."""
         with torch.no_grad():
-            results = run_episodes(self.world, policy, self.shapes, self.start_cells)
+            results = run_episodes(self.world, policy, self.shapes, self.start_cells, self.coverable)
         self.solve(torch.tensor([i for i, r in enumerate(results) if r["success"]], dtype=torch.long))
         return results, summarize(results, self.optimum.tolist())
 

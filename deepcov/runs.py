@@ -7,11 +7,24 @@ Every checkpoint is a dict with at least ``learner`` (which learner made it),
 ``config`` (the resolved config as plain data) and ``format`` (this module's version);
 writes go to a temporary file first and are renamed into place, so a crash never
 leaves a half-written checkpoint.
+
+Checkpoints are files people download and share, so they hold only tensors and plain
+data (dicts, lists, numbers, strings) and are read with ``torch.load(weights_only=True)``:
+a file whose pickle asks for anything else (code to run, arbitrary classes) is refused.
+
+One process at a time trains into a run directory: ``prepare`` takes an exclusive
+``flock`` on ``.lock`` there, which the kernel drops when the process ends, so a killed
+run never leaves it stale. It also removes the temporary files of writes that a killed
+process left behind.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
+import pickle
+import re
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -29,12 +42,23 @@ FINAL = "checkpoint.pt"
 class CheckpointError(ValueError):
     """A checkpoint that is missing, corrupt or of an unknown kind (one-line message)."""
 
+    def __init__(self, reason: str):
+        super().__init__(f"not a valid deepcov checkpoint: {reason}")
+
+
+class RunDirBusy(ValueError):
+    """Another process is training into the run directory."""
+
+
+def _temp_prefix(path: Path) -> str:
+    return f".{path.name}."
+
 
 def atomic_save(obj: Any, path: str | Path) -> None:
     """torch.save to ``path`` via a temporary file in the same directory and a rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), dir=path.parent)
     umask = os.umask(0)
     os.umask(umask)
     try:
@@ -44,30 +68,82 @@ def atomic_save(obj: Any, path: str | Path) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+    except BaseException as err:
+        Path(tmp).unlink(missing_ok=True)  # the previous file at ``path`` is untouched
+        cause = _os_error(err)
+        if cause is not None and cause.filename is None:  # e.g. a full disk: name the file being written
+            raise OSError(cause.errno, f"{cause.strerror or cause}, writing", str(path)) from None
+        if cause is not None:
+            raise cause from None
         raise
 
 
+def _os_error(err: BaseException) -> OSError | None:
+    """The OSError behind ``err``: itself, or the one torch's zip writer turned into a RuntimeError
+    ("unexpected pos ...") while closing after a failed write."""
+    seen = 0
+    while err is not None and seen < 8:
+        if isinstance(err, OSError):
+            return err
+        err, seen = err.__context__, seen + 1
+    return None
+
+
 def load_checkpoint(path: str | Path) -> dict:
-    """Load a deepcov checkpoint on the CPU; raise CheckpointError with one line if unusable."""
+    """Load a deepcov checkpoint on the CPU without running any of its code.
+
+    Only tensors and plain data are unpickled (``weights_only=True``). Raises
+    CheckpointError ("not a valid deepcov checkpoint: ...", one line) for a missing,
+    unreadable or unsafe file, or one without ``learner``, ``config`` and ``format``.
+    """
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"checkpoint {path} does not exist")
+        raise CheckpointError(f"{path} does not exist")
     try:
-        data = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # torch raises many kinds for a corrupt file
-        raise CheckpointError(f"checkpoint {path} cannot be read ({type(err).__name__})") from None
-    if not isinstance(data, dict) or "learner" not in data or "config" not in data:
-        raise CheckpointError(f"checkpoint {path} is not a deepcov checkpoint")
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except OSError:
+        raise  # unreadable (permissions, I/O): the command's one-line OS error
+    except pickle.UnpicklingError as err:  # what weights_only refuses: anything but tensors and plain data
+        found = re.search(r"GLOBAL (\S+)", str(err))
+        if found:
+            raise CheckpointError(f"{path} needs {found.group(1)}, not only tensors and plain data") from None
+        raise CheckpointError(f"{path} cannot be read as a file of tensors and plain data") from None
+    except Exception as err:  # torch raises many kinds for a corrupt or truncated file
+        raise CheckpointError(f"{path} cannot be read ({type(err).__name__})") from None
+    if not isinstance(data, dict) or not {"learner", "config", "format"} <= set(data):
+        raise CheckpointError(f"{path} lacks learner, config and format")
+    if not isinstance(data["format"], int) or data["format"] != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{path} has format {data['format']!r}; this deepcov reads {CHECKPOINT_FORMAT}")
     return data
+
+
+def expect_learner(data: dict, learner: str) -> None:
+    """CheckpointError unless the checkpoint was made by ``learner``."""
+    if data.get("learner") != learner:
+        raise CheckpointError(f"made by learner {data.get('learner')!r}, not {learner!r}")
+
+
+def load_state(module: torch.nn.Module | torch.optim.Optimizer | Any, state: Any, what: str) -> None:
+    """``module.load_state_dict(state)`` with every mismatch (keys, shapes, types) as a CheckpointError."""
+    try:
+        module.load_state_dict(state)
+    except (KeyError, TypeError, ValueError, RuntimeError, IndexError, AttributeError) as err:
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise CheckpointError(f"its {what} does not fit this learner ({reason})") from None
 
 
 class RunDir:
     """The files of one training run."""
 
     def __init__(self, root: str | Path):
+        if not str(root).strip():
+            raise ValueError("the run directory name is empty")
         self.root = Path(root)
+        self._lock = None  # the open lock file while this process holds the directory
+
+    @property
+    def lock_path(self) -> Path:
+        return self.root / ".lock"
 
     @property
     def config_path(self) -> Path:
@@ -89,22 +165,55 @@ class RunDir:
         found = sorted(self.checkpoint_dir.glob("step_*.pt"))
         return found[-1] if found else None
 
-    def prepare(self, config: RunConfig, resume: bool) -> None:
-        """Create the directory and write the resolved config.
+    def prepare(self, config: RunConfig, resume: bool) -> bool:
+        """Take the directory for this process, clean up after killed writes, write the resolved config.
 
-        A fresh run refuses a directory that already holds a run (nothing a user produced
-        is overwritten); a resumed run requires one.
+        Call it once everything else is validated: it is the first thing that writes. A fresh
+        run refuses a directory that already holds a run (nothing a user produced is
+        overwritten); a resumed run requires one. A second call by the holder does nothing.
+        Returns whether this call took the directory (then its caller releases it).
         """
-        if resume:
-            if not self.config_path.is_file():
-                raise ValueError(f"--resume: {self.root} holds no run to resume")
-            return
-        if self.config_path.exists() or self.final_checkpoint.exists():
+        if self._lock is not None:
+            return False
+        if resume and not self.config_path.is_file():
+            raise ValueError(f"--resume: {self.root} holds no run to resume")
+        if not resume and (self.config_path.exists() or self.final_checkpoint.exists()):
             raise ValueError(f"run directory {self.root} already holds a run (use --resume or another --run-dir)")
+        if self.root.exists() and not self.root.is_dir():
+            raise ValueError(f"run directory {self.root} is a file")
         self.root.mkdir(parents=True, exist_ok=True)
-        tmp = self.config_path.with_suffix(".yaml.tmp")
-        tmp.write_text(dump_config(config))
-        os.replace(tmp, self.config_path)
+        self.acquire()
+        self.remove_stale_temporaries()
+        if not resume:
+            tmp = self.config_path.with_name(_temp_prefix(self.config_path) + "tmp")
+            tmp.write_text(dump_config(config))
+            os.replace(tmp, self.config_path)
+        return True
+
+    def acquire(self) -> None:
+        """Hold the directory's lock until ``release`` or the end of the process; RunDirBusy if taken."""
+        handle = open(self.lock_path, "a")  # noqa: SIM115  (held open: the lock lives as long as the file)
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            handle.close()
+            if err.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                raise RunDirBusy(f"run directory {self.root} is in use by another deepcov process") from None
+            raise
+        self._lock = handle
+
+    def release(self) -> None:
+        if self._lock is not None:
+            self._lock.close()  # closing the file drops the flock
+            self._lock = None
+
+    def remove_stale_temporaries(self) -> None:
+        """Delete the temporary files of writes a killed process never renamed into place."""
+        for folder in (self.root, self.checkpoint_dir):
+            for tmp in folder.glob(".*.pt.*"):
+                tmp.unlink(missing_ok=True)
+            for tmp in folder.glob(".*.yaml.*"):
+                tmp.unlink(missing_ok=True)
 
 
 @dataclass

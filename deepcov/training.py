@@ -12,7 +12,10 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from pydantic import BaseModel
+
 from deepcov.config import RunConfig, read_mapping
+from deepcov.devices import resolve_device
 from deepcov.learners import get_learner, validate_run_config
 from deepcov.metrics import VALIDATION_KEYS, MetricsLogger
 from deepcov.runs import Budget, RunDir, load_checkpoint
@@ -40,11 +43,19 @@ def run_training(
     validation cases (``deepcov.evaluation.summarize``). Raises ValueError (one line) for a
     directory that cannot take the run.
     """
+    # Everything is validated before the first write into the run directory (``RunDir.prepare``).
     if time_limit_s is not None and not time_limit_s > 0:
         raise ValueError(f"time limit {time_limit_s} s must be positive")
     if frames is not None and frames < 1:
         raise ValueError(f"frames {frames} must be at least 1")
     run = RunDir(run_dir)
+    learner = get_learner(config.learner)
+    if device is not None:
+        device = str(resolve_device(device, "--device"))
+    else:
+        for key, value in settings_devices(config):
+            resolve_device(value, key)
+    learner.check_run(config)
     if resume:
         if not run.config_path.is_file():
             raise ValueError(f"--resume: {run.root} holds no run to resume")
@@ -54,14 +65,33 @@ def run_training(
             data = load_checkpoint(run.final_checkpoint)
             steps = data.get("frames", data.get("env_steps", 0))
             return summary(config.learner, steps, 0.0, run, data.get("validation", {}))
-    run.prepare(config, resume)
-    budget = Budget(frames=frames, time_limit_s=time_limit_s)
-    started = time.perf_counter()
-    result = get_learner(config.learner).train(config, run, resume=resume, device=device, budget=budget)
-    wall_s = time.perf_counter() - started
+    run.prepare(config, resume)  # takes the directory's lock, held until the run ends
+    try:
+        budget = Budget(frames=frames, time_limit_s=time_limit_s)
+        started = time.perf_counter()
+        result = learner.train(config, run, resume=resume, device=device, budget=budget)
+        wall_s = time.perf_counter() - started
+    finally:
+        run.release()
     with MetricsLogger(run.root) as logger:
         logger.hparams(config, result.validation, result.steps)
     return summary(config.learner, result.steps, wall_s, run, result.validation)
+
+
+def settings_devices(config: RunConfig) -> list[tuple[str, str]]:
+    """Every ``device`` setting of a run config's settings, as (dotted key, value), its groups included."""
+    found = []
+
+    def walk(prefix: str, node) -> None:
+        for name in type(node).model_fields:
+            value = getattr(node, name)
+            if name == "device" and isinstance(value, str):
+                found.append((f"{prefix}{name}", value))
+            elif isinstance(value, BaseModel):
+                walk(f"{prefix}{name}.", value)
+
+    walk("settings.", config.settings)
+    return found
 
 
 def summary(learner: str, steps: int, wall_s: float, run: RunDir, validation: dict) -> dict:

@@ -121,8 +121,8 @@ def test_out_of_range_values_are_refused(tmp_path, text, where):
     [
         ("[[-1, 8, 2]]", "a=-1"),  # a must be positive
         ("[[8, 8, 0]]", "c=0"),  # c must be positive
-        ("[[8, 8, .nan]]", "not finite"),
-        ("[[8, .inf, 2]]", "not finite"),
+        ("[[8, 8, .nan]]", "finite"),
+        ("[[8, .inf, 2]]", "finite"),
         ("[[8, 30, 1]]", "misses the workspace"),  # x-range [27, 33] misses [0, 20]
         ("[[8, 8, 2], [8, -9, 3]]", "misses the workspace"),  # [-18, 0]: empty after clamping
     ],

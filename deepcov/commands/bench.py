@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 import torch
 from tqdm import tqdm
 
-from deepcov.cli import UsageError
+from deepcov import jsonio
+
+MAX_BATCH = 2**24  # a few GB of world state; beyond it the allocation cannot be made on common machines
 
 
 def _batch_sizes(text: str) -> list[int]:
@@ -18,6 +19,8 @@ def _batch_sizes(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"{text!r} is not comma-separated integers") from None
     if not sizes or min(sizes) < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: every batch size must be at least 1")
+    if max(sizes) > MAX_BATCH:
+        raise argparse.ArgumentTypeError(f"{text!r}: a batch size of at most {MAX_BATCH} (2^24) fits in memory")
     return sizes
 
 
@@ -67,9 +70,9 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from deepcov import bench
+    from deepcov.devices import resolve_device
 
-    if args.device == "cuda" and not torch.cuda.is_available():
-        raise UsageError("--device cuda: no CUDA device is available")
+    resolve_device(args.device)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     total = bench.total_progress(args.batch_sizes, args.steps, args.numpy_steps, args.fixed, args.repeats)
@@ -85,5 +88,5 @@ def run(args) -> int:
             progress=bar.update,
             repeats=args.repeats,
         )
-    print(json.dumps(report) if args.json else bench.format_table(report))
+    print(jsonio.dumps(report) if args.json else bench.format_table(report))
     return 0

@@ -19,9 +19,7 @@ per group (``deepcov.compare_sweep``): ``{"rows": [{"learner", "group", "n", "su
 
 from __future__ import annotations
 
-import json
-
-from deepcov.cli import UsageError
+from deepcov import jsonio
 
 
 def add_parser(subparsers) -> None:
@@ -43,19 +41,23 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints (default checkpoints/dqn.pt)")
     p.add_argument("--sweep", metavar="DIR", help="a deepcov sweep directory: its checkpoints aggregated per group")
+    p.add_argument(
+        "--uncoverable",
+        choices=["refuse", "score"],
+        default="refuse",
+        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
-    import torch
-
     from deepcov import compare, shipped
+    from deepcov.devices import resolve_device
     from deepcov.evaluation import load_cases
 
-    if args.device == "cuda" and not torch.cuda.is_available():
-        raise UsageError("--device cuda: no CUDA device is available")
+    device = resolve_device(args.device)
     if args.sweep is not None:
         if args.tabular or args.dqn:
             raise UsageError("--sweep compares the sweep's own checkpoints: leave out --tabular and --dqn")
@@ -74,9 +76,11 @@ def run(args) -> int:
     else:
         shapes, cells = compare.draw_cases(world_config, args.shapes, args.seed)
         source = f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
-    result = compare.compare(shapes, cells, learned, world_config, seed=args.seed, device=args.device)
+    result = compare.compare(
+        shapes, cells, learned, world_config, seed=args.seed, device=device, uncoverable=args.uncoverable
+    )
     if args.json:
-        print(json.dumps({"rows": result.rows}))
+        print(jsonio.dumps({"rows": result.rows}))
         return 0
     print(f"{len(cells)} cases: {source}" + (f"; skipped (no checkpoint): {', '.join(skipped)}" if skipped else ""))
     print(compare.format_table(result.rows))
@@ -101,7 +105,7 @@ def _run_sweep(args) -> int:
         source = f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
     rows, failed = compare_sweep.compare_sweep(args.sweep, shapes, cells, device=args.device)
     if args.json:
-        print(json.dumps({"rows": rows, "failed": failed}, allow_nan=False))
+        print(jsonio.dumps({"rows": rows, "failed": failed}))
         return 0
     print(f"{len(cells)} cases: {source}; sweep {args.sweep}")
     print(compare_sweep.format_table(rows, failed))

@@ -15,8 +15,7 @@ mean ratio to the oracle's fewest steps, collisions per episode; docs/metrics.md
 
 from __future__ import annotations
 
-import json
-
+from deepcov import jsonio
 from deepcov.cli import UsageError
 
 
@@ -36,6 +35,12 @@ def add_parser(subparsers) -> None:
     starts = p.add_mutually_exclusive_group()
     starts.add_argument("--all-starts", action="store_true", help="with --shape or --points: every free start cell")
     starts.add_argument("--start-cell", type=int, help="with --shape or --points: one start cell i + 10 j")
+    p.add_argument(
+        "--uncoverable",
+        choices=["refuse", "score"],
+        default="refuse",
+        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
     p.set_defaults(run=run)
@@ -54,6 +59,7 @@ def run(args) -> int:
     import torch
 
     from deepcov import shipped
+    from deepcov.devices import resolve_device
     from deepcov.evaluation import Validation, all_start_cases, check_cases, evaluation_world, load_cases
     from deepcov.learners import checkpoint_config, policy_for_checkpoint
     from deepcov.runs import load_checkpoint
@@ -63,10 +69,9 @@ def run(args) -> int:
         raise UsageError(f"{one} needs --all-starts or --start-cell N")
     if args.cases is not None and (args.all_starts or args.start_cell is not None):
         raise UsageError("--all-starts and --start-cell go with --shape or --points, not --cases")
-    if args.device == "cuda" and not torch.cuda.is_available():
-        raise UsageError("--device cuda: no CUDA device is available")
+    device = resolve_device(args.device)
     data = load_checkpoint(shipped.resolve(args.checkpoint))
-    world = evaluation_world(checkpoint_config(data).world, args.device)
+    world = evaluation_world(checkpoint_config(data).world, device)
     if args.points is not None:
         from deepcov.objects import read_points
 
@@ -79,8 +84,8 @@ def run(args) -> int:
         shapes, cells = all_start_cases(world, obj)
     else:
         shapes, cells = torch.tensor([obj], dtype=torch.float64), torch.tensor([args.start_cell])
-    check_cases(world, shapes, cells)
-    validation = Validation(world, shapes, cells)
+    coverable = check_cases(world, shapes, cells, args.uncoverable)
+    validation = Validation(world, shapes, cells, coverable)
     validation.solve(torch.arange(len(validation)))  # every case's optimum, reported beside its result
     results, summary = validation.run(policy_for_checkpoint(data, world))
     optimum = validation.optimum.tolist()
@@ -94,7 +99,7 @@ def run(args) -> int:
         checkpoint=str(args.checkpoint),
     )
     if args.json:
-        print(json.dumps({"results": results, "summary": summary}))
+        print(jsonio.dumps({"results": results, "summary": summary}))
         return 0
     for i, (cell, r) in enumerate(zip(cells.tolist(), results, strict=True)):
         name = "({:g}, {:g}, {:g})".format(*shapes[i].tolist()) if shapes.ndim == 2 else f"case {i}"

@@ -12,12 +12,12 @@ with only one of the two given, the best choice for the other).
 
 from __future__ import annotations
 
-import json
 import sys
 import warnings
 
 import torch
 
+from deepcov import jsonio
 from deepcov.cli import UsageError
 from deepcov.config import WorldConfig, check_shape
 from deepcov.world import World
@@ -147,7 +147,7 @@ def run(args) -> int:
         except (OSError, ValueError) as err:
             raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     if args.json:
-        print(json.dumps(report))
+        print(jsonio.dumps(report))
     else:
         print(_summary(world, report, cell, camera, args.out))
     return 0

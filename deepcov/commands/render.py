@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from deepcov.cli import UsageError
 
+MIN_DPI, MAX_DPI = 10, 1200  # above it, a figure of a few inches is an image too large to allocate
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
@@ -95,8 +97,8 @@ def run(args) -> int:
     from deepcov.learners import checkpoint_config, policy_for_checkpoint
     from deepcov.runs import load_checkpoint
 
-    if args.dpi < 10:
-        raise UsageError(f"--dpi {args.dpi} is too small")
+    if not MIN_DPI <= args.dpi <= MAX_DPI:
+        raise UsageError(f"--dpi {args.dpi} is outside {MIN_DPI}..{MAX_DPI}")
     episode = not (args.sensor or args.curves or args.families)
     if not episode and args.start_cell is not None:
         raise UsageError("--start-cell goes with --checkpoint, --optimal or --greedy")

@@ -49,14 +49,17 @@ def _collect_trailing_overrides(parser) -> None:
 
 
 def run(args) -> int:
-    import torch
+    from deepcov.interrupt import deferred_interrupt
 
+    with deferred_interrupt():  # Ctrl-C from here on stops at the training loop's next check, never mid-step
+        return _run(args)
+
+
+def _run(args) -> int:
     from deepcov.learners import load_run_config
     from deepcov.training import run_training, summary_line
 
     config = load_run_config(args.config, args.overrides)
-    if args.device == "cuda" and not torch.cuda.is_available():
-        raise UsageError("--device cuda: no CUDA device is available")
     if args.time_limit is not None and not args.time_limit > 0:
         raise UsageError(f"--time-limit {args.time_limit:g}: must be positive")
     if args.frames is not None and args.frames < 1:

@@ -35,7 +35,7 @@ def world_config(config: WorldConfig | dict | None = None, **overrides: Any) -> 
     if isinstance(config, WorldConfig):
         config = config.model_dump()
     try:
-        return WorldConfig.model_validate({**(config or {}), **overrides})
+        return WorldConfig.from_data({**(config or {}), **overrides})
     except ValidationError as err:
         e = err.errors()[0]
         where = ".".join(str(p) for p in e["loc"]) or "world"

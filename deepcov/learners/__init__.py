@@ -14,7 +14,9 @@ A learner module provides:
   ``RunDir``, log the metrics vocabulary (``deepcov.metrics``), stop when the config's own
   schedule or the ``Budget`` ends, write ``checkpoint.pt``;
 - ``policy_from_checkpoint(data, config, world)``: the greedy policy ``(world, state) -> actions
-  [B]`` of one of its checkpoints (``data``, whose stored config is ``config``).
+  [B]`` of one of its checkpoints (``data``, whose stored config is ``config``);
+- ``check_run(config)``: ValueError (one line) for settings that cannot run here (called before
+  anything is written to the run directory).
 """
 
 from __future__ import annotations
@@ -26,8 +28,17 @@ from typing import Any, NamedTuple
 
 from pydantic import ValidationError
 
-from deepcov.config import ConfigError, RunConfig, Strict, apply_overrides, check_keys, one_line, read_mapping
-from deepcov.runs import CheckpointError, load_checkpoint
+from deepcov.config import (
+    ConfigError,
+    RunConfig,
+    Strict,
+    WorldConfig,
+    apply_overrides,
+    check_keys,
+    one_line,
+    read_mapping,
+)
+from deepcov.runs import CheckpointError, expect_learner, load_checkpoint
 
 
 @dataclass(frozen=True)
@@ -43,12 +54,13 @@ class LearnerParts(NamedTuple):
     settings: type[Strict]
     train: Callable[..., TrainResult]
     policy_from_checkpoint: Callable
+    check_run: Callable[[RunConfig], None]
 
 
 def _tabular() -> LearnerParts:
     from deepcov.learners import tabular
 
-    return LearnerParts(tabular.TabularSettings, tabular.train, tabular.policy_from_checkpoint)
+    return LearnerParts(tabular.TabularSettings, tabular.train, tabular.policy_from_checkpoint, tabular.check_run)
 
 
 def _dqn() -> LearnerParts:
@@ -79,13 +91,25 @@ def validate_run_config(data: dict, source: str = "config") -> RunConfig:
         known = ", ".join(sorted(LEARNERS))
         what = f"unknown learner {name!r}" if isinstance(name, str) else f"needs a learner name (got {name!r})"
         raise ConfigError(f"{source}: learner: {what} (known: {known})")
+    # Groups are validated from plain data in JSON mode (``Strict.from_data``: strict types, lists for tuples).
     try:
-        settings = model.model_validate(data.get("settings") or {})
+        settings = model.from_data(data.get("settings") or {})
     except ValidationError as err:
         dot = "." if err.errors()[0]["loc"] else ": "
         raise ConfigError(f"{source}: settings{dot}{one_line(err)}") from None
+    except ConfigError as err:
+        raise ConfigError(f"{source}: settings: {err}") from None
+    typed = {**data, "settings": settings}
+    if "world" in data:
+        try:
+            typed["world"] = WorldConfig.from_data(data["world"])
+        except ValidationError as err:
+            dot = "." if err.errors()[0]["loc"] else ": "
+            raise ConfigError(f"{source}: world{dot}{one_line(err)}") from None
+        except ConfigError as err:
+            raise ConfigError(f"{source}: world: {err}") from None
     try:
-        return RunConfig.model_validate({**data, "settings": settings})
+        return RunConfig.model_validate(typed)
     except ValidationError as err:
         raise ConfigError(f"{source}: {one_line(err)}") from None
 
@@ -96,8 +120,27 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
 
 
 def checkpoint_config(data: dict) -> RunConfig:
-    """The RunConfig stored in a checkpoint."""
-    return validate_run_config(data["config"], "checkpoint config")
+    """The RunConfig stored in a checkpoint, validated; CheckpointError (one line) when it is not usable."""
+    try:
+        config = validate_run_config(data["config"], "config")
+    except ConfigError as err:
+        raise CheckpointError(str(err)) from None
+    if config.learner != data["learner"]:
+        raise CheckpointError(f"labelled learner {data['learner']!r} but its config is for {config.learner!r}")
+    return config
+
+
+def load_for_resume(path: str | Path, config: RunConfig) -> dict:
+    """A periodic checkpoint to resume ``config``'s run from: same learner and world, else CheckpointError.
+
+    (``run_training`` also requires the whole config to equal the run's ``config.yaml``; the
+    learner checks that each stored state fits, ``deepcov.runs.load_state``.)
+    """
+    data = load_checkpoint(path)
+    expect_learner(data, config.learner)
+    if checkpoint_config(data).world != config.world:
+        raise CheckpointError(f"{path} was written by a run on another world")
+    return data
 
 
 # ----------------------------------------------------------------- policies
@@ -106,6 +149,6 @@ def policy_for_checkpoint(path_or_data: str | Path | dict, world):
     from the learner that made it. Raises CheckpointError (one line) for a missing, corrupt or unknown one."""
     data = path_or_data if isinstance(path_or_data, dict) else load_checkpoint(path_or_data)
     learner = data.get("learner")
-    if learner not in LEARNERS:
-        raise CheckpointError(f"checkpoint was made by unknown learner {learner!r}")
+    if not isinstance(learner, str) or learner not in LEARNERS:
+        raise CheckpointError(f"made by unknown learner {learner!r}")
     return get_learner(learner).policy_from_checkpoint(data, checkpoint_config(data), world)

@@ -18,6 +18,7 @@ flight at a checkpoint are not resumed: the env starts fresh episodes.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from typing import Literal
 
@@ -31,11 +32,13 @@ from torchrl.objectives import HardUpdate, SoftUpdate
 from tqdm import tqdm
 
 from deepcov.config import RunConfig, Strict
+from deepcov.devices import resolve_device
 from deepcov.evaluation import Validation, better, reference_world, validation_set
-from deepcov.learners import TrainResult
+from deepcov.interrupt import deferred_interrupt
+from deepcov.learners import TrainResult, load_for_resume
 from deepcov.learners import dqn_utils as U
 from deepcov.metrics import VALIDATION_KEYS, MetricsLogger
-from deepcov.runs import CHECKPOINT_FORMAT, Budget, RunDir, atomic_save, load_checkpoint
+from deepcov.runs import CHECKPOINT_FORMAT, Budget, CheckpointError, RunDir, atomic_save, expect_learner, load_state
 from deepcov.world import World
 
 
@@ -156,14 +159,23 @@ def train(
     config: RunConfig, run: RunDir, *, resume: bool = False, device: str | None = None, budget: Budget | None = None
 ) -> TrainResult:
     """Train the DQN into ``run`` until ``total_frames``, ``time_limit_s`` or the ``budget`` ends;
-    ``resume`` continues its last periodic checkpoint."""
+    ``resume`` continues its last periodic checkpoint. Ctrl-C stops between two steps
+    (KeyboardInterrupt) with the last periodic checkpoint intact."""
     s: DQNSettings = config.settings
-    budget = budget or Budget()
-    device = torch.device(device or s.env.device)
+    device = resolve_device(device or s.env.device, "--device" if device else "settings.env.device")
+    owned = run.prepare(config, resume)  # run_training has done it already (then a no-op)
+    try:
+        with deferred_interrupt() as interrupt, contextlib.ExitStack() as cleanup:
+            return _train(config, run, resume, device, budget or Budget(), interrupt, cleanup)
+    finally:
+        if owned:
+            run.release()
+
+
+def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, interrupt, cleanup) -> TrainResult:
+    s: DQNSettings = config.settings
     torch.set_num_threads(s.env.threads)
     torch.manual_seed(config.seed)
-    if not run.config_path.is_file():  # the train command prepares the directory; a direct call does it here
-        run.prepare(config, resume)
 
     # env and model
     world = World(config.world, device, seed=config.seed)
@@ -197,7 +209,7 @@ def train(
 
     frames, history, best = 0, [], None
     if resume:
-        frames, history, best = _restore(run, net, loss, optim, egreedy, buffer, world)
+        frames, history, best = _restore(run, config, net, loss, optim, egreedy, buffer, world)
     # a resumed run drops the events an interrupted one logged after its last checkpoint
     logger = MetricsLogger(run.root, purge_step=frames + 1 if resume else None)
     if not resume:
@@ -222,6 +234,7 @@ def train(
     next_log, next_val = _after(frames, s.logger.log_every_frames), _after(frames, s.logger.val_every_frames)
     next_fig, next_ckpt = _after(frames, s.logger.figure_every_frames), _after(frames, s.logger.checkpoint_every_frames)
     bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
+    cleanup.callback(bar.close)  # also when interrupted: the bar ends before the command's last line
     stats = _Stats()
     t_start = time.perf_counter()
 
@@ -244,6 +257,7 @@ def train(
         bar.set_postfix(success=f"{summary['success_rate']:.3f}", ratio="-" if ratio is None else f"{ratio:.3f}")
 
     for batch in collector:
+        interrupt.check()
         if frames >= end or out_of_time():
             break
         t_collected = time.perf_counter()
@@ -259,6 +273,7 @@ def train(
             buffer.extend(batch.reshape(-1))
         if len(buffer) >= max(learn_after, s.buffer.batch_size):
             for _ in range(s.optim.updates_per_batch):
+                interrupt.check()
                 sample = buffer.sample()
                 out = loss(sample)
                 optim.zero_grad()
@@ -312,10 +327,15 @@ def train(
 
 
 def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.GreedyQPolicy:
-    """The greedy policy of a DQN checkpoint ``data`` (stored config ``config``): (world, state) -> actions [B]."""
+    """The greedy policy of a DQN checkpoint ``data`` (stored config ``config``): (world, state) -> actions [B].
+
+    CheckpointError (one line) when its world is not ``world``'s (objects aside) or its weights do not fit."""
+    expect_learner(data, "dqn")
+    if config.world.model_copy(update={"shapes": None}) != world.config.model_copy(update={"shapes": None}):
+        raise CheckpointError("it was trained on another world than the one it is asked to act in")
     s: DQNSettings = config.settings
     net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head, s.model.normalize)
-    net.load_state_dict(data["model"])
+    load_state(net, data.get("model"), "model")
     net.to(world.device).eval()
     return U.GreedyQPolicy(net, s.env.observation)
 
@@ -357,20 +377,23 @@ def _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
     )
 
 
-def _restore(run: RunDir, net, loss, optim, egreedy, buffer, world) -> tuple[int, list]:
+def _restore(run: RunDir, config, net, loss, optim, egreedy, buffer, world) -> tuple[int, list, dict | None]:
+    """Load the latest periodic checkpoint into the learner; CheckpointError (one line) where a part does not fit."""
     path = run.latest_checkpoint()
     if path is None:
         raise ValueError(f"--resume: {run.root} holds no periodic checkpoint")
-    data = load_checkpoint(path)
-    net.load_state_dict(data["model"])
-    loss.load_state_dict(data["loss"])
-    optim.load_state_dict(data["optimizer"])
-    egreedy.load_state_dict(data["egreedy"])
-    torch.set_rng_state(data["rng"]["torch"])
-    world.generator.set_state(data["rng"]["world"])
+    data = load_for_resume(path, config)
+    for part, target in (("model", net), ("loss", loss), ("optimizer", optim), ("egreedy", egreedy)):
+        load_state(target, data.get(part), part)
+    try:
+        torch.set_rng_state(data["rng"]["torch"])
+        world.generator.set_state(data["rng"]["world"])
+        frames, history, best = int(data["frames"]), list(data["history"]), data.get("best")
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        raise CheckpointError(f"{path}: its training state is malformed ({type(err).__name__})") from None
     if "buffer" in data:
-        buffer.load_state_dict(data["buffer"])
-    return data["frames"], data["history"], data.get("best")
+        load_state(buffer, data["buffer"], "replay buffer")
+    return frames, history, best
 
 
 class _Stats:

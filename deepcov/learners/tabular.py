@@ -41,10 +41,11 @@ from tqdm import tqdm
 
 from deepcov.config import RunConfig, Strict, WorldConfig
 from deepcov.evaluation import Validation, validation_set
-from deepcov.learners import TrainResult
+from deepcov.interrupt import deferred_interrupt
+from deepcov.learners import TrainResult, load_for_resume
 from deepcov.metrics import VALIDATION_KEYS, MetricsLogger
 from deepcov.observations import exact_index, n_exact_states, n_paper_states, paper_index
-from deepcov.runs import CHECKPOINT_FORMAT, Budget, CheckpointError, RunDir, atomic_save, load_checkpoint
+from deepcov.runs import CHECKPOINT_FORMAT, Budget, CheckpointError, RunDir, atomic_save, expect_learner
 from deepcov.world import State, World
 
 TABULAR_FORMAT = 1
@@ -274,11 +275,13 @@ class Trainer:
             torch_rng=self.torch_rng.get_state(),
             world_rng=self.world.generator.get_state(),
             batch=_to_cpu(self.batch),
-            episodes=self.log.arrays(self.episode),
+            episodes={k: torch.from_numpy(v) for k, v in self.log.arrays(self.episode).items()},  # tensors load safely
             evals=self.evals,
         )
 
     def load_training_state(self, data: dict) -> None:
+        if data["q"].shape != self.q.shape:
+            raise ValueError(f"a {tuple(data['q'].shape)} table where this run has {tuple(self.q.shape)}")
         self.q = data["q"].to(self.device)
         self.epsilon, self.episode, self.env_steps = data["epsilon"], data["episode"], data["env_steps"]
         self.np_rng.bit_generator.state = data["np_rng"]
@@ -429,8 +432,9 @@ class Trainer:
 class Hooks:
     """Per-episode bookkeeping of a run: progress bar, metrics, validations, checkpoints."""
 
-    def __init__(self, trainer: Trainer, run: RunDir, logger: MetricsLogger):
+    def __init__(self, trainer: Trainer, run: RunDir, logger: MetricsLogger, interrupt=None):
         self.run, self.logger, self.s = run, logger, trainer.s
+        self.interrupt = interrupt  # deepcov.interrupt.DeferredInterrupt, checked between episodes
         self.bar = tqdm(total=self.s.episodes, initial=trainer.episode, unit="ep", dynamic_ncols=True)
         self.clock = time.perf_counter()
         self.clock_steps = trainer.env_steps
@@ -438,6 +442,8 @@ class Hooks:
 
     def after(self, t: Trainer, n: int) -> None:
         """Called after ``n`` more episodes finished (t.episode already counts them)."""
+        if self.interrupt is not None:  # where Ctrl-C stops a run: between episodes
+            self.interrupt.check()
         self.bar.update(min(n, self.bar.total - self.bar.n))  # never past its total
         prev, now = t.episode - n, t.episode
         if _crossed(prev, now, self.s.eval_every):
@@ -534,6 +540,7 @@ class TabularPolicy:
 
 def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> TabularPolicy:
     """The greedy policy of a tabular checkpoint ``data`` (its stored config ``config``), for states of ``world``."""
+    expect_learner(data, "tabular")
     try:
         table, kind = data["table"], data["state"]
         q = dense_table(table, world.device)
@@ -554,11 +561,21 @@ def train(
     config: RunConfig, run: RunDir, *, resume: bool = False, device: str | None = None, budget: Budget | None = None
 ) -> TrainResult:
     """Train the tabular learner into ``run`` (world.md §8) until ``settings.episodes`` or the ``budget`` ends;
-    ``resume`` continues its last periodic checkpoint. The final checkpoint keeps the last table."""
+    ``resume`` continues its last periodic checkpoint. The final checkpoint keeps the last table.
+    Ctrl-C stops between two episodes (KeyboardInterrupt) with the last periodic checkpoint intact."""
+    check_run(config)
+    owned = run.prepare(config, resume)  # run_training has done it already (then a no-op)
+    try:
+        with deferred_interrupt() as interrupt:
+            return _train(config, run, resume, device or "cpu", budget, interrupt)
+    finally:
+        if owned:
+            run.release()
+
+
+def _train(config: RunConfig, run: RunDir, resume: bool, device: str, budget: Budget | None, interrupt) -> TrainResult:
     from deepcov.plots_training import plot_training
 
-    device = device or "cpu"
-    check_run(config)
     torch.set_num_threads(config.settings.threads)
     if config.settings.mode == "sequential" and TransitionTable.fits(config.world):
         if device != "cpu":
@@ -568,12 +585,16 @@ def train(
     trainer.budget = budget or Budget()
     latest = run.latest_checkpoint() if resume else None
     if latest is not None:
-        trainer.load_training_state(_training_part(load_checkpoint(latest)))
+        state = _training_part(load_for_resume(latest, config))
+        try:
+            trainer.load_training_state(state)
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as err:
+            raise CheckpointError(f"{latest}: its training state does not fit this learner ({err})") from None
     # A resumed run drops the events an interrupted one logged after its last checkpoint.
     with MetricsLogger(run.root, purge_step=trainer.env_steps + 1 if resume else None) as logger:
         if latest is None:
             logger.hyperparameters(config)
-        hooks = Hooks(trainer, run, logger)
+        hooks = Hooks(trainer, run, logger, interrupt)
         started, steps0 = time.perf_counter(), trainer.env_steps
         try:
             trainer.run(hooks)
@@ -594,9 +615,12 @@ def train(
 
 
 def _training_part(data: dict) -> dict:
-    if "training" not in data or "table" not in data:
+    if not isinstance(data.get("training"), dict) or not isinstance(data.get("table"), dict):
         raise CheckpointError("the latest periodic checkpoint holds no training state")
-    return dict(q=dense_table(data["table"]), **data["training"])
+    try:
+        return dict(q=dense_table(data["table"]), **data["training"])
+    except (KeyError, TypeError, RuntimeError, IndexError) as err:
+        raise CheckpointError(f"its Q table is malformed ({type(err).__name__})") from None
 
 
 __all__ = ["TabularSettings", "train", "policy_from_checkpoint", "q_update", "TransitionTable"]

@@ -1,0 +1,37 @@
+"""Strict JSON: what deepcov prints is RFC 8259 JSON (no NaN or Infinity), what it reads is bounded."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+
+def dumps(obj: Any) -> str:
+    """JSON text of plain data with every non-finite float written as null."""
+    return json.dumps(finite(obj), allow_nan=False)
+
+
+def finite(obj: Any) -> Any:
+    """A copy of plain data with NaN and ±Infinity replaced by None."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    return obj
+
+
+def loads(text: str) -> Any:
+    """Parse JSON text; ValueError (one line) for invalid text, non-finite numbers or nesting too deep."""
+
+    def refuse(token: str):
+        raise ValueError(f"{token} is not a JSON number")
+
+    try:
+        return json.loads(text, parse_constant=refuse)
+    except RecursionError:
+        raise ValueError("nested too deeply") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(str(err).splitlines()[0]) from None

@@ -1,0 +1,437 @@
+"""Hostile and unlucky input: untrusted files run no code, every fault ends in one line, impossible cases
+are never scored as covered, Ctrl-C leaves the last checkpoint intact, one process per run directory."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from deepcov import jsonio
+from deepcov.cli import main
+from deepcov.runs import atomic_save, load_checkpoint
+
+ROOT = Path(__file__).resolve().parent.parent
+TABULAR = str(ROOT / "checkpoints" / "tabular_random.pt")
+DQN = str(ROOT / "checkpoints" / "dqn.pt")
+TINY_TABULAR = {
+    "learner": "tabular",
+    "seed": 1,
+    "world": {"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]},
+    "settings": {"episodes": 60, "checkpoint_every": 20, "eval_every": 0, "epsilon_decay": 0.999},
+}
+TINY_DQN = {
+    "learner": "dqn",
+    "seed": 3,
+    "world": {"shapes": [[8.0, 8.0, 2.0]], "max_steps": 40},
+    "settings": {
+        "env": {"observation": "rich", "num_envs": 16},
+        "collector": {"total_frames": 10_000_000, "frames_per_batch": 64, "init_random_frames": 128},
+        "buffer": {"buffer_size": 4096, "batch_size": 32},
+        "optim": {"updates_per_batch": 8},
+        "model": {"hidden": [32], "head": 16},
+        "logger": {
+            "val_every_frames": 10_000_000,
+            "val_cases": 4,
+            "figure_every_frames": 10_000_000,
+            "checkpoint_every_frames": 256,
+            "log_every_frames": 256,
+        },
+    },
+}
+
+
+def write(path: Path, data) -> str:
+    path.write_text(yaml.safe_dump(data) if path.suffix == ".yaml" else json.dumps(data))
+    return str(path)
+
+
+def one_line_error(capsys, argv, code=2) -> str:
+    """The command fails with ``code`` and its stderr ends in one error line (after any progress bar)."""
+    capsys.readouterr()
+    assert main(argv) == code
+    err = capsys.readouterr().err.strip()
+    last = err.splitlines()[-1] if err else ""
+    assert last.startswith("deepcov: error:") and "Traceback" not in err, err
+    return last
+
+
+# ----------------------------------------------------------------- untrusted checkpoints
+class _Payload:
+    """Unpickling this calls os.system: what a crafted checkpoint could do under weights_only=False."""
+
+    def __init__(self, marker: Path):
+        self.marker = marker
+
+    def __reduce__(self):
+        return os.system, (f"touch {self.marker}",)
+
+
+def test_a_malicious_checkpoint_runs_no_code(tmp_path, capsys):
+    marker = tmp_path / "ran"
+    evil = tmp_path / "evil.pt"
+    data = load_checkpoint(TABULAR)
+    torch.save({**data, "payload": _Payload(marker)}, evil)
+    cases = write(tmp_path / "cases.json", [{"a": 8, "b": 8, "c": 2, "start_cell": 0}])
+    for argv in (
+        ["evaluate", "--checkpoint", str(evil), "--cases", cases],
+        ["compare", "--cases", cases, "--tabular", str(evil), "--dqn", DQN],
+        [
+            "render",
+            "--checkpoint",
+            str(evil),
+            "--a",
+            "8",
+            "--b",
+            "8",
+            "--c",
+            "2",
+            "--start-cell",
+            "0",
+            "--out",
+            str(tmp_path / "x.png"),
+        ],
+    ):
+        err = one_line_error(capsys, argv)
+        assert "not a valid deepcov checkpoint" in err and "system" in err, err
+    # train --resume reads the latest periodic checkpoint
+    cfg = write(tmp_path / "t.yaml", TINY_TABULAR)
+    run = tmp_path / "run"
+    assert main(["train", cfg, "--run-dir", str(run)]) == 0
+    (run / "checkpoint.pt").unlink()
+    latest = sorted((run / "checkpoints").glob("step_*.pt"))[-1]
+    torch.save({**torch.load(latest, weights_only=True), "payload": _Payload(marker)}, latest)
+    assert "not a valid deepcov checkpoint" in one_line_error(capsys, ["train", cfg, "--run-dir", str(run), "--resume"])
+    assert not marker.exists()
+
+
+def test_inconsistent_checkpoints_are_refused_in_one_line(tmp_path, capsys):
+    dqn = load_checkpoint(DQN)
+    cases = write(tmp_path / "cases.json", [{"a": 8, "b": 8, "c": 2, "start_cell": 0}])
+    bad = {
+        "mislabelled": {**dqn, "learner": "tabular"},
+        "wrong_shapes": {**dqn, "model": {k: v[..., :1] for k, v in dqn["model"].items()}},
+        "missing_keys": {**dqn, "model": dict(list(dqn["model"].items())[1:])},
+        "bad_config": {**dqn, "config": {**dqn["config"], "seed": "zero"}},
+        "no_format": {k: v for k, v in dqn.items() if k != "format"},
+    }
+    for name, data in bad.items():
+        path = tmp_path / f"{name}.pt"
+        torch.save(data, path)
+        err = one_line_error(capsys, ["evaluate", "--checkpoint", str(path), "--cases", cases])
+        assert "not a valid deepcov checkpoint" in err, (name, err)
+    err = one_line_error(capsys, ["compare", "--cases", cases, "--tabular", DQN, "--dqn", DQN])
+    assert "not a valid deepcov checkpoint" in err and "dqn" in err
+
+
+# ----------------------------------------------------------------- impossible cases
+UNCOVERABLE = {"a": 100000, "b": 10, "c": 4, "start_cell": 0}  # no cell sees any point
+WALLED_IN = {"a": 17.01, "b": 13.85, "c": 3.15, "start_cell": 9}  # a free pocket under the base chord
+
+
+@pytest.mark.parametrize("case", [UNCOVERABLE, WALLED_IN], ids=["no-coverable-point", "walled-in"])
+def test_impossible_cases_are_refused_or_scored_as_failures(tmp_path, capsys, case):
+    cases = write(tmp_path / "cases.json", [{"a": 8, "b": 8, "c": 2, "start_cell": 0}, case])
+    err = one_line_error(capsys, ["evaluate", "--checkpoint", TABULAR, "--cases", cases])
+    assert "case 1" in err and "cannot all be covered" in err
+    err = one_line_error(capsys, ["compare", "--cases", cases, "--json"])
+    assert "case 1" in err and "cannot all be covered" in err
+
+    assert main(["evaluate", "--checkpoint", TABULAR, "--cases", cases, "--uncoverable", "score", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["results"][1]["success"] is False and out["summary"]["success_rate"] <= 0.5
+    assert main(["compare", "--cases", cases, "--uncoverable", "score", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    for row in rows:  # nobody succeeds on case 1, so at most half, and every ratio is a real ratio
+        assert row["success_rate"] <= 0.5, row
+        assert row["mean_ratio_to_optimal"] is None or row["mean_ratio_to_optimal"] >= 1.0, row
+
+
+# ----------------------------------------------------------------- one error path
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["evaluate", "--checkpoint", TABULAR, "--shape", "1e39", "8", "2", "--all-starts"], "float32"),
+        (["evaluate", "--checkpoint", TABULAR, "--shape", "1e30", "8", "2", "--all-starts"], "cannot all be covered"),
+        (["inspect", "--a", "1e308", "--b", "8", "--c", "2", "--json"], "float32"),
+        (["bench", "--batch-sizes", "100000000000"], "at most"),
+        (
+            [
+                "render",
+                "--optimal",
+                "--a",
+                "8",
+                "--b",
+                "8",
+                "--c",
+                "2",
+                "--start-cell",
+                "0",
+                "--out",
+                "x.png",
+                "--dpi",
+                "100000",
+            ],
+            "--dpi",
+        ),
+        (["compare", "--shapes", "4", "--device", "cuda"], "CUDA"),
+    ],
+)
+def test_impossible_requests_are_one_line(tmp_path, capsys, argv, words):
+    if "cuda" in argv and torch.cuda.is_available():
+        pytest.skip("a CUDA device is present")
+    os.chdir(tmp_path)
+    assert words in one_line_error(capsys, argv)
+
+
+def test_deeply_nested_input_is_one_line(tmp_path, capsys):
+    deep_json = tmp_path / "deep.json"
+    deep_json.write_text("[" * 200_000 + "]" * 200_000)
+    err = one_line_error(capsys, ["evaluate", "--checkpoint", TABULAR, "--cases", str(deep_json)])
+    assert "nested too deeply" in err
+    deep_yaml = tmp_path / "deep.yaml"
+    deep_yaml.write_text("learner: tabular\nseed: " + "[" * 100_000 + "]" * 100_000 + "\n")
+    err = one_line_error(capsys, ["train", str(deep_yaml), "--run-dir", str(tmp_path / "r")])
+    assert "nested too deeply" in err and not (tmp_path / "r").exists()
+
+
+def test_allocation_failures_are_one_line_and_bugs_keep_their_traceback(monkeypatch, capsys):
+    import deepcov.commands.inspect as inspect_command
+
+    def no_memory(*args, **kwargs):
+        raise RuntimeError("[enforce fail at alloc_cpu.cpp:119] DefaultCPUAllocator: not enough memory: you tried")
+
+    monkeypatch.setattr(inspect_command, "make_world", no_memory)
+    assert "not enough memory" in one_line_error(capsys, ["inspect", "--a", "8", "--b", "8", "--c", "2"])
+
+    def bug(*args, **kwargs):
+        raise RuntimeError("a genuine bug")
+
+    monkeypatch.setattr(inspect_command, "make_world", bug)
+    with pytest.raises(RuntimeError, match="genuine bug"):
+        main(["inspect", "--a", "8", "--b", "8", "--c", "2"])
+
+
+# ----------------------------------------------------------------- settings: strict types, devices, nothing written
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ({"seed": True}, "seed"),
+        ({"settings": {"checkpoint_every": True}}, "checkpoint_every"),
+        ({"settings": {"episodes": "1000"}}, "episodes"),
+        ({"world": {"w1": "1.0"}}, "w1"),
+        ({"world": {"shapes": []}}, "at least one"),
+        ({"settings": {"state": "exact"}, "world": {"shapes": None}}, "exact"),
+    ],
+)
+def test_bad_settings_are_refused_before_anything_is_written(tmp_path, capsys, change, words):
+    data = json.loads(json.dumps(TINY_TABULAR))
+    for key, value in change.items():
+        data[key] = {**data[key], **value} if isinstance(value, dict) else value
+    cfg = write(tmp_path / "c.yaml", data)
+    run = tmp_path / "run"
+    assert words in one_line_error(capsys, ["train", cfg, "--run-dir", str(run)])
+    assert not run.exists()
+    assert main(["train", write(tmp_path / "ok.yaml", TINY_TABULAR), "--run-dir", str(run)]) == 0  # a retry works
+
+
+def test_yaml_integers_are_valid_floats(tmp_path):
+    from deepcov.learners import load_run_config
+
+    config = load_run_config(write(tmp_path / "c.yaml", {**TINY_TABULAR, "world": {"w1": 1, "shapes": [[8, 8, 2]]}}))
+    assert config.world.w1 == 1.0 and config.world.shapes == [(8.0, 8.0, 2.0)]
+
+
+@pytest.mark.parametrize("device", ["tpu", "cuda", "cuda:7", "nonsense"])
+def test_an_unavailable_settings_device_is_refused_before_anything_is_written(tmp_path, capsys, device):
+    if device.startswith("cuda") and torch.cuda.device_count() > 7:
+        pytest.skip("so many CUDA devices")
+    if device == "cuda" and torch.cuda.is_available():
+        pytest.skip("a CUDA device is present")
+    cfg = write(tmp_path / "c.yaml", TINY_DQN)
+    run = tmp_path / "run"
+    assert "settings.env.device" in one_line_error(
+        capsys, ["train", cfg, "--run-dir", str(run), f"settings.env.device={device}"]
+    )
+    assert not run.exists()
+
+
+def test_empty_run_dir_name_is_refused(tmp_path, capsys):
+    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    assert "empty" in one_line_error(capsys, ["train", cfg, "--run-dir", ""])
+
+
+# ----------------------------------------------------------------- OS errors
+def _can_mount() -> bool:
+    return os.geteuid() == 0 and sys.platform.startswith("linux")
+
+
+def _mount_tmpfs(where: Path, options: str) -> bool:
+    where.mkdir(parents=True, exist_ok=True)
+    ok = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)], capture_output=True).returncode
+    return ok == 0
+
+
+def test_a_file_as_run_dir_or_its_parent_is_one_line(tmp_path, capsys):
+    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert "is a file" in one_line_error(capsys, ["train", cfg, "--run-dir", str(afile)])
+    assert "Not a directory" in one_line_error(capsys, ["train", cfg, "--run-dir", str(afile / "run")])
+    assert "too long" in one_line_error(capsys, ["train", cfg, "--run-dir", str(tmp_path / ("x" * 300))])
+
+
+def test_a_read_only_directory_is_one_line(tmp_path, capsys):
+    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    ro = tmp_path / "ro"
+    if _can_mount():  # root ignores file modes: a read-only file system instead
+        if not _mount_tmpfs(ro, "ro,size=64k"):
+            pytest.skip("cannot mount a read-only tmpfs")
+    else:
+        ro.mkdir()
+        ro.chmod(0o555)
+    try:
+        err = one_line_error(capsys, ["train", cfg, "--run-dir", str(ro / "run")])
+        assert "Read-only file system" in err or "Permission denied" in err
+    finally:
+        if _can_mount():
+            subprocess.run(["umount", str(ro)], check=False)
+        else:
+            ro.chmod(0o755)
+
+
+def test_a_full_disk_is_one_line_and_keeps_the_last_checkpoint(tmp_path, capsys, monkeypatch):
+    """ENOSPC at the second periodic checkpoint (/dev/full stands for a full disk): the first one survives."""
+    import deepcov.runs as runs
+
+    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    run = tmp_path / "run"
+    real_fdopen, writes = os.fdopen, []
+
+    def fdopen(fd, mode="r", *args, **kwargs):
+        writes.append(fd)
+        if len(writes) < 2:
+            return real_fdopen(fd, mode, *args, **kwargs)
+        os.close(fd)
+        return open("/dev/full", mode)  # every write: "No space left on device"
+
+    monkeypatch.setattr(runs.os, "fdopen", fdopen)
+    err = one_line_error(capsys, ["train", cfg, "--run-dir", str(run)])
+    assert "No space left on device" in err and "step_000000040.pt" in err
+    assert load_checkpoint(run / "checkpoints" / "step_000000020.pt")["episode"] == 20
+    assert not (run / "checkpoints" / "step_000000040.pt").exists()
+    assert not [p.name for p in (run / "checkpoints").iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.skipif(not _can_mount(), reason="mounting a tmpfs needs root on Linux")
+def test_a_full_tmpfs_keeps_the_previous_file(tmp_path):
+    disk = tmp_path / "disk"
+    if not _mount_tmpfs(disk, "size=256k"):
+        pytest.skip("cannot mount a tmpfs")
+    try:
+        atomic_save({"x": torch.zeros(10)}, disk / "c.pt")
+        with pytest.raises(OSError) as err:
+            atomic_save({"x": torch.zeros(1_000_000)}, disk / "c.pt")
+        assert err.value.errno == errno.ENOSPC and str(disk / "c.pt") in str(err.value)
+        assert torch.equal(torch.load(disk / "c.pt", weights_only=True)["x"], torch.zeros(10))
+        assert [p.name for p in disk.iterdir()] == ["c.pt"]
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
+
+
+# ----------------------------------------------------------------- the run directory's lock and temporaries
+def test_one_process_per_run_dir_and_no_stale_lock(tmp_path, capsys):
+    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    run = tmp_path / "run"
+    assert main(["train", cfg, "--run-dir", str(run), "settings.episodes=40"]) == 0
+    (run / "checkpoint.pt").unlink()
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            f"from deepcov.runs import RunDir; r = RunDir({str(run)!r}); r.acquire(); "
+            "print('held', flush=True); import time; time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        err = one_line_error(capsys, ["train", cfg, "--run-dir", str(run), "--resume", "settings.episodes=40"])
+        assert "in use by another deepcov process" in err
+    finally:
+        holder.kill()  # SIGKILL: no clean-up runs, the kernel drops the lock
+        holder.wait()
+    assert main(["train", cfg, "--run-dir", str(run), "--resume", "settings.episodes=40"]) == 0
+
+
+def test_temporaries_of_a_killed_write_are_removed_at_the_next_start(tmp_path):
+    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    run = tmp_path / "run"
+    assert main(["train", cfg, "--run-dir", str(run), "settings.episodes=40"]) == 0
+    (run / "checkpoint.pt").unlink()
+    stale = [run / ".checkpoint.pt.k1ll3d", run / "checkpoints" / ".step_000000040.pt.x7y8z9"]
+    for path in stale:
+        path.write_bytes(b"half a checkpoint")
+    assert main(["train", cfg, "--run-dir", str(run), "--resume", "settings.episodes=40"]) == 0
+    assert not any(p.exists() for p in stale)
+
+
+# ----------------------------------------------------------------- strict JSON
+def test_json_output_is_strict():
+    assert (
+        jsonio.dumps({"a": float("nan"), "b": [float("inf"), 1.5], "c": None})
+        == '{"a": null, "b": [null, 1.5], "c": null}'
+    )
+    with pytest.raises(ValueError, match="NaN"):
+        jsonio.loads('{"a": NaN}')
+
+
+def test_command_json_parses_strictly(capsys):
+    assert main(["inspect", "--a", "3e38", "--b", "8", "--c", "2", "--json"]) == 0
+    jsonio.loads(capsys.readouterr().out)
+
+
+# ----------------------------------------------------------------- Ctrl-C
+@pytest.mark.slow
+@pytest.mark.parametrize("moment", ["start-up", "learning", "after-checkpoint"])
+def test_ctrl_c_during_dqn_training_exits_130_with_the_last_checkpoint_intact(tmp_path, moment):
+    cfg = write(tmp_path / "c.yaml", TINY_DQN)
+    run = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "deepcov.cli", "train", cfg, "--run-dir", str(run)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    try:
+        if moment == "start-up":
+            time.sleep(1.0)
+        else:
+            want = 1 if moment == "learning" else 2
+            deadline = time.time() + 120
+            while len(list((run / "checkpoints").glob("step_*.pt"))) < want and time.time() < deadline:
+                time.sleep(0.02)
+            time.sleep(0.15 if moment == "learning" else 0.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err[-2000:]
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "deepcov: interrupted", err[-2000:]
+    if moment != "start-up":
+        for path in (run / "checkpoints").glob("step_*.pt"):
+            assert load_checkpoint(path)["frames"] > 0
+        assert not (run / "checkpoint.pt").exists()
+        assert not [p for p in (run / "checkpoints").iterdir() if p.name.startswith(".")]
