@@ -157,12 +157,14 @@ def compare(
     bar = tqdm(total=len(policies) + 1, desc="compare", unit="learner", disable=not progress, leave=False)
     bar.set_postfix_str("optimal")
     optimum = case_optimal_steps(reference_world(world), shapes, start_cells).cpu()
+    optimum[~coverable] = -1  # the oracle covers the coverable points; success needs all P
     bar.update()
-    late = coverable & (optimum < 0)  # coverable, but not within max_steps
-    if uncoverable == "refuse" and bool(late.any()):
-        i = int(late.nonzero()[0])
-        raise ValueError(f"case {i}: its points cannot all be covered within max_steps={config.max_steps}")
-    coverable = coverable & (optimum >= 0)
+    if config.kinematics == "grid":  # the oracle is exact: -1 is coverable, but not within max_steps
+        late = coverable & (optimum < 0)
+        if uncoverable == "refuse" and bool(late.any()):
+            i = int(late.nonzero()[0])
+            raise ValueError(f"case {i}: its points cannot all be covered within max_steps={config.max_steps}")
+        coverable = coverable & (optimum >= 0)
     episodes = {"optimal": oracle_episodes(optimum, config.n_points)}
     for learner, policy in policies.items():
         bar.set_postfix_str(learner)

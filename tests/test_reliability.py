@@ -153,7 +153,7 @@ def test_impossible_cases_are_refused_or_scored_as_failures(tmp_path, capsys, ca
     rows = json.loads(capsys.readouterr().out)["rows"]
     for row in rows:  # nobody succeeds on case 1, so at most half, and every ratio is a real ratio
         assert row["success_rate"] <= 0.5, row
-        assert row["mean_ratio_to_optimal"] is None or row["mean_ratio_to_optimal"] >= 1.0, row
+        assert row["ratio_to_optimal"] is None or row["ratio_to_optimal"] >= 1.0, row
 
 
 # ----------------------------------------------------------------- one error path

@@ -87,6 +87,7 @@ def run(args) -> int:
     coverable = check_cases(world, shapes, cells, args.uncoverable)
     validation = Validation(world, shapes, cells, coverable)
     validation.solve(torch.arange(len(validation)))  # every case's optimum, reported beside its result
+    validation.optimum[~coverable] = -1  # no plan covers all P points there
     results, summary = validation.run(policy_for_checkpoint(data, world))
     optimum = validation.optimum.tolist()
     for r, best in zip(results, optimum, strict=True):

@@ -50,11 +50,15 @@ class TrainResult:
     validation: dict[str, Any]
 
 
+def _runs_anywhere(config: RunConfig) -> None:
+    """A learner without settings that depend on this machine."""
+
+
 class LearnerParts(NamedTuple):
     settings: type[Strict]
     train: Callable[..., TrainResult]
     policy_from_checkpoint: Callable
-    check_run: Callable[[RunConfig], None]
+    check_run: Callable[[RunConfig], None] = _runs_anywhere
 
 
 def _tabular() -> LearnerParts:
