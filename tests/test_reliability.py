@@ -186,10 +186,10 @@ def test_impossible_cases_are_refused_or_scored_as_failures(tmp_path, capsys, ca
         (["compare", "--shapes", "4", "--device", "cuda"], "CUDA"),
     ],
 )
-def test_impossible_requests_are_one_line(tmp_path, capsys, argv, words):
+def test_impossible_requests_are_one_line(tmp_path, capsys, monkeypatch, argv, words):
     if "cuda" in argv and torch.cuda.is_available():
         pytest.skip("a CUDA device is present")
-    os.chdir(tmp_path)
+    monkeypatch.chdir(tmp_path)
     assert words in one_line_error(capsys, argv)
 
 
