@@ -112,6 +112,9 @@ def optimal_steps(world: World, shapes: torch.Tensor, chunk: int = 8) -> torch.T
     return torch.cat(steps).long() if steps else torch.zeros(0, free.shape[1], dtype=torch.long, device=world.device)
 
 
+SHAPE_CHUNK = 256  # objects whose tables are built at once by case_optimal_steps (about 0.15 MB each)
+
+
 def case_optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Tensor) -> torch.Tensor:
     """Fewest steps of each case (world.md §9): objects ``shapes`` ([n, 3] or points [n, P, 2]) from
     ``start_cells`` [n].
@@ -123,7 +126,10 @@ def case_optimal_steps(world: World, shapes: torch.Tensor, start_cells: torch.Te
     if shapes.shape[0] == 0:
         return torch.zeros(0, dtype=torch.long, device=world.device)
     unique, inverse = torch.unique(shapes, dim=0, return_inverse=True)
-    return optimal_steps(world, unique)[inverse, torch.as_tensor(start_cells, device=world.device).long()]
+    per_shape = torch.cat(  # chunks of objects bound the memory of their visibility tables
+        [optimal_steps(world, unique[s : s + SHAPE_CHUNK]) for s in range(0, unique.shape[0], SHAPE_CHUNK)]
+    )
+    return per_shape[inverse, torch.as_tensor(start_cells, device=world.device).long()]
 
 
 def _single(world: World, shape) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -416,8 +416,10 @@ def test_ctrl_c_during_dqn_training_exits_130_with_the_last_checkpoint_intact(tm
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
     try:
-        if moment == "start-up":
-            time.sleep(1.0)
+        if moment == "start-up":  # the command runs (config.yaml written), the loop has not begun
+            deadline = time.time() + 120
+            while not (run / "config.yaml").exists() and time.time() < deadline:
+                time.sleep(0.01)
         else:
             want = 1 if moment == "learning" else 2
             deadline = time.time() + 120
@@ -435,3 +437,68 @@ def test_ctrl_c_during_dqn_training_exits_130_with_the_last_checkpoint_intact(tm
             assert load_checkpoint(path)["frames"] > 0
         assert not (run / "checkpoint.pt").exists()
         assert not [p for p in (run / "checkpoints").iterdir() if p.name.startswith(".")]
+
+
+# ----------------------------------------------------------------- DQN resume
+RESUME_DQN = {
+    "learner": "dqn",
+    "seed": 5,
+    "world": {"shapes": None, "max_steps": 30},
+    "settings": {
+        "env": {"observation": "after", "num_envs": 8},
+        "collector": {"total_frames": 768, "frames_per_batch": 32, "init_random_frames": 96, "eps_frames": 512},
+        "buffer": {"buffer_size": 2048, "batch_size": 32, "checkpoint_buffer": True},
+        "optim": {"updates_per_batch": 2},
+        "loss": {"n_steps": 3},
+        "model": {"hidden": [32], "head": 16},
+        "logger": {
+            "val_every_frames": 256,
+            "val_cases": 4,
+            "figure_every_frames": 100_000,
+            "checkpoint_every_frames": 160,
+            "log_every_frames": 128,
+        },
+    },
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target_update", ["soft", "hard"])
+def test_a_killed_dqn_run_resumed_ends_bit_identical_to_an_uninterrupted_one(tmp_path, target_update):
+    import shutil
+
+    data = json.loads(json.dumps(RESUME_DQN))
+    data["settings"]["loss"].update(target_update=target_update, hard_update_interval=5)
+    cfg = write(tmp_path / "c.yaml", data)
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    assert main(["train", cfg, "--run-dir", str(full)]) == 0
+    periodic = sorted((full / "checkpoints").glob("step_*.pt"))
+    assert len(periodic) >= 3
+    shutil.copytree(full, cut)  # as if killed just after the second periodic checkpoint
+    (cut / "checkpoint.pt").unlink()
+    for late in sorted((cut / "checkpoints").glob("step_*.pt"))[2:]:
+        late.unlink()
+    assert main(["train", cfg, "--run-dir", str(cut), "--resume"]) == 0
+    a, b = load_checkpoint(full / "checkpoint.pt"), load_checkpoint(cut / "checkpoint.pt")
+    assert a["frames"] == b["frames"] == 768
+    for part in ("model", "model_last", "loss", "optimizer", "egreedy", "rng"):
+        flat_a, flat_b = _flat(a[part]), _flat(b[part])
+        assert flat_a.keys() == flat_b.keys(), part
+        for key, value in flat_a.items():
+            other = flat_b[key]
+            same = torch.equal(value, other) if isinstance(value, torch.Tensor) else value == other
+            assert same, (part, key)
+
+    def progress(history):  # validations, wall time aside
+        return [{k: v for k, v in h.items() if k != "wall_s"} for h in history]
+
+    assert progress(a["history"]) == progress(b["history"])
+
+
+def _flat(tree, prefix=""):
+    """Leaves of nested dicts and lists by dotted path."""
+    if isinstance(tree, dict):
+        return {k: v for key, sub in tree.items() for k, v in _flat(sub, f"{prefix}{key}.").items()}
+    if isinstance(tree, (list, tuple)):
+        return {k: v for i, sub in enumerate(tree) for k, v in _flat(sub, f"{prefix}{i}.").items()}
+    return {prefix: tree}

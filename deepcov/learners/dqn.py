@@ -11,9 +11,11 @@ Checkpoints (atomic, ``RunDir``): model, loss module (online and target networks
 optimizer, ε-greedy state, torch and world RNG states, frame count, validation history,
 the best-validated weights so far, and the replay buffer contents when ``buffer.checkpoint_buffer``
 is true. With ``logger.keep_best`` the final checkpoint's ``model`` is the best-validated one
-(validation cases only; held-out cases are never seen) and ``model_last`` the last. Without the buffer a
-resumed run refills it before learning again (documented in docs/dqn.md); episodes in
-flight at a checkpoint are not resumed: the env starts fresh episodes.
+(validation cases only; held-out cases are never seen) and ``model_last`` the last. A periodic
+checkpoint also holds the run's state (``_run_state``: the episodes in flight, the n-step window,
+the target-update counter, the validation world's generator), so a run resumed from one with its
+buffer ends bit-identical to the uninterrupted run. Without the buffer a resumed run refills it
+before learning again and samples other transitions, so its weights differ (README, "Resume").
 """
 
 from __future__ import annotations
@@ -207,9 +209,10 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
     multistep = MultiStepTransform(s.loss.n_steps, s.loss.gamma) if s.loss.n_steps > 1 else None
 
-    frames, history, best = 0, [], None
+    frames, history, best, resumed = 0, [], None, None
     if resume:
-        frames, history, best = _restore(run, config, net, loss, optim, egreedy, buffer, world)
+        resumed = _load_latest(run, config)
+        frames, history, best = _restore(resumed, net, loss, optim, egreedy, buffer)
     # a resumed run drops the events an interrupted one logged after its last checkpoint
     logger = MetricsLogger(run.root, purge_step=frames + 1 if resume else None)
     if not resume:
@@ -226,11 +229,12 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         storing_device=device,
         auto_register_policy_transforms=False,
     )
-    learn_after = (
-        s.collector.init_random_frames
-        if not resume
-        else min(len(buffer) + s.collector.frames_per_batch, s.collector.init_random_frames)
-    )
+    if resumed is not None:
+        _continue(resumed, world, env, collector, multistep, target, val_world)
+    # without its replay buffer, a resumed run learns again once a batch has refilled it
+    learn_after = s.collector.init_random_frames
+    if resumed is not None and "buffer" not in resumed:
+        learn_after = min(len(buffer) + s.collector.frames_per_batch, learn_after)
     next_log, next_val = _after(frames, s.logger.log_every_frames), _after(frames, s.logger.val_every_frames)
     next_fig, next_ckpt = _after(frames, s.logger.figure_every_frames), _after(frames, s.logger.checkpoint_every_frames)
     bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
@@ -303,6 +307,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
             next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
             data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
             data["wall_s"] = budget.elapsed()  # this session's time so far, set-up included (benchmarks/dqn_speed.py)
+            data["run_state"] = _run_state(env, collector, multistep, target, val_world)
             if s.buffer.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
             atomic_save(data, run.periodic_checkpoint(frames))
@@ -377,23 +382,65 @@ def _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
     )
 
 
-def _restore(run: RunDir, config, net, loss, optim, egreedy, buffer, world) -> tuple[int, list, dict | None]:
-    """Load the latest periodic checkpoint into the learner; CheckpointError (one line) where a part does not fit."""
+def _run_state(env, collector, multistep, target, val_world) -> dict:
+    """What a periodic checkpoint needs beyond the learner's modules for a resumed run to continue exactly:
+    the episodes in flight (the world's state and the collector's carrier, the next step's input), the n-step
+    window, the target network's update counter and the validation world's generator."""
+    window = None if multistep is None else multistep._buffer  # torchrl keeps the last n steps there
+    return dict(
+        episodes={k: v.clone() for k, v in vars(env.base_env.state).items()},
+        carrier=collector._carrier.to_dict(),  # torchrl's Collector keeps the next step's input there
+        window=None if window is None else dict(data=window.to_dict(), batch_size=list(window.batch_size)),
+        target_counter=getattr(target, "counter", 0),  # HardUpdate's steps since its last copy
+        val_world_rng=val_world.generator.get_state(),
+    )
+
+
+def _load_latest(run: RunDir, config: RunConfig) -> dict:
     path = run.latest_checkpoint()
     if path is None:
         raise ValueError(f"--resume: {run.root} holds no periodic checkpoint")
-    data = load_for_resume(path, config)
-    for part, target in (("model", net), ("loss", loss), ("optimizer", optim), ("egreedy", egreedy)):
-        load_state(target, data.get(part), part)
+    return load_for_resume(path, config)
+
+
+def _restore(data: dict, net, loss, optim, egreedy, buffer) -> tuple[int, list, dict | None]:
+    """Load a periodic checkpoint into the learner's modules; CheckpointError (one line) where a part does not fit."""
+    for part, module in (("model", net), ("loss", loss), ("optimizer", optim), ("egreedy", egreedy)):
+        load_state(module, data.get(part), part)
     try:
-        torch.set_rng_state(data["rng"]["torch"])
-        world.generator.set_state(data["rng"]["world"])
         frames, history, best = int(data["frames"]), list(data["history"]), data.get("best")
-    except (KeyError, TypeError, ValueError, RuntimeError) as err:
-        raise CheckpointError(f"{path}: its training state is malformed ({type(err).__name__})") from None
+    except (KeyError, TypeError, ValueError) as err:
+        raise CheckpointError(f"its training progress is malformed ({type(err).__name__})") from None
     if "buffer" in data:
         load_state(buffer, data["buffer"], "replay buffer")
     return frames, history, best
+
+
+def _continue(data: dict, world: World, env, collector, multistep, target, val_world) -> None:
+    """After the collector is built (its first reset draws from the generators): the generators' states and,
+    where the checkpoint holds them, the episodes in flight, so the run goes on as if never stopped."""
+    from tensordict import TensorDict
+
+    from deepcov.world import State
+
+    try:
+        torch.set_rng_state(data["rng"]["torch"])
+        world.generator.set_state(data["rng"]["world"])
+        state = data.get("run_state")
+        if state is None:  # a checkpoint without it: the env starts fresh episodes
+            return
+        device = world.device
+        env.base_env.state = State(**{k: v.to(device) for k, v in state["episodes"].items()})
+        carrier = collector._carrier
+        collector._carrier = TensorDict(state["carrier"], batch_size=carrier.batch_size, device=carrier.device)
+        if multistep is not None and state["window"] is not None:
+            window = state["window"]
+            multistep._buffer = TensorDict(window["data"], batch_size=window["batch_size"], device=device)
+        if hasattr(target, "counter"):
+            target.counter = int(state["target_counter"])
+        val_world.generator.set_state(state["val_world_rng"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        raise CheckpointError(f"its run state does not fit this run ({type(err).__name__}: {err})") from None
 
 
 class _Stats:
