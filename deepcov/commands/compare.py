@@ -20,6 +20,7 @@ per group (``deepcov.compare_sweep``): ``{"rows": [{"learner", "group", "n", "su
 from __future__ import annotations
 
 from deepcov import jsonio
+from deepcov.cli import UsageError
 
 
 def add_parser(subparsers) -> None:
