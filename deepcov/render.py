@@ -191,7 +191,7 @@ def run_world_config(run_dir: str | Path):
     path = Path(run_dir) / "config.yaml"
     if not path.is_file():
         return None
-    return WorldConfig.model_validate((yaml.safe_load(path.read_text()) or {}).get("world") or {})
+    return WorldConfig.from_data((yaml.safe_load(path.read_text()) or {}).get("world") or {})
 
 
 CURVE_YLABELS = {
