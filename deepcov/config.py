@@ -9,10 +9,19 @@ out-of-range values raise ``ConfigError`` with a one-line message.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    SerializeAsAny,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 
 class ConfigError(ValueError):
@@ -48,17 +57,23 @@ def as_json(data: Any) -> str:
         raise ConfigError("nested too deeply") from None
 
 
-Shape = tuple[float, float, float]
-Points = list[tuple[float, float]]
+def _as_tuple(value: Any) -> Any:
+    """A list given for a tuple field (Python keyword data; strict mode would refuse it) as a tuple."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+Shape = Annotated[tuple[float, float, float], BeforeValidator(_as_tuple)]
+Pair = Annotated[tuple[float, float], BeforeValidator(_as_tuple)]
+Points = list[Pair]
 FLOAT32_MAX = 3.4028234663852886e38
 
 
 class ShapeRanges(Strict):
     """Uniform ranges of random objects (world.md §2)."""
 
-    a: tuple[float, float] = (1.0, 18.0)
-    b: tuple[float, float] = (5.0, 15.0)
-    c: tuple[float, float] = (1.0, 4.0)
+    a: Pair = (1.0, 18.0)
+    b: Pair = (5.0, 15.0)
+    c: Pair = (1.0, 4.0)
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -80,7 +95,9 @@ class WorldConfig(Strict):
     n_samples: int = Field(2001, ge=11, description="x samples for the arc-length rule (§2)")
     fov_deg: float = Field(40.0, gt=0, lt=180, description="angle of view phi (§5)")
     range_m: float = Field(10.0, gt=0, description="sensing range h (§5)")
-    cameras_deg: tuple[float, ...] = Field((-85.0, -42.5, 0.0, 42.5, 85.0), min_length=1)
+    cameras_deg: Annotated[tuple[float, ...], BeforeValidator(_as_tuple)] = Field(
+        (-85.0, -42.5, 0.0, 42.5, 85.0), min_length=1
+    )
     n_rays: int = Field(5, ge=2, le=64, description="rays per view (§6)")
     step_m: float = Field(2.0, gt=0, description="radial step Delta_R of continuous kinematics (§4)")
     kinematics: Literal["grid", "continuous"] = "grid"
