@@ -1,7 +1,6 @@
-# DQN on random objects: a new object from the paper's ranges every episode (the fast configuration).
-# Train: deepcov train configs/dqn_random.yaml --run-dir runs/dqn_random [--time-limit 60]
-# Against configs/dqn_random_30min.yaml (the first one): a 32-wide per-action head (about half the update's
-# cost), learning rate 1e-3, ε annealed over 25k frames, 5k random frames first, target rate 0.01.
+# DQN on random objects: a new object from the paper's ranges every episode; the shipped checkpoints/dqn.pt.
+# 1 thread, 64 envs, batch 256, 4 updates per 256 frames, the action_in network with a 64-wide head.
+# Train: deepcov train configs/dqn_random.yaml --run-dir runs/dqn_random
 learner: dqn
 seed: 0
 world:
@@ -15,18 +14,18 @@ settings:
     num_envs: 64
   collector:
     total_frames: 3000000
-    time_limit_s: 1800    # at most 30 minutes (null: frames only; --time-limit shortens it)
+    time_limit_s: 1800    # the 30-minute budget (null: frames only)
     frames_per_batch: 256
-    init_random_frames: 5120
+    init_random_frames: 10240
     eps_init: 1.0
     eps_end: 0.02
-    eps_frames: 25000
+    eps_frames: 150000
   buffer:
     buffer_size: 200000
     batch_size: 256
     checkpoint_buffer: false
   optim:
-    lr: 0.001
+    lr: 0.0005
     updates_per_batch: 4
     max_grad_norm: 10.0
   loss:
@@ -35,12 +34,12 @@ settings:
     loss_function: smooth_l1
     reward_scale: 0.1
     target_update: soft
-    tau: 0.01
+    tau: 0.005
     hard_update_interval: 1000
   model:
     hidden: [256, 256]
     network: action_in    # mlp | dueling | action_in
-    head: 32
+    head: 64
   logger:
     val_every_frames: 50000
     val_cases: 128

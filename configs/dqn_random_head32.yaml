@@ -1,7 +1,7 @@
-# The first DQN configuration on random objects: 1 thread, 64 envs, batch 256, 4 updates per 256 frames, the
-# action_in network with a 64-wide head; 1.04x the optimum on held-out objects after 30 minutes on one core.
-# Kept beside configs/dqn_random.yaml (the fast one) for benchmarks/dqn_speed.py.
-# Train: deepcov train configs/dqn_random_30min.yaml --run-dir runs/dqn_random_30min
+# DQN on random objects, a variant with a cheaper update (benchmarks/dqn_speed.py measures it beside the default).
+# Train: deepcov train configs/dqn_random_head32.yaml --run-dir runs/dqn_head32 [--time-limit 60]
+# Against configs/dqn_random.yaml: a 32-wide per-action head (about half the update's
+# cost), learning rate 1e-3, ε annealed over 25k frames, 5k random frames first, target rate 0.01.
 learner: dqn
 seed: 0
 world:
@@ -15,18 +15,18 @@ settings:
     num_envs: 64
   collector:
     total_frames: 3000000
-    time_limit_s: 1800    # the 30-minute budget of the first DQN (null: frames only)
+    time_limit_s: 1800    # at most 30 minutes (null: frames only; --time-limit shortens it)
     frames_per_batch: 256
-    init_random_frames: 10240
+    init_random_frames: 5120
     eps_init: 1.0
     eps_end: 0.02
-    eps_frames: 150000
+    eps_frames: 25000
   buffer:
     buffer_size: 200000
     batch_size: 256
     checkpoint_buffer: false
   optim:
-    lr: 0.0005
+    lr: 0.001
     updates_per_batch: 4
     max_grad_norm: 10.0
   loss:
@@ -35,12 +35,12 @@ settings:
     loss_function: smooth_l1
     reward_scale: 0.1
     target_update: soft
-    tau: 0.005
+    tau: 0.01
     hard_update_interval: 1000
   model:
     hidden: [256, 256]
     network: action_in    # mlp | dueling | action_in
-    head: 64
+    head: 32
   logger:
     val_every_frames: 50000
     val_cases: 128
