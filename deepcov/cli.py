@@ -108,13 +108,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _interrupted(err: BaseException) -> bool:
-    """Whether a Ctrl-C set off ``err`` (a KeyboardInterrupt inside a library can surface as another error)."""
-    seen = 0
-    while err is not None and seen < 8:
-        if isinstance(err, KeyboardInterrupt):
-            return True
-        err, seen = err.__context__, seen + 1
-    return False
+    """Whether a Ctrl-C set off ``err``."""
+    from deepcov.runs import error_cause
+
+    return error_cause(err, KeyboardInterrupt) is not None
 
 
 def _interrupted_exit() -> int:

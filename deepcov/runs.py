@@ -70,7 +70,7 @@ def atomic_save(obj: Any, path: str | Path) -> None:
         os.replace(tmp, path)
     except BaseException as err:
         Path(tmp).unlink(missing_ok=True)  # the previous file at ``path`` is untouched
-        cause = _os_error(err)
+        cause = error_cause(err, OSError)
         if cause is not None and cause.filename is None:  # e.g. a full disk: name the file being written
             raise OSError(cause.errno, f"{cause.strerror or cause}, writing", str(path)) from None
         if cause is not None:
@@ -78,12 +78,15 @@ def atomic_save(obj: Any, path: str | Path) -> None:
         raise
 
 
-def _os_error(err: BaseException) -> OSError | None:
-    """The OSError behind ``err``: itself, or the one torch's zip writer turned into a RuntimeError
-    ("unexpected pos ...") while closing after a failed write."""
+def error_cause(err: BaseException | None, kind: type[BaseException]) -> BaseException | None:
+    """The first exception of ``kind`` in ``err``'s context chain (itself included), or None.
+
+    Libraries turn some errors into others while handling them: torch's zip writer raises a
+    RuntimeError ("unexpected pos ...") after a failed write, and a Ctrl-C inside a library can
+    surface as another error."""
     seen = 0
     while err is not None and seen < 8:
-        if isinstance(err, OSError):
+        if isinstance(err, kind):
             return err
         err, seen = err.__context__, seen + 1
     return None
