@@ -21,4 +21,29 @@ def _register() -> None:
         )
 
 
-_register()
+def _is_the_command() -> bool:
+    """Whether this process is the ``deepcov`` command (its console script or ``python -m deepcov.cli``)."""
+    import os
+    import sys
+
+    return os.path.basename(sys.argv[0]) == "deepcov" or "deepcov.cli" in getattr(sys, "orig_argv", ())
+
+
+def _register_holding_ctrl_c() -> None:
+    """Register, holding a Ctrl-C until the imports are done: one inside numpy's import surfaces as an
+    unrelated ImportError. Then it is the command's exit (130, one line), or a KeyboardInterrupt elsewhere."""
+    from deepcov.interrupt import deferred_interrupt
+
+    try:
+        with deferred_interrupt():
+            _register()
+    except KeyboardInterrupt:
+        if not _is_the_command():
+            raise
+        import sys
+
+        print("deepcov: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+_register_holding_ctrl_c()

@@ -85,9 +85,9 @@ def fail(message: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from deepcov.interrupt import deferred_interrupt
-
     try:
+        from deepcov.interrupt import deferred_interrupt
+
         with deferred_interrupt():  # a Ctrl-C inside the imports would surface as some library's error
             args = build_parser().parse_args(argv)
         return int(args.run(args) or 0)

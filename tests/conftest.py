@@ -42,6 +42,8 @@ def _one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
 requires_cuda = pytest.mark.skipif(not CUDA, reason="no CUDA device")
 
 

@@ -439,6 +439,41 @@ def test_ctrl_c_during_dqn_training_exits_130_with_the_last_checkpoint_intact(tm
         assert not [p for p in (run / "checkpoints").iterdir() if p.name.startswith(".")]
 
 
+def _wait_until_mapped(pid: int, library: str, timeout: float = 60.0) -> None:
+    """Poll until the process has loaded a shared library whose path holds ``library`` (it is importing it)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        with open(f"/proc/{pid}/maps") as maps:
+            if library in maps.read():
+                return
+        time.sleep(0.002)
+    raise AssertionError(f"{library} never loaded")
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc to see what the process imports")
+@pytest.mark.parametrize("importing", ["numpy", "torch"])  # numpy: the package's gymnasium import; torch: the command's
+def test_ctrl_c_while_the_command_imports_ends_without_a_traceback(tmp_path, importing):
+    """SIGINT while the command imports its libraries, before any config is read. (Python's own start-up,
+    before it runs any deepcov code, is out of the package's reach.)"""
+    cfg = write(tmp_path / "c.yaml", TINY_DQN)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "deepcov.cli", "train", cfg, "--run-dir", str(tmp_path / "run")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    try:
+        _wait_until_mapped(proc.pid, {"numpy": "_multiarray_umath", "torch": "libtorch"}[importing])
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, (proc.returncode, err[-2000:])
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "deepcov: interrupted", err[-2000:]
+    assert not (tmp_path / "run").exists()
+
+
 # ----------------------------------------------------------------- DQN resume
 RESUME_DQN = {
     "learner": "dqn",
