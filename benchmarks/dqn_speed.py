@@ -18,7 +18,7 @@ For each device it prints
    learning frames/s (TensorBoard ``charts/*``), and every
    periodic checkpoint scored on the held-out cases (``benchmarks/heldout_cases.json``, never the
    validation seed): the training time at which the weights first reach at least 99 % success and at
-   most 1.15x (then 1.05x) the oracle's optimum (mean steps / mean optimum, as in ``dqn_heldout.py``),
+   most 1.15x (then 1.05x) the oracle's optimum (``ratio_to_optimal``, docs/metrics.md),
    and the final ``checkpoint.pt`` (best-validated weights) scored the same way.
 
 Timings on a machine shared with other jobs vary by 2x or more: compare configurations only within one
@@ -305,7 +305,7 @@ def score_run(run: dict) -> dict:
 
     def first(ratio: float):
         for c in curve:
-            if c["success_rate"] >= 0.99 and c["steps_over_optimum"] <= ratio:
+            if c["success_rate"] >= 0.99 and c["ratio_to_optimal"] is not None and c["ratio_to_optimal"] <= ratio:
                 return dict(wall_s=c["wall_s"], frames=c["frames"])
         return None
 
@@ -400,7 +400,7 @@ def main() -> None:
                 print(
                     f"| {name} | {r['frames']:,} | {_fmt(sps['SPS'])} / {_fmt(sps['collect_SPS'])} / "
                     f"{_fmt(sps['learn_SPS'])} | {reach[0]} | {reach[1]} | {f['success_rate']:.3f}, "
-                    f"{f['steps_over_optimum']:.3f} | {r['load_before']}; {r['load_after']} |",
+                    f"{_fmt(f['ratio_to_optimal'], '.3f')} | {r['load_before']}; {r['load_after']} |",
                     flush=True,
                 )
     if args.json:
