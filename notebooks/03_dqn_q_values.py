@@ -66,10 +66,16 @@ print(
 )
 
 
-@torch.no_grad()
-def q_values(state):
-    # the network's action values [B, A], in reward units
-    return policy.net(policy.build(world, state)).double() / s.loss.reward_scale
+def q_function(policy, reward_scale):
+    # state -> a network's action values [B, A], in reward units
+    @torch.no_grad()
+    def q_values(state):
+        return policy.net(policy.build(world, state)).double() / reward_scale
+
+    return q_values
+
+
+q_values = q_function(policy, s.loss.reward_scale)
 
 
 def bits(covered):
@@ -173,19 +179,24 @@ for row, (name, shapes) in zip(axes, rows.items()):
 
 
 # %%
-def visited_states(shape):
-    # every state of the greedy episodes from all free starts: one State [N]
+def visited_states(shape, act=policy):
+    # every state of act's episodes (act(world, state) -> actions [B]) from all free starts: one State [N]
     shapes, cells = all_start_cases(world, shape)
     state = world.reset(shapes=shapes.to(world.dtype), start_cell=cells)
     seen = []
     for _ in range(world.config.max_steps):  # one step of all unfinished episodes per iteration
         seen.append(state)
-        out = world.step(state, policy(world, state))
+        out = world.step(state, act(world, state))
         alive = (~out.done).nonzero().squeeze(1)
         if alive.numel() == 0:
             break
         state = out.state.index(alive)
-    return State(**{f: torch.cat([getattr(x, f) for x in seen]) for f in State.__dataclass_fields__})
+    return concat(seen)
+
+
+def concat(states):
+    # one State from several
+    return State(**{f: torch.cat([getattr(x, f) for x in states]) for f in State.__dataclass_fields__})
 
 
 def distinct(states):
@@ -279,6 +290,225 @@ for sh in shapes.tolist():
         f"({sh[0]:5.2f}, {sh[1]:5.2f}, {sh[2]:4.2f}): {len(qn):4d} states, mean |V_net - V*| "
         f"{(qn.amax(-1) - qs.amax(-1)).abs().mean():6.2f}, greedy optimal {(rg < 1e-6).double().mean():6.1%}"
     )
+
+# %% [markdown]
+# ## The three observations against Q*
+#
+# The project ships three DQNs that differ by their input: `checkpoints/dqn_plain.pt` (`plain`: pose, last
+# camera, coverage mask, $(a, b, c)$; a dueling MLP), `checkpoints/dqn_points.pt` (`points`: plain plus the 11
+# boundary points relative to the agent, from the shape's closed form; the same MLP) and `checkpoints/dqn.pt`
+# (`after`: plus the simulator's one-step look-ahead and afterstates; the `action_in` network). All three are
+# scored on **the same states**: the distinct (cell, mask) states that the oracle's optimal episodes and the three
+# networks' greedy episodes visit from every free start, on (8, 8, 2) and six random held-out objects. Where
+# several episodes reach the same (cell, mask), the first visit's step count and last camera are kept (the
+# oracle's first). States from which no episode within the time limit can cover everything ($Q^* = -\infty$)
+# are left out.
+
+# %%
+import pandas as pd
+
+OBSERVATIONS = {
+    "plain": "checkpoints/dqn_plain.pt",
+    "points": "checkpoints/dqn_points.pt",
+    "after": "checkpoints/dqn.pt",
+}
+agents = {}  # observation -> (greedy policy, Q-function in reward units)
+gammas = set()
+for name, path in OBSERVATIONS.items():
+    path = shipped.resolve(path)
+    checkpoint = load_checkpoint(path)
+    settings = checkpoint_config(checkpoint).settings
+    assert settings.env.observation == name, f"{path} observes {settings.env.observation!r}"
+    greedy = policy_for_checkpoint(checkpoint, world)
+    agents[name] = (greedy, q_function(greedy, settings.loss.reward_scale))
+    gammas.add(settings.loss.gamma)
+    print(
+        f"{path.name}: {checkpoint['frames']} frames, network {settings.model.network!r}, gamma {settings.loss.gamma}"
+    )
+(gamma,) = gammas  # one Q* serves all three: they were trained with the same discount
+K = world.config.n_cameras
+TESTS = ["optimal", "collides", "optimal move", "best camera there", "blank view"]
+
+
+def scored_states(shape, table):
+    # the distinct states of the oracle's and the three networks' episodes from every free start, Q* finite
+    def optimal(world, state):
+        return table[state.cell, bits(state.covered)].argmax(-1)
+
+    visits = [visited_states(shape, optimal)] + [visited_states(shape, greedy) for greedy, _ in agents.values()]
+    states = distinct(concat(visits))
+    finite = torch.isfinite(table[states.cell, bits(states.covered)]).all(-1)
+    return states.index(finite.nonzero().squeeze(1))
+
+
+def action_tests(table, states):
+    # Q* [B, A] and, for every state and action, the tests of TESTS [B, A] (bool)
+    b, a = states.batch_size, 9 * K
+    qstar = table[states.cell, bits(states.covered)]
+    step = world.step(states.index(torch.arange(b).repeat_interleave(a)), torch.arange(a).repeat(b))
+    new = step.state.n_new.view(b, 9, K)  # points each action covers for the first time
+    v_star = qstar.amax(-1, keepdim=True)
+    optimal = v_star - qstar < 1e-6
+    most_new_optimal = torch.where(optimal, new.view(b, a), 0).amax(-1, keepdim=True)
+    return qstar, {
+        "optimal": optimal,
+        "collides": step.collided.view(b, a),
+        # the move is that of some optimal action (any camera)
+        "optimal move": (v_star - qstar.view(b, 9, K).amax(-1) < 1e-6).repeat_interleave(K, 1),
+        # no other camera from the same destination covers more new points
+        "best camera there": (new == new.amax(-1, keepdim=True)).view(b, a),
+        # the view covers nothing new although an optimal action would
+        "blank view": (new.view(b, a) == 0) & (most_new_optimal > 0),
+    }
+
+
+def frame(**columns):
+    return pd.DataFrame({k: v.numpy() if torch.is_tensor(v) else v for k, v in columns.items()})
+
+
+def scores_on(obj):
+    # one row per (agent, state) of one object: V*, the network's V, the regret and the tests of its greedy action
+    table = oracle.optimal_q_values(world, obj, gamma=gamma)
+    states = scored_states(obj, table)
+    qstar, tests = action_tests(table, states)
+    v_star = qstar.amax(-1)
+    common = {
+        "object": "({:.2f}, {:.2f}, {:.2f})".format(*obj),
+        "points left": (states.targets & ~states.covered).sum(-1),
+        "V*": v_star,
+    }
+    rows = []
+    for name, (_, q) in agents.items():
+        qn = q(states)
+        chosen = qn.argmax(-1, keepdim=True)
+        picked = {k: t.gather(1, chosen).squeeze(1).double() for k, t in tests.items()}
+        regret = v_star - qstar.gather(1, chosen).squeeze(1)
+        rows.append(frame(agent=name, **common, V=qn.amax(-1), regret=regret, **picked))
+    # a uniformly random action, for reference: each test's share over all 45 actions
+    rows.append(frame(agent="random action", **common, **{k: t.double().mean(-1) for k, t in tests.items()}))
+    return rows
+
+
+held_out, _ = compare.draw_cases(config.world, 6, seed=11)
+objects = [(8.0, 8.0, 2.0)] + [tuple(sh) for sh in held_out.tolist()]
+scores = pd.concat([r for obj in objects for r in scores_on(obj)], ignore_index=True)
+nets = scores[scores.agent != "random action"]
+
+
+def value_summary(g):
+    return {
+        "states": len(g),
+        "mean |V - V*|": (g.V - g["V*"]).abs().mean(),
+        "mean V - V*": (g.V - g["V*"]).mean(),
+        "corr(V, V*)": g.V.corr(g["V*"]),
+        "greedy optimal %": 100 * g.optimal.mean(),
+        "mean regret": g.regret.mean(),
+        "greedy collides %": 100 * g.collides.mean(),
+    }
+
+
+summary = pd.DataFrame({name: value_summary(g) for name, g in nets.groupby("agent", sort=False)}).T
+summary["states"] = summary["states"].astype(int)
+display(summary.round(3))
+plain = scores[scores.agent == "plain"]
+per_object = plain.groupby("object", sort=False).size().tolist()
+print(f"corr(points left, V*) = {plain['points left'].corr(plain['V*']):.3f}; states per object: {per_object}")
+
+# %%
+fig, axes = plt.subplots(1, 3, figsize=(14, 4.6), sharex=True, sharey=True, layout="constrained")
+lim = [float(min(nets.V.min(), nets["V*"].min())) - 1, float(max(nets.V.max(), nets["V*"].max())) + 1]
+for ax, (name, g) in zip(axes, nets.groupby("agent", sort=False)):
+    sc = ax.scatter(g["V*"], g.V, c=g["points left"], s=6, alpha=0.6, cmap="viridis", vmin=0, vmax=11)
+    ax.plot(lim, lim, "k--", lw=0.8)
+    ax.set_title(f"{name}: corr {g.V.corr(g['V*']):.3f}, mean |V - V*| {(g.V - g['V*']).abs().mean():.2f}", fontsize=10)
+    ax.set_xlabel("oracle V*(s)")
+axes[0].set_ylabel("network max_a Q(s, a)")
+fig.colorbar(sc, ax=axes.tolist(), shrink=0.8, label="points left to cover")
+
+# %% [markdown]
+# ## What geometry the plain network has learned
+#
+# The tests of the greedy action, state by state, beside a uniformly random action (its share over all 45):
+# does it **collide** (where the object is); is its **move** that of an optimal action (how far the points are and
+# which way to go); is its camera the **best one at its own destination** (no other camera from there covers
+# more new points: which view sees which points, occlusion included); is it a **blank view** — nothing new
+# covered although an optimal action would cover something. Last column: how much of $V^*$ that the count of
+# points left does not explain the network's value gets — the correlation of the two values' residuals after a
+# linear fit on the points left (1: all of it).
+
+
+# %%
+def residual(y, x):
+    slope, intercept = torch.linalg.lstsq(torch.stack([x, torch.ones_like(x)], 1), y[:, None]).solution[:, 0]
+    return y - slope * x - intercept
+
+
+def geometry_summary(g):
+    row = {
+        "collides %": 100 * g.collides.mean(),
+        "optimal move %": 100 * g["optimal move"].mean(),
+        "best camera there %": 100 * g["best camera there"].mean(),
+        "blank view %": 100 * g["blank view"].mean(),
+    }
+    if g.V.notna().all():
+        left, v, v_star = (torch.tensor(g[c].to_numpy(), dtype=torch.float64) for c in ("points left", "V", "V*"))
+        row["corr beyond the count"] = float(
+            torch.corrcoef(torch.stack([residual(v, left), residual(v_star, left)]))[0, 1]
+        )
+    return row
+
+
+geometry = pd.DataFrame({name: geometry_summary(g) for name, g in scores.groupby("agent", sort=False)}).T
+display(geometry.round(3))
+
+# %% [markdown]
+# The same tests split by how many points are left to cover (all objects together; grey: a random action).
+
+# %%
+by_left = 100 * scores.groupby(["agent", "points left"])[["optimal", "best camera there", "blank view"]].mean()
+fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True, layout="constrained")
+for ax, (test, label) in zip(
+    axes,
+    [
+        ("optimal", "greedy action optimal (%)"),
+        ("best camera there", "best camera at its destination (%)"),
+        ("blank view", "blank view where an optimal one covers (%)"),
+    ],
+):
+    for name in [*agents, "random action"]:
+        share = by_left.loc[name, test]
+        ax.plot(share.index, share.to_numpy(), "o-", label=name, color="0.6" if name == "random action" else None)
+    ax.set_xlabel("points left to cover")
+    ax.set_ylabel(label)
+    ax.set_ylim(0, 100)
+axes[0].legend()
+display(by_left.loc["plain"].T.round(1))
+
+# %% [markdown]
+# What the numbers say (3371 states over the seven objects, the same for all three networks; one training seed
+# each, and `after` had about twice the frames, 2.02 M against 1.07 M and 1.06 M):
+#
+# - **What the plain network has learned.** Where the object is: its greedy action collides in 0.12 % of the
+#   states, against 4.2 % for a random action. That value falls as points get covered: its $\max_a Q$ correlates
+#   0.743 with $V^*$ — barely more than the 0.730 the count of points left gives on its own — and it follows the
+#   rest of $V^*$, what the count leaves unexplained (how far the remaining points are), with correlation 0.66.
+#   Its values sit 8.6 reward units below $V^*$ on average (points 4.0, after 1.0), in line with a DQN's value
+#   being roughly that of its own greedy policy, which takes more steps than the optimum.
+# - **What it has not learned: which view sees which of the remaining points.** While most points are still
+#   uncovered (10-11 left) it seldom wastes a view (11-13 % blank views), as looking at the object then covers
+#   something; with 6 or fewer left, 40-50 % of its views cover nothing new where an optimal action would have,
+#   and with 1-2 left its camera is the best one from its own destination in 72 % of the states — exactly as
+#   often as a random camera (72 %, 70 %). Its move is an optimal one in 44 % of the states (random 17.5 %,
+#   after 83.5 %); its greedy action is optimal in 26 % and loses 0.78 reward units per decision (about three
+#   quarters of a step).
+# - **The boundary points** (their positions, no ray tracing) help at the margin: optimal in 32 % of the states,
+#   regret 0.61, blank views 25 %, best camera 70 %; its values know more than its choices show (correlation
+#   0.906, 0.85 beyond the count).
+# - **The look-ahead** (`after`) supplies what both MLPs miss: optimal in 75.5 % of the states, regret 0.058,
+#   blank views 3.0 %, best camera 91 %, correlation 0.993 (0.985 beyond the count).
+#
+# ("Best camera at its destination" is true whenever no camera covers anything new from there, which is why a
+# random camera scores 70 % or more once few points are left; the blank-view test does not have that floor.)
 
 # %% [markdown]
 # ## Explore: any object, coverage mask, camera and start cell
