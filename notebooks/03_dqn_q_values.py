@@ -25,6 +25,8 @@
 # newly covered point, discounted by the run's $\gamma$.
 #
 # The checkpoint to explore is the parameter below: point it at your own run (`runs/NAME/checkpoint.pt`).
+# "The three observations against Q*" compares the three shipped DQNs (`plain`, `points`, `after`) on the same
+# states: what the plain network has and has not learned about geometry.
 # Run it with `jupyter lab notebooks/`; the controls under "Explore" redraw the values for any object,
 # coverage mask, camera and start cell.
 
@@ -491,12 +493,12 @@ display(by_left.loc["plain"].T.round(1))
 # - **What the plain network has learned.** Where the object is: its greedy action collides in 0.12 % of the
 #   states, against 4.2 % for a random action. That value falls as points get covered: its $\max_a Q$ correlates
 #   0.743 with $V^*$ — barely more than the 0.730 the count of points left gives on its own — and it follows the
-#   rest of $V^*$, what the count leaves unexplained (how far the remaining points are), with correlation 0.66.
+#   rest of $V^*$, what the count leaves unexplained (chiefly how far the remaining points are), with correlation 0.66.
 #   Its values sit 8.6 reward units below $V^*$ on average (points 4.0, after 1.0), in line with a DQN's value
 #   being roughly that of its own greedy policy, which takes more steps than the optimum.
 # - **What it has not learned: which view sees which of the remaining points.** While most points are still
 #   uncovered (10-11 left) it seldom wastes a view (11-13 % blank views), as looking at the object then covers
-#   something; with 6 or fewer left, 40-50 % of its views cover nothing new where an optimal action would have,
+#   something; with 6 or fewer left, roughly 40-50 % of its views cover nothing new where an optimal action would have,
 #   and with 1-2 left its camera is the best one from its own destination in 72 % of the states — exactly as
 #   often as a random camera (72 %, 70 %). Its move is an optimal one in 44 % of the states (random 17.5 %,
 #   after 83.5 %); its greedy action is optimal in 26 % and loses 0.78 reward units per decision (about three
