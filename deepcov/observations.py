@@ -405,7 +405,7 @@ def column_codes(world: World, kind: str) -> dict[str, torch.Tensor]:
     builder = get_builder(kind)
     if hasattr(builder, "column_codes"):
         return builder.column_codes(world)
-    if kind == "plain":
+    if kind in ("plain", "points"):  # points: plain's columns first, then real coordinates
         return plain_codes(world)
     return _codes([torch.zeros(0, dtype=torch.long)], [])
 

@@ -96,7 +96,7 @@ class CompactObservations(Transform):
             if not self._checked:
                 self.codec.check(flat)
             for name, part in self.codec.encode(flat).items():
-                out.set((*key[:-1], f"{key[-1]}_{name}"), part.reshape(*x.shape[:-1], -1))
+                out.set((*key[:-1], f"{key[-1]}_{name}"), part.unflatten(0, x.shape[:-1]))  # a part may be empty
             out.del_(key)
         self._checked = True
         return out
@@ -106,8 +106,8 @@ class CompactObservations(Transform):
             names = [(*key[:-1], f"{key[-1]}_{name}") for name in ("bits", "counts", "reals")]
             parts = {name[-1].rsplit("_", 1)[1]: tensordict.get(name) for name in names}
             batch = parts["bits"].shape[:-1]
-            flat = {k: v.reshape(-1, v.shape[-1]) for k, v in parts.items()}
-            tensordict.set(key, self.codec.decode(flat).reshape(*batch, -1))
+            flat = {k: v.flatten(0, -2) for k, v in parts.items()}  # not reshape(-1, 0): a part may be empty
+            tensordict.set(key, self.codec.decode(flat).unflatten(0, batch))
             for name in names:
                 tensordict.del_(name)
         return tensordict

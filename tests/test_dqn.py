@@ -162,3 +162,20 @@ def test_plain_dqn_target_and_compact_buffer_train(tmp_path):
         return [k for key, v in d.items() for k in [key, *(keys(v) if isinstance(v, dict) else [])]]
 
     assert "observation_bits" in keys(stored) and "observation" not in keys(stored)
+
+
+@pytest.mark.parametrize(
+    "observation, network", [("plain", "dueling"), ("points", "mlp"), ("after_points", "action_in")]
+)
+def test_every_observation_kind_trains_through_the_compact_buffer(tmp_path, observation, network):
+    """Learning updates run for each kind (plain stores no counts: an empty part of the compact buffer)."""
+    run = RunDir(tmp_path / "run")
+    config = tiny(
+        env={"observation": observation, "num_envs": 8},
+        model={"hidden": [32], "network": network},
+        collector={"total_frames": 512, "init_random_frames": 128},
+        logger={"val_every_frames": 512, "val_cases": 4, "checkpoint_every_frames": 512},
+    )
+    dqn.train(config, run)
+    data = load_checkpoint(run.final_checkpoint)
+    assert data["frames"] == 512 and data["config"]["settings"]["env"]["observation"] == observation

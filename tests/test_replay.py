@@ -26,6 +26,7 @@ def observations(world: World, kind: str, batch: int = 128, steps: int = 12) -> 
     "kinematics, kind",
     [
         ("grid", "plain"),
+        ("grid", "points"),
         ("grid", "rich"),
         ("grid", "rich2"),
         ("grid", "after"),
@@ -38,7 +39,7 @@ def test_codec_round_trip_is_exact(kinematics, kind):
     x = observations(world, kind)
     codec = ObservationCodec.for_observation(world, kind, x.shape[1])
     assert torch.equal(codec.decode(codec.encode(x)), x)
-    assert codec.bytes_per_observation() < x.shape[1] * 4 / 2.5
+    assert codec.bytes_per_observation() < x.shape[1] * 4 / (1.4 if kind == "points" else 2.5)
 
 
 def test_codec_refuses_a_wrong_description():
@@ -51,21 +52,22 @@ def test_codec_refuses_a_wrong_description():
         codec.check(x)
 
 
-def test_buffer_stores_compact_and_samples_exact():
+@pytest.mark.parametrize("kind", ["plain", "points", "rich", "after", "after_points"])  # plain has no counts
+def test_buffer_stores_compact_and_samples_exact(kind):
     world = World(WorldConfig(), seed=0)
-    x = observations(world, "after", batch=64, steps=3)
+    x = observations(world, kind, batch=64, steps=3)
     n = x.shape[0] - 64
     data = TensorDict(
         observation=x[:n], action=torch.arange(n), next=TensorDict(observation=x[64:], batch_size=[n]), batch_size=[n]
     )
-    codec = ObservationCodec.for_observation(world, "after", observation_size(world, "after"))
+    codec = ObservationCodec.for_observation(world, kind, observation_size(world, kind))
     buffer = ReplayBuffer(
         storage=LazyTensorStorage(n), sampler=RandomSampler(), batch_size=32, transform=CompactObservations(codec)
     )
     buffer.extend(data)
     stored = buffer.storage.get(torch.arange(n))
     assert "observation" not in stored.keys() and stored["observation_bits"].dtype == torch.uint8
-    assert stored.bytes() < data.bytes() / 6
+    assert stored.bytes() < data.bytes() / (6 if kind.startswith("after") else 1.5)
     sample = buffer.sample()
     i = sample["action"]
     assert torch.equal(sample["observation"], x[i]) and torch.equal(sample["next", "observation"], x[64 + i])
