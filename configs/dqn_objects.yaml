@@ -1,9 +1,9 @@
 # DQN on a mix of shape families: a new object every episode, its family drawn by weight (deepcov/objects.py),
 # read only through its points and the look-ahead (observation after_points), so one network serves any object.
-# Train: deepcov train configs/dqn_objects.yaml --run-dir runs/dqn_objects
+# Train: deepcov train configs/dqn_objects.yaml --run-dir runs/dqn_objects   (-> checkpoints/dqn_objects.pt, 30 min)
 # Leave one family out: add  "world.families={bell: 1, box: 1, ...}"  without that family (README, "Objects").
 learner: dqn
-seed: 0
+seed: 1                 # the shipped checkpoint's run; seed 0's run is in the README beside it
 world:
   kinematics: grid
   shapes: null          # random objects from the mix below

@@ -1,4 +1,4 @@
-"""The shipped plain and points DQNs: tensors and plain data only, made by the config they name."""
+"""The shipped plain, points and objects DQNs: tensors and plain data only, made by the config they name."""
 
 from pathlib import Path
 
@@ -11,11 +11,18 @@ from deepcov.world import World
 ROOT = Path(__file__).parent.parent
 
 
-@pytest.mark.parametrize("name, observation", [("dqn_plain", "plain"), ("dqn_points", "points")])
-def test_shipped_checkpoint_loads_weights_only_and_matches_its_config(name, observation):
+@pytest.mark.parametrize(
+    "name, observation, network",
+    [
+        ("dqn_plain", "plain", "dueling"),
+        ("dqn_points", "points", "dueling"),
+        ("dqn_objects", "after_points", "action_in"),
+    ],
+)
+def test_shipped_checkpoint_loads_weights_only_and_matches_its_config(name, observation, network):
     data = torch.load(ROOT / "checkpoints" / f"{name}.pt", map_location="cpu", weights_only=True)
     stored = checkpoint_config(data)
-    assert stored.settings.env.observation == observation and stored.settings.model.network == "dueling"
+    assert stored.settings.env.observation == observation and stored.settings.model.network == network
     # the config file, as shipped, is the one the checkpoint was trained with
     assert stored.model_dump() == load_run_config(ROOT / "configs" / f"{name}.yaml").model_dump()
     world = World(stored.world, seed=0)
