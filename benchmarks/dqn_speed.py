@@ -273,10 +273,10 @@ def train(paths: list[str], device: str, seconds: float, every: int, out_dir: Pa
     return runs
 
 
-def score_run(run: dict) -> dict:
-    """A run's frames/s (TensorBoard ``charts/*``) and every checkpoint scored on the held-out cases."""
+def checkpoint_curve(run_dir: Path) -> list[dict]:
+    """Every periodic checkpoint of a run, then its final ``checkpoint.pt``, scored on the held-out cases
+    (``benchmarks/heldout_cases.json``): ``{"checkpoint", "frames", "wall_s", **summary, "eval_s"}``."""
     from dqn_heldout import score
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     from deepcov import oracle
     from deepcov.config import WorldConfig
@@ -284,13 +284,6 @@ def score_run(run: dict) -> dict:
     from deepcov.learners import policy_for_checkpoint
     from deepcov.runs import load_checkpoint
     from deepcov.world import World
-
-    run_dir = run["run_dir"]
-    events = EventAccumulator(str(run_dir)).Reload()
-    charts = {}
-    for tag in ("charts/SPS", "charts/collect_SPS", "charts/learn_SPS"):
-        values = [e.value for e in events.Scalars(tag)] if tag in events.Tags()["scalars"] else []
-        charts[tag.split("/")[1]] = statistics.median(values[len(values) // 4 :]) if values else None  # past warm-up
 
     world = World(WorldConfig(), seed=0)
     shapes, cells = load_cases(ROOT / "benchmarks/heldout_cases.json")
@@ -301,14 +294,29 @@ def score_run(run: dict) -> dict:
         r = score(world, policy_for_checkpoint(data, world), shapes, cells, optimum)
         r["eval_s"] = r.pop("wall_s")  # the scoring's own time
         curve.append(dict(checkpoint=ckpt.name, frames=data["frames"], wall_s=data.get("wall_s"), **r))
+    return curve
+
+
+def first_reaching(curve: list[dict], ratio: float) -> dict | None:
+    """Training time and frames of the first checkpoint with >= 99 % success and at most ``ratio``."""
+    for c in curve:
+        if c["success_rate"] >= 0.99 and c["ratio_to_optimal"] is not None and c["ratio_to_optimal"] <= ratio:
+            return dict(wall_s=c["wall_s"], frames=c["frames"])
+    return None
+
+
+def score_run(run: dict) -> dict:
+    """A run's frames/s (TensorBoard ``charts/*``) and every checkpoint scored on the held-out cases."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run_dir = run["run_dir"]
+    events = EventAccumulator(str(run_dir)).Reload()
+    charts = {}
+    for tag in ("charts/SPS", "charts/collect_SPS", "charts/learn_SPS"):
+        values = [e.value for e in events.Scalars(tag)] if tag in events.Tags()["scalars"] else []
+        charts[tag.split("/")[1]] = statistics.median(values[len(values) // 4 :]) if values else None  # past warm-up
+    curve = checkpoint_curve(run_dir)
     final = curve.pop()
-
-    def first(ratio: float):
-        for c in curve:
-            if c["success_rate"] >= 0.99 and c["ratio_to_optimal"] is not None and c["ratio_to_optimal"] <= ratio:
-                return dict(wall_s=c["wall_s"], frames=c["frames"])
-        return None
-
     return dict(
         command_s=run["command_s"],
         load_before=run["load_before"],
@@ -316,8 +324,8 @@ def score_run(run: dict) -> dict:
         frames=final["frames"],
         train_s=final["wall_s"],
         sps=charts,
-        to_1_15=first(1.15),
-        to_1_05=first(1.05),
+        to_1_15=first_reaching(curve, 1.15),
+        to_1_05=first_reaching(curve, 1.05),
         final=final,
         curve=curve,
     )
