@@ -119,5 +119,7 @@ def _interrupted_exit() -> int:
     return 130
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # python -m deepcov.cli: run the package's module, so its UsageError is the commands'
+    from deepcov import cli
+
+    sys.exit(cli.main())

@@ -180,9 +180,15 @@ def test_inspect_bad_output_path_exits_2(tmp_path, capsys):
     assert code == 2 and len(err.splitlines()) == 1
 
 
-def test_console_script_bad_input_has_no_traceback():
-    """The installed entry point end to end: one stderr line, status 2."""
-    args = ["inspect", "--a", "nan", "--b", "8", "--c", "2"]
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["inspect", "--a", "nan", "--b", "8", "--c", "2"],  # a ValueError
+        ["compare", "--shapes", "2", "--sweep", ".", "--dqn", "x.pt"],  # a UsageError raised inside a command
+    ],
+)
+def test_console_script_bad_input_has_no_traceback(args):
+    """``python -m deepcov.cli`` end to end: one stderr line, status 2."""
     proc = subprocess.run([sys.executable, "-m", "deepcov.cli", *args], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.splitlines()) == 1 and "Traceback" not in proc.stderr and proc.stdout == ""
