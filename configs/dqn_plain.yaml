@@ -1,6 +1,6 @@
 # DQN on the plain observation (pose, camera, coverage mask, a, b, c): a dueling MLP of generic layers only,
 # its inputs scaled from their known bounds to [-1, 1]; the shipped checkpoints/dqn_plain.pt (docs/dqn.md).
-# Train: deepcov train configs/dqn_plain.yaml --run-dir runs/dqn_plain --time-limit 1140
+# Train: deepcov train configs/dqn_plain.yaml --run-dir runs/dqn_plain --time-limit 600
 learner: dqn
 seed: 0
 world:

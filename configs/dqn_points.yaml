@@ -1,7 +1,7 @@
 # DQN on the points observation: plain plus the 11 boundary points relative to the agent, from the shape's
 # closed form (no ray tracing, no look-ahead); the same dueling MLP as configs/dqn_plain.yaml, inputs scaled
 # from their known bounds to [-1, 1]; the shipped checkpoints/dqn_points.pt (docs/dqn.md).
-# Train: deepcov train configs/dqn_points.yaml --run-dir runs/dqn_points --time-limit 1140
+# Train: deepcov train configs/dqn_points.yaml --run-dir runs/dqn_points --time-limit 600
 learner: dqn
 seed: 0
 world:

@@ -487,30 +487,28 @@ axes[0].legend()
 display(by_left.loc["plain"].T.round(1))
 
 # %% [markdown]
-# What the numbers say (3371 states over the seven objects, the same for all three networks; one training seed
-# each, and `after` had about twice the frames, 2.02 M against 1.07 M and 1.06 M):
+# What the numbers say (2965 states over the seven objects, the same for all three networks; one training seed
+# each: the MLPs had 3.5 M and 3.2 M frames in 10 minutes, `after` 2.02 M in 30):
 #
-# - **What the plain network has learned.** Where the object is: its greedy action collides in 0.12 % of the
-#   states, against 4.2 % for a random action. That value falls as points get covered: its $\max_a Q$ correlates
-#   0.743 with $V^*$ — barely more than the 0.730 the count of points left gives on its own — and it follows the
-#   rest of $V^*$, what the count leaves unexplained (chiefly how far the remaining points are), with correlation 0.66.
-#   Its values sit 8.6 reward units below $V^*$ on average (points 4.0, after 1.0), in line with a DQN's value
-#   being roughly that of its own greedy policy, which takes more steps than the optimum.
-# - **What it has not learned: which view sees which of the remaining points.** While most points are still
-#   uncovered (10-11 left) it seldom wastes a view (11-13 % blank views), as looking at the object then covers
-#   something; with 6 or fewer left, roughly 40-50 % of its views cover nothing new where an optimal action would have,
-#   and with 1-2 left its camera is the best one from its own destination in 72 % of the states — exactly as
-#   often as a random camera (72 %, 70 %). Its move is an optimal one in 44 % of the states (random 17.5 %,
-#   after 83.5 %); its greedy action is optimal in 26 % and loses 0.78 reward units per decision (about three
-#   quarters of a step).
-# - **The boundary points** (their positions, no ray tracing) help at the margin: optimal in 32 % of the states,
-#   regret 0.61, blank views 25 %, best camera 70 %; its values know more than its choices show (correlation
-#   0.906, 0.85 beyond the count).
-# - **The look-ahead** (`after`) supplies what both MLPs miss: optimal in 75.5 % of the states, regret 0.058,
-#   blank views 3.0 %, best camera 91 %, correlation 0.993 (0.985 beyond the count).
+# - **What the plain network has learned.** Where the object is: none of its greedy actions collides, against
+#   5.0 % for a random action. How value falls as points get covered, and more: its $\max_a Q$ correlates 0.962
+#   with $V^*$, against 0.718 for the count of points left alone, and 0.936 with the part of $V^*$ that the
+#   count leaves unexplained (chiefly how far the remaining points are). Its values sit 2.1 reward units below
+#   $V^*$ on average (points 1.9, after 1.1), in line with a DQN's value being roughly that of its own greedy
+#   policy, which takes more steps than the optimum.
+# - **What it has not fully learned: which view sees which of the remaining points.** Its move is an optimal one
+#   in 56 % of the states (random 17.5 %, after 84 %), and 20 % of its views cover nothing new where an optimal
+#   action would have (after 2.4 %, random 66 %): fewest while most points are still uncovered (10-14 % with
+#   9-11 left, when looking at the object covers something) and 20-30 % with 2-8 left. Its greedy action is
+#   optimal in 38 % of the states and loses 0.41 reward units per decision (about half a step).
+# - **The boundary points** (their positions, no ray tracing) help at the margin: optimal in 42 % of the states,
+#   regret 0.34, blank views 18 %, optimal move 61 %, correlation 0.975 (0.962 beyond the count).
+# - **The look-ahead** (`after`) supplies most of the rest: optimal in 76 % of the states, regret 0.059, blank
+#   views 2.4 %, best camera at its destination 92 % (plain 73 %), correlation 0.993 (0.986 beyond the count).
 #
 # ("Best camera at its destination" is true whenever no camera covers anything new from there, which is why a
-# random camera scores 70 % or more once few points are left; the blank-view test does not have that floor.)
+# random camera scores 45 % overall and more once few points are left; the blank-view test does not have that
+# floor.)
 
 # %% [markdown]
 # ## Explore: any object, coverage mask, camera and start cell
