@@ -403,18 +403,22 @@ def test_command_json_parses_strictly(capsys):
 
 
 # ----------------------------------------------------------------- Ctrl-C
-@pytest.mark.slow
-@pytest.mark.parametrize("moment", ["start-up", "learning", "after-checkpoint"])
-def test_ctrl_c_during_dqn_training_exits_130_with_the_last_checkpoint_intact(tmp_path, moment):
-    cfg = write(tmp_path / "c.yaml", TINY_DQN)
-    run = tmp_path / "run"
-    proc = subprocess.Popen(
+def _train_in_background(cfg: str, run: Path) -> subprocess.Popen:
+    return subprocess.Popen(
         [sys.executable, "-m", "deepcov.cli", "train", cfg, "--run-dir", str(run)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("moment", ["start-up", "learning", "after-checkpoint"])
+def test_ctrl_c_during_dqn_training_exits_130_with_the_last_checkpoint_intact(tmp_path, moment):
+    cfg = write(tmp_path / "c.yaml", TINY_DQN)
+    run = tmp_path / "run"
+    proc = _train_in_background(cfg, run)
     try:
         if moment == "start-up":  # the command runs (config.yaml written), the loop has not begun
             deadline = time.time() + 120
@@ -456,13 +460,7 @@ def test_ctrl_c_while_the_command_imports_ends_without_a_traceback(tmp_path, imp
     """SIGINT while the command imports its libraries, before any config is read. (Python's own start-up,
     before it runs any deepcov code, is out of the package's reach.)"""
     cfg = write(tmp_path / "c.yaml", TINY_DQN)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "deepcov.cli", "train", cfg, "--run-dir", str(tmp_path / "run")],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-    )
+    proc = _train_in_background(cfg, tmp_path / "run")
     try:
         _wait_until_mapped(proc.pid, {"numpy": "_multiarray_umath", "torch": "libtorch"}[importing])
         proc.send_signal(signal.SIGINT)
