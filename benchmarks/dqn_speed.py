@@ -42,7 +42,7 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
-CONFIGS = {"first (30 min)": "configs/dqn_random.yaml", "fast": "configs/dqn_random_head32.yaml"}
+CONFIGS = {"first (30 min)": "configs/dqn_random.yaml", "fast": "configs/dqn_fast.yaml"}
 
 
 def load() -> str:

@@ -179,3 +179,19 @@ def test_every_observation_kind_trains_through_the_compact_buffer(tmp_path, obse
     dqn.train(config, run)
     data = load_checkpoint(run.final_checkpoint)
     assert data["frames"] == 512 and data["config"]["settings"]["env"]["observation"] == observation
+
+
+@pytest.mark.parametrize("frames", [0, 2560, 12800, 25000, 60000])
+def test_epsilon_in_closed_form_matches_torchrl_steps(frames):
+    """``_anneal`` sets the epsilon that ``EGreedyModule.step`` reaches one frame at a time (float32 drift aside)."""
+    from torchrl.data import Categorical
+    from torchrl.modules import EGreedyModule
+
+    from deepcov.learners.dqn import _anneal
+
+    stepped, closed = (EGreedyModule(Categorical(45), 1.0, 0.02, 25000) for _ in range(2))
+    stepped.step(frames)
+    _anneal(closed, frames)
+    expected = max(0.02, 1.0 - 0.98 * frames / 25000)
+    assert closed.eps.item() == pytest.approx(expected, abs=1e-6)
+    assert stepped.eps.item() == pytest.approx(expected, abs=1e-3)

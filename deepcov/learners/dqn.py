@@ -267,7 +267,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         t_collected = time.perf_counter()
         n = batch.numel()
         frames += n
-        egreedy.step(n)
+        _anneal(egreedy, frames)
         stats.episodes(batch)
         batch = batch.exclude("collector", "action_value")  # the acting policy's Q-values are not replayed
         batch["next", "reward"] = batch["next", "reward"] * s.loss.reward_scale
@@ -356,6 +356,15 @@ def episode_figure(world: World, policy, validation: Validation, frames: int):
     validation.solve(torch.tensor([0]))
     title = f"frames {frames}: {len(episode.cameras)} steps (oracle {int(validation.optimum[0])})"
     return plots.episode_figure(world, episode, title=title)
+
+
+def _anneal(egreedy: EGreedyModule, frames: int) -> None:
+    """epsilon after ``frames`` steps, in closed form: the value ``EGreedyModule.step(frames)`` reaches
+    through ``frames`` tensor updates (2-3 ms per 256-frame batch)."""
+    done = min(frames / egreedy.annealing_num_steps, 1.0)
+    egreedy.eps.fill_(
+        max(egreedy.eps_end.item(), egreedy.eps_init.item() - (egreedy.eps_init - egreedy.eps_end).item() * done)
+    )
 
 
 def _round_up(n: int, k: int) -> int:
