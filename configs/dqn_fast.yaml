@@ -35,7 +35,7 @@ settings:
     n_steps: 3
     loss_function: smooth_l1
     reward_scale: 0.1
-    double_dqn: false     # the online network's pass over the next observations costs a third of the update
+    double_dqn: false     # one network pass fewer per update (the online one over the next observations)
     target_update: soft
     tau: 0.01
     hard_update_interval: 1000
