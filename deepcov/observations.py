@@ -83,6 +83,23 @@ def points(world: World, state: State) -> torch.Tensor:
     return torch.cat([plain(world, state), rel.reshape(state.batch_size, -1)], dim=-1)
 
 
+def point_layout(config: WorldConfig, kind: str) -> dict[str, torch.Tensor]:
+    """Where ``plain`` and ``points`` keep what belongs to each boundary point, for a network that reads the
+    points as a set: ``glob`` [2 + K + 3] (position, camera one-hot, scaled (a, b, c)), ``covered`` [P] (the
+    coverage mask) and, for ``points``, ``rel`` [P, 2] (each point's offset from the agent)."""
+    if kind not in ("plain", "points"):
+        raise ValueError(f"observation {kind!r} has no per-point layout (plain or points)")
+    k, p = config.n_cameras, config.n_points
+    shape = 2 + k + p  # (a, b, c) follow the mask
+    out = {
+        "glob": torch.cat([torch.arange(2 + k), torch.arange(shape, shape + 3)]),
+        "covered": torch.arange(2 + k, shape),
+    }
+    if kind == "points":
+        out["rel"] = plain_size(config) + torch.arange(2 * p).reshape(p, 2)
+    return out
+
+
 # ----------------------------------------------------------------------------- tabular state indices
 def n_distance_bins(config: WorldConfig) -> int:
     """|D̂|: multiples of DISTANCE_BIN_M up to ceil(sqrt(2) W) (world.md §8: 59 for W = 20)."""

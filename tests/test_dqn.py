@@ -165,7 +165,14 @@ def test_plain_dqn_target_and_compact_buffer_train(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "observation, network", [("plain", "dueling"), ("points", "mlp"), ("after_points", "action_in")]
+    "observation, network",
+    [
+        ("plain", "dueling"),
+        ("points", "mlp"),
+        ("after_points", "action_in"),
+        ("plain", "point_set"),
+        ("points", "point_set"),
+    ],
 )
 def test_every_observation_kind_trains_through_the_compact_buffer(tmp_path, observation, network):
     """Learning updates run for each kind (plain stores no counts: an empty part of the compact buffer)."""

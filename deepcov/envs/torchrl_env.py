@@ -14,7 +14,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from deepcov.observations import get_builder, observation_size
+from deepcov.observations import Rich, get_builder, observation_size
 from deepcov.world import State, World
 
 
@@ -27,16 +27,20 @@ class CoverageTorchRLEnv(EnvBase):
     ``done``/``terminated``/``truncated`` [N, 1] bool, ``steps`` [N, 1] long (steps taken).
     ``reset(TensorDict(points=[N, P, 2] or shape=[N, 3], start_cell=[N]))`` fixes the objects and
     starts (with ``"_reset"``, only the masked rows are used).
+    ``gain=True`` adds ``gain`` [N, A]: the points each action would newly cover from the current state
+    (the ``rich`` observation's one-step look-ahead, as counts), a training target for an auxiliary loss
+    (``loss.aux_gain_weight``) that no policy reads.
     """
 
     batch_locked = True
 
-    def __init__(self, world: World, num_envs: int, observation: str = "plain"):
+    def __init__(self, world: World, num_envs: int, observation: str = "plain", gain: bool = False):
         super().__init__(device=world.device, batch_size=torch.Size([num_envs]))
         self.world = world
         self.observation_kind = observation
         self.build = get_builder(observation)
         self.state: State | None = None
+        self.lookahead = Rich() if gain else None
         n, dim, dt = num_envs, observation_size(world, observation), world.dtype
         self.observation_spec = Composite(
             observation=Unbounded(shape=(n, dim), dtype=dt, device=self.device),
@@ -44,6 +48,8 @@ class CoverageTorchRLEnv(EnvBase):
             shape=(n,),
             device=self.device,
         )
+        if gain:
+            self.observation_spec["gain"] = Unbounded(shape=(n, world.config.n_actions), dtype=dt, device=self.device)
         self.action_spec = Categorical(world.config.n_actions, shape=(n,), device=self.device)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=dt, device=self.device)
         flag = Categorical(2, shape=(n, 1), dtype=torch.bool, device=self.device)
@@ -52,12 +58,21 @@ class CoverageTorchRLEnv(EnvBase):
         )
 
     def _observation(self) -> TensorDict:
-        return TensorDict(
+        out = TensorDict(
             observation=self.build(self.world, self.state),
             steps=self.state.t[:, None],
             batch_size=self.batch_size,
             device=self.device,
         )
+        if self.lookahead is not None:
+            out["gain"] = self.gain(self.state)
+        return out
+
+    def gain(self, state: State) -> torch.Tensor:
+        """Points each action newly covers from ``state`` [N, A] (counts): the ``rich`` builder's ``gain`` block."""
+        rich = self.lookahead(self.world, state)
+        columns = self.lookahead.blocks(self.world.config).index("gain").flatten().to(rich.device)
+        return rich[:, columns] * self.world.config.n_points
 
     def _reset(self, tensordict: TensorDictBase | None) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)

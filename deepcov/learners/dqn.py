@@ -103,16 +103,24 @@ class LossSettings(Strict):
     target_update: Literal["soft", "hard"] = Field("soft", description="SoftUpdate (tau) or HardUpdate (interval)")
     tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate per gradient step")
     hard_update_interval: int = Field(1000, ge=1, description="gradient steps between HardUpdate copies")
+    aux_gain_weight: float = Field(
+        0.0,
+        ge=0,
+        description="weight of an auxiliary loss (dueling): a second head on the trunk predicts the points each "
+        "action newly covers, as the simulator's look-ahead counts them (a training target; Q never reads it)",
+    )
 
 
 class ModelSettings(Strict):
     """The Q-network."""
 
-    network: Literal["mlp", "dueling", "action_in"] = Field(
-        "action_in", description="Q-network: MLP, dueling MLP, or action_in (weights shared across actions)"
+    network: Literal["mlp", "dueling", "action_in", "point_set"] = Field(
+        "action_in",
+        description="Q-network: MLP, dueling MLP, action_in (weights shared across actions) or point_set "
+        "(plain/points: the boundary points as a set of tokens, weights shared across points and actions)",
     )
     hidden: list[int] = Field([256, 256], min_length=1, description="MLP hidden widths")
-    head: int = Field(64, ge=1, description="width of the action_in per-action head")
+    head: int = Field(64, ge=1, description="width of the action_in per-action head and of point_set's pair layer")
     normalize: bool = Field(
         False, description="mlp/dueling: map every input from its known bounds to [-1, 1] first (a fixed affine layer)"
     )
@@ -152,8 +160,13 @@ class DQNSettings(Strict):
         if self.model.network == "action_in" and self.env.observation in ("plain", "points"):
             need = "use env.observation rich, rich2 or after"
             raise ValueError(f"model.network action_in needs per-action features: {need}")
-        if self.model.normalize and self.model.network == "action_in":
-            raise ValueError("model.normalize is for network mlp or dueling (action_in forms its own features)")
+        if self.loss.aux_gain_weight > 0 and self.model.network != "dueling":
+            raise ValueError("loss.aux_gain_weight needs model.network dueling (its head sits on the dueling trunk)")
+        if self.model.network == "point_set" and self.env.observation not in ("plain", "points"):
+            raise ValueError("model.network point_set reads env.observation plain or points")
+        if self.model.normalize and self.model.network in ("action_in", "point_set"):
+            net = self.model.network
+            raise ValueError(f"model.normalize is for network mlp or dueling ({net} forms its own features)")
         return self
 
 
@@ -181,10 +194,9 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
 
     # env and model
     world = World(config.world, device, seed=config.seed)
-    env = U.make_env(world, s.env.num_envs, s.env.observation)
-    net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head, s.model.normalize).to(
-        device
-    )
+    aux = s.loss.aux_gain_weight > 0
+    env = U.make_env(world, s.env.num_envs, s.env.observation, gain=aux)
+    net = _network(world, s).to(device)
     actor = U.make_actor(net, env)
     egreedy = EGreedyModule(
         env.action_spec_unbatched, s.collector.eps_init, s.collector.eps_end, s.collector.eps_frames, device=device
@@ -274,14 +286,19 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         if multistep is not None:
             batch = multistep.inv(batch)  # [N, T] -> the T transitions whose n-step window is complete
         if batch is not None:
-            buffer.extend(batch.reshape(-1))
+            buffer.extend(batch.exclude(("next", "gain")).reshape(-1))  # the target of the state itself is enough
         if len(buffer) >= max(learn_after, s.buffer.batch_size):
             for _ in range(s.optim.updates_per_batch):
                 interrupt.check()
                 sample = buffer.sample()
                 out = loss(sample)
+                total = out["loss"]
+                if aux:
+                    aux_loss = (U.predict_gain(net, sample["observation"]) - sample["gain"]).pow(2).mean()
+                    total = total + s.loss.aux_gain_weight * aux_loss
+                    stats.aux_losses.append(aux_loss.detach())
                 optim.zero_grad()
-                out["loss"].backward()
+                total.backward()
                 torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
                 for group in optim.param_groups:
                     group["lr"] = s.optim.lr * (
@@ -339,13 +356,20 @@ def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.Gre
     if config.world.model_copy(update={"shapes": None}) != world.config.model_copy(update={"shapes": None}):
         raise CheckpointError("it was trained on another world than the one it is asked to act in")
     s: DQNSettings = config.settings
-    net = U.make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head, s.model.normalize)
+    net = _network(world, s)
     load_state(net, data.get("model"), "model")
     net.to(world.device).eval()
     return U.GreedyQPolicy(net, s.env.observation)
 
 
 # ----------------------------------------------------------------- helpers
+def _network(world: World, s: DQNSettings):
+    """The Q-network of the settings (with the auxiliary head where its loss is on)."""
+    m = s.model
+    gain_head = s.loss.aux_gain_weight > 0
+    return U.make_network(world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head)
+
+
 def episode_figure(world: World, policy, validation: Validation, frames: int):
     """The greedy episode of the first validation case, drawn as in the paper's Fig. 6 (``deepcov.plots``)."""
     from deepcov import plots
@@ -460,7 +484,7 @@ class _Stats:
         self._clear()
 
     def _clear(self):
-        self.returns, self.lengths, self.losses, self.qs = [], [], [], []
+        self.returns, self.lengths, self.losses, self.qs, self.aux_losses = [], [], [], [], []
         self.frames, self.collect_s, self.train_s = 0, 0.0, 0.0
 
     def episodes(self, batch) -> None:
@@ -494,4 +518,6 @@ class _Stats:
         if self.losses:
             td_loss, q_values = torch.stack(self.losses).mean().item(), torch.stack(self.qs).mean().item()
             logger.losses(frames, td_loss=td_loss, q_values=q_values)
+        if self.aux_losses:
+            logger.losses(frames, aux_gain_loss=torch.stack(self.aux_losses).mean().item())
         self._clear()

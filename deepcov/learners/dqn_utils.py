@@ -13,26 +13,34 @@ from torchrl.modules import MLP, QValueActor
 from torchrl.objectives import DQNLoss
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
-from deepcov.observations import get_builder, observation_bounds, observation_size
+from deepcov.observations import get_builder, observation_bounds, observation_size, point_layout
 from deepcov.replay import CompactObservations, ObservationCodec
 from deepcov.world import State, World
 
 
-def make_env(world: World, num_envs: int, observation: str) -> TransformedEnv:
-    """The batched TorchRL env with an ``episode_reward`` sum (for charts/episodic_return)."""
-    return TransformedEnv(CoverageTorchRLEnv(world, num_envs, observation), RewardSum())
+def make_env(world: World, num_envs: int, observation: str, gain: bool = False) -> TransformedEnv:
+    """The batched TorchRL env with an ``episode_reward`` sum (for charts/episodic_return); ``gain``: it also
+    emits the auxiliary loss's target (``CoverageTorchRLEnv``)."""
+    return TransformedEnv(CoverageTorchRLEnv(world, num_envs, observation, gain=gain), RewardSum())
 
 
 class DuelingHead(nn.Module):
-    """Q = V + A - mean(A) over a shared MLP trunk (Wang et al., 2016). obs [B, D] -> Q [B, A]."""
+    """Q = V + A - mean(A) over a shared MLP trunk (Wang et al., 2016). obs [B, D] -> Q [B, A].
 
-    def __init__(self, in_features: int, n_actions: int, hidden: list[int]):
+    ``gain_head``: a second linear head on the trunk, ``predict_gain(obs)`` -> [B, A], trained by the
+    auxiliary loss to predict the points each action newly covers; Q does not read it."""
+
+    def __init__(self, in_features: int, n_actions: int, hidden: list[int], gain_head: bool = False):
         super().__init__()
         self.trunk = MLP(
             in_features=in_features, out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True
         )
         self.value = nn.Linear(hidden[-1], 1)
         self.advantage = nn.Linear(hidden[-1], n_actions)
+        self.gain = nn.Linear(hidden[-1], n_actions) if gain_head else None
+
+    def predict_gain(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.gain(self.trunk(obs))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         h = self.trunk(obs)
@@ -105,6 +113,53 @@ class ActionInNet(nn.Module):
         return self.out(z).squeeze(-1)
 
 
+class PointSetNet(nn.Module):
+    """Q(s, a) from generic layers that read the boundary points as a set (observations ``plain``, ``points``).
+
+    obs [B, D] -> Q [B, A]. Nothing of the world is built in: point k is a token t_k formed from its
+    coverage flag, its offset from the agent (``points`` only) and a learned embedding of k, together
+    with the state-wide features g = MLP(position, camera, a, b, c); action a is a learned query e_a.
+    Every (action, point) pair goes through one shared layer, relu(W relu(t_k + e_a)); the pairs of
+    the points still uncovered are summed per action (the coverage mask of the input gates them);
+    a head reads that sum with g and a second embedding of a. What the network learns about one
+    point ("seen after this action") holds for all of them, and for every action.
+    """
+
+    def __init__(self, layout: dict[str, torch.Tensor], n_actions: int, hidden: list[int], head: int):
+        super().__init__()
+        for name, index in layout.items():
+            self.register_buffer(name, index.clone())
+        n_points, width = layout["covered"].numel(), hidden[-1]
+        self.has_rel = "rel" in layout
+        self.state = MLP(
+            in_features=layout["glob"].numel(), out_features=width, num_cells=hidden[:-1], activate_last_layer=True
+        )
+        self.token_in = nn.Linear(1 + 2 * self.has_rel, width)
+        self.token_state = nn.Linear(width, width, bias=False)
+        # random, not zero: identical tokens would get identical gradients and never tell the points apart
+        self.point_embedding = nn.Parameter(0.5 * torch.randn(n_points, width))
+        self.token_out = nn.Linear(width, head)
+        self.action_query = nn.Parameter(0.5 * torch.randn(n_actions, head))
+        self.pair = nn.Linear(head, head)
+        self.state_in = nn.Linear(width, head)
+        self.sum_in = nn.Linear(head, head, bias=False)
+        self.action_embedding = nn.Parameter(torch.zeros(n_actions, head))
+        self.out = MLP(in_features=head, out_features=1, num_cells=[head])
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        g = self.state(obs[..., self.glob])  # [..., W]
+        covered = obs[..., self.covered]  # [..., P]
+        token = covered.unsqueeze(-1)
+        if self.has_rel:
+            token = torch.cat([token, obs[..., self.rel.flatten()].unflatten(-1, self.rel.shape)], -1)
+        t = torch.relu(self.token_in(token) + self.token_state(g).unsqueeze(-2) + self.point_embedding)
+        t = self.token_out(t)  # [..., P, head]
+        pairs = torch.relu(self.pair(torch.relu(t.unsqueeze(-3) + self.action_query.unsqueeze(-2))))  # [.., A, P, head]
+        open_pairs = (pairs * (1 - covered)[..., None, :, None]).sum(-2)  # [..., A, head]
+        z = torch.relu(self.state_in(g).unsqueeze(-2) + self.sum_in(open_pairs) + self.action_embedding)
+        return self.out(z).squeeze(-1)
+
+
 class BoundsScaling(nn.Module):
     """A fixed affine map of every input from its known (low, high) to [-1, 1]; no learned weights."""
 
@@ -118,12 +173,23 @@ class BoundsScaling(nn.Module):
 
 
 def make_network(
-    world: World, observation: str, network: str, hidden: list[int], head: int, normalize: bool = False
+    world: World,
+    observation: str,
+    network: str,
+    hidden: list[int],
+    head: int,
+    normalize: bool = False,
+    gain_head: bool = False,
 ) -> nn.Module:
-    """The Q-network obs [B, D] -> Q [B, A]: ``mlp``, ``dueling`` (V + A over an MLP trunk) or ``action_in``.
+    """The Q-network obs [B, D] -> Q [B, A]: ``mlp``, ``dueling`` (V + A over an MLP trunk), ``action_in``
+    (per-action features of the look-ahead observations) or ``point_set`` (the points of ``plain``/``points`` as a set).
 
-    ``normalize`` (mlp and dueling) first maps each input from ``observation_bounds`` to [-1, 1]."""
+    ``normalize`` (mlp and dueling) first maps each input from ``observation_bounds`` to [-1, 1];
+    ``gain_head`` (dueling) adds the auxiliary head (``predict_gain``)."""
     n_actions = world.config.n_actions
+    if network == "point_set":
+        layout = {name: index.to(world.device) for name, index in point_layout(world.config, observation).items()}
+        return PointSetNet(layout, n_actions, hidden, head)
     if network == "action_in":
         builder = get_builder(observation)
         if not hasattr(builder, "layout"):
@@ -132,13 +198,20 @@ def make_network(
         return ActionInNet(layout, hidden, head)
     in_features = observation_size(world, observation)
     if network == "dueling":
-        net = DuelingHead(in_features, n_actions, hidden)
+        net = DuelingHead(in_features, n_actions, hidden, gain_head)
     else:
         net = MLP(in_features=in_features, out_features=n_actions, num_cells=hidden)
     if not normalize:
         return net
     low, high = observation_bounds(world, observation)
     return nn.Sequential(BoundsScaling(low.to(world.device), high.to(world.device)), net)
+
+
+def predict_gain(net: nn.Module, obs: torch.Tensor) -> torch.Tensor:
+    """The auxiliary head's prediction [B, A] of a dueling network made with ``gain_head`` (scaled or not)."""
+    if isinstance(net, nn.Sequential):  # BoundsScaling, then the dueling network
+        return net[1].predict_gain(net[0](obs))
+    return net.predict_gain(obs)
 
 
 def make_actor(net: nn.Module, env: TransformedEnv) -> QValueActor:
