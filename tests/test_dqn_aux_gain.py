@@ -3,6 +3,7 @@
 import pytest
 import torch
 from test_dqn import tiny
+from torchrl.envs.utils import check_env_specs
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
 from deepcov.learners import dqn, load_checkpoint, policy_for_checkpoint
@@ -25,6 +26,7 @@ def test_env_gain_counts_what_each_action_newly_covers():
     newly = (step.state.covered.reshape(6, 45, -1) & ~state.covered[:, None]).sum(-1).float()
     assert torch.equal(td["gain"], newly)
     assert bool((newly > 0).any()) and "gain" not in CoverageTorchRLEnv(world, 6, "plain").reset().keys()
+    check_env_specs(CoverageTorchRLEnv(world, 4, "points", gain=True))  # the extra key is in the specs
 
 
 @pytest.mark.parametrize("normalize", [False, True])
