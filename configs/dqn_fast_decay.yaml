@@ -1,5 +1,6 @@
 # The fast configuration (configs/dqn_fast.yaml) run for an hour with a decaying learning rate: lr 1e-3 falling
-# linearly to 1e-4 at 9 M frames (about what one core of a 2-core machine collects and learns in 60 minutes).
+# linearly to 1e-4 at 6.3 M frames (about what one core of a 2-core AMD EPYC collects and learns in 60 minutes
+# while the other core is busy).
 # A candidate for checkpoints/dqn.pt (README "DQN cost"); everything else is dqn_fast.yaml's.
 # Train: deepcov train configs/dqn_fast_decay.yaml --run-dir runs/dqn_fast_decay
 learner: dqn
@@ -14,7 +15,7 @@ settings:
     threads: 1
     num_envs: 256
   collector:
-    total_frames: 9000000
+    total_frames: 6300000
     time_limit_s: 3600    # 60 minutes (--time-limit shortens it)
     frames_per_batch: 256
     init_random_frames: 5120
