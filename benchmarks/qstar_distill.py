@@ -1,0 +1,195 @@
+"""How near the optimum a Q-network of the plain (or points) observation acts when taught the oracle's exact Q*.
+
+    python benchmarks/qstar_distill.py --observation plain --minutes 20 --out runs/distill/plain.pt
+    deepcov compare --cases benchmarks/heldout_cases.json --dqn runs/distill/plain.pt
+
+No reinforcement learning: an upper bound on what the DQN's network (``make_network`` with a config's model
+settings, ``configs/dqn_plain.yaml`` by default) can represent and act on. Each round draws fresh random
+objects, solves the oracle for them (``oracle.solve``: the fewest steps D[cell, coverage mask]), plays episodes
+on them and labels every visited state with Q*(s, a) for all 45 actions (``state_q_values``, world.md §7 with
+gamma = 1: -w1 (1 + D[c', m']) - w2 collided + w3 |targets not yet covered|). The first round's episodes follow
+the oracle, later ones the network itself (DAgger: the states the network's own mistakes lead to), each with a
+fraction ``--eps`` of random actions. The network is fitted to all labelled states so far by a Huber loss on
+reward_scale * Q*. After each round its greedy policy is scored on the training run's validation cases (the
+config's ``val_seed``), and the best weights are written as a DQN checkpoint (the config's settings, the
+fitted weights) that ``deepcov compare`` and ``deepcov evaluate`` read like any other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import torch
+
+from deepcov.config import read_mapping
+from deepcov.evaluation import Validation, validation_set
+from deepcov.learners import validate_run_config
+from deepcov.learners.dqn_utils import GreedyQPolicy, make_network
+from deepcov.observations import get_builder
+from deepcov.oracle import seen_bits, solve
+from deepcov.runs import CHECKPOINT_FORMAT, atomic_save
+from deepcov.world import World, coverable_points
+
+UNREACHABLE = 255  # D stored as uint8; solve's -1 (not coverable within max_steps) becomes this
+
+
+class OracleTables:
+    """The oracle's tables for a batch of objects: what ``state_q_values`` needs, in memory ~0.2 MB per object."""
+
+    def __init__(self, world: World, shapes: torch.Tensor, chunk: int = 64):
+        self.shapes = shapes
+        obj = world.objects(world.as_objects(shapes))
+        table = world.visibility_table(obj["points"])  # [n, C, K, P]
+        free = obj["free"]
+        targets = coverable_points(table, free)  # world.md §7: the coverable points must be covered
+        dist = [
+            solve(world, table[s : s + chunk], free[s : s + chunk], targets[s : s + chunk])
+            for s in range(0, len(shapes), chunk)
+        ]
+        self.dist = torch.cat(dist).masked_fill(torch.cat(dist) < 0, UNREACHABLE).to(torch.uint8)  # [n, C, M]
+        self.bits = seen_bits(table)  # [n, C, K]
+        self.targets = seen_bits(targets)  # [n]
+        cells = torch.arange(free.shape[1]).expand(len(shapes), -1)
+        self.collided, self.next_cell = world.grid_moves(free, cells)  # [n, C, 9] each
+
+
+def state_q_values(world: World, tables: OracleTables, obj: torch.Tensor, cell: torch.Tensor, mask: torch.Tensor):
+    """Q*(s, a) [B, A] (gamma = 1, reward units) of states: object index ``obj``, ``cell``, covered bitmask ``mask``.
+
+    Equals ``oracle.optimal_q_values`` at those states, except that an action after which full coverage is out of
+    reach within max_steps gets the value of taking max_steps more steps (a large finite penalty, not -inf)."""
+    c = world.config
+    dest = tables.next_cell[obj, cell]  # [B, 9]
+    after = mask[:, None, None] | tables.bits[obj[:, None], dest]  # [B, 9, K]
+    togo = tables.dist[obj[:, None, None], dest[:, :, None], after].long()  # [B, 9, K]
+    togo = togo.masked_fill(togo == UNREACHABLE, c.max_steps)
+    left = tables.targets[obj] & ~mask
+    remaining = (left[:, None] >> torch.arange(c.n_points) & 1).sum(-1)  # [B] targets not covered yet
+    collided = tables.collided[obj, cell]  # [B, 9]
+    q = -c.w1 * (1 + togo) - c.w2 * collided[:, :, None] + c.w3 * remaining[:, None, None]
+    return q.reshape(len(obj), -1).to(world.dtype)
+
+
+@torch.no_grad()
+def play(world: World, tables: OracleTables, net, observation: str, episodes: int, eps: float, horizon: int, gen):
+    """Episodes on the tables' objects (random starts) acting greedily on ``net`` (None: on Q*), a fraction ``eps``
+    of actions random, for at most ``horizon`` steps (a poor policy's loops would fill the data otherwise).
+    Returns the observations [N, D] and Q* [N, A] of every state visited before the end."""
+    build = get_builder(observation)
+    obj = torch.randint(0, len(tables.shapes), (episodes,), generator=gen)
+    state = world.reset(shapes=tables.shapes[obj])
+    alive = torch.ones(episodes, dtype=torch.bool)
+    xs, ys = [], []
+    for _ in range(min(horizon, world.config.max_steps)):
+        q = state_q_values(world, tables, obj, state.cell, seen_bits(state.covered))
+        obs = build(world, state)
+        xs.append(obs[alive])
+        ys.append(q[alive])
+        greedy = (q if net is None else net(obs)).argmax(-1)
+        random = torch.randint(0, world.config.n_actions, (episodes,), generator=gen)
+        action = torch.where(torch.rand(episodes, generator=gen) < eps, random, greedy)
+        step = world.step(state, action)
+        state, alive = step.state, alive & ~step.done
+        if not alive.any():
+            break
+    return torch.cat(xs), torch.cat(ys)
+
+
+def checkpoint(config_data: dict, net, rounds: int, states: int, summary: dict) -> dict:
+    """A DQN checkpoint of the fitted weights that ``deepcov compare`` / ``evaluate`` load like a trained one."""
+    return dict(
+        learner="dqn",
+        config=config_data,
+        format=CHECKPOINT_FORMAT,
+        model=net.state_dict(),
+        frames=0,
+        history=[],
+        validation=summary,
+        distilled=dict(rounds=rounds, states=states),
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", default="configs/dqn_plain.yaml", help="a DQN config: its world, observation, model")
+    p.add_argument("--observation", help="override the config's observation (plain or points)")
+    p.add_argument("--hidden", type=int, nargs="+", help="override the config's hidden sizes")
+    p.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget")
+    p.add_argument("--objects", type=int, default=256, help="fresh random objects per round")
+    p.add_argument("--episodes", type=int, default=1024, help="episodes per round")
+    p.add_argument("--steps", type=int, default=1500, help="gradient steps per round")
+    p.add_argument("--horizon", type=int, default=40, help="steps per episode at most while playing")
+    p.add_argument("--eps", type=float, default=0.2, help="fraction of random actions while playing")
+    p.add_argument("--val-cases", type=int, help="validation cases (default: the config's val_cases)")
+    p.add_argument("--batch-size", type=int, default=512)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--out", type=Path, required=True, help="the checkpoint to write")
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    data = read_mapping(args.config)
+    if args.observation:
+        data["settings"]["env"]["observation"] = args.observation
+    if args.hidden:
+        data["settings"]["model"]["hidden"] = args.hidden
+    config = validate_run_config(data, args.config)
+    s = config.settings
+    world = World(config.world, "cpu", seed=args.seed)
+    net = make_network(world, s.env.observation, s.model.network, s.model.hidden, s.model.head, s.model.normalize)
+    optim = torch.optim.Adam(net.parameters(), lr=args.lr)
+    val_world = World(config.world, "cpu", seed=0)
+    validation = Validation(
+        val_world, *validation_set(val_world, args.val_cases or s.logger.val_cases, s.logger.val_seed)
+    )
+    policy = GreedyQPolicy(net, s.env.observation)
+    gen = torch.Generator().manual_seed(args.seed)
+    xs, ys, best, rounds = [], [], None, 0
+    start = time.perf_counter()
+    print(f"{s.env.observation} / {s.model.network} {s.model.hidden}: {args.minutes} minutes")
+    while rounds == 0 or time.perf_counter() - start < args.minutes * 60:  # at least one round
+        rounds += 1
+        tables = OracleTables(world, world.sample_shapes(args.objects))
+        x, y = play(
+            world,
+            tables,
+            None if rounds == 1 else net.eval(),
+            s.env.observation,
+            args.episodes,
+            args.eps,
+            args.horizon,
+            gen,
+        )
+        xs.append(x)
+        ys.append(y * s.loss.reward_scale)
+        x_all, y_all = torch.cat(xs), torch.cat(ys)
+        net.train()
+        for _ in range(args.steps):
+            idx = torch.randint(0, len(x_all), (args.batch_size,))
+            pred = net(x_all[idx])
+            loss = torch.nn.functional.smooth_l1_loss(pred, y_all[idx])
+            optim.zero_grad()
+            loss.backward()
+            optim.step()
+        with torch.no_grad():
+            agree = (y.gather(1, net(x).argmax(1, keepdim=True)).squeeze(1) == y.amax(1)).float().mean().item()
+        net.eval()
+        summary = validation(policy)
+        kept = best is None or (summary["success_rate"], -(summary["ratio_to_optimal"] or 9.0)) > best[0]
+        if kept:
+            best = ((summary["success_rate"], -(summary["ratio_to_optimal"] or 9.0)), summary)
+            atomic_save(checkpoint(config.model_dump(mode="json"), net, rounds, len(x_all), summary), args.out)
+        ratio = summary["ratio_to_optimal"]
+        print(
+            f"round {rounds} ({time.perf_counter() - start:.0f} s): {len(x_all)} states, loss {loss.item():.4f}, "
+            f"optimal action on this round's states {agree:.3f}; validation success {summary['success_rate']:.3f}, "
+            f"ratio {'-' if ratio is None else f'{ratio:.3f}'}{' (kept)' if kept else ''}",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
