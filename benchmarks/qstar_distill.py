@@ -4,14 +4,17 @@
     deepcov compare --cases benchmarks/heldout_cases.json --dqn runs/distill/plain.pt
 
 No reinforcement learning: an upper bound on what the DQN's network (``make_network`` with a config's model
-settings, ``configs/dqn_plain.yaml`` by default) can represent and act on. Each round draws fresh random
-objects, solves the oracle for them (``oracle.solve``: the fewest steps D[cell, coverage mask]), plays episodes
-on them and labels every visited state with Q*(s, a) for all 45 actions (``state_q_values``, world.md §7 with
-gamma = 1: -w1 (1 + D[c', m']) - w2 collided + w3 |targets not yet covered|). The first round's episodes follow
-the oracle, later ones the network itself (DAgger: the states the network's own mistakes lead to), each with a
-fraction ``--eps`` of random actions. The network is fitted to all labelled states so far by a Huber loss on
-reward_scale * Q*. After each round its greedy policy is scored on the training run's validation cases (the
-config's ``val_seed``), and the best weights are written as a DQN checkpoint (the config's settings, the
+settings, ``configs/dqn_plain.yaml`` by default) can represent and act on. Each round draws fresh random objects,
+solves the oracle for them (``oracle.solve``: the fewest steps D[cell, coverage mask]), plays episodes on them and
+labels every visited state with Q*(s, a) for all 45 actions (``state_q_values``, world.md §7 with gamma = 1: -w1 (1
++ D[c', m']) - w2 collided + w3 |targets not yet covered|). The first round's episodes follow the oracle, later ones
+the network itself (DAgger: the states the network's own mistakes lead to), each with a fraction ``--eps`` of random
+actions. The network is fitted to all labelled states so far, ``--target q``: by a Huber loss on reward_scale * Q*
+(its outputs are Q-values, as a DQN's); ``--target policy``: by cross-entropy onto the optimal actions (uniform over
+the actions of largest Q*; behaviour cloning, its outputs are logits whose argmax is the policy). Q* tells a
+one-step loss from the optimum by 0.1 after the reward scale, so ``q`` needs Q-values accurate to a few hundredths;
+``policy`` asks only for the ranking. After each round its greedy policy is scored on the training run's validation
+cases (the config's ``val_seed``), and the best weights are written as a DQN checkpoint (the config's settings, the
 fitted weights) that ``deepcov compare`` and ``deepcov evaluate`` read like any other.
 """
 
@@ -97,7 +100,15 @@ def play(world: World, tables: OracleTables, net, observation: str, episodes: in
     return torch.cat(xs), torch.cat(ys)
 
 
-def checkpoint(config_data: dict, net, rounds: int, states: int, summary: dict) -> dict:
+def fit_loss(target: str, pred: torch.Tensor, q_star: torch.Tensor, reward_scale: float) -> torch.Tensor:
+    """The loss of network outputs ``pred`` [B, A] against Q* [B, A] (reward units) for ``--target``."""
+    if target == "q":
+        return torch.nn.functional.smooth_l1_loss(pred, q_star * reward_scale)
+    optimal = (q_star == q_star.amax(1, keepdim=True)).to(pred.dtype)
+    return -(pred.log_softmax(1) * optimal / optimal.sum(1, keepdim=True)).sum(1).mean()
+
+
+def checkpoint(config_data: dict, net, target: str, rounds: int, states: int, summary: dict) -> dict:
     """A DQN checkpoint of the fitted weights that ``deepcov compare`` / ``evaluate`` load like a trained one."""
     return dict(
         learner="dqn",
@@ -107,7 +118,7 @@ def checkpoint(config_data: dict, net, rounds: int, states: int, summary: dict) 
         frames=0,
         history=[],
         validation=summary,
-        distilled=dict(rounds=rounds, states=states),
+        distilled=dict(target=target, rounds=rounds, states=states),
     )
 
 
@@ -116,6 +127,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--config", default="configs/dqn_plain.yaml", help="a DQN config: its world, observation, model")
     p.add_argument("--observation", help="override the config's observation (plain or points)")
     p.add_argument("--hidden", type=int, nargs="+", help="override the config's hidden sizes")
+    p.add_argument("--target", choices=["q", "policy"], default="q", help="fit Q* or its optimal actions")
     p.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget")
     p.add_argument("--objects", type=int, default=256, help="fresh random objects per round")
     p.add_argument("--episodes", type=int, default=1024, help="episodes per round")
@@ -164,13 +176,13 @@ def main(argv: list[str] | None = None) -> None:
             gen,
         )
         xs.append(x)
-        ys.append(y * s.loss.reward_scale)
+        ys.append(y)
         x_all, y_all = torch.cat(xs), torch.cat(ys)
         net.train()
         for _ in range(args.steps):
             idx = torch.randint(0, len(x_all), (args.batch_size,))
             pred = net(x_all[idx])
-            loss = torch.nn.functional.smooth_l1_loss(pred, y_all[idx])
+            loss = fit_loss(args.target, pred, y_all[idx], s.loss.reward_scale)
             optim.zero_grad()
             loss.backward()
             optim.step()
@@ -181,7 +193,9 @@ def main(argv: list[str] | None = None) -> None:
         kept = best is None or (summary["success_rate"], -(summary["ratio_to_optimal"] or 9.0)) > best[0]
         if kept:
             best = ((summary["success_rate"], -(summary["ratio_to_optimal"] or 9.0)), summary)
-            atomic_save(checkpoint(config.model_dump(mode="json"), net, rounds, len(x_all), summary), args.out)
+            atomic_save(
+                checkpoint(config.model_dump(mode="json"), net, args.target, rounds, len(x_all), summary), args.out
+            )
         ratio = summary["ratio_to_optimal"]
         print(
             f"round {rounds} ({time.perf_counter() - start:.0f} s): {len(x_all)} states, loss {loss.item():.4f}, "
