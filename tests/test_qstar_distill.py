@@ -1,10 +1,12 @@
-"""benchmarks/qstar_distill.py: its Q* labels are the oracle's, its oracle episodes optimal, its checkpoint loads."""
+"""benchmarks/qstar_distill.py (its Q* labels are the oracle's, its oracle episodes optimal) and seed_ci.py."""
 
+import json
 import sys
 from pathlib import Path
 
 import torch
 
+from deepcov import shipped
 from deepcov.config import WorldConfig
 from deepcov.learners import checkpoint_config
 from deepcov.learners.dqn import policy_from_checkpoint
@@ -16,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import qstar_distill as qd  # noqa: E402
+import seed_ci  # noqa: E402
 
 
 def test_state_q_values_match_the_oracle_q_star():
@@ -62,3 +65,14 @@ def test_distilled_checkpoint_acts_like_a_dqn_checkpoint(tmp_path, capsys):
     state = world.reset(batch_size=3)
     actions = policy_from_checkpoint(data, config, world)(world, state)
     assert actions.shape == (3,) and ((actions >= 0) & (actions < world.config.n_actions)).all()
+
+
+def test_seed_ci_scores_each_checkpoint_and_their_interval(tmp_path, capsys):
+    cases = json.loads((ROOT / "benchmarks" / "heldout_cases.json").read_text())[:3]
+    (tmp_path / "cases.json").write_text(json.dumps(cases))
+    paths = [str(shipped.CHECKPOINT_DIR / "dqn_plain.pt"), str(shipped.CHECKPOINT_DIR / "dqn_points.pt")]
+    seed_ci.main([*paths, "--cases", str(tmp_path / "cases.json")])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in lines[:2]] == paths
+    assert lines[2].startswith("success_rate over 2 checkpoints: ") and "[" in lines[2]
+    assert lines[3].startswith("ratio_to_optimal over 2 checkpoints: ")
