@@ -1,6 +1,6 @@
 """How near the optimum a Q-network of the plain (or points) observation acts when taught the oracle's exact Q*.
 
-    python benchmarks/qstar_distill.py --observation plain --minutes 20 --out runs/distill/plain.pt
+    python benchmarks/qstar_distill.py --target policy --observation plain --minutes 20 --out runs/distill/plain.pt
     deepcov compare --cases benchmarks/heldout_cases.json --dqn runs/distill/plain.pt
 
 No reinforcement learning: an upper bound on what the DQN's network (``make_network`` with a config's model
@@ -127,11 +127,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--config", default="configs/dqn_plain.yaml", help="a DQN config: its world, observation, model")
     p.add_argument("--observation", help="override the config's observation (plain or points)")
     p.add_argument("--hidden", type=int, nargs="+", help="override the config's hidden sizes")
-    p.add_argument("--target", choices=["q", "policy"], default="q", help="fit Q* or its optimal actions")
-    p.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget")
+    p.add_argument("--target", choices=["q", "policy"], default="policy", help="fit Q* or its optimal actions")
+    p.add_argument("--minutes", type=float, default=20.0, help="wall-clock budget")
     p.add_argument("--objects", type=int, default=256, help="fresh random objects per round")
     p.add_argument("--episodes", type=int, default=1024, help="episodes per round")
-    p.add_argument("--steps", type=int, default=1500, help="gradient steps per round")
+    p.add_argument("--steps", type=int, default=3000, help="gradient steps per round")
     p.add_argument("--horizon", type=int, default=40, help="steps per episode at most while playing")
     p.add_argument("--eps", type=float, default=0.2, help="fraction of random actions while playing")
     p.add_argument("--val-cases", type=int, help="validation cases (default: the config's val_cases)")

@@ -4,6 +4,7 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 from deepcov import shipped
@@ -52,6 +53,18 @@ def test_oracle_episodes_take_the_fewest_steps():
     assert obs.shape[1] == 2 + world.config.n_cameras + world.config.n_points + 3
 
 
+def test_fit_losses():
+    q_star = torch.tensor([[-3.0, -2.0, -2.0, -102.0]])  # two optimal actions, one collision
+    uniform = torch.zeros(1, 4)
+    favour = torch.tensor([[0.0, 5.0, 5.0, -5.0]])
+    # cross-entropy onto the optimal actions: log 2 at best, lower when the logits favour them
+    assert qd.fit_loss("policy", favour, q_star, 0.1) < qd.fit_loss("policy", uniform, q_star, 0.1)
+    assert qd.fit_loss("policy", torch.tensor([[0.0, 50.0, 50.0, 0.0]]), q_star, 0.1).item() == pytest.approx(
+        0.6931, abs=1e-4
+    )
+    assert qd.fit_loss("q", q_star * 0.1, q_star, 0.1).item() == 0.0  # Q-values on the reward scale
+
+
 def test_distilled_checkpoint_acts_like_a_dqn_checkpoint(tmp_path, capsys):
     out = tmp_path / "distilled.pt"
     qd.main(
@@ -60,7 +73,9 @@ def test_distilled_checkpoint_acts_like_a_dqn_checkpoint(tmp_path, capsys):
     assert "round 1" in capsys.readouterr().out  # one round always runs
     data = load_checkpoint(out)
     config = checkpoint_config(data)
-    assert config.settings.env.observation == "plain" and data["distilled"]["rounds"] == 1
+    assert config.settings.env.observation == "plain"
+    assert data["distilled"]["target"] == "policy" and data["distilled"]["rounds"] == 1
+    assert data["distilled"]["states"] >= 4  # every episode's first state at least
     world = World(config.world, seed=0)
     state = world.reset(batch_size=3)
     actions = policy_from_checkpoint(data, config, world)(world, state)
