@@ -41,17 +41,14 @@ UNREACHABLE = 255  # D stored as uint8; solve's -1 (not coverable within max_ste
 class OracleTables:
     """The oracle's tables for a batch of objects: what ``state_q_values`` needs, in memory ~0.2 MB per object."""
 
-    def __init__(self, world: World, shapes: torch.Tensor, chunk: int = 64):
+    def __init__(self, world: World, shapes: torch.Tensor):
         self.shapes = shapes
         obj = world.objects(world.as_objects(shapes))
         table = world.visibility_table(obj["points"])  # [n, C, K, P]
         free = obj["free"]
         targets = coverable_points(table, free)  # world.md §7: the coverable points must be covered
-        dist = [
-            solve(world, table[s : s + chunk], free[s : s + chunk], targets[s : s + chunk])
-            for s in range(0, len(shapes), chunk)
-        ]
-        self.dist = torch.cat(dist).masked_fill(torch.cat(dist) < 0, UNREACHABLE).to(torch.uint8)  # [n, C, M]
+        dist = solve(world, table, free, targets)  # int16 [n, C, M], -1 where out of reach
+        self.dist = dist.masked_fill(dist < 0, UNREACHABLE).to(torch.uint8)
         self.bits = seen_bits(table)  # [n, C, K]
         self.targets = seen_bits(targets)  # [n]
         cells = torch.arange(free.shape[1]).expand(len(shapes), -1)
