@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 
 from deepcov.config import read_mapping
-from deepcov.evaluation import Validation, validation_set
+from deepcov.evaluation import Validation, better, validation_set
 from deepcov.learners import validate_run_config
 from deepcov.learners.dqn_utils import GreedyQPolicy, make_network
 from deepcov.observations import get_builder
@@ -187,9 +187,9 @@ def main(argv: list[str] | None = None) -> None:
             agree = (y.gather(1, net(x).argmax(1, keepdim=True)).squeeze(1) == y.amax(1)).float().mean().item()
         net.eval()
         summary = validation(policy)
-        kept = best is None or (summary["success_rate"], -(summary["ratio_to_optimal"] or 9.0)) > best[0]
+        kept = better(summary, best)  # the training loop's rule: success first, then the ratio
         if kept:
-            best = ((summary["success_rate"], -(summary["ratio_to_optimal"] or 9.0)), summary)
+            best = summary
             atomic_save(
                 checkpoint(config.model_dump(mode="json"), net, args.target, rounds, len(x_all), summary), args.out
             )

@@ -39,7 +39,7 @@ def test_state_q_values_match_the_oracle_q_star():
 
 
 def test_oracle_episodes_take_the_fewest_steps():
-    """Greedy on the labels (net None, no random actions) covers every case in exactly the oracle's fewest steps."""
+    """Greedy on the labels (net None, no random actions) covers each case in exactly the oracle's fewest steps."""
     world, twin = World(WorldConfig(), seed=5), World(WorldConfig(), seed=5)
     tables = qd.OracleTables(world, world.sample_shapes(3))
     assert torch.equal(twin.sample_shapes(3), tables.shapes)  # the twin's generator where play starts drawing
