@@ -5,17 +5,18 @@
 
 No reinforcement learning: an upper bound on what the DQN's network (``make_network`` with a config's model
 settings, ``configs/dqn_plain.yaml`` by default) can represent and act on. Each round draws fresh random objects,
-solves the oracle for them (``oracle.solve``: the fewest steps D[cell, coverage mask]), plays episodes on them and
-labels every visited state with Q*(s, a) for all 45 actions (``state_q_values``, world.md §7 with gamma = 1: -w1 (1
-+ D[c', m']) - w2 collided + w3 |targets not yet covered|). The first round's episodes follow the oracle, later ones
-the network itself (DAgger: the states the network's own mistakes lead to), each with a fraction ``--eps`` of random
-actions. The network is fitted to all labelled states so far, ``--target q``: by a Huber loss on reward_scale * Q*
-(its outputs are Q-values, as a DQN's); ``--target policy``: by cross-entropy onto the optimal actions (uniform over
-the actions of largest Q*; behaviour cloning, its outputs are logits whose argmax is the policy). Q* tells a
-one-step loss from the optimum by 0.1 after the reward scale, so ``q`` needs Q-values accurate to a few hundredths;
-``policy`` asks only for the ranking. After each round its greedy policy is scored on the training run's validation
-cases (the config's ``val_seed``), and the best weights are written as a DQN checkpoint (the config's settings, the
-fitted weights) that ``deepcov compare`` and ``deepcov evaluate`` read like any other.
+solves the oracle for them (``deepcov.expert.OracleTables``: the fewest steps D[cell, coverage mask]), plays
+episodes on them and labels every visited state with Q*(s, a) for all 45 actions (``deepcov.expert.state_q_values``,
+world.md §7 with gamma = 1: -w1 (1 + D[c', m']) - w2 collided + w3 |targets not yet covered|). The first round's
+episodes follow the oracle, later ones the network itself (DAgger: the states the network's own mistakes lead to),
+each with a fraction ``--eps`` of random actions. The network is fitted to all labelled states so far, ``--target
+q``: by a Huber loss on reward_scale * Q* (its outputs are Q-values, as a DQN's); ``--target policy``: by
+cross-entropy onto the optimal actions (uniform over the actions of largest Q*; behaviour cloning, its outputs are
+logits whose argmax is the policy). Q* tells a one-step loss from the optimum by 0.1 after the reward scale, so
+``q`` needs Q-values accurate to a few hundredths; ``policy`` asks only for the ranking. After each round its greedy
+policy is scored on the training run's validation cases (the config's ``val_seed``), and the best weights are
+written as a DQN checkpoint (the config's settings, the fitted weights) that ``deepcov compare`` and ``deepcov
+evaluate`` read like any other.
 """
 
 from __future__ import annotations
@@ -28,80 +29,18 @@ import torch
 
 from deepcov.config import read_mapping
 from deepcov.evaluation import Validation, better, validation_set
+from deepcov.expert import OracleTables, optimal_actions, play
 from deepcov.learners import validate_run_config
 from deepcov.learners.dqn_utils import GreedyQPolicy, make_network
-from deepcov.observations import get_builder
-from deepcov.oracle import seen_bits, solve
 from deepcov.runs import CHECKPOINT_FORMAT, atomic_save
-from deepcov.world import World, coverable_points
-
-UNREACHABLE = 255  # D stored as uint8; solve's -1 (not coverable within max_steps) becomes this
-
-
-class OracleTables:
-    """The oracle's tables for a batch of objects: what ``state_q_values`` needs, in memory ~0.2 MB per object."""
-
-    def __init__(self, world: World, shapes: torch.Tensor):
-        self.shapes = shapes
-        obj = world.objects(world.as_objects(shapes))
-        table = world.visibility_table(obj["points"])  # [n, C, K, P]
-        free = obj["free"]
-        targets = coverable_points(table, free)  # world.md §7: the coverable points must be covered
-        dist = solve(world, table, free, targets)  # int16 [n, C, M], -1 where out of reach
-        self.dist = dist.masked_fill(dist < 0, UNREACHABLE).to(torch.uint8)
-        self.bits = seen_bits(table)  # [n, C, K]
-        self.targets = seen_bits(targets)  # [n]
-        cells = torch.arange(free.shape[1]).expand(len(shapes), -1)
-        self.collided, self.next_cell = world.grid_moves(free, cells)  # [n, C, 9] each
-
-
-def state_q_values(world: World, tables: OracleTables, obj: torch.Tensor, cell: torch.Tensor, mask: torch.Tensor):
-    """Q*(s, a) [B, A] (gamma = 1, reward units) of states: object index ``obj``, ``cell``, covered bitmask ``mask``.
-
-    Equals ``oracle.optimal_q_values`` at those states, except that an action after which full coverage is out of
-    reach within max_steps gets the value of taking max_steps more steps (a large finite penalty, not -inf)."""
-    c = world.config
-    dest = tables.next_cell[obj, cell]  # [B, 9]
-    after = mask[:, None, None] | tables.bits[obj[:, None], dest]  # [B, 9, K]
-    togo = tables.dist[obj[:, None, None], dest[:, :, None], after].long()  # [B, 9, K]
-    togo = togo.masked_fill(togo == UNREACHABLE, c.max_steps)
-    left = tables.targets[obj] & ~mask
-    remaining = (left[:, None] >> torch.arange(c.n_points) & 1).sum(-1)  # [B] targets not covered yet
-    collided = tables.collided[obj, cell]  # [B, 9]
-    q = -c.w1 * (1 + togo) - c.w2 * collided[:, :, None] + c.w3 * remaining[:, None, None]
-    return q.reshape(len(obj), -1).to(world.dtype)
-
-
-@torch.no_grad()
-def play(world: World, tables: OracleTables, net, observation: str, episodes: int, eps: float, horizon: int, gen):
-    """Episodes on the tables' objects (random starts) acting greedily on ``net`` (None: on Q*), a fraction ``eps``
-    of actions random, for at most ``horizon`` steps (a poor policy's loops would fill the data otherwise).
-    Returns the observations [N, D] and Q* [N, A] of every state visited before the end."""
-    build = get_builder(observation)
-    obj = torch.randint(0, len(tables.shapes), (episodes,), generator=gen)
-    state = world.reset(shapes=tables.shapes[obj])
-    alive = torch.ones(episodes, dtype=torch.bool)
-    xs, ys = [], []
-    for _ in range(min(horizon, world.config.max_steps)):
-        q = state_q_values(world, tables, obj, state.cell, seen_bits(state.covered))
-        obs = build(world, state)
-        xs.append(obs[alive])
-        ys.append(q[alive])
-        greedy = (q if net is None else net(obs)).argmax(-1)
-        random = torch.randint(0, world.config.n_actions, (episodes,), generator=gen)
-        action = torch.where(torch.rand(episodes, generator=gen) < eps, random, greedy)
-        step = world.step(state, action)
-        state, alive = step.state, alive & ~step.done
-        if not alive.any():
-            break
-    return torch.cat(xs), torch.cat(ys)
+from deepcov.world import World
 
 
 def fit_loss(target: str, pred: torch.Tensor, q_star: torch.Tensor, reward_scale: float) -> torch.Tensor:
     """The loss of network outputs ``pred`` [B, A] against Q* [B, A] (reward units) for ``--target``."""
     if target == "q":
         return torch.nn.functional.smooth_l1_loss(pred, q_star * reward_scale)
-    optimal = (q_star == q_star.amax(1, keepdim=True)).to(pred.dtype)
+    optimal = optimal_actions(q_star).to(pred.dtype)
     return -(pred.log_softmax(1) * optimal / optimal.sum(1, keepdim=True)).sum(1).mean()
 
 

@@ -6,7 +6,7 @@ learner: dqn
 seed: 0
 world:
   kinematics: grid
-  shapes: null          # random objects (SPEC §2)
+  shapes: null          # random objects (world.md §2)
 settings:
   env:
     observation: points   # plain + boundary points relative to the agent (deepcov/observations.py)

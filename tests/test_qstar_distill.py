@@ -1,4 +1,4 @@
-"""benchmarks/qstar_distill.py (its Q* labels are the oracle's, its oracle episodes optimal) and seed_ci.py."""
+"""benchmarks/qstar_distill.py (its losses, its checkpoint) and seed_ci.py."""
 
 import json
 import sys
@@ -8,10 +8,8 @@ import pytest
 import torch
 
 from deepcov import shipped
-from deepcov.config import WorldConfig
 from deepcov.learners import checkpoint_config
 from deepcov.learners.dqn import policy_from_checkpoint
-from deepcov.oracle import case_optimal_steps, optimal_q_values
 from deepcov.runs import load_checkpoint
 from deepcov.world import World
 
@@ -20,37 +18,6 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import qstar_distill as qd  # noqa: E402
 import seed_ci  # noqa: E402
-
-
-def test_state_q_values_match_the_oracle_q_star():
-    world = World(WorldConfig(), seed=3)
-    shapes = world.sample_shapes(2)
-    tables = qd.OracleTables(world, shapes)
-    for i in range(2):
-        ref = optimal_q_values(world, shapes[i], gamma=1.0)  # [C, M, A]
-        cells, masks, _ = ref.shape
-        cell = torch.arange(cells).repeat_interleave(masks)
-        mask = torch.arange(masks).repeat(cells)
-        q = qd.state_q_values(world, tables, torch.full((cells * masks,), i), cell, mask).double()
-        goal = (torch.arange(masks) & tables.targets[i]) == tables.targets[i]  # terminal: optimal_q_values says 0
-        keep = torch.isfinite(ref) & ~goal[None, :, None]
-        assert keep.sum() > 1_000_000
-        torch.testing.assert_close(q.reshape(ref.shape)[keep], ref[keep], rtol=0, atol=0)
-
-
-def test_oracle_episodes_take_the_fewest_steps():
-    """Greedy on the labels (net None, no random actions) covers each case in exactly the oracle's fewest steps."""
-    world, twin = World(WorldConfig(), seed=5), World(WorldConfig(), seed=5)
-    tables = qd.OracleTables(world, world.sample_shapes(3))
-    assert torch.equal(twin.sample_shapes(3), tables.shapes)  # the twin's generator where play starts drawing
-    obs, q = qd.play(world, tables, None, "plain", 16, 0.0, 100, torch.Generator().manual_seed(0))
-    obj = torch.randint(0, 3, (16,), generator=torch.Generator().manual_seed(0))  # play's draws, replayed
-    start = twin.reset(shapes=tables.shapes[obj]).cell
-    fewest = case_optimal_steps(twin, tables.shapes[obj], start)
-    assert (fewest > 0).sum() >= 12
-    steps = torch.where(fewest > 0, fewest, 100)  # a start walled in a pocket plays until the time limit
-    assert len(obs) == len(q) == int(steps.sum())  # one labelled state per step taken
-    assert obs.shape[1] == 2 + world.config.n_cameras + world.config.n_points + 3
 
 
 def test_fit_losses():

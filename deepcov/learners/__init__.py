@@ -70,7 +70,7 @@ def _tabular() -> LearnerParts:
 def _dqn() -> LearnerParts:
     from deepcov.learners import dqn
 
-    return LearnerParts(dqn.DQNSettings, dqn.train, dqn.policy_from_checkpoint)
+    return LearnerParts(dqn.DQNSettings, dqn.train, dqn.policy_from_checkpoint, dqn.check_run)
 
 
 LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "dqn": _dqn}

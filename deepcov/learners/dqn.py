@@ -36,6 +36,7 @@ from tqdm import tqdm
 from deepcov.config import RunConfig, Strict
 from deepcov.devices import resolve_device
 from deepcov.evaluation import Validation, better, reference_world, validation_set
+from deepcov.expert import demonstrations, margin_loss
 from deepcov.interrupt import deferred_interrupt
 from deepcov.learners import TrainResult, load_for_resume
 from deepcov.learners import dqn_utils as U
@@ -140,6 +141,22 @@ class LoggerSettings(Strict):
     )
 
 
+class ExpertSettings(Strict):
+    """The oracle as a demonstrator (DQfD, Hester et al., 2018): before learning, the oracle plays episodes on
+    ``objects`` random objects of their own (``deepcov.expert.demonstrations``), and every gradient step adds
+    ``weight`` times the large-margin loss on ``batch_size`` of their states, which asks the oracle's optimal
+    actions to be valued ``margin`` above every other (after the reward scale; 0.1 is one step). The TD loss
+    is unchanged: the values still come from the rewards. Grid kinematics (the oracle's)."""
+
+    objects: int = Field(0, ge=0, description="objects the oracle demonstrates on (0: no demonstrations)")
+    episodes_per_object: int = Field(4, ge=1, description="oracle episodes per object, each from a random start")
+    eps: float = Field(0.2, ge=0, le=1, description="fraction of random actions in them (states off the best path)")
+    horizon: int = Field(40, ge=1, description="steps per demonstration episode at most")
+    weight: float = Field(1.0, gt=0, description="weight of the large-margin loss beside the TD loss")
+    margin: float = Field(0.1, gt=0, description="how far below the optimal actions the others must be valued")
+    batch_size: int = Field(256, ge=1, description="demonstrated states per gradient step")
+
+
 class DQNSettings(Strict):
     """Every hyper-parameter of the DQN, grouped as TorchRL's own configs are (a key in the wrong group, or
     an ungrouped one, is refused with its right place)."""
@@ -151,6 +168,7 @@ class DQNSettings(Strict):
     loss: LossSettings = LossSettings()
     model: ModelSettings = ModelSettings()
     logger: LoggerSettings = LoggerSettings()
+    expert: ExpertSettings = ExpertSettings()
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -168,6 +186,12 @@ class DQNSettings(Strict):
             net = self.model.network
             raise ValueError(f"model.normalize is for network mlp or dueling ({net} forms its own features)")
         return self
+
+
+def check_run(config: RunConfig) -> None:
+    """ValueError (one line) for settings this world cannot run: demonstrations need the oracle's grid."""
+    if config.settings.expert.objects and config.world.kinematics != "grid":
+        raise ValueError("expert.objects needs world.kinematics grid (the oracle is exact there)")
 
 
 def train(
@@ -218,6 +242,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         val_world, *validation_set(reference_world(val_world), s.logger.val_cases, s.logger.val_seed)
     )
     greedy = U.GreedyQPolicy(net, s.env.observation)
+    demos, demos_s = _demonstrations(config, device)
     # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
     multistep = MultiStepTransform(s.loss.n_steps, s.loss.gamma) if s.loss.n_steps > 1 else None
 
@@ -252,7 +277,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
     cleanup.callback(bar.close)  # also when interrupted: the bar ends before the command's last line
     stats = _Stats()
-    t_start = time.perf_counter()
+    t_start = time.perf_counter() - demos_s  # the oracle's demonstrations count against the time limit
 
     def out_of_time() -> bool:
         return (
@@ -297,6 +322,11 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                     aux_loss = (U.predict_gain(net, sample["observation"]) - sample["gain"]).pow(2).mean()
                     total = total + s.loss.aux_gain_weight * aux_loss
                     stats.aux_losses.append(aux_loss.detach())
+                if demos is not None:
+                    pick = torch.randint(0, len(demos[0]), (s.expert.batch_size,), device=device)
+                    expert_loss = margin_loss(net(demos[0][pick]), demos[1][pick], s.expert.margin)
+                    total = total + s.expert.weight * expert_loss
+                    stats.expert_losses.append(expert_loss.detach())
                 optim.zero_grad()
                 total.backward()
                 torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
@@ -368,6 +398,30 @@ def _network(world: World, s: DQNSettings):
     m = s.model
     gain_head = s.loss.aux_gain_weight > 0
     return U.make_network(world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head)
+
+
+def _demonstrations(config: RunConfig, device) -> tuple[tuple[torch.Tensor, torch.Tensor] | None, float]:
+    """The oracle's labelled states (observations, optimal actions) of ``expert`` settings, or None, and the seconds
+    they took. Their objects and starts come from a world of their own, seeded from the run's seed, so a resumed run
+    rebuilds the same ones and the training world's random stream is untouched."""
+    e: ExpertSettings = config.settings.expert
+    if not e.objects:
+        return None, 0.0
+    t0 = time.perf_counter()
+    world = World(config.world, device, seed=config.seed + 7_919)
+    gen = torch.Generator().manual_seed(config.seed)
+    with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc="oracle demonstrations") as bar:
+        obs, optimal = demonstrations(
+            world,
+            config.settings.env.observation,
+            e.objects,
+            e.episodes_per_object,
+            e.eps,
+            e.horizon,
+            gen,
+            progress=bar.update,
+        )
+    return (obs, optimal), time.perf_counter() - t0
 
 
 def episode_figure(world: World, policy, validation: Validation, frames: int):
@@ -484,7 +538,7 @@ class _Stats:
         self._clear()
 
     def _clear(self):
-        self.returns, self.lengths, self.losses, self.qs, self.aux_losses = [], [], [], [], []
+        self.returns, self.lengths, self.losses, self.qs, self.aux_losses, self.expert_losses = [], [], [], [], [], []
         self.frames, self.collect_s, self.train_s = 0, 0.0, 0.0
 
     def episodes(self, batch) -> None:
@@ -520,4 +574,6 @@ class _Stats:
             logger.losses(frames, td_loss=td_loss, q_values=q_values)
         if self.aux_losses:
             logger.losses(frames, aux_gain_loss=torch.stack(self.aux_losses).mean().item())
+        if self.expert_losses:
+            logger.losses(frames, expert_margin_loss=torch.stack(self.expert_losses).mean().item())
         self._clear()

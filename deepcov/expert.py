@@ -1,0 +1,118 @@
+"""The oracle as an expert: exact Q* of visited states, labelled episodes, and DQfD's large-margin loss.
+
+``OracleTables`` holds ``oracle.solve``'s fewest steps D[cell, coverage mask] for a batch of objects;
+``state_q_values`` reads Q*(s, a) of any state from them (world.md §7 with gamma = 1); ``play`` runs episodes
+on those objects and labels every visited state; ``demonstrations`` draws fresh random objects in chunks and
+returns the visited states with their optimal actions; ``margin_loss`` is the supervised loss of Deep
+Q-learning from Demonstrations (Hester et al., 2018) that the DQN adds to its TD loss (``expert`` settings).
+Grid kinematics only (the oracle is exact there).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from deepcov.observations import get_builder
+from deepcov.oracle import seen_bits, solve
+from deepcov.world import World, coverable_points
+
+UNREACHABLE = 255  # D stored as uint8; solve's -1 (not coverable within max_steps) becomes this
+
+
+class OracleTables:
+    """The oracle's tables for a batch of objects: what ``state_q_values`` needs, in memory ~0.2 MB per object."""
+
+    def __init__(self, world: World, shapes: torch.Tensor):
+        self.shapes = shapes
+        obj = world.objects(world.as_objects(shapes))
+        table = world.visibility_table(obj["points"])  # [n, C, K, P]
+        free = obj["free"]
+        targets = coverable_points(table, free)  # world.md §7: the coverable points must be covered
+        dist = solve(world, table, free, targets)  # int16 [n, C, M], -1 where out of reach
+        self.dist = dist.masked_fill(dist < 0, UNREACHABLE).to(torch.uint8)
+        self.bits = seen_bits(table)  # [n, C, K]
+        self.targets = seen_bits(targets)  # [n]
+        cells = torch.arange(free.shape[1], device=free.device).expand(len(shapes), -1)
+        self.collided, self.next_cell = world.grid_moves(free, cells)  # [n, C, 9] each
+
+
+def state_q_values(world: World, tables: OracleTables, obj: torch.Tensor, cell: torch.Tensor, mask: torch.Tensor):
+    """Q*(s, a) [B, A] (gamma = 1, reward units) of states: object index ``obj``, ``cell``, covered bitmask ``mask``.
+
+    Equals ``oracle.optimal_q_values`` at those states, except that an action after which full coverage is out of
+    reach within max_steps gets the value of taking max_steps more steps (a large finite penalty, not -inf)."""
+    c = world.config
+    dest = tables.next_cell[obj, cell]  # [B, 9]
+    after = mask[:, None, None] | tables.bits[obj[:, None], dest]  # [B, 9, K]
+    togo = tables.dist[obj[:, None, None], dest[:, :, None], after].long()  # [B, 9, K]
+    togo = togo.masked_fill(togo == UNREACHABLE, c.max_steps)
+    left = tables.targets[obj] & ~mask
+    remaining = (left[:, None] >> torch.arange(c.n_points, device=left.device) & 1).sum(-1)  # [B] targets left
+    collided = tables.collided[obj, cell]  # [B, 9]
+    q = -c.w1 * (1 + togo) - c.w2 * collided[:, :, None] + c.w3 * remaining[:, None, None]
+    return q.reshape(len(obj), -1).to(world.dtype)
+
+
+@torch.no_grad()
+def play(world: World, tables: OracleTables, net, observation: str, episodes: int, eps: float, horizon: int, gen):
+    """Episodes on the tables' objects (random starts) acting greedily on ``net`` (None: on Q*), a fraction ``eps``
+    of actions random, for at most ``horizon`` steps (a poor policy's loops would fill the data otherwise).
+    Returns the observations [N, D] and Q* [N, A] of every state visited before the end. ``gen``: a CPU generator."""
+    build = get_builder(observation)
+    device = world.device
+    obj = torch.randint(0, len(tables.shapes), (episodes,), generator=gen).to(device)
+    state = world.reset(shapes=tables.shapes[obj])
+    alive = torch.ones(episodes, dtype=torch.bool, device=device)
+    xs, ys = [], []
+    for _ in range(min(horizon, world.config.max_steps)):
+        q = state_q_values(world, tables, obj, state.cell, seen_bits(state.covered))
+        obs = build(world, state)
+        xs.append(obs[alive])
+        ys.append(q[alive])
+        greedy = (q if net is None else net(obs)).argmax(-1)
+        random = torch.randint(0, world.config.n_actions, (episodes,), generator=gen).to(device)
+        explore = (torch.rand(episodes, generator=gen) < eps).to(device)
+        step = world.step(state, torch.where(explore, random, greedy))
+        state, alive = step.state, alive & ~step.done
+        if not alive.any():
+            break
+    return torch.cat(xs), torch.cat(ys)
+
+
+def optimal_actions(q_star: torch.Tensor) -> torch.Tensor:
+    """bool [B, A]: the actions of largest Q* in each state (ties are all optimal)."""
+    return q_star == q_star.amax(-1, keepdim=True)
+
+
+def demonstrations(
+    world: World,
+    observation: str,
+    objects: int,
+    episodes_per_object: int,
+    eps: float,
+    horizon: int,
+    gen: torch.Generator,
+    chunk: int = 256,
+    progress=None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The oracle's episodes on ``objects`` fresh random objects (``world``'s generator draws them and the starts):
+    observations [N, D] and their optimal actions bool [N, A]. Solved ``chunk`` objects at a time, so memory stays
+    at one chunk's tables; ``progress(n)`` is called after each chunk with its number of objects."""
+    xs, labels = [], []
+    for start in range(0, objects, chunk):
+        n = min(chunk, objects - start)
+        tables = OracleTables(world, world.sample_shapes(n))
+        x, q = play(world, tables, None, observation, n * episodes_per_object, eps, horizon, gen)
+        xs.append(x)
+        labels.append(optimal_actions(q))
+        if progress is not None:
+            progress(n)
+    return torch.cat(xs), torch.cat(labels)
+
+
+def margin_loss(q: torch.Tensor, optimal: torch.Tensor, margin: float) -> torch.Tensor:
+    """DQfD's large-margin loss, mean over states: max_a [Q(s, a) + l(a)] - max_(a optimal) Q(s, a), l(a) = 0 for
+    an optimal action and ``margin`` otherwise. Zero exactly when every other action is valued at least ``margin``
+    below the best optimal one; it ranks, and leaves the values' level to the TD loss."""
+    best_optimal = q.masked_fill(~optimal, float("-inf")).amax(-1)
+    return ((q + margin * (~optimal).to(q.dtype)).amax(-1) - best_optimal).mean()

@@ -1,0 +1,66 @@
+"""deepcov.expert: the oracle's Q* of visited states, its labelled episodes, and DQfD's large-margin loss."""
+
+import pytest
+import torch
+
+from deepcov import expert
+from deepcov.config import WorldConfig
+from deepcov.oracle import case_optimal_steps, optimal_q_values
+from deepcov.world import World
+
+
+def test_state_q_values_match_the_oracle_q_star():
+    world = World(WorldConfig(), seed=3)
+    shapes = world.sample_shapes(2)
+    tables = expert.OracleTables(world, shapes)
+    for i in range(2):
+        ref = optimal_q_values(world, shapes[i], gamma=1.0)  # [C, M, A]
+        cells, masks, _ = ref.shape
+        cell = torch.arange(cells).repeat_interleave(masks)
+        mask = torch.arange(masks).repeat(cells)
+        q = expert.state_q_values(world, tables, torch.full((cells * masks,), i), cell, mask).double()
+        goal = (torch.arange(masks) & tables.targets[i]) == tables.targets[i]  # terminal: optimal_q_values says 0
+        keep = torch.isfinite(ref) & ~goal[None, :, None]
+        assert keep.sum() > 1_000_000
+        torch.testing.assert_close(q.reshape(ref.shape)[keep], ref[keep], rtol=0, atol=0)
+
+
+def test_oracle_episodes_take_the_fewest_steps():
+    """Greedy on the labels (net None, no random actions) covers each case in exactly the oracle's fewest steps."""
+    world, twin = World(WorldConfig(), seed=5), World(WorldConfig(), seed=5)
+    tables = expert.OracleTables(world, world.sample_shapes(3))
+    assert torch.equal(twin.sample_shapes(3), tables.shapes)  # the twin's generator where play starts drawing
+    obs, q = expert.play(world, tables, None, "plain", 16, 0.0, 100, torch.Generator().manual_seed(0))
+    obj = torch.randint(0, 3, (16,), generator=torch.Generator().manual_seed(0))  # play's draws, replayed
+    start = twin.reset(shapes=tables.shapes[obj]).cell
+    fewest = case_optimal_steps(twin, tables.shapes[obj], start)
+    assert (fewest > 0).sum() >= 12
+    steps = torch.where(fewest > 0, fewest, 100)  # a start walled in a pocket plays until the time limit
+    assert len(obs) == len(q) == int(steps.sum())  # one labelled state per step taken
+    assert obs.shape[1] == 2 + world.config.n_cameras + world.config.n_points + 3
+
+
+def test_demonstrations_label_the_optimal_actions():
+    world = World(WorldConfig(), seed=7)
+    obs, optimal = expert.demonstrations(world, "points", 5, 2, 0.2, 40, torch.Generator().manual_seed(1), chunk=2)
+    assert obs.shape[0] == optimal.shape[0] >= 10  # at least every episode's first state
+    assert optimal.shape[1] == world.config.n_actions and optimal.any(1).all()
+    # the first state of the first chunk: its labels are Q*'s argmax set, recomputed here from a twin world
+    twin = World(WorldConfig(), seed=7)
+    tables = expert.OracleTables(twin, twin.sample_shapes(2))
+    x, q = expert.play(twin, tables, None, "points", 4, 0.2, 40, torch.Generator().manual_seed(1))
+    assert torch.equal(obs[: len(x)], x) and torch.equal(optimal[: len(x)], q == q.amax(1, keepdim=True))
+
+
+def test_margin_loss_by_hand():
+    optimal = torch.tensor([[False, True, True, False]])
+    # the best optimal action (2.0) beats every other one by at least the margin: no loss
+    assert expert.margin_loss(torch.tensor([[1.0, 1.5, 2.0, 0.5]]), optimal, 0.5).item() == 0.0
+    # action 0 is 0.25 below the best optimal one; it must be 0.5 below: loss 0.25
+    assert expert.margin_loss(torch.tensor([[1.75, 1.5, 2.0, 0.5]]), optimal, 0.5).item() == pytest.approx(0.25)
+    # a non-optimal action valued highest: loss = its lead + the margin
+    assert expert.margin_loss(torch.tensor([[3.0, 1.0, 2.0, 0.0]]), optimal, 0.5).item() == pytest.approx(1.5)
+    # a mean over states, with its gradient on the offending actions only
+    q = torch.tensor([[1.75, 1.5, 2.0, 0.5], [1.0, 1.5, 2.0, 0.5]], requires_grad=True)
+    expert.margin_loss(q, optimal.expand(2, -1), 0.5).backward()
+    assert q.grad.tolist() == [[0.5, 0.0, -0.5, 0.0], [0.0, 0.0, 0.0, 0.0]]
