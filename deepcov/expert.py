@@ -84,6 +84,17 @@ def optimal_actions(q_star: torch.Tensor) -> torch.Tensor:
     return q_star == q_star.amax(-1, keepdim=True)
 
 
+def draw_objects(world: World, n: int) -> torch.Tensor:
+    """n objects as the world's episodes draw them, as inputs ``reset(shapes=...)`` takes: one of a fixed world's
+    objects, or random bells. ValueError (one line) for a mix of object families, whose draws are not bells."""
+    if world.fixed:
+        pick = torch.randint(len(world.fixed_inputs), (n,), generator=world.generator, device=world.device)
+        return world.fixed_inputs[pick]
+    if not world.config.bells_only:
+        raise ValueError("oracle demonstrations draw bells or a fixed world's objects, not a mix of families")
+    return world.sample_shapes(n)
+
+
 def demonstrations(
     world: World,
     observation: str,
@@ -95,13 +106,13 @@ def demonstrations(
     chunk: int = 256,
     progress=None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The oracle's episodes on ``objects`` fresh random objects (``world``'s generator draws them and the starts):
+    """The oracle's episodes on ``objects`` objects (``draw_objects``; ``world``'s generator draws them and the starts):
     observations [N, D] and their optimal actions bool [N, A]. Solved ``chunk`` objects at a time, so memory stays
     at one chunk's tables; ``progress(n)`` is called after each chunk with its number of objects."""
     xs, labels = [], []
     for start in range(0, objects, chunk):
         n = min(chunk, objects - start)
-        tables = OracleTables(world, world.sample_shapes(n))
+        tables = OracleTables(world, draw_objects(world, n))
         x, q = play(world, tables, None, observation, n * episodes_per_object, eps, horizon, gen)
         xs.append(x)
         labels.append(optimal_actions(q))

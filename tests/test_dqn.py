@@ -10,6 +10,7 @@ from deepcov.config import ConfigError
 from deepcov.evaluation import run_episodes, summarize, validation_set
 from deepcov.learners import dqn, load_run_config, validate_run_config
 from deepcov.policies import random_policy
+from deepcov.render import read_scalars
 from deepcov.runs import RunDir, load_checkpoint
 from deepcov.world import World
 
@@ -39,7 +40,7 @@ def tiny(**groups):
     """TINY with some settings changed: ``tiny(collector={"total_frames": 1024})``."""
     data = json.loads(json.dumps(TINY))
     for group, values in groups.items():
-        data["settings"][group].update(values)
+        data["settings"].setdefault(group, {}).update(values)
     return validate_run_config(data)
 
 
@@ -202,3 +203,33 @@ def test_epsilon_in_closed_form_matches_torchrl_steps(frames):
     expected = max(0.02, 1.0 - 0.98 * frames / 25000)
     assert closed.eps.item() == pytest.approx(expected, abs=1e-6)
     assert stepped.eps.item() == pytest.approx(expected, abs=1e-3)
+
+
+def test_oracle_demonstrations_teach_the_optimal_actions(tmp_path):
+    """With the large-margin loss alone mattering (a large weight), its logged value falls as training goes on."""
+    run = RunDir(tmp_path / "run")
+    config = tiny(
+        env={"observation": "plain", "num_envs": 16},
+        model={"hidden": [64], "network": "dueling", "normalize": True},
+        collector={"total_frames": 4096, "init_random_frames": 256},
+        expert={"objects": 2, "episodes_per_object": 8, "weight": 10.0, "batch_size": 64},
+        logger={"val_every_frames": 4096, "val_cases": 4, "checkpoint_every_frames": 4096, "log_every_frames": 512},
+    )
+    dqn.train(config, run)
+    steps, values = read_scalars(run.root)["losses/expert_margin_loss"]
+    assert len(steps) >= 6 and values[-1] < 0.5 * values[0]
+
+
+@pytest.mark.parametrize(
+    "world, message",
+    [
+        ({"kinematics": "continuous", "shapes": None}, "needs world.kinematics grid"),
+        ({"shapes": None, "families": {"bell": 1, "box": 1}}, "needs bells or fixed objects"),
+    ],
+)
+def test_demonstrations_need_the_oracle_and_bells(world, message):
+    data = json.loads(json.dumps(TINY))
+    data["world"].update(world)
+    data["settings"]["expert"] = {"objects": 4}
+    with pytest.raises(ValueError, match=message):
+        dqn.check_run(validate_run_config(data))

@@ -189,9 +189,14 @@ class DQNSettings(Strict):
 
 
 def check_run(config: RunConfig) -> None:
-    """ValueError (one line) for settings this world cannot run: demonstrations need the oracle's grid."""
-    if config.settings.expert.objects and config.world.kinematics != "grid":
+    """ValueError (one line) for settings this world cannot run: demonstrations need the oracle's grid, and bells
+    or fixed objects."""
+    if not config.settings.expert.objects:
+        return
+    if config.world.kinematics != "grid":
         raise ValueError("expert.objects needs world.kinematics grid (the oracle is exact there)")
+    if not config.world.fixed and not config.world.bells_only:
+        raise ValueError("expert.objects needs bells or fixed objects (world.objects mixes other families)")
 
 
 def train(
