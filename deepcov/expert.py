@@ -2,8 +2,8 @@
 
 ``OracleTables`` holds ``oracle.solve``'s fewest steps D[cell, coverage mask] for a batch of objects;
 ``state_q_values`` reads Q*(s, a) of any state from them (world.md §7 with gamma = 1); ``play`` runs episodes
-on those objects and labels every visited state; ``demonstrations`` draws fresh random objects in chunks and
-returns the visited states with their optimal actions; ``margin_loss`` is the supervised loss of Deep
+on those objects and labels every visited state; ``Demonstrations`` keeps the tables of a pool of objects and the
+states labelled on them (the oracle's own episodes, then a learner's); ``margin_loss`` is the supervised loss of Deep
 Q-learning from Demonstrations (Hester et al., 2018) that the DQN adds to its TD loss (``expert`` settings).
 Grid kinematics only (the oracle is exact there).
 """
@@ -95,30 +95,76 @@ def draw_objects(world: World, n: int) -> torch.Tensor:
     return world.sample_shapes(n)
 
 
-def demonstrations(
-    world: World,
-    observation: str,
-    objects: int,
-    episodes_per_object: int,
-    eps: float,
-    horizon: int,
-    gen: torch.Generator,
-    chunk: int = 256,
-    progress=None,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """The oracle's episodes on ``objects`` objects (``draw_objects``; ``world``'s generator draws them and the starts):
-    observations [N, D] and their optimal actions bool [N, A]. Solved ``chunk`` objects at a time, so memory stays
-    at one chunk's tables; ``progress(n)`` is called after each chunk with its number of objects."""
-    xs, labels = [], []
-    for start in range(0, objects, chunk):
-        n = min(chunk, objects - start)
-        tables = OracleTables(world, draw_objects(world, n))
-        x, q = play(world, tables, None, observation, n * episodes_per_object, eps, horizon, gen)
-        xs.append(x)
-        labels.append(optimal_actions(q))
-        if progress is not None:
-            progress(n)
-    return torch.cat(xs), torch.cat(labels)
+class Demonstrations:
+    """The oracle's tables for a pool of objects and the states labelled on them so far (observations [N, D], their
+    optimal actions bool [N, A]).
+
+    The pool is ``objects`` objects drawn by ``draw_objects`` (``world``'s generator draws them and every episode's
+    start), solved ``chunk`` at a time (~0.2 MB of tables per object stay in memory). ``demonstrate`` labels the
+    oracle's own episodes on every object; ``play_learner(net)`` those of a network's greedy episodes on the next
+    chunk of objects (DAgger: the states its own mistakes lead to, labelled by the oracle). ``gen`` (a CPU
+    generator) draws the episodes' objects and random actions; ``progress(n)`` is called after each chunk is solved
+    with its number of objects."""
+
+    def __init__(
+        self, world: World, observation: str, objects: int, gen: torch.Generator, chunk: int = 256, progress=None
+    ):
+        self.world, self.observation, self.gen = world, observation, gen
+        self.tables = []
+        for start in range(0, objects, chunk):
+            self.tables.append(OracleTables(world, draw_objects(world, min(chunk, objects - start))))
+            if progress is not None:
+                progress(len(self.tables[-1].shapes))
+        self._obs: list[torch.Tensor] = []
+        self._optimal: list[torch.Tensor] = []
+        self.oracle_states = 0  # the first states, the oracle's own episodes'
+        self.learner_plays = 0  # chunks a learner has played on
+
+    def _play(self, net, chunk: int, episodes_per_object: int, eps: float, horizon: int) -> int:
+        tables = self.tables[chunk]
+        episodes = len(tables.shapes) * episodes_per_object
+        x, q = play(self.world, tables, net, self.observation, episodes, eps, horizon, self.gen)
+        self._obs.append(x)
+        self._optimal.append(optimal_actions(q))
+        return len(x)
+
+    def demonstrate(self, episodes_per_object: int, eps: float, horizon: int) -> int:
+        """The oracle's episodes, ``episodes_per_object`` per object; returns the number of states labelled."""
+        for chunk in range(len(self.tables)):
+            self._play(None, chunk, episodes_per_object, eps, horizon)
+        self.oracle_states = len(self.states()[0])
+        return self.oracle_states
+
+    def play_learner(self, net, episodes_per_object: int, eps: float, horizon: int) -> int:
+        """``net``'s greedy episodes on the next chunk of objects, its states labelled; returns their number."""
+        chunk = self.learner_plays % len(self.tables)
+        self.learner_plays += 1
+        return self._play(net, chunk, episodes_per_object, eps, horizon)
+
+    def states(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Every labelled state so far: observations [N, D] and optimal actions bool [N, A]."""
+        if len(self._obs) > 1:  # joined once after each play, not at every sample
+            self._obs, self._optimal = [torch.cat(self._obs)], [torch.cat(self._optimal)]
+        return self._obs[0], self._optimal[0]
+
+    def state_dict(self) -> dict:
+        """What a resumed run cannot rebuild from the seed: the learners' labelled states and the generators."""
+        obs, optimal = self.states()
+        return dict(
+            obs=obs[self.oracle_states :].clone(),
+            optimal=optimal[self.oracle_states :].clone(),
+            learner_plays=self.learner_plays,
+            world_rng=self.world.generator.get_state(),
+            gen=self.gen.get_state(),
+        )
+
+    def load_state_dict(self, state: dict) -> None:
+        obs, optimal = self.states()
+        self._obs = [torch.cat([obs[: self.oracle_states], state["obs"].to(obs.device)])]
+        self._optimal = [torch.cat([optimal[: self.oracle_states], state["optimal"].to(optimal.device)])]
+        self.learner_plays = int(state["learner_plays"])
+        self.world.generator.set_state(state["world_rng"])
+        self.gen.set_state(state["gen"])
 
 
 def margin_loss(q: torch.Tensor, optimal: torch.Tensor, margin: float) -> torch.Tensor:

@@ -42,14 +42,37 @@ def test_oracle_episodes_take_the_fewest_steps():
 
 def test_demonstrations_label_the_optimal_actions():
     world = World(WorldConfig(), seed=7)
-    obs, optimal = expert.demonstrations(world, "points", 5, 2, 0.2, 40, torch.Generator().manual_seed(1), chunk=2)
-    assert obs.shape[0] == optimal.shape[0] >= 10  # at least every episode's first state
+    demos = expert.Demonstrations(world, "points", 5, torch.Generator().manual_seed(1), chunk=2)
+    assert [len(t.shapes) for t in demos.tables] == [2, 2, 1]
+    n = demos.demonstrate(2, 0.2, 40)
+    obs, optimal = demos.states()
+    assert len(obs) == len(optimal) == n >= 10  # at least every episode's first state
     assert optimal.shape[1] == world.config.n_actions and optimal.any(1).all()
-    # the first state of the first chunk: its labels are Q*'s argmax set, recomputed here from a twin world
+    # the first chunk's states: their labels are Q*'s argmax set, recomputed here from a twin world
     twin = World(WorldConfig(), seed=7)
     tables = expert.OracleTables(twin, twin.sample_shapes(2))
+    twin.sample_shapes(3)  # the other chunks' objects
     x, q = expert.play(twin, tables, None, "points", 4, 0.2, 40, torch.Generator().manual_seed(1))
     assert torch.equal(obs[: len(x)], x) and torch.equal(optimal[: len(x)], q == q.amax(1, keepdim=True))
+
+
+def test_a_learner_plays_on_the_chunks_in_turn_and_its_states_are_kept():
+    world = World(WorldConfig(), seed=2)
+    demos = expert.Demonstrations(world, "plain", 3, torch.Generator().manual_seed(0), chunk=2)
+    n = demos.demonstrate(1, 0.0, 40)
+    net = torch.nn.Linear(21, 45)  # an untrained network: its episodes run to the horizon
+    added = demos.play_learner(net, 1, 0.0, 5) + demos.play_learner(net, 1, 0.0, 5)
+    assert demos.learner_plays == 2 and added == 5 * (2 + 1)  # chunk 0 (2 objects), then chunk 1 (1)
+    state = demos.state_dict()
+    assert len(state["obs"]) == added and len(demos.states()[0]) == n + added
+    # a copy rebuilt from the seed and loaded with the state holds the same states and continues alike
+    twin = expert.Demonstrations(World(WorldConfig(), seed=2), "plain", 3, torch.Generator().manual_seed(0), chunk=2)
+    twin.demonstrate(1, 0.0, 40)
+    twin.load_state_dict(state)
+    assert all(torch.equal(a, b) for a, b in zip(twin.states(), demos.states(), strict=True))
+    demos.play_learner(net, 1, 0.2, 5)
+    twin.play_learner(net, 1, 0.2, 5)
+    assert all(torch.equal(a, b) for a, b in zip(twin.states(), demos.states(), strict=True))
 
 
 def test_margin_loss_by_hand():

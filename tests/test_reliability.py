@@ -496,12 +496,14 @@ RESUME_DQN = {
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("target_update", ["soft", "hard"])
-def test_a_killed_dqn_run_resumed_ends_bit_identical_to_an_uninterrupted_one(tmp_path, target_update):
+@pytest.mark.parametrize("target_update, expert", [("soft", False), ("hard", False), ("soft", True)])
+def test_a_killed_dqn_run_resumed_ends_bit_identical_to_an_uninterrupted_one(tmp_path, target_update, expert):
     import shutil
 
     data = json.loads(json.dumps(RESUME_DQN))
     data["settings"]["loss"].update(target_update=target_update, hard_update_interval=5)
+    if expert:  # the oracle's demonstrations, and the network's own episodes labelled between checkpoints
+        data["settings"]["expert"] = {"objects": 3, "episodes_per_object": 2, "dagger_every_frames": 96}
     cfg = write(tmp_path / "c.yaml", data)
     full, cut = tmp_path / "full", tmp_path / "cut"
     assert main(["train", cfg, "--run-dir", str(full)]) == 0

@@ -36,7 +36,7 @@ from tqdm import tqdm
 from deepcov.config import RunConfig, Strict
 from deepcov.devices import resolve_device
 from deepcov.evaluation import Validation, better, reference_world, validation_set
-from deepcov.expert import demonstrations, margin_loss
+from deepcov.expert import Demonstrations, margin_loss
 from deepcov.interrupt import deferred_interrupt
 from deepcov.learners import TrainResult, load_for_resume
 from deepcov.learners import dqn_utils as U
@@ -143,10 +143,12 @@ class LoggerSettings(Strict):
 
 class ExpertSettings(Strict):
     """The oracle as a demonstrator (DQfD, Hester et al., 2018): before learning, the oracle plays episodes on
-    ``objects`` random objects of their own (``deepcov.expert.demonstrations``), and every gradient step adds
-    ``weight`` times the large-margin loss on ``batch_size`` of their states, which asks the oracle's optimal
+    ``objects`` random objects of their own (``deepcov.expert.Demonstrations``), and every gradient step adds
+    ``weight`` times the large-margin loss on ``batch_size`` of the labelled states, which asks the oracle's optimal
     actions to be valued ``margin`` above every other (after the reward scale; 0.1 is one step). The TD loss
-    is unchanged: the values still come from the rewards. Grid kinematics (the oracle's)."""
+    is unchanged: the values still come from the rewards. With ``dagger_every_frames``, the greedy network itself
+    plays on the next 256 of those objects that often, and the oracle labels the states it reaches (DAgger, Ross
+    et al., 2011): the states its own mistakes lead to, which the oracle's episodes never visit. Grid kinematics."""
 
     objects: int = Field(0, ge=0, description="objects the oracle demonstrates on (0: no demonstrations)")
     episodes_per_object: int = Field(4, ge=1, description="oracle episodes per object, each from a random start")
@@ -155,6 +157,9 @@ class ExpertSettings(Strict):
     weight: float = Field(1.0, gt=0, description="weight of the large-margin loss beside the TD loss")
     margin: float = Field(0.1, gt=0, description="how far below the optimal actions the others must be valued")
     batch_size: int = Field(256, ge=1, description="demonstrated states per gradient step")
+    dagger_every_frames: int = Field(
+        0, ge=0, description="frames between the network's own labelled episodes on the objects (0: never)"
+    )
 
 
 class DQNSettings(Strict):
@@ -272,13 +277,14 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         auto_register_policy_transforms=False,
     )
     if resumed is not None:
-        _continue(resumed, world, env, collector, multistep, target, val_world)
+        _continue(resumed, world, env, collector, multistep, target, val_world, demos)
     # without its replay buffer, a resumed run learns again once a batch has refilled it
     learn_after = s.collector.init_random_frames
     if resumed is not None and "buffer" not in resumed:
         learn_after = min(len(buffer) + s.collector.frames_per_batch, learn_after)
     next_log, next_val = _after(frames, s.logger.log_every_frames), _after(frames, s.logger.val_every_frames)
     next_fig, next_ckpt = _after(frames, s.logger.figure_every_frames), _after(frames, s.logger.checkpoint_every_frames)
+    next_dagger = _after(frames, s.expert.dagger_every_frames or 1)
     bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
     cleanup.callback(bar.close)  # also when interrupted: the bar ends before the command's last line
     stats = _Stats()
@@ -328,8 +334,9 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                     total = total + s.loss.aux_gain_weight * aux_loss
                     stats.aux_losses.append(aux_loss.detach())
                 if demos is not None:
-                    pick = torch.randint(0, len(demos[0]), (s.expert.batch_size,), device=device)
-                    expert_loss = margin_loss(net(demos[0][pick]), demos[1][pick], s.expert.margin)
+                    demo_obs, demo_optimal = demos.states()
+                    pick = torch.randint(0, len(demo_obs), (s.expert.batch_size,), device=device)
+                    expert_loss = margin_loss(net(demo_obs[pick]), demo_optimal[pick], s.expert.margin)
                     total = total + s.expert.weight * expert_loss
                     stats.expert_losses.append(expert_loss.detach())
                 optim.zero_grad()
@@ -342,6 +349,9 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                 optim.step()
                 target.step()
                 stats.update(out["loss"], sample)
+        if demos is not None and s.expert.dagger_every_frames and frames >= next_dagger:
+            next_dagger = _after(frames, s.expert.dagger_every_frames)
+            demos.play_learner(net, s.expert.episodes_per_object, s.expert.eps, s.expert.horizon)
         collector.update_policy_weights_()
         stats.timing(n, t_collected - stats.t_last, time.perf_counter() - t_collected)
         bar.update(min(n, bar.total - bar.n))  # the last batch may run past total_frames: the bar ends at it
@@ -359,7 +369,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
             next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
             data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
             data["wall_s"] = budget.elapsed()  # this session's time so far, set-up included (benchmarks/dqn_speed.py)
-            data["run_state"] = _run_state(env, collector, multistep, target, val_world)
+            data["run_state"] = _run_state(env, collector, multistep, target, val_world, demos)
             if s.buffer.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
             atomic_save(data, run.periodic_checkpoint(frames))
@@ -405,10 +415,10 @@ def _network(world: World, s: DQNSettings):
     return U.make_network(world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head)
 
 
-def _demonstrations(config: RunConfig, device) -> tuple[tuple[torch.Tensor, torch.Tensor] | None, float]:
-    """The oracle's labelled states (observations, optimal actions) of ``expert`` settings, or None, and the seconds
-    they took. Their objects and starts come from a world of their own, seeded from the run's seed, so a resumed run
-    rebuilds the same ones and the training world's random stream is untouched."""
+def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, float]:
+    """The oracle's demonstrations of the ``expert`` settings (or None) and the seconds they took. Their objects and
+    starts come from a world of their own, seeded from the run's seed, so a resumed run rebuilds the same ones and
+    the training world's random stream is untouched."""
     e: ExpertSettings = config.settings.expert
     if not e.objects:
         return None, 0.0
@@ -416,17 +426,9 @@ def _demonstrations(config: RunConfig, device) -> tuple[tuple[torch.Tensor, torc
     world = World(config.world, device, seed=config.seed + 7_919)
     gen = torch.Generator().manual_seed(config.seed)
     with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc="oracle demonstrations") as bar:
-        obs, optimal = demonstrations(
-            world,
-            config.settings.env.observation,
-            e.objects,
-            e.episodes_per_object,
-            e.eps,
-            e.horizon,
-            gen,
-            progress=bar.update,
-        )
-    return (obs, optimal), time.perf_counter() - t0
+        demos = Demonstrations(world, config.settings.env.observation, e.objects, gen, progress=bar.update)
+    demos.demonstrate(e.episodes_per_object, e.eps, e.horizon)
+    return demos, time.perf_counter() - t0
 
 
 def episode_figure(world: World, policy, validation: Validation, frames: int):
@@ -474,10 +476,11 @@ def _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
     )
 
 
-def _run_state(env, collector, multistep, target, val_world) -> dict:
+def _run_state(env, collector, multistep, target, val_world, demos) -> dict:
     """What a periodic checkpoint needs beyond the learner's modules for a resumed run to continue exactly:
     the episodes in flight (the world's state and the collector's carrier, the next step's input), the n-step
-    window, the target network's update counter and the validation world's generator."""
+    window, the target network's update counter, the validation world's generator and the states a network played
+    for the oracle to label (``expert.dagger_every_frames``)."""
     window = None if multistep is None else multistep._buffer  # torchrl keeps the last n steps there
     return dict(
         episodes={k: v.clone() for k, v in vars(env.base_env.state).items()},
@@ -485,6 +488,7 @@ def _run_state(env, collector, multistep, target, val_world) -> dict:
         window=None if window is None else dict(data=window.to_dict(), batch_size=list(window.batch_size)),
         target_counter=getattr(target, "counter", 0),  # HardUpdate's steps since its last copy
         val_world_rng=val_world.generator.get_state(),
+        demonstrations=None if demos is None else demos.state_dict(),
     )
 
 
@@ -508,7 +512,7 @@ def _restore(data: dict, net, loss, optim, egreedy, buffer) -> tuple[int, list, 
     return frames, history, best
 
 
-def _continue(data: dict, world: World, env, collector, multistep, target, val_world) -> None:
+def _continue(data: dict, world: World, env, collector, multistep, target, val_world, demos) -> None:
     """After the collector is built (its first reset draws from the generators): the generators' states and,
     where the checkpoint holds them, the episodes in flight, so the run goes on as if never stopped."""
     from tensordict import TensorDict
@@ -531,6 +535,8 @@ def _continue(data: dict, world: World, env, collector, multistep, target, val_w
         if hasattr(target, "counter"):
             target.counter = int(state["target_counter"])
         val_world.generator.set_state(state["val_world_rng"])
+        if demos is not None and state.get("demonstrations") is not None:
+            demos.load_state_dict(state["demonstrations"])
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
         raise CheckpointError(f"its run state does not fit this run ({type(err).__name__}: {err})") from None
 
