@@ -1,6 +1,7 @@
-# DQN on the plain observation with the oracle as a demonstrator (DQfD): configs/dqn_plain.yaml plus a large-margin
-# loss on the oracle's episodes over 3 072 random objects of their own (about 4 minutes of the 30-minute budget on
-# one core), which asks the optimal actions to be valued a step above the others; rewards and TD loss unchanged.
+# DQN on the plain observation with the oracle as a demonstrator (DQfD + DAgger): configs/dqn_plain.yaml plus a
+# large-margin loss on labelled states of 3 072 random objects of their own (solved in about 3 minutes of the
+# 30-minute budget on one core) that asks the optimal actions to be valued a step above the others: first the
+# oracle's episodes, then every 50k frames the network's own, labelled by the oracle. Rewards and TD loss unchanged.
 # Train: deepcov train configs/dqn_plain_expert.yaml --run-dir runs/dqn_plain_expert
 learner: dqn
 seed: 0
@@ -24,6 +25,7 @@ settings:
   buffer:
     buffer_size: 200000
     batch_size: 256
+    dagger_every_frames: 50000  # the network's own episodes on the next 256 objects, labelled by the oracle (DAgger)
     checkpoint_buffer: false
   optim:
     lr: 0.0005
@@ -57,3 +59,4 @@ settings:
     weight: 1.0
     margin: 0.1           # one step after the reward scale
     batch_size: 256
+    dagger_every_frames: 50000  # the network's own episodes on the next 256 objects, labelled by the oracle (DAgger)
