@@ -25,7 +25,6 @@ settings:
   buffer:
     buffer_size: 200000
     batch_size: 256
-    dagger_every_frames: 50000  # the network's own episodes on the next 256 objects, labelled by the oracle (DAgger)
     checkpoint_buffer: false
   optim:
     lr: 0.0005
