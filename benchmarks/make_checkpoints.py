@@ -11,9 +11,9 @@ commands the README shows), copied into ``checkpoints/`` atomically:
 - ``tabular_random.pt``: ``configs/paper_random.yaml`` (about 30-90 s);
 - ``dqn.pt``: ``configs/dqn_random.yaml`` (30 minutes: its ``time_limit_s``; not bit-reproducible, as
   the frames reached in the time limit depend on the machine). Not re-made unless named in ``--only``;
-- ``dqn_plain.pt``, ``dqn_points.pt``: ``configs/dqn_plain.yaml``, ``configs/dqn_points.yaml`` (the plain and
-  points observations; their ``time_limit_s`` is the 30-minute budget, the shipped ones were stopped at
-  600 s by ``deepcov train ... --time-limit 600``; docs/dqn.md). Only when named in ``--only``;
+- ``dqn_plain.pt``, ``dqn_points.pt``: ``configs/dqn_plain_expert.yaml``, ``configs/dqn_points_expert.yaml`` (the
+  plain and points observations with the oracle as a demonstrator, 30 minutes each; docs/dqn.md). Only when
+  named in ``--only``;
 - ``dqn_objects.pt``: ``configs/dqn_objects.yaml`` (the ten shape families, 30 minutes). Only when named.
 
 Run directories go under ``--runs`` (default ``runs/make_checkpoints``); an existing one is replaced.
@@ -33,17 +33,15 @@ CHECKPOINTS = {  # shipped file -> its config
     "tabular_single": "configs/paper_single.yaml",
     "tabular_random": "configs/paper_random.yaml",
     "dqn": "configs/dqn_random.yaml",
-    "dqn_plain": "configs/dqn_plain.yaml",
-    "dqn_points": "configs/dqn_points.yaml",
+    "dqn_plain": "configs/dqn_plain_expert.yaml",
+    "dqn_points": "configs/dqn_points_expert.yaml",
     "dqn_objects": "configs/dqn_objects.yaml",
 }
-TIME_LIMITS = {"dqn_plain": 600, "dqn_points": 600}  # seconds, where the shipped run stopped before the config's
 DEFAULT = ("tabular_single", "tabular_random")  # the DQNs take up to 30 minutes each: only when asked for
 
 
 def command(name: str, run_dir: Path) -> list[str]:
-    limit = ["--time-limit", str(TIME_LIMITS[name])] if name in TIME_LIMITS else []
-    return [sys.executable, "-m", "deepcov.cli", "train", CHECKPOINTS[name], "--run-dir", str(run_dir), *limit]
+    return [sys.executable, "-m", "deepcov.cli", "train", CHECKPOINTS[name], "--run-dir", str(run_dir)]
 
 
 def make(name: str, runs: Path, out_dir: Path, dry_run: bool = False) -> Path:

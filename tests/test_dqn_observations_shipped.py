@@ -1,5 +1,6 @@
 """The shipped plain, points and objects DQNs: tensors and plain data only, made by the config they name."""
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -9,6 +10,9 @@ from deepcov.learners import checkpoint_config, load_run_config, policy_for_chec
 from deepcov.world import World
 
 ROOT = Path(__file__).parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import make_checkpoints  # noqa: E402
 
 
 @pytest.mark.parametrize(
@@ -24,7 +28,7 @@ def test_shipped_checkpoint_loads_weights_only_and_matches_its_config(name, obse
     stored = checkpoint_config(data)
     assert stored.settings.env.observation == observation and stored.settings.model.network == network
     # the config file, as shipped, is the one the checkpoint was trained with
-    assert stored.model_dump() == load_run_config(ROOT / "configs" / f"{name}.yaml").model_dump()
+    assert stored.model_dump() == load_run_config(ROOT / make_checkpoints.CHECKPOINTS[name]).model_dump()
     world = World(stored.world, seed=0)
     state = world.reset(batch_size=8)
     actions = policy_for_checkpoint(data, world)(world, state)
