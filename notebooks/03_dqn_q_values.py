@@ -487,24 +487,26 @@ axes[0].legend()
 display(by_left.loc["plain"].T.round(1))
 
 # %% [markdown]
-# What the numbers say (2965 states over the seven objects, the same for all three networks; one training seed
-# each: the MLPs had 3.5 M and 3.2 M frames in 10 minutes, `after` 2.02 M in 30):
+# What the numbers say (2401 states over the seven objects, the same for all three networks; one training seed
+# each: the MLPs, trained with the oracle as a demonstrator, had 2.52 M and 1.55 M frames in 30 minutes,
+# `after` 2.02 M in 30):
 #
-# - **What the plain network has learned.** Where the object is: none of its greedy actions collides, against
-#   5.0 % for a random action. How value falls as points get covered, and more: its $\max_a Q$ correlates 0.962
-#   with $V^*$, against 0.718 for the count of points left alone, and 0.936 with the part of $V^*$ that the
-#   count leaves unexplained (chiefly how far the remaining points are). Its values sit 2.1 reward units below
-#   $V^*$ on average (points 1.9, after 1.1), in line with a DQN's value being roughly that of its own greedy
+# - **What the plain network has learned.** Where the object is: 0.3 % of its greedy actions collide, against
+#   6.7 % for a random action. How value falls as points get covered, and more: its $\max_a Q$ correlates 0.950
+#   with $V^*$, against 0.684 for the count of points left alone, and 0.912 with the part of $V^*$ that the
+#   count leaves unexplained (chiefly how far the remaining points are). Its values sit 1.4 reward units below
+#   $V^*$ on average (points 1.0, after 1.1), in line with a DQN's value being roughly that of its own greedy
 #   policy, which takes more steps than the optimum.
-# - **What it has not fully learned: which view sees which of the remaining points.** Its move is an optimal one
-#   in 56 % of the states (random 17.5 %, after 84 %), and 20 % of its views cover nothing new where an optimal
-#   action would have (after 2.4 %, random 66 %): fewest while most points are still uncovered (10-14 % with
-#   9-11 left, when looking at the object covers something) and 20-30 % with 2-8 left. Its greedy action is
-#   optimal in 38 % of the states and loses 0.41 reward units per decision (about half a step).
-# - **The boundary points** (their positions, no ray tracing) help at the margin: optimal in 42 % of the states,
-#   regret 0.34, blank views 18 %, optimal move 61 %, correlation 0.975 (0.962 beyond the count).
-# - **The look-ahead** (`after`) supplies most of the rest: optimal in 76 % of the states, regret 0.059, blank
-#   views 2.4 %, best camera at its destination 92 % (plain 73 %), correlation 0.993 (0.986 beyond the count).
+# - **Which view sees which of the remaining points, mostly.** Its move is an optimal one in 73 % of the states
+#   (random 17 %, after 84 %), its camera the best one at its destination in 88 % (after 92 %), and 7 % of its
+#   views cover nothing new where an optimal action would have (after 2.5 %, random 66 %). Its greedy action is
+#   optimal in 62 % of the states (after 76 %) and loses 0.43 reward units per decision (after 0.06): the
+#   mistakes it still makes are fewer than the rewards-only network's (optimal in 38 % of the states the earlier
+#   version of this notebook scored, a different set) but not smaller, a collision among them now and then.
+# - **The boundary points** (their positions, no ray tracing) add nothing measurable here: optimal in 61 % of
+#   the states, regret 0.64, blank views 8 %, optimal move 73 %, correlation 0.947 (0.918 beyond the count).
+# - **The look-ahead** (`after`) supplies the rest: optimal in 76 % of the states, regret 0.062, blank views
+#   2.5 %, best camera at its destination 92 %, correlation 0.993 (0.987 beyond the count).
 #
 # ("Best camera at its destination" is true whenever no camera covers anything new from there, which is why a
 # random camera scores 45 % overall and more once few points are left; the blank-view test does not have that
