@@ -147,12 +147,14 @@ class Demonstrations:
             self._obs, self._optimal = [torch.cat(self._obs)], [torch.cat(self._optimal)]
         return self._obs[0], self._optimal[0]
 
-    def state_dict(self) -> dict:
-        """What a resumed run cannot rebuild from the seed: the learners' labelled states and the generators."""
+    def state_dict(self, states: bool = True) -> dict:
+        """What a resumed run cannot rebuild from the seed: the generators and, with ``states``, the learners'
+        labelled states (without them a resumed run keeps the oracle's states only; they can take 100 MB)."""
         obs, optimal = self.states()
+        keep = slice(self.oracle_states, None if states else self.oracle_states)
         return dict(
-            obs=obs[self.oracle_states :].clone(),
-            optimal=optimal[self.oracle_states :].clone(),
+            obs=obs[keep].clone(),
+            optimal=optimal[keep].clone(),
             learner_plays=self.learner_plays,
             world_rng=self.world.generator.get_state(),
             gen=self.gen.get_state(),

@@ -65,6 +65,7 @@ def test_a_learner_plays_on_the_chunks_in_turn_and_its_states_are_kept():
     assert demos.learner_plays == 2 and added == 5 * (2 + 1)  # chunk 0 (2 objects), then chunk 1 (1)
     state = demos.state_dict()
     assert len(state["obs"]) == added and len(demos.states()[0]) == n + added
+    assert len(demos.state_dict(states=False)["obs"]) == 0  # the generators only
     # a copy rebuilt from the seed and loaded with the state holds the same states and continues alike
     twin = expert.Demonstrations(World(WorldConfig(), seed=2), "plain", 3, torch.Generator().manual_seed(0), chunk=2)
     twin.demonstrate(1, 0.0, 40)

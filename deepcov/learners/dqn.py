@@ -369,7 +369,9 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
             next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
             data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
             data["wall_s"] = budget.elapsed()  # this session's time so far, set-up included (benchmarks/dqn_speed.py)
-            data["run_state"] = _run_state(env, collector, multistep, target, val_world, demos)
+            data["run_state"] = _run_state(
+                env, collector, multistep, target, val_world, demos, s.buffer.checkpoint_buffer
+            )
             if s.buffer.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
             atomic_save(data, run.periodic_checkpoint(frames))
@@ -476,11 +478,11 @@ def _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
     )
 
 
-def _run_state(env, collector, multistep, target, val_world, demos) -> dict:
+def _run_state(env, collector, multistep, target, val_world, demos, with_states: bool) -> dict:
     """What a periodic checkpoint needs beyond the learner's modules for a resumed run to continue exactly:
     the episodes in flight (the world's state and the collector's carrier, the next step's input), the n-step
-    window, the target network's update counter, the validation world's generator and the states a network played
-    for the oracle to label (``expert.dagger_every_frames``)."""
+    window, the target network's update counter, the validation world's generator and, ``with_states`` (as the
+    replay buffer, ``buffer.checkpoint_buffer``), the states a network played for the oracle to label."""
     window = None if multistep is None else multistep._buffer  # torchrl keeps the last n steps there
     return dict(
         episodes={k: v.clone() for k, v in vars(env.base_env.state).items()},
@@ -488,7 +490,7 @@ def _run_state(env, collector, multistep, target, val_world, demos) -> dict:
         window=None if window is None else dict(data=window.to_dict(), batch_size=list(window.batch_size)),
         target_counter=getattr(target, "counter", 0),  # HardUpdate's steps since its last copy
         val_world_rng=val_world.generator.get_state(),
-        demonstrations=None if demos is None else demos.state_dict(),
+        demonstrations=None if demos is None else demos.state_dict(states=with_states),
     )
 
 
