@@ -104,12 +104,21 @@ class Demonstrations:
     oracle's own episodes on every object; ``play_learner(net)`` those of a network's greedy episodes on the next
     chunk of objects (DAgger: the states its own mistakes lead to, labelled by the oracle). ``gen`` (a CPU
     generator) draws the episodes' objects and random actions; ``progress(n)`` is called after each chunk is solved
-    with its number of objects."""
+    with its number of objects. At most ``max_learner_states`` of the learners' states are kept (the oldest go
+    first, as in a replay buffer; None: all); the oracle's own always stay."""
 
     def __init__(
-        self, world: World, observation: str, objects: int, gen: torch.Generator, chunk: int = 256, progress=None
+        self,
+        world: World,
+        observation: str,
+        objects: int,
+        gen: torch.Generator,
+        chunk: int = 256,
+        progress=None,
+        max_learner_states: int | None = None,
     ):
         self.world, self.observation, self.gen = world, observation, gen
+        self.max_learner_states = max_learner_states
         self.tables = []
         for start in range(0, objects, chunk):
             self.tables.append(OracleTables(world, draw_objects(world, min(chunk, objects - start))))
@@ -139,7 +148,13 @@ class Demonstrations:
         """``net``'s greedy episodes on the next chunk of objects, its states labelled; returns their number."""
         chunk = self.learner_plays % len(self.tables)
         self.learner_plays += 1
-        return self._play(net, chunk, episodes_per_object, eps, horizon)
+        n = self._play(net, chunk, episodes_per_object, eps, horizon)
+        obs, optimal = self.states()
+        extra = len(obs) - self.oracle_states - (self.max_learner_states or len(obs))
+        if extra > 0:
+            keep = torch.cat([torch.arange(self.oracle_states), torch.arange(self.oracle_states + extra, len(obs))])
+            self._obs, self._optimal = [obs[keep.to(obs.device)]], [optimal[keep.to(obs.device)]]
+        return n
 
     def states(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Every labelled state so far: observations [N, D] and optimal actions bool [N, A]."""

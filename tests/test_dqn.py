@@ -12,7 +12,7 @@ from deepcov.learners import dqn, load_run_config, validate_run_config
 from deepcov.policies import random_policy
 from deepcov.render import read_scalars
 from deepcov.runs import RunDir, load_checkpoint
-from deepcov.world import World
+from deepcov.world import World, WorldConfig
 
 TINY = {
     "learner": "dqn",
@@ -218,6 +218,29 @@ def test_oracle_demonstrations_teach_the_optimal_actions(tmp_path):
     dqn.train(config, run)
     steps, values = read_scalars(run.root)["losses/expert_margin_loss"]
     assert len(steps) >= 6 and values[-1] < 0.5 * values[0]
+
+
+def test_pretraining_ranks_the_oracles_actions_first():
+    """DQfD's pretraining on the large-margin loss alone: the greedy action becomes an optimal one on most of the
+    demonstrated states (an untrained network picks one on few), and the margin loss falls."""
+    from deepcov.expert import Demonstrations, margin_loss
+    from deepcov.learners.dqn import ExpertSettings, _pretrain
+
+    torch.manual_seed(0)
+    demos = Demonstrations(World(WorldConfig(), seed=3), "plain", 4, torch.Generator().manual_seed(0))
+    demos.demonstrate(8, 0.2, 40)
+    obs, optimal = demos.states()
+    net = torch.nn.Sequential(torch.nn.Linear(21, 128), torch.nn.ReLU(), torch.nn.Linear(128, 45))
+
+    def scores():
+        with torch.no_grad():
+            q = net(obs)
+        hit = optimal.gather(1, q.argmax(1, keepdim=True)).float().mean().item()
+        return hit, margin_loss(q, optimal, 0.1).item()
+
+    (hit0, loss0), seconds = scores(), _pretrain(net, demos, ExpertSettings(pretrain_steps=300, batch_size=64), 1e-3, 0)
+    hit, loss = scores()
+    assert seconds > 0 and hit0 < 0.5 < 0.8 < hit and loss < 0.5 * loss0
 
 
 @pytest.mark.parametrize(

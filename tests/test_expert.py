@@ -76,6 +76,21 @@ def test_a_learner_plays_on_the_chunks_in_turn_and_its_states_are_kept():
     assert all(torch.equal(a, b) for a, b in zip(twin.states(), demos.states(), strict=True))
 
 
+def test_the_learners_states_beyond_the_cap_go_oldest_first():
+    world = World(WorldConfig(), seed=2)
+    demos = expert.Demonstrations(world, "plain", 2, torch.Generator().manual_seed(0), max_learner_states=12)
+    n = demos.demonstrate(1, 0.0, 40)
+    oracle_obs = demos.states()[0].clone()
+    net = torch.nn.Linear(21, 45)
+    assert demos.play_learner(net, 1, 0.0, 5) == 10  # 2 objects, 5 steps each: under the cap
+    first = demos.states()[0][n:].clone()
+    assert demos.play_learner(net, 1, 0.5, 5) == 10
+    obs, optimal = demos.states()
+    assert len(obs) == len(optimal) == n + 12
+    assert torch.equal(obs[:n], oracle_obs)  # the oracle's states always stay
+    assert torch.equal(obs[n : n + 2], first[8:])  # the first play's last 2 states, then the second play's 10
+
+
 def test_margin_loss_by_hand():
     optimal = torch.tensor([[False, True, True, False]])
     # the best optimal action (2.0) beats every other one by at least the margin: no loss

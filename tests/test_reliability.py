@@ -502,8 +502,15 @@ def test_a_killed_dqn_run_resumed_ends_bit_identical_to_an_uninterrupted_one(tmp
 
     data = json.loads(json.dumps(RESUME_DQN))
     data["settings"]["loss"].update(target_update=target_update, hard_update_interval=5)
-    if expert:  # the oracle's demonstrations, and the network's own episodes labelled between checkpoints
-        data["settings"]["expert"] = {"objects": 3, "episodes_per_object": 2, "dagger_every_frames": 96}
+    if expert:  # the oracle's demonstrations, pretraining on them (not again on resume), and the network's own
+        # episodes labelled between checkpoints, a few of them dropped by the cap
+        data["settings"]["expert"] = {
+            "objects": 3,
+            "episodes_per_object": 2,
+            "dagger_every_frames": 96,
+            "pretrain_steps": 5,
+            "max_learner_states": 50,
+        }
     cfg = write(tmp_path / "c.yaml", data)
     full, cut = tmp_path / "full", tmp_path / "cut"
     assert main(["train", cfg, "--run-dir", str(full)]) == 0

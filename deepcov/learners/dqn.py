@@ -160,6 +160,12 @@ class ExpertSettings(Strict):
     dagger_every_frames: int = Field(
         0, ge=0, description="frames between the network's own labelled episodes on the objects (0: never)"
     )
+    max_learner_states: int | None = Field(
+        None, ge=1, description="the network's labelled states kept at most, the oldest dropped first (null: all)"
+    )
+    pretrain_steps: int = Field(
+        0, ge=0, description="gradient steps on the large-margin loss alone before the first frame (DQfD's pretraining)"
+    )
 
 
 class DQNSettings(Strict):
@@ -231,6 +237,9 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     aux = s.loss.aux_gain_weight > 0
     env = U.make_env(world, s.env.num_envs, s.env.observation, gain=aux)
     net = _network(world, s).to(device)
+    demos, demos_s = _demonstrations(config, device)
+    if demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
+        demos_s += _pretrain(net, demos, s.expert, s.optim.lr, config.seed)
     actor = U.make_actor(net, env)
     egreedy = EGreedyModule(
         env.action_spec_unbatched, s.collector.eps_init, s.collector.eps_end, s.collector.eps_frames, device=device
@@ -252,7 +261,6 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         val_world, *validation_set(reference_world(val_world), s.logger.val_cases, s.logger.val_seed)
     )
     greedy = U.GreedyQPolicy(net, s.env.observation)
-    demos, demos_s = _demonstrations(config, device)
     # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
     multistep = MultiStepTransform(s.loss.n_steps, s.loss.gamma) if s.loss.n_steps > 1 else None
 
@@ -428,9 +436,35 @@ def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, f
     world = World(config.world, device, seed=config.seed + 7_919)
     gen = torch.Generator().manual_seed(config.seed)
     with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc="oracle demonstrations") as bar:
-        demos = Demonstrations(world, config.settings.env.observation, e.objects, gen, progress=bar.update)
+        demos = Demonstrations(
+            world,
+            config.settings.env.observation,
+            e.objects,
+            gen,
+            progress=bar.update,
+            max_learner_states=e.max_learner_states,
+        )
     demos.demonstrate(e.episodes_per_object, e.eps, e.horizon)
     return demos, time.perf_counter() - t0
+
+
+def _pretrain(net, demos: Demonstrations, e: ExpertSettings, lr: float, seed: int) -> float:
+    """``e.pretrain_steps`` Adam steps (their own) on the large-margin loss alone, before the first frame, as DQfD's
+    pretraining phase: the first greedy policy already ranks the oracle's actions first. Its own generator draws
+    the states, so the run's random stream is the one without it. Returns the seconds it took."""
+    if not e.pretrain_steps:
+        return 0.0
+    t0 = time.perf_counter()
+    obs, optimal = demos.states()
+    gen = torch.Generator().manual_seed(seed)
+    optim = torch.optim.Adam(net.parameters(), lr=lr)
+    for _ in tqdm(range(e.pretrain_steps), unit="step", dynamic_ncols=True, desc="pretraining on the oracle"):
+        pick = torch.randint(0, len(obs), (e.batch_size,), generator=gen).to(obs.device)
+        loss = e.weight * margin_loss(net(obs[pick]), optimal[pick], e.margin)
+        optim.zero_grad()
+        loss.backward()
+        optim.step()
+    return time.perf_counter() - t0
 
 
 def episode_figure(world: World, policy, validation: Validation, frames: int):
