@@ -1,7 +1,7 @@
-"""Speed of the DQN learner, the first configuration beside the fast one, measured in one run.
+"""Speed of the DQN learner, the first configuration beside the fast ones, measured in one run.
 
-    python benchmarks/dqn_speed.py                          # the full run: about 10 minutes on 2 quiet CPU cores
-    python benchmarks/dqn_speed.py --seconds 60 --rounds 1  # a quick one: about 3 minutes
+    python benchmarks/dqn_speed.py                          # the full run: about 15 minutes on 2 quiet CPU cores
+    python benchmarks/dqn_speed.py --seconds 60 --rounds 1 --collector-seconds 0 --sequential   # about 6 minutes
     python benchmarks/dqn_speed.py --devices cpu,cuda       # CUDA too (the default where a GPU is present)
     python benchmarks/dqn_speed.py --skip-training --json out.json
 
@@ -12,9 +12,10 @@ For each device it prints
    DQNLoss forward and backward, clip, Adam, target update), its FLOPs per sample (matmuls of
    the forward and backward passes, ``torch.utils.flop_counter``) and so how close it runs to the
    machine's matmul rate, and the replay memory per transition and at the config's buffer size;
-3. ``deepcov train CONFIG --run-dir DIR --time-limit SECONDS`` for both configurations at once (each
-   trains on one thread, so on a quiet 2-core machine each has a core, and on a shared one both
-   see the same load; ``--sequential``: one after the other), each run's overall, collection and
+3. ``deepcov train CONFIG --run-dir DIR --time-limit SECONDS`` for both configurations and the fast one
+   with the oracle's demonstrations (``configs/dqn_fast_expert.yaml``, 2 threads) at once (so on a shared
+   machine all see the same load; ``--sequential``: one after the other, each with the machine to
+   itself, which is how the README's numbers are measured), each run's overall, collection and
    learning frames/s (TensorBoard ``charts/*``), and every
    periodic checkpoint scored on the held-out cases (``benchmarks/heldout_cases.json``, never the
    validation seed): the training time at which the weights first reach at least 99 % success and at
@@ -43,6 +44,8 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
 CONFIGS = {"first (30 min)": "configs/dqn_random.yaml", "fast": "configs/dqn_fast.yaml"}
+# trained too: the fast loop with the oracle's demonstrations, pretraining and DAgger (2 threads: --sequential)
+TRAINED = {**CONFIGS, "fast + oracle": "configs/dqn_fast_expert.yaml"}
 
 
 def load() -> str:
@@ -396,9 +399,9 @@ def main() -> None:
             )
             print("|-|-|-|-|-|-|-|")
             runs = train(
-                list(CONFIGS.values()), device, args.seconds, args.checkpoint_every, out_dir, not args.sequential
+                list(TRAINED.values()), device, args.seconds, args.checkpoint_every, out_dir, not args.sequential
             )
-            for name, path in CONFIGS.items():
+            for name, path in TRAINED.items():
                 r = res["training"][name] = score_run(runs[path])
                 sps, f = r["sps"], r["final"]
                 reach = [
