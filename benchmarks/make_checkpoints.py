@@ -9,8 +9,9 @@ commands the README shows), copied into ``checkpoints/`` atomically:
   seeded and runs on tabulated dynamics, so the table comes out bit for bit the same on the same code
   (``tests/test_reproduce_checkpoints.py`` checks it);
 - ``tabular_random.pt``: ``configs/paper_random.yaml`` (about 30-90 s);
-- ``dqn.pt``: ``configs/dqn_random.yaml`` (30 minutes: its ``time_limit_s``; not bit-reproducible, as
-  the frames reached in the time limit depend on the machine). Not re-made unless named in ``--only``;
+- ``dqn.pt``: ``configs/dqn_fast_expert.yaml`` (the fast configuration with the oracle as a demonstrator, on
+  both cores; 30 minutes: its ``time_limit_s``; not bit-reproducible, as the frames reached in the time limit
+  depend on the machine). Not re-made unless named in ``--only``;
 - ``dqn_plain.pt``, ``dqn_points.pt``: ``configs/dqn_plain_expert.yaml``, ``configs/dqn_points_expert.yaml`` (the
   plain and points observations with the oracle as a demonstrator, 30 minutes each; docs/dqn.md). Only when
   named in ``--only``;
@@ -32,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINTS = {  # shipped file -> its config
     "tabular_single": "configs/paper_single.yaml",
     "tabular_random": "configs/paper_random.yaml",
-    "dqn": "configs/dqn_random.yaml",
+    "dqn": "configs/dqn_fast_expert.yaml",
     "dqn_plain": "configs/dqn_plain_expert.yaml",
     "dqn_points": "configs/dqn_points_expert.yaml",
     "dqn_objects": "configs/dqn_objects.yaml",

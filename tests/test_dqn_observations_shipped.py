@@ -1,4 +1,4 @@
-"""The shipped plain, points and objects DQNs: tensors and plain data only, made by the config they name."""
+"""The shipped DQNs (after, plain, points, objects): tensors and plain data only, made by the config they name."""
 
 import sys
 from pathlib import Path
@@ -18,6 +18,7 @@ import make_checkpoints  # noqa: E402
 @pytest.mark.parametrize(
     "name, observation, network",
     [
+        ("dqn", "after", "action_in"),
         ("dqn_plain", "plain", "dueling"),
         ("dqn_points", "points", "dueling"),
         ("dqn_objects", "after_points", "action_in"),
