@@ -12,6 +12,8 @@ commands the README shows), copied into ``checkpoints/`` atomically:
 - ``dqn.pt``: ``configs/dqn_fast_expert.yaml`` (the fast configuration with the oracle as a demonstrator, on
   both cores; 30 minutes: its ``time_limit_s``; not bit-reproducible, as the frames reached in the time limit
   depend on the machine). Not re-made unless named in ``--only``;
+- ``dqn_first.pt``: ``configs/dqn_random.yaml`` (the first configuration, rewards only, 30 minutes on one core;
+  the earlier ``dqn.pt``, kept for the comparisons that name it). Only when named;
 - ``dqn_plain.pt``, ``dqn_points.pt``: ``configs/dqn_plain_expert.yaml``, ``configs/dqn_points_expert.yaml`` (the
   plain and points observations with the oracle as a demonstrator, 30 minutes each; docs/dqn.md). Only when
   named in ``--only``;
@@ -34,6 +36,7 @@ CHECKPOINTS = {  # shipped file -> its config
     "tabular_single": "configs/paper_single.yaml",
     "tabular_random": "configs/paper_random.yaml",
     "dqn": "configs/dqn_fast_expert.yaml",
+    "dqn_first": "configs/dqn_random.yaml",
     "dqn_plain": "configs/dqn_plain_expert.yaml",
     "dqn_points": "configs/dqn_points_expert.yaml",
     "dqn_objects": "configs/dqn_objects.yaml",

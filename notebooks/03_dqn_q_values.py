@@ -16,7 +16,9 @@
 # %% [markdown]
 # # 03 · The DQN's Q-values
 #
-# `checkpoints/dqn.pt` is a double DQN trained on a new random object every episode. Its input is
+# `checkpoints/dqn.pt` is a DQN trained on a new random object every episode, with the oracle as a demonstrator
+# in training only (`configs/dqn_fast_expert.yaml`: a large-margin loss on the oracle's labelled states beside
+# the TD loss); it acts alone. Its input is
 # the observation of `deepcov.observations` (pose, last camera, coverage mask, $(a, b, c)$ and, for the
 # shipped "after" kind, a one-step look-ahead of all 45 actions with the afterstate of each: the points still
 # to cover and where they lie from where the action ends), its output 45 action values in *scaled* reward

@@ -19,6 +19,7 @@ import make_checkpoints  # noqa: E402
     "name, observation, network",
     [
         ("dqn", "after", "action_in"),
+        ("dqn_first", "after", "action_in"),
         ("dqn_plain", "plain", "dueling"),
         ("dqn_points", "points", "dueling"),
         ("dqn_objects", "after_points", "action_in"),
