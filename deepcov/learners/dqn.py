@@ -342,9 +342,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                     total = total + s.loss.aux_gain_weight * aux_loss
                     stats.aux_losses.append(aux_loss.detach())
                 if demos is not None:
-                    demo_obs, demo_optimal = demos.states()
-                    pick = torch.randint(0, len(demo_obs), (s.expert.batch_size,), device=device)
-                    expert_loss = margin_loss(net(demo_obs[pick]), demo_optimal[pick], s.expert.margin)
+                    expert_loss = _expert_loss(net, demos, s.expert)
                     total = total + s.expert.weight * expert_loss
                     stats.expert_losses.append(expert_loss.detach())
                 optim.zero_grad()
@@ -448,6 +446,15 @@ def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, f
     return demos, time.perf_counter() - t0
 
 
+def _expert_loss(net, demos: Demonstrations, e: ExpertSettings, gen: torch.Generator | None = None):
+    """The large-margin loss on ``e.batch_size`` labelled states drawn uniformly (by ``gen``, a CPU generator,
+    or by the default generator of the states' device)."""
+    obs, optimal = demos.states()
+    device = gen.device if gen is not None else obs.device
+    pick = torch.randint(0, len(obs), (e.batch_size,), generator=gen, device=device).to(obs.device)
+    return margin_loss(net(obs[pick]), optimal[pick], e.margin)
+
+
 def _pretrain(net, demos: Demonstrations, e: ExpertSettings, lr: float, seed: int) -> float:
     """``e.pretrain_steps`` Adam steps (their own) on the large-margin loss alone, before the first frame, as DQfD's
     pretraining phase: the first greedy policy already ranks the oracle's actions first. Its own generator draws
@@ -455,12 +462,10 @@ def _pretrain(net, demos: Demonstrations, e: ExpertSettings, lr: float, seed: in
     if not e.pretrain_steps:
         return 0.0
     t0 = time.perf_counter()
-    obs, optimal = demos.states()
     gen = torch.Generator().manual_seed(seed)
     optim = torch.optim.Adam(net.parameters(), lr=lr)
     for _ in tqdm(range(e.pretrain_steps), unit="step", dynamic_ncols=True, desc="pretraining on the oracle"):
-        pick = torch.randint(0, len(obs), (e.batch_size,), generator=gen).to(obs.device)
-        loss = e.weight * margin_loss(net(obs[pick]), optimal[pick], e.margin)
+        loss = e.weight * _expert_loss(net, demos, e, gen)
         optim.zero_grad()
         loss.backward()
         optim.step()
