@@ -2,13 +2,14 @@
 
     python benchmarks/time_to_ratio.py runs/sweep_after            # every trial of a deepcov sweep
     python benchmarks/time_to_ratio.py runs/a runs/b --json out.json
+    python benchmarks/time_to_ratio.py runs/points_s0 --targets 1.15 1.10   # other ratios to reach
 
 Every periodic checkpoint of each run is scored on the 256 held-out cases (``benchmarks/heldout_cases.json``,
 ``benchmarks/dqn_speed.py``'s ``checkpoint_curve``); for each run, the training time and frames of the first
-checkpoint with at least 99 % success and at most 1.15x (then 1.05x) the optimum (``ratio_to_optimal``), and
-over the runs the mean with its 95 % bootstrap interval (``deepcov.stats``; a run that never reaches it is
-counted apart, not averaged). Checkpoints are as frequent as the runs' ``logger.checkpoint_every_frames``,
-so times are upper bounds at that resolution.
+checkpoint with at least 99 % success and at most 1.15x (then 1.05x; ``--targets``) the optimum
+(``ratio_to_optimal``), and over the runs the mean with its 95 % bootstrap interval (``deepcov.stats``; a run
+that never reaches it is counted apart, not averaged). Checkpoints are as frequent as the runs'
+``logger.checkpoint_every_frames``, so times are upper bounds at that resolution.
 """
 
 from __future__ import annotations
@@ -39,21 +40,26 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", help="run directories or deepcov sweep directories")
     p.add_argument("--json", help="also write the per-run curves and the aggregates here")
+    p.add_argument("--targets", nargs="+", type=float, default=TARGETS, help="ratios to the optimum to reach")
     args = p.parse_args()
+    targets = tuple(args.targets)
     runs = {}
     for run in run_dirs(args.runs):
         curve = checkpoint_curve(run)
         final = curve.pop()
-        runs[str(run)] = dict(final=final, curve=curve, **{str(t): first_reaching(curve, t) for t in TARGETS})
-        reach = [runs[str(run)][str(t)] for t in TARGETS]
-        cells = [f"{r['wall_s']:.0f} s ({r['frames']:,} frames)" if r else "not reached" for r in reach]
+        runs[str(run)] = dict(final=final, curve=curve, **{str(t): first_reaching(curve, t) for t in targets})
+        reach = [runs[str(run)][str(t)] for t in targets]
+        cells = [
+            f"to {t}x " + (f"{r['wall_s']:.0f} s ({r['frames']:,} frames)" if r else "not reached")
+            for t, r in zip(targets, reach, strict=True)
+        ]
         print(
-            f"{run.name}: to 1.15x {cells[0]}; to 1.05x {cells[1]}; final {final['frames']:,} frames, success "
+            f"{run.name}: {'; '.join(cells)}; final {final['frames']:,} frames, success "
             f"{final['success_rate']:.3f}, ratio {final['ratio_to_optimal']:.3f}",
             flush=True,
         )
     summary = {}
-    for t in TARGETS:
+    for t in targets:
         reached = [r[str(t)] for r in runs.values() if r[str(t)]]
         summary[str(t)] = dict(
             reached=len(reached),

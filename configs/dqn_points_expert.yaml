@@ -1,7 +1,9 @@
 # DQN on the points observation with the oracle as a demonstrator (DQfD + DAgger): configs/dqn_points.yaml plus a
 # large-margin loss on labelled states of 3 072 random objects of their own (solved in about 3 minutes of the
-# 30-minute budget on one core) that asks the optimal actions to be valued a step above the others: first the
-# oracle's episodes, then every 50k frames the network's own, labelled by the oracle. Rewards and TD loss unchanged.
+# 30-minute budget on one core) that asks the optimal actions to be valued a step above the others. Before the
+# first frame the network takes 3 000 steps on that loss alone (DQfD's pretraining); then each gradient step adds
+# 5x it, and every 25k frames the network's own episodes are labelled by the oracle (DAgger). Rewards and TD loss
+# unchanged.
 # Train: deepcov train configs/dqn_points_expert.yaml --run-dir runs/dqn_points_expert
 learner: dqn
 seed: 0
@@ -55,7 +57,8 @@ settings:
     objects: 3072         # random objects the oracle plays on before learning (their own seed)
     episodes_per_object: 4
     eps: 0.2              # a fifth of the demonstrated actions random: states off the best path, labelled too
-    weight: 1.0
+    weight: 5.0           # the margin loss beside the TD loss: 1.0 lets the TD updates undo the pretraining
     margin: 0.1           # one step after the reward scale
     batch_size: 256
-    dagger_every_frames: 50000  # the network's own episodes on the next 256 objects, labelled by the oracle (DAgger)
+    dagger_every_frames: 25000  # the network's own episodes on the next 256 objects, labelled by the oracle (DAgger)
+    pretrain_steps: 3000  # DQfD's pretraining on the margin loss alone, before the first frame
