@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from deepcov.observations import Rich, get_builder, observation_size
-from deepcov.world import State, World
+from deepcov.world import N_MOVES, State, World
 
 
 class CoverageTorchRLEnv(EnvBase):
@@ -29,18 +29,22 @@ class CoverageTorchRLEnv(EnvBase):
     starts (with ``"_reset"``, only the masked rows are used).
     ``gain=True`` adds ``gain`` [N, A]: the points each action would newly cover from the current state
     (the ``rich`` observation's one-step look-ahead, as counts), a training target for an auxiliary loss
-    (``loss.aux_gain_weight``) that no policy reads.
+    (``loss.aux_gain_weight``) that no policy reads. ``collision=True`` adds ``collision`` [N, 9] bool: whether
+    each move from the current cell walks into the object (world.md §4), the target of ``loss.aux_collision_weight``.
     """
 
     batch_locked = True
 
-    def __init__(self, world: World, num_envs: int, observation: str = "plain", gain: bool = False):
+    def __init__(
+        self, world: World, num_envs: int, observation: str = "plain", gain: bool = False, collision: bool = False
+    ):
         super().__init__(device=world.device, batch_size=torch.Size([num_envs]))
         self.world = world
         self.observation_kind = observation
         self.build = get_builder(observation)
         self.state: State | None = None
         self.lookahead = Rich() if gain else None
+        self.collision = collision
         n, dim, dt = num_envs, observation_size(world, observation), world.dtype
         self.observation_spec = Composite(
             observation=Unbounded(shape=(n, dim), dtype=dt, device=self.device),
@@ -50,6 +54,8 @@ class CoverageTorchRLEnv(EnvBase):
         )
         if gain:
             self.observation_spec["gain"] = Unbounded(shape=(n, world.config.n_actions), dtype=dt, device=self.device)
+        if collision:
+            self.observation_spec["collision"] = Binary(n=N_MOVES, shape=(n, N_MOVES), dtype=torch.bool, device=self.device)
         self.action_spec = Categorical(world.config.n_actions, shape=(n,), device=self.device)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=dt, device=self.device)
         flag = Categorical(2, shape=(n, 1), dtype=torch.bool, device=self.device)
@@ -66,6 +72,8 @@ class CoverageTorchRLEnv(EnvBase):
         )
         if self.lookahead is not None:
             out["gain"] = self.gain(self.state)
+        if self.collision:
+            out["collision"] = self.world.grid_moves(self.state.free, self.state.cell[:, None])[0][:, 0]
         return out
 
     def gain(self, state: State) -> torch.Tensor:

@@ -25,6 +25,7 @@ import time
 from typing import Literal
 
 import torch
+import torch.nn.functional as F
 from pydantic import Field, model_validator
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
@@ -110,6 +111,13 @@ class LossSettings(Strict):
         description="weight of an auxiliary loss (dueling): a second head on the trunk predicts the points each "
         "action newly covers, as the simulator's look-ahead counts them (a training target; Q never reads it)",
     )
+    aux_collision_weight: float = Field(
+        0.0,
+        ge=0,
+        description="weight of an auxiliary loss (dueling, grid kinematics): a head on the trunk predicts, for each "
+        "of the 9 moves, whether it walks into the object (binary cross-entropy on the replayed states; Q never "
+        "reads it)",
+    )
 
 
 class ModelSettings(Strict):
@@ -189,8 +197,9 @@ class DQNSettings(Strict):
         if self.model.network == "action_in" and self.env.observation in ("plain", "points"):
             need = "use env.observation rich, rich2 or after"
             raise ValueError(f"model.network action_in needs per-action features: {need}")
-        if self.loss.aux_gain_weight > 0 and self.model.network != "dueling":
-            raise ValueError("loss.aux_gain_weight needs model.network dueling (its head sits on the dueling trunk)")
+        for aux in ("aux_gain_weight", "aux_collision_weight"):
+            if getattr(self.loss, aux) > 0 and self.model.network != "dueling":
+                raise ValueError(f"loss.{aux} needs model.network dueling (its head sits on the dueling trunk)")
         if self.model.network == "point_set" and self.env.observation not in ("plain", "points"):
             raise ValueError("model.network point_set reads env.observation plain or points")
         if self.model.normalize and self.model.network in ("action_in", "point_set"):
@@ -202,6 +211,8 @@ class DQNSettings(Strict):
 def check_run(config: RunConfig) -> None:
     """ValueError (one line) for settings this world cannot run: demonstrations need the oracle's grid, and bells
     or fixed objects."""
+    if config.settings.loss.aux_collision_weight > 0 and config.world.kinematics != "grid":
+        raise ValueError("loss.aux_collision_weight needs world.kinematics grid (its labels are the grid's moves)")
     if not config.settings.expert.objects:
         return
     if config.world.kinematics != "grid":
@@ -234,8 +245,8 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
 
     # env and model
     world = World(config.world, device, seed=config.seed)
-    aux = s.loss.aux_gain_weight > 0
-    env = U.make_env(world, s.env.num_envs, s.env.observation, gain=aux)
+    aux, aux_collision = s.loss.aux_gain_weight > 0, s.loss.aux_collision_weight > 0
+    env = U.make_env(world, s.env.num_envs, s.env.observation, gain=aux, collision=aux_collision)
     net = _network(world, s).to(device)
     demos, demos_s = _demonstrations(config, device)
     if demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
@@ -330,7 +341,8 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         if multistep is not None:
             batch = multistep.inv(batch)  # [N, T] -> the T transitions whose n-step window is complete
         if batch is not None:
-            buffer.extend(batch.exclude(("next", "gain")).reshape(-1))  # the target of the state itself is enough
+            # the auxiliary targets of the state itself are enough
+            buffer.extend(batch.exclude(("next", "gain"), ("next", "collision")).reshape(-1))
         if len(buffer) >= max(learn_after, s.buffer.batch_size):
             for _ in range(s.optim.updates_per_batch):
                 interrupt.check()
@@ -341,6 +353,11 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                     aux_loss = (U.predict_gain(net, sample["observation"]) - sample["gain"]).pow(2).mean()
                     total = total + s.loss.aux_gain_weight * aux_loss
                     stats.aux_losses.append(aux_loss.detach())
+                if aux_collision:
+                    logits = U.predict_collision(net, sample["observation"])
+                    collision_loss = F.binary_cross_entropy_with_logits(logits, sample["collision"].to(logits.dtype))
+                    total = total + s.loss.aux_collision_weight * collision_loss
+                    stats.collision_losses.append(collision_loss.detach())
                 if demos is not None:
                     expert_loss = _expert_loss(net, demos, s.expert)
                     total = total + s.expert.weight * expert_loss
@@ -419,8 +436,10 @@ def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.Gre
 def _network(world: World, s: DQNSettings):
     """The Q-network of the settings (with the auxiliary head where its loss is on)."""
     m = s.model
-    gain_head = s.loss.aux_gain_weight > 0
-    return U.make_network(world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head)
+    gain_head, collision_head = s.loss.aux_gain_weight > 0, s.loss.aux_collision_weight > 0
+    return U.make_network(
+        world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head, collision_head
+    )
 
 
 def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, float]:
@@ -591,6 +610,7 @@ class _Stats:
 
     def _clear(self):
         self.returns, self.lengths, self.losses, self.qs, self.aux_losses, self.expert_losses = [], [], [], [], [], []
+        self.collision_losses = []
         self.frames, self.collect_s, self.train_s = 0, 0.0, 0.0
 
     def episodes(self, batch) -> None:
@@ -626,6 +646,8 @@ class _Stats:
             logger.losses(frames, td_loss=td_loss, q_values=q_values)
         if self.aux_losses:
             logger.losses(frames, aux_gain_loss=torch.stack(self.aux_losses).mean().item())
+        if self.collision_losses:
+            logger.losses(frames, aux_collision_loss=torch.stack(self.collision_losses).mean().item())
         if self.expert_losses:
             logger.losses(frames, expert_margin_loss=torch.stack(self.expert_losses).mean().item())
         self._clear()

@@ -15,22 +15,27 @@ from torchrl.objectives import DQNLoss
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
 from deepcov.observations import get_builder, observation_bounds, observation_size, point_layout
 from deepcov.replay import CompactObservations, ObservationCodec
-from deepcov.world import State, World
+from deepcov.world import N_MOVES, State, World
 
 
-def make_env(world: World, num_envs: int, observation: str, gain: bool = False) -> TransformedEnv:
-    """The batched TorchRL env with an ``episode_reward`` sum (for charts/episodic_return); ``gain``: it also
-    emits the auxiliary loss's target (``CoverageTorchRLEnv``)."""
-    return TransformedEnv(CoverageTorchRLEnv(world, num_envs, observation, gain=gain), RewardSum())
+def make_env(
+    world: World, num_envs: int, observation: str, gain: bool = False, collision: bool = False
+) -> TransformedEnv:
+    """The batched TorchRL env with an ``episode_reward`` sum (for charts/episodic_return); ``gain``, ``collision``:
+    it also emits that auxiliary loss's target (``CoverageTorchRLEnv``)."""
+    return TransformedEnv(CoverageTorchRLEnv(world, num_envs, observation, gain, collision), RewardSum())
 
 
 class DuelingHead(nn.Module):
     """Q = V + A - mean(A) over a shared MLP trunk (Wang et al., 2016). obs [B, D] -> Q [B, A].
 
-    ``gain_head``: a second linear head on the trunk, ``predict_gain(obs)`` -> [B, A], trained by the
-    auxiliary loss to predict the points each action newly covers; Q does not read it."""
+    Auxiliary linear heads on the trunk, trained by their losses; Q does not read them, but shares the trunk they
+    shape. ``gain_head``: ``predict_gain(obs)`` -> [B, A], the points each action newly covers;
+    ``collision_head``: ``predict_collision(obs)`` -> logits [B, 9], whether each move walks into the object."""
 
-    def __init__(self, in_features: int, n_actions: int, hidden: list[int], gain_head: bool = False):
+    def __init__(
+        self, in_features: int, n_actions: int, hidden: list[int], gain_head: bool = False, collision_head: bool = False
+    ):
         super().__init__()
         self.trunk = MLP(
             in_features=in_features, out_features=hidden[-1], num_cells=hidden[:-1], activate_last_layer=True
@@ -38,9 +43,13 @@ class DuelingHead(nn.Module):
         self.value = nn.Linear(hidden[-1], 1)
         self.advantage = nn.Linear(hidden[-1], n_actions)
         self.gain = nn.Linear(hidden[-1], n_actions) if gain_head else None
+        self.collision = nn.Linear(hidden[-1], N_MOVES) if collision_head else None
 
     def predict_gain(self, obs: torch.Tensor) -> torch.Tensor:
         return self.gain(self.trunk(obs))
+
+    def predict_collision(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.collision(self.trunk(obs))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         h = self.trunk(obs)
@@ -180,12 +189,13 @@ def make_network(
     head: int,
     normalize: bool = False,
     gain_head: bool = False,
+    collision_head: bool = False,
 ) -> nn.Module:
     """The Q-network obs [B, D] -> Q [B, A]: ``mlp``, ``dueling`` (V + A over an MLP trunk), ``action_in``
     (per-action features of the look-ahead observations) or ``point_set`` (the points of ``plain``/``points`` as a set).
 
     ``normalize`` (mlp and dueling) first maps each input from ``observation_bounds`` to [-1, 1];
-    ``gain_head`` (dueling) adds the auxiliary head (``predict_gain``)."""
+    ``gain_head``, ``collision_head`` (dueling) add those auxiliary heads (``predict_gain``, ``predict_collision``)."""
     n_actions = world.config.n_actions
     if network == "point_set":
         layout = {name: index.to(world.device) for name, index in point_layout(world.config, observation).items()}
@@ -198,7 +208,7 @@ def make_network(
         return ActionInNet(layout, hidden, head)
     in_features = observation_size(world, observation)
     if network == "dueling":
-        net = DuelingHead(in_features, n_actions, hidden, gain_head)
+        net = DuelingHead(in_features, n_actions, hidden, gain_head, collision_head)
     else:
         net = MLP(in_features=in_features, out_features=n_actions, num_cells=hidden)
     if not normalize:
@@ -208,10 +218,21 @@ def make_network(
 
 
 def predict_gain(net: nn.Module, obs: torch.Tensor) -> torch.Tensor:
-    """The auxiliary head's prediction [B, A] of a dueling network made with ``gain_head`` (scaled or not)."""
+    """The gain head's prediction [B, A] of a dueling network made with ``gain_head`` (scaled or not)."""
+    dueling, obs = _dueling_input(net, obs)
+    return dueling.predict_gain(obs)
+
+
+def predict_collision(net: nn.Module, obs: torch.Tensor) -> torch.Tensor:
+    """The collision head's logits [B, 9] of a dueling network made with ``collision_head`` (scaled or not)."""
+    dueling, obs = _dueling_input(net, obs)
+    return dueling.predict_collision(obs)
+
+
+def _dueling_input(net: nn.Module, obs: torch.Tensor) -> tuple[DuelingHead, torch.Tensor]:
     if isinstance(net, nn.Sequential):  # BoundsScaling, then the dueling network
-        return net[1].predict_gain(net[0](obs))
-    return net.predict_gain(obs)
+        return net[1], net[0](obs)
+    return net, obs
 
 
 def make_actor(net: nn.Module, env: TransformedEnv) -> QValueActor:

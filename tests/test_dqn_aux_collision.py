@@ -1,0 +1,82 @@
+"""The collision auxiliary loss: a head on the dueling trunk predicts which of the 9 moves walk into the object."""
+
+import pytest
+import torch
+from test_dqn import tiny
+from torchrl.envs.utils import check_env_specs
+
+from deepcov.envs.torchrl_env import CoverageTorchRLEnv
+from deepcov.learners import dqn, load_checkpoint, policy_for_checkpoint
+from deepcov.learners.dqn import DQNSettings, check_run
+from deepcov.learners.dqn_utils import make_network, predict_collision
+from deepcov.render import read_scalars
+from deepcov.runs import RunDir
+from deepcov.world import N_MOVES, World, WorldConfig
+
+
+def test_env_collision_is_what_stepping_each_move_reports():
+    """Against the world's own step: move m (any camera) collides exactly where the label says."""
+    world = World(WorldConfig(), seed=3)
+    env = CoverageTorchRLEnv(world, 64, "plain", collision=True)
+    td = env.reset()
+    state = env.state
+    cameras = world.config.n_cameras
+    for move in range(N_MOVES):
+        step = world.step(state, torch.full((64,), move * cameras + 2))
+        assert torch.equal(td["collision"][:, move], step.collided)
+    assert bool(td["collision"].any()) and not bool(td["collision"].all())  # both kinds occur in 64 random starts
+    assert "collision" not in CoverageTorchRLEnv(world, 4, "plain").reset().keys()
+    check_env_specs(CoverageTorchRLEnv(world, 4, "plain", collision=True))  # the extra key is in the specs
+
+
+def test_collision_next_to_the_object_by_hand():
+    """A cell whose right-hand neighbour lies inside the object: the move east collides, staying put does not."""
+    world = World(WorldConfig(), seed=0)
+    state = world.reset(batch_size=1)
+    free = state.free[0]
+    g = world.config.grid
+    # a free cell whose east neighbour (i + 1, j) is not free: the first one along the object's left edge
+    cell = next(c for c in range(free.numel()) if c % g < g - 1 and free[c] and not free[c + 1])
+    env = CoverageTorchRLEnv(world, 1, "plain", collision=True)
+    env.state = state.replace(cell=torch.tensor([cell]), position=world.cell_centres[cell][None])
+    labels = env._observation()["collision"][0]
+    assert labels[1] and not labels[0]  # MOVE_OFFSETS[1] = (1, 0) is east (cell + 1), [0] stays
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_collision_head_reads_the_trunk(normalize):
+    world = World(WorldConfig(), seed=0)
+    net = make_network(world, "plain", "dueling", [32], 8, normalize=normalize, collision_head=True)
+    obs = torch.rand(4, 21)
+    assert predict_collision(net, obs).shape == (4, N_MOVES) and net(obs).shape == (4, 45)
+    plain = make_network(world, "plain", "dueling", [32], 8, normalize=normalize)
+    assert not any("collision" in name for name in plain.state_dict())
+
+
+def test_aux_collision_refused_without_a_dueling_trunk_or_the_grid():
+    with pytest.raises(ValueError, match="aux_collision_weight needs model.network dueling"):
+        DQNSettings.model_validate({"env": {"observation": "after"}, "loss": {"aux_collision_weight": 1.0}})
+    config = tiny(model={"network": "dueling"}, loss={"aux_collision_weight": 1.0})
+    config = config.model_copy(update={"world": config.world.model_copy(update={"kinematics": "continuous"})})
+    with pytest.raises(ValueError, match="aux_collision_weight needs world.kinematics grid"):
+        check_run(config)
+
+
+def test_training_with_the_collision_loss_learns_it_and_loads(tmp_path):
+    run = RunDir(tmp_path / "run")
+    config = tiny(
+        env={"observation": "plain", "num_envs": 8},
+        model={"hidden": [32], "network": "dueling", "normalize": True},
+        loss={"aux_collision_weight": 1.0},
+        collector={"total_frames": 2048, "init_random_frames": 128},
+        logger={"val_every_frames": 2048, "val_cases": 4, "checkpoint_every_frames": 2048, "log_every_frames": 256},
+    )
+    dqn.train(config, run)
+    steps, values = read_scalars(run.root)["losses/aux_collision_loss"]
+    assert len(steps) >= 4 and all(v >= 0 for v in values)
+    assert values[-1] < values[0]  # the head learns (from ~log 2 at its random start)
+    data = load_checkpoint(run.final_checkpoint)
+    assert any(name.endswith("collision.weight") for name in data["model"])
+    world = World(config.world, seed=0)
+    actions = policy_for_checkpoint(data, world)(world, world.reset(batch_size=3))
+    assert actions.shape == (3,)
