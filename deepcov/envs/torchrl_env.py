@@ -55,7 +55,9 @@ class CoverageTorchRLEnv(EnvBase):
         if gain:
             self.observation_spec["gain"] = Unbounded(shape=(n, world.config.n_actions), dtype=dt, device=self.device)
         if collision:
-            self.observation_spec["collision"] = Binary(n=N_MOVES, shape=(n, N_MOVES), dtype=torch.bool, device=self.device)
+            self.observation_spec["collision"] = Binary(
+                n=N_MOVES, shape=(n, N_MOVES), dtype=torch.bool, device=self.device
+            )
         self.action_spec = Categorical(world.config.n_actions, shape=(n,), device=self.device)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=dt, device=self.device)
         flag = Categorical(2, shape=(n, 1), dtype=torch.bool, device=self.device)

@@ -437,9 +437,7 @@ def _network(world: World, s: DQNSettings):
     """The Q-network of the settings (with the auxiliary head where its loss is on)."""
     m = s.model
     gain_head, collision_head = s.loss.aux_gain_weight > 0, s.loss.aux_collision_weight > 0
-    return U.make_network(
-        world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head, collision_head
-    )
+    return U.make_network(world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head, collision_head)
 
 
 def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, float]:
