@@ -1,17 +1,24 @@
 """The collision auxiliary loss: a head on the dueling trunk predicts which of the 9 moves walk into the object."""
 
+import sys
+from pathlib import Path
+
 import pytest
 import torch
 from test_dqn import tiny
 from torchrl.envs.utils import check_env_specs
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
+from deepcov.evaluation import evaluation_world, run_episodes, validation_set
 from deepcov.learners import dqn, load_checkpoint, policy_for_checkpoint
 from deepcov.learners.dqn import DQNSettings, check_run
 from deepcov.learners.dqn_utils import make_network, predict_collision
 from deepcov.render import read_scalars
 from deepcov.runs import RunDir
 from deepcov.world import N_MOVES, World, WorldConfig
+
+sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
+import collision_probe  # noqa: E402
 
 
 def test_env_collision_is_what_stepping_each_move_reports():
@@ -80,3 +87,35 @@ def test_training_with_the_collision_loss_learns_it_and_loads(tmp_path):
     world = World(config.world, seed=0)
     actions = policy_for_checkpoint(data, world)(world, world.reset(batch_size=3))
     assert actions.shape == (3,)
+
+
+def test_collision_probe_counts_by_hand():
+    """Two episodes, 3 moves shown of 9: one wrong pair, one missed collision, one greedy collision (called)."""
+    truth = torch.zeros(3, N_MOVES, dtype=torch.bool)
+    guess = torch.zeros(3, N_MOVES, dtype=torch.bool)
+    truth[0, 1] = guess[0, 1] = True  # episode 0's greedy move 1 collides, and the head called it
+    truth[1, 2] = True  # episode 1: move 2 collides, the head missed it (not chosen)
+    truth[2, :] = True  # episode 2 has ended: not counted
+    counts = collision_probe.tally(truth, guess, torch.tensor([1, 0, 3]), torch.tensor([True, True, False]))
+    assert counts.tolist() == [1, 18, 1, 2, 1, 1]
+    assert collision_probe.rates(counts) == dict(error=1 / 18, miss=0.5, greedy_collisions=1, called=1.0)
+
+
+def test_collision_probe_sees_the_collisions_evaluate_counts(tmp_path):
+    """End to end on a tiny run: the probe's greedy collisions are those ``run_episodes`` reports."""
+    run = RunDir(tmp_path / "run")
+    config = tiny(
+        env={"observation": "plain", "num_envs": 8},
+        model={"hidden": [16], "network": "dueling", "normalize": True},
+        loss={"aux_collision_weight": 1.0},
+        collector={"total_frames": 512, "init_random_frames": 128},
+        logger={"val_every_frames": 512, "val_cases": 4, "checkpoint_every_frames": 512, "log_every_frames": 256},
+    )
+    dqn.train(config, run)
+    world = evaluation_world(config.world)
+    shapes, cells = validation_set(world, 16, 7)
+    data = load_checkpoint(run.final_checkpoint)
+    episodes = run_episodes(world, policy_for_checkpoint(data, world), shapes, cells)
+    out = collision_probe.probe(str(run.final_checkpoint), shapes, cells)
+    assert out["greedy_collisions"] == sum(e["collisions"] for e in episodes) > 0  # 512 frames: it still collides
+    assert 0 <= out["error"] <= 1 and 0 <= out["miss"] <= 1
