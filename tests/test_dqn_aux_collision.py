@@ -69,11 +69,11 @@ def test_aux_collision_refused_without_a_dueling_trunk_or_the_grid():
         check_run(config)
 
 
-def test_training_with_the_collision_loss_learns_it_and_loads(tmp_path):
+def test_training_with_the_collision_loss_and_gate_learns_it_and_loads(tmp_path):
     run = RunDir(tmp_path / "run")
     config = tiny(
         env={"observation": "plain", "num_envs": 8},
-        model={"hidden": [32], "network": "dueling", "normalize": True},
+        model={"hidden": [32], "network": "dueling", "normalize": True, "collision_gate": True},
         loss={"aux_collision_weight": 1.0},
         collector={"total_frames": 2048, "init_random_frames": 128},
         logger={"val_every_frames": 2048, "val_cases": 4, "checkpoint_every_frames": 2048, "log_every_frames": 256},
@@ -84,6 +84,7 @@ def test_training_with_the_collision_loss_learns_it_and_loads(tmp_path):
     assert values[-1] < values[0]  # the head learns (from ~log 2 at its random start)
     data = load_checkpoint(run.final_checkpoint)
     assert any(name.endswith("collision.weight") for name in data["model"])
+    assert any(name.endswith("gate") for name in data["model"])
     world = World(config.world, seed=0)
     actions = policy_for_checkpoint(data, world)(world, world.reset(batch_size=3))
     assert actions.shape == (3,)
@@ -119,3 +120,24 @@ def test_collision_probe_sees_the_collisions_evaluate_counts(tmp_path):
     out = collision_probe.probe(str(run.final_checkpoint), shapes, cells)
     assert out["greedy_collisions"] == sum(e["collisions"] for e in episodes) > 0  # 512 frames: it still collides
     assert 0 <= out["error"] <= 1 and 0 <= out["miss"] <= 1
+
+
+def test_collision_gate_lowers_every_action_of_a_predicted_move():
+    """Q = the dueling Q - g sigmoid(c_m): with the head's logit for move 3 made large, actions 15-19 (move 3's five
+    cameras) drop by g, the others by g sigmoid(their logit)."""
+    world = World(WorldConfig(), seed=0)
+    net = make_network(world, "plain", "dueling", [16], 8, collision_gate=True)
+    obs = torch.rand(2, 21)
+    with torch.no_grad():
+        net.collision.weight.zero_()
+        net.collision.bias.fill_(-30.0)  # no move predicted to collide: Q is the dueling one
+        plain_q = net(obs)
+        net.collision.bias[3] = 30.0
+        net.gate.fill_(torch.tensor(10.0).log())
+        gated = net(obs)
+    drop = plain_q - gated
+    cameras = world.config.n_cameras
+    assert torch.allclose(drop[:, 3 * cameras : 4 * cameras], torch.full((2, cameras), 10.0), atol=1e-4)
+    assert torch.allclose(drop[:, : 3 * cameras], torch.zeros(2, 3 * cameras), atol=1e-4)
+    with pytest.raises(ValueError, match="collision_gate needs model.network dueling"):
+        DQNSettings.model_validate({"model": {"network": "dueling", "collision_gate": True}})

@@ -133,6 +133,11 @@ class ModelSettings(Strict):
     normalize: bool = Field(
         False, description="mlp/dueling: map every input from its known bounds to [-1, 1] first (a fixed affine layer)"
     )
+    collision_gate: bool = Field(
+        False,
+        description="dueling with loss.aux_collision_weight: Q reads the collision head, every action of a move "
+        "predicted to walk into the object lowered by a learned amount",
+    )
 
 
 class LoggerSettings(Strict):
@@ -200,6 +205,8 @@ class DQNSettings(Strict):
         for aux in ("aux_gain_weight", "aux_collision_weight"):
             if getattr(self.loss, aux) > 0 and self.model.network != "dueling":
                 raise ValueError(f"loss.{aux} needs model.network dueling (its head sits on the dueling trunk)")
+        if self.model.collision_gate and not (self.model.network == "dueling" and self.loss.aux_collision_weight > 0):
+            raise ValueError("model.collision_gate needs model.network dueling and loss.aux_collision_weight > 0")
         if self.model.network == "point_set" and self.env.observation not in ("plain", "points"):
             raise ValueError("model.network point_set reads env.observation plain or points")
         if self.model.normalize and self.model.network in ("action_in", "point_set"):
@@ -437,7 +444,9 @@ def _network(world: World, s: DQNSettings):
     """The Q-network of the settings (with the auxiliary head where its loss is on)."""
     m = s.model
     gain_head, collision_head = s.loss.aux_gain_weight > 0, s.loss.aux_collision_weight > 0
-    return U.make_network(world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head, collision_head)
+    return U.make_network(
+        world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head, collision_head, m.collision_gate
+    )
 
 
 def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, float]:

@@ -31,10 +31,21 @@ class DuelingHead(nn.Module):
 
     Auxiliary linear heads on the trunk, trained by their losses; Q does not read them, but shares the trunk they
     shape. ``gain_head``: ``predict_gain(obs)`` -> [B, A], the points each action newly covers;
-    ``collision_head``: ``predict_collision(obs)`` -> logits [B, 9], whether each move walks into the object."""
+    ``collision_head``: ``predict_collision(obs)`` -> logits [B, 9], whether each move walks into the object.
+
+    ``collision_gate`` (with the collision head): Q reads it, Q(s, a) = V + A - mean(A) - g sigmoid(c_m(s)) for the
+    move m of action a (actions are move * cameras + camera, world.md §4) and a learned g = exp(log g) > 0 (from 1;
+    Adam moves log g, so g reaches a collision's scaled cost of about 10 in a few thousand steps): a collision the
+    head predicts lowers every action of that move at once."""
 
     def __init__(
-        self, in_features: int, n_actions: int, hidden: list[int], gain_head: bool = False, collision_head: bool = False
+        self,
+        in_features: int,
+        n_actions: int,
+        hidden: list[int],
+        gain_head: bool = False,
+        collision_head: bool = False,
+        collision_gate: bool = False,
     ):
         super().__init__()
         self.trunk = MLP(
@@ -43,7 +54,12 @@ class DuelingHead(nn.Module):
         self.value = nn.Linear(hidden[-1], 1)
         self.advantage = nn.Linear(hidden[-1], n_actions)
         self.gain = nn.Linear(hidden[-1], n_actions) if gain_head else None
-        self.collision = nn.Linear(hidden[-1], N_MOVES) if collision_head else None
+        self.collision = nn.Linear(hidden[-1], N_MOVES) if collision_head or collision_gate else None
+        if collision_gate:
+            self.gate = nn.Parameter(torch.zeros(()))  # log g
+            self.register_buffer("move_of_action", torch.arange(n_actions) // (n_actions // N_MOVES), persistent=False)
+        else:
+            self.gate = None
 
     def predict_gain(self, obs: torch.Tensor) -> torch.Tensor:
         return self.gain(self.trunk(obs))
@@ -54,7 +70,11 @@ class DuelingHead(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         h = self.trunk(obs)
         adv = self.advantage(h)
-        return self.value(h) + adv - adv.mean(-1, keepdim=True)
+        q = self.value(h) + adv - adv.mean(-1, keepdim=True)
+        if self.gate is None:
+            return q
+        blocked = torch.sigmoid(self.collision(h)).index_select(-1, self.move_of_action)  # [B, A]
+        return q - self.gate.exp() * blocked
 
 
 class ActionInNet(nn.Module):
@@ -190,12 +210,14 @@ def make_network(
     normalize: bool = False,
     gain_head: bool = False,
     collision_head: bool = False,
+    collision_gate: bool = False,
 ) -> nn.Module:
     """The Q-network obs [B, D] -> Q [B, A]: ``mlp``, ``dueling`` (V + A over an MLP trunk), ``action_in``
     (per-action features of the look-ahead observations) or ``point_set`` (the points of ``plain``/``points`` as a set).
 
     ``normalize`` (mlp and dueling) first maps each input from ``observation_bounds`` to [-1, 1];
-    ``gain_head``, ``collision_head`` (dueling) add those auxiliary heads (``predict_gain``, ``predict_collision``)."""
+    ``gain_head``, ``collision_head`` (dueling) add those auxiliary heads (``predict_gain``, ``predict_collision``);
+    ``collision_gate`` (dueling) lets Q read the collision head (``DuelingHead``)."""
     n_actions = world.config.n_actions
     if network == "point_set":
         layout = {name: index.to(world.device) for name, index in point_layout(world.config, observation).items()}
@@ -208,7 +230,7 @@ def make_network(
         return ActionInNet(layout, hidden, head)
     in_features = observation_size(world, observation)
     if network == "dueling":
-        net = DuelingHead(in_features, n_actions, hidden, gain_head, collision_head)
+        net = DuelingHead(in_features, n_actions, hidden, gain_head, collision_head, collision_gate)
     else:
         net = MLP(in_features=in_features, out_features=n_actions, num_cells=hidden)
     if not normalize:
