@@ -1,7 +1,7 @@
-# DQN on the plain observation with the oracle as a demonstrator (DQfD + DAgger): configs/dqn_plain.yaml plus a large-
-# margin loss on labelled states of 3 072 random objects of their own (solved in 3-6 minutes on one core) that asks
-# the optimal actions to be valued a step above the others. Before the first frame the network takes 3 000 steps on
-# that loss alone (DQfD's pretraining); then each gradient step adds 5x it, and every 25k frames the network's own
+# DQN on the plain observation with the oracle as a demonstrator (DQfD + DAgger): configs/dqn_plain.yaml plus a
+# large-margin loss on labelled states of 3 072 random objects of their own (solved in 3-6 minutes on one core) that
+# asks the optimal actions to be valued a step above the others. Before the first frame the network takes 3 000 steps
+# on that loss alone (DQfD's pretraining); then each gradient step adds 5x it, and every 25k frames the network's own
 # episodes are labelled by the oracle (DAgger). A second head on the trunk learns which of the 9 moves walk into the
 # object (loss.aux_collision_weight; Q does not read it). Rewards and TD loss unchanged. A frame budget (2.72 M: 95
 # minutes with three runs sharing the two cores of a slow VM, about 30 on a faster one, two runs at a time) rather
