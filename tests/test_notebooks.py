@@ -1,20 +1,22 @@
 """The notebooks: jupytext percent scripts (``notebooks/*.py``) are the source; the paired ``.ipynb``
 are stored executed, with their outputs, and in sync with the scripts; every script executes cleanly.
 
-Each notebook is executed top to bottom in a fresh kernel (nbclient) from its jupytext source; any cell
-error fails the test. Notebooks 02 and 03 read the shipped checkpoints; 04 starts two small training runs.
+Each notebook is executed top to bottom in a fresh kernel (nbclient) from its jupytext source, the four at
+once in their own processes; any cell error fails the test. Notebooks 02 and 03 read the shipped checkpoints;
+04 starts two small training runs.
 Rebuild a stored notebook after editing its script (or the checkpoints):
 ``jupytext --set-formats ipynb,py:percent --execute notebooks/NAME.py``.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import jupytext
 import nbformat
 import pytest
-from nbclient import NotebookClient
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 NAMES = sorted(p.stem for p in NOTEBOOKS.glob("[0-9][0-9]_*.py"))
@@ -54,9 +56,40 @@ def test_q_value_notebooks_have_a_parameter_cell_and_controls(name):
     assert any("explorer_figure(" in c.source for c in nb.cells)  # and their static figure
 
 
+# Run in a child process: the notebook's own kernel, plus a check that every code cell ran.
+EXECUTE = """
+import sys, jupytext
+from nbclient import NotebookClient
+nb = jupytext.read(sys.argv[1])
+NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": sys.argv[2]}}).execute()
+assert all(c.execution_count for c in nb.cells if c.cell_type == "code"), "a code cell did not run"
+"""
+
+
+@pytest.fixture(scope="module")
+def executed(tmp_path_factory):
+    """Every notebook executed from its jupytext source, all at once, each in its own process: on two cores
+    the four take about half as long as one after another. name -> (exit status, output)."""
+    logs = tmp_path_factory.mktemp("notebooks")
+    running = {}
+    for name in NAMES:
+        log = open(logs / f"{name}.log", "w")  # noqa: SIM115 -- closed below, once the process ends
+        argv = [sys.executable, "-c", EXECUTE, str(NOTEBOOKS / f"{name}.py"), str(NOTEBOOKS)]
+        running[name] = (subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT), log)
+    results = {}
+    try:
+        for name, (process, log) in running.items():
+            code = process.wait(timeout=900)
+            log.close()
+            results[name] = (code, (logs / f"{name}.log").read_text())
+    finally:
+        for process, _ in running.values():
+            process.kill()  # nothing for those that ended; stops the rest when one ran past its time
+    return results
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
-def test_notebook_executes_from_its_jupytext_source(name):
-    nb = jupytext.read(NOTEBOOKS / f"{name}.py")
-    NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
-    assert all(c.execution_count for c in nb.cells if c.cell_type == "code")
+def test_notebook_executes_from_its_jupytext_source(executed, name):
+    code, output = executed[name]
+    assert code == 0, f"notebooks/{name}.py failed to execute:\n{output[-4000:]}"
