@@ -1,9 +1,12 @@
 # DQN on the points observation with the oracle as a demonstrator (DQfD + DAgger): configs/dqn_points.yaml plus a
-# large-margin loss on labelled states of 3 072 random objects of their own (solved in about 3 minutes of the
-# 30-minute budget on one core) that asks the optimal actions to be valued a step above the others. Before the
-# first frame the network takes 3 000 steps on that loss alone (DQfD's pretraining); then each gradient step adds
-# 5x it, and every 25k frames the network's own episodes are labelled by the oracle (DAgger). Rewards and TD loss
-# unchanged.
+# large-margin loss on labelled states of 3 072 random objects of their own (solved in 3-6 minutes on one core) that
+# asks the optimal actions to be valued a step above the others. Before the first frame the network takes 3 000 steps
+# on that loss alone (DQfD's pretraining); then each gradient step adds 5x it, and every 25k frames the network's own
+# episodes are labelled by the oracle (DAgger). A second head on the trunk learns which of the 9 moves walk into the
+# object (loss.aux_collision_weight; Q does not read it). Rewards and TD loss unchanged. A frame budget (2.72 M: 70
+# minutes with three runs sharing the two cores of a slow VM) rather than a time limit, so that a run repeats exactly
+# on one machine; the kept weights are the best of checks on 512 cases. configs/dqn_plain_expert.yaml is the same
+# with the plain observation.
 # Train: deepcov train configs/dqn_points_expert.yaml --run-dir runs/dqn_points_expert
 learner: dqn
 seed: 0
@@ -17,8 +20,8 @@ settings:
     threads: 1
     num_envs: 64
   collector:
-    total_frames: 10000000
-    time_limit_s: 1800    # the same 30-minute budget as configs/dqn_random.yaml
+    total_frames: 2720000  # configs/dqn_plain_expert.yaml's budget
+    time_limit_s: null
     frames_per_batch: 256
     init_random_frames: 10240
     eps_init: 1.0
@@ -40,6 +43,7 @@ settings:
     target_update: soft
     tau: 0.005
     hard_update_interval: 1000
+    aux_collision_weight: 1.0  # binary cross-entropy of the collision head on the replayed states (the env's labels)
   model:
     hidden: [256, 256]
     network: dueling      # action_in needs per-action features
@@ -47,7 +51,7 @@ settings:
     normalize: true       # a fixed affine layer from observations.observation_bounds to [-1, 1]
   logger:
     val_every_frames: 25000
-    val_cases: 128
+    val_cases: 512         # 128 cases rank checkpoints that differ by one case in 128
     val_seed: 1000003
     figure_every_frames: 10000000  # no greedy-episode figures in a short run
     checkpoint_every_frames: 100000

@@ -489,33 +489,34 @@ axes[0].legend()
 display(by_left.loc["plain"].T.round(1))
 
 # %% [markdown]
-# What the numbers say (2292 states over the seven objects, the same for all three networks; one training seed
-# each, all three trained with the oracle as a demonstrator: plain 2.72 M frames with a collision head, points
-# 2.65 M in 30 minutes on one core, `after` 2.98 M in 30 on two):
+# What the numbers say (2291 states over the seven objects, the same for all three networks; one training seed
+# each, all three trained with the oracle as a demonstrator: plain and points 2.72 M frames each with a collision
+# head, `after` 2.98 M in 30 minutes on two cores):
 #
 # - **What the plain network has learned.** Where the object is, nearly always: 0.2 % of its greedy actions
 #   collide, against 6.8 % for a random action (and a collision that the state does not change repeats: a rare
-#   one still ends an episode). How value falls as points get covered, and more: its $\max_a Q$ correlates 0.942
-#   with $V^*$, against 0.634 for the count of points left alone, and 0.918 with the part of $V^*$ that the
+#   one still ends an episode). How value falls as points get covered, and more: its $\max_a Q$ correlates 0.944
+#   with $V^*$, against 0.638 for the count of points left alone, and 0.919 with the part of $V^*$ that the
 #   count leaves unexplained (chiefly how far the remaining points are). Its values sit 0.9 reward units below
-#   $V^*$ on average (points 1.2, after 2.3), in line with a DQN's value being roughly that of its own greedy
+#   $V^*$ on average (points 1.6, after 2.3), in line with a DQN's value being roughly that of its own greedy
 #   policy, which takes more steps than the optimum, and with the large-margin loss (weight 5 beside the TD
 #   loss), which ranks the actions and leaves the values' level to the TD loss.
 # - **Which view sees which of the remaining points, mostly.** Its move is an optimal one in 75 % of the states
-#   (random 17 %, after 84 %), its camera the best one at its destination in 88 % (after 93 %), and 6.8 % of its
-#   views cover nothing new where an optimal action would have (after 1.0 %, random 66 %). Its greedy action is
-#   optimal in 63 % of the states (after 78 %) and loses 0.30 reward units per decision (after 0.04): the
+#   (random 17 %, after 84 %), its camera the best one at its destination in 88 % (after 93 %), and 6.9 % of its
+#   views cover nothing new where an optimal action would have (after 1.1 %, random 66 %). Its greedy action is
+#   optimal in 63 % of the states (after 77 %) and loses 0.29 reward units per decision (after 0.04): the
 #   mistakes it still makes are fewer than the rewards-only network's (optimal in 38 % of the states an earlier
 #   version of this notebook scored, a different set) but not smaller, a collision among them now and then.
-#   They are the plan of the tour more than the views: its greedy action is optimal in 88-99 % of the states
-#   with one or two points left and in 44-63 % of those with eight or more.
-# - **The boundary points** (their positions, no ray tracing) add little here: optimal in 64 % of the states,
-#   regret 0.46, blank views 6.0 %, optimal move 74 %, best camera at its destination 89 %; its values follow
-#   $V^*$ a little more closely than plain's (correlation 0.966, 0.951 beyond the count, against 0.942 and 0.918),
-#   its decisions do not.
-# - **The look-ahead** (`after`) supplies the rest of the decisions: optimal in 78 % of the states, regret 0.039,
-#   blank views 1.0 %, best camera at its destination 93 %. Its values are the furthest from $V^*$ (2.3 units
-#   below on average, correlation 0.963, 0.937 beyond the count), and further than the earlier, rewards-only
+#   They are the plan of the tour more than the views: its greedy action is optimal in 91-99 % of the states
+#   with one or two points left and in 47-62 % of those with eight or more.
+# - **The boundary points** (their positions, no ray tracing) add little here: optimal in 66 % of the states,
+#   optimal move 77 %, best camera at its destination 89 %, blank views 6.0 %, but a regret of 0.41 per
+#   decision against plain's 0.29 (0.3 % of its greedy actions collide, plain's 0.2 %): it picks the best action
+#   a little more often and loses more when it does not. Its values follow $V^*$ more closely than plain's
+#   (correlation 0.973, 0.957 beyond the count, against 0.944 and 0.919).
+# - **The look-ahead** (`after`) supplies the rest of the decisions: optimal in 77 % of the states, regret 0.039,
+#   blank views 1.1 %, best camera at its destination 93 %. Its values are the furthest from $V^*$ (2.3 units
+#   below on average, correlation 0.963, 0.938 beyond the count), and further than the earlier, rewards-only
 #   `after` network's (correlation 0.993 in an earlier version of this notebook): the large-margin loss ranks
 #   the actions and leaves the values' level to the TD loss, which this network's ranking serves better than its
 #   calibration.
