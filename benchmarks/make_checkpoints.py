@@ -15,8 +15,8 @@ commands the README shows), copied into ``checkpoints/`` atomically:
 - ``dqn_first.pt``: ``configs/dqn_random.yaml`` (the first configuration, rewards only, 30 minutes on one core;
   the earlier ``dqn.pt``, kept for the comparisons that name it). Only when named;
 - ``dqn_plain.pt``, ``dqn_points.pt``: ``configs/dqn_plain_expert.yaml``, ``configs/dqn_points_expert.yaml`` (the
-  plain and points observations with the oracle as a demonstrator; plain a frame budget of 2.72 M, repeatable
-  on one CPU, 30-95 minutes on one core depending on the machine; points 30 minutes; docs/dqn.md). Only when
+  plain and points observations with the oracle as a demonstrator; a frame budget of 2.72 M each, repeatable
+  on one CPU, 30-95 minutes on one core depending on the machine; docs/dqn.md). Only when
   named in ``--only``;
 - ``dqn_objects.pt``: ``configs/dqn_objects.yaml`` (the ten shape families, 30 minutes). Only when named.
 
