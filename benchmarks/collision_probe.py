@@ -18,10 +18,10 @@ from pathlib import Path
 
 import torch
 
-from deepcov.evaluation import evaluation_world, load_cases
+from deepcov.eval.scoring import evaluation_world, load_cases
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
-from deepcov.learners.dqn_utils import predict_collision
-from deepcov.runs import load_checkpoint
+from deepcov.learners.dqn.builders import predict_collision
+from deepcov.runs.checkpoints import load_checkpoint
 
 CASES_FILE = Path(__file__).with_name("heldout_cases.json")
 

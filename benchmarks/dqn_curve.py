@@ -22,7 +22,7 @@ import matplotlib.ticker
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from deepcov.runs import load_checkpoint  # noqa: E402
+from deepcov.runs.checkpoints import load_checkpoint
 
 
 def main() -> None:

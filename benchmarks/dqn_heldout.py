@@ -20,11 +20,11 @@ from pathlib import Path
 
 import torch
 
-from deepcov import oracle
-from deepcov.compare import compare, format_table, load_learned
-from deepcov.config import WorldConfig
-from deepcov.evaluation import run_episodes, summarize
-from deepcov.world import World
+from deepcov.eval.scoring import run_episodes, summarize
+from deepcov.experiments.compare import compare, format_table, load_learned
+from deepcov.sim import oracle
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.world import World
 
 CASES_FILE = Path(__file__).with_name("heldout_cases.json")
 

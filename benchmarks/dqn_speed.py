@@ -43,7 +43,7 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
-CONFIGS = {"first (30 min)": "configs/dqn_random.yaml", "fast": "configs/dqn_fast.yaml"}
+CONFIGS = {"first (30 min)": "configs/dqn_random.yaml", "fast": "configs/experiments/dqn_fast.yaml"}
 # trained too: the fast loop with the oracle's demonstrations, pretraining and DAgger (2 threads: --sequential)
 TRAINED = {**CONFIGS, "fast + oracle": "configs/dqn_fast_expert.yaml"}
 
@@ -81,7 +81,7 @@ class Learner:
 
         from deepcov.learners import dqn_utils as U
         from deepcov.learners import load_run_config
-        from deepcov.world import World
+        from deepcov.sim.world import World
 
         config = load_run_config(ROOT / path)
         s = self.s = config.settings
@@ -189,7 +189,7 @@ class Learner:
 
 def _make_env(world_config, seed: int, num_envs: int, observation: str, device: str):
     from deepcov.learners import dqn_utils as U
-    from deepcov.world import World
+    from deepcov.sim.world import World
 
     return U.make_env(World(world_config, device, seed=seed), num_envs, observation)
 
@@ -281,12 +281,12 @@ def checkpoint_curve(run_dir: Path) -> list[dict]:
     (``benchmarks/heldout_cases.json``): ``{"checkpoint", "frames", "wall_s", **summary, "eval_s"}``."""
     from dqn_heldout import score
 
-    from deepcov import oracle
-    from deepcov.config import WorldConfig
-    from deepcov.evaluation import load_cases
+    from deepcov.eval.scoring import load_cases
     from deepcov.learners import policy_for_checkpoint
-    from deepcov.runs import load_checkpoint
-    from deepcov.world import World
+    from deepcov.runs.checkpoints import load_checkpoint
+    from deepcov.sim import oracle
+    from deepcov.sim.config import WorldConfig
+    from deepcov.sim.world import World
 
     world = World(WorldConfig(), seed=0)
     shapes, cells = load_cases(ROOT / "benchmarks/heldout_cases.json")

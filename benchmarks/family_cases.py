@@ -2,7 +2,7 @@
 
     python benchmarks/family_cases.py [--cases 200] [--seed 2024] [--out-dir benchmarks/family_cases]
 
-For each family of ``deepcov.objects.FAMILIES`` writes ``OUT_DIR/<family>.json``: ``--cases`` (object,
+For each family of ``deepcov.sim.objects.FAMILIES`` writes ``OUT_DIR/<family>.json``: ``--cases`` (object,
 start cell) pairs drawn by a world whose mix is that family alone, seeded ``--seed`` (training uses
 seed 0 and validation 1000003 in configs/dqn_objects.yaml), by the learners' validation rule
 (``evaluation.validation_set``: every point coverable from a cell the start reaches). Bells are
@@ -17,10 +17,10 @@ import argparse
 import json
 from pathlib import Path
 
-from deepcov.config import WorldConfig
-from deepcov.evaluation import validation_set
-from deepcov.objects import FAMILIES
-from deepcov.world import World, coverable_points
+from deepcov.eval.scoring import validation_set
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.objects import FAMILIES
+from deepcov.sim.world import World, coverable_points
 
 
 def family_cases(name: str, n: int, seed: int) -> list[dict]:

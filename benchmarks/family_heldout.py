@@ -16,13 +16,13 @@ import argparse
 import json
 from pathlib import Path
 
-from deepcov.compare import row as summary_row
-from deepcov.config import WorldConfig
-from deepcov.evaluation import evaluation_world, load_cases, run_episodes
+from deepcov.eval.scoring import evaluation_world, load_cases, run_episodes
+from deepcov.experiments.compare import row as summary_row
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
-from deepcov.objects import FAMILIES
-from deepcov.oracle import case_optimal_steps
-from deepcov.runs import load_checkpoint
+from deepcov.runs.checkpoints import load_checkpoint
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.objects import FAMILIES
+from deepcov.sim.oracle import case_optimal_steps
 
 
 def main() -> None:

@@ -18,11 +18,11 @@ import time
 
 import torch
 
-from deepcov.config import WorldConfig
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
-from deepcov.learners.dqn_utils import make_network
-from deepcov.observations import get_builder
-from deepcov.world import World
+from deepcov.learners.dqn.builders import make_network
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.observations import get_builder
+from deepcov.sim.world import World
 
 
 def dataset(seed: int, n: int, observation: str) -> tuple[torch.Tensor, torch.Tensor]:

@@ -4,9 +4,9 @@
     deepcov compare --cases benchmarks/heldout_cases.json --dqn runs/distill/plain.pt
 
 No reinforcement learning: an upper bound on what the DQN's network (``make_network`` with a config's model
-settings, ``configs/dqn_plain.yaml`` by default) can represent and act on. Each round draws fresh random objects,
-solves the oracle for them (``deepcov.expert.OracleTables``: the fewest steps D[cell, coverage mask]), plays
-episodes on them and labels every visited state with Q*(s, a) for all 45 actions (``deepcov.expert.state_q_values``,
+settings, ``configs/experiments/dqn_plain.yaml`` by default) can represent and act on. Each round draws fresh random objects,
+solves the oracle for them (``deepcov.learners.dqn.expert.OracleTables``: the fewest steps D[cell, coverage mask]), plays
+episodes on them and labels every visited state with Q*(s, a) for all 45 actions (``deepcov.learners.dqn.expert.state_q_values``,
 world.md §7 with gamma = 1: -w1 (1 + D[c', m']) - w2 collided + w3 |targets not yet covered|). The first round's
 episodes follow the oracle, later ones the network itself (DAgger: the states the network's own mistakes lead to),
 each with a fraction ``--eps`` of random actions. The network is fitted to all labelled states so far, ``--target
@@ -27,13 +27,13 @@ from pathlib import Path
 
 import torch
 
-from deepcov.config import read_mapping
-from deepcov.evaluation import Validation, better, validation_set
-from deepcov.expert import OracleTables, optimal_actions, play
+from deepcov.eval.scoring import Validation, better, validation_set
 from deepcov.learners import validate_run_config
-from deepcov.learners.dqn_utils import GreedyQPolicy, make_network
-from deepcov.runs import CHECKPOINT_FORMAT, atomic_save
-from deepcov.world import World
+from deepcov.learners.dqn.builders import GreedyQPolicy, make_network
+from deepcov.learners.dqn.expert import OracleTables, optimal_actions, play
+from deepcov.runs.checkpoints import CHECKPOINT_FORMAT, atomic_save
+from deepcov.sim.world import World
+from deepcov.util.settings import read_mapping
 
 
 def fit_loss(target: str, pred: torch.Tensor, q_star: torch.Tensor, reward_scale: float) -> torch.Tensor:
@@ -60,7 +60,7 @@ def checkpoint(config_data: dict, net, target: str, rounds: int, states: int, su
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", default="configs/dqn_plain.yaml", help="a DQN config: its world, observation, model")
+    p.add_argument("--config", default="configs/experiments/dqn_plain.yaml", help="a DQN config: its world, observation, model")
     p.add_argument("--observation", help="override the config's observation (plain or points)")
     p.add_argument("--hidden", type=int, nargs="+", help="override the config's hidden sizes")
     p.add_argument("--target", choices=["q", "policy"], default="policy", help="fit Q* or its optimal actions")

@@ -78,7 +78,7 @@ def optimum(shape) -> list[int]:
 
 def curve(run_dir: Path) -> dict:
     """Training-curve facts of a tabular run from its ``episodes.npz``."""
-    from deepcov.plots_training import plateau_episode
+    from deepcov.figures.training import plateau_episode
 
     e = np.load(run_dir / "episodes.npz")
     steps, success = e["steps"], e["success"]
@@ -127,9 +127,9 @@ def seeds(runs: Path) -> None:
 
 
 def random(runs: Path) -> None:
-    from deepcov.config import WorldConfig
-    from deepcov.evaluation import validation_set
-    from deepcov.world import World
+    from deepcov.eval.scoring import validation_set
+    from deepcov.sim.config import WorldConfig
+    from deepcov.sim.world import World
 
     c = curve(train("configs/paper_random.yaml", runs / "paper_random"))
     shapes, cells = validation_set(World(WorldConfig()), 512, 12345)  # the config's val_size and val_seed

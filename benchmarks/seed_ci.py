@@ -5,7 +5,7 @@
 Each checkpoint runs one greedy episode per case of ``--cases`` (default ``benchmarks/heldout_cases.json``) as
 ``deepcov compare`` runs it (all in one comparison, so in one world); the table gives each one's success rate and
 mean ratio to the oracle's fewest steps (over its successful episodes), then their mean with the 95 % bootstrap
-interval over the checkpoints (``deepcov.stats.aggregate``), for a method whose runs are not a ``deepcov sweep`` (a
+interval over the checkpoints (``deepcov.experiments.stats.aggregate``), for a method whose runs are not a ``deepcov sweep`` (a
 benchmark's, say).
 """
 
@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from deepcov.compare import compare, load_learned
-from deepcov.evaluation import load_cases
-from deepcov.stats import aggregate
+from deepcov.eval.scoring import load_cases
+from deepcov.experiments.compare import compare, load_learned
+from deepcov.experiments.stats import aggregate
 
 CASES_FILE = Path(__file__).with_name("heldout_cases.json")
 

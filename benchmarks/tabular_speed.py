@@ -11,7 +11,7 @@ checkpoint's ``timing``).
     .venv/bin/python benchmarks/tabular_speed.py [--cases single,random,...] [--device cpu|cuda] [--json]
 
 Cases: ``single`` (configs/paper_single.yaml, sequential, the paper's semantics), ``single_batched``
-(the same, 64 environments), ``exact`` (configs/paper_single_exact.yaml), ``random``
+(the same, 64 environments), ``exact`` (configs/experiments/paper_single_exact.yaml), ``random``
 (configs/paper_random.yaml, 100 000 episodes batched), ``random_sequential`` (random objects,
 one environment stepping the World, 300 episodes: what sequential mode costs without a table).
 """
@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CASES = {
     "single": ("configs/paper_single.yaml", []),
     "single_batched": ("configs/paper_single.yaml", ["settings.mode=batched", "settings.n_envs=64"]),
-    "exact": ("configs/paper_single_exact.yaml", []),
+    "exact": ("configs/experiments/paper_single_exact.yaml", []),
     "random": ("configs/paper_random.yaml", []),
     "random_sequential": (
         "configs/paper_random.yaml",

@@ -7,7 +7,7 @@
 Every periodic checkpoint of each run is scored on the 256 held-out cases (``benchmarks/heldout_cases.json``,
 ``benchmarks/dqn_speed.py``'s ``checkpoint_curve``); for each run, the training time and frames of the first
 checkpoint with at least 99 % success and at most 1.15x (then 1.05x; ``--targets``) the optimum
-(``ratio_to_optimal``), and over the runs the mean with its 95 % bootstrap interval (``deepcov.stats``; a run
+(``ratio_to_optimal``), and over the runs the mean with its 95 % bootstrap interval (``deepcov.experiments.stats``; a run
 that never reaches it is counted apart, not averaged). Checkpoints are as frequent as the runs'
 ``logger.checkpoint_every_frames``, so times are upper bounds at that resolution.
 """
@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from dqn_speed import checkpoint_curve, first_reaching  # noqa: E402
 
-from deepcov.stats import aggregate  # noqa: E402
+from deepcov.experiments.stats import aggregate  # noqa: E402
 
 TARGETS = (1.15, 1.05)
 

@@ -1,4 +1,4 @@
-# DQN on random objects in one minute: configs/dqn_fast.yaml on both cores, with the oracle as a demonstrator.
+# DQN on random objects in one minute: configs/experiments/dqn_fast.yaml on both cores, with the oracle as a demonstrator.
 # Before the first frame the oracle plays 4 episodes on each of 256 random objects of their own (about 10 s) and
 # the network takes 1 000 steps on the large-margin loss alone (DQfD's pretraining, about 17 s); then the fast
 # loop, each gradient step adding 5x that loss, and every 20k frames the greedy network plays on the objects and
@@ -11,7 +11,7 @@ world:
   shapes: null          # random objects (world.md §2)
 settings:
   env:
-    observation: after    # plain | rich | rich2 | after (deepcov/observations.py)
+    observation: after    # plain | rich | rich2 | after (deepcov/sim/observations.py)
     device: cpu
     threads: 2            # both cores (the pretraining and the update)
     num_envs: 256

@@ -1,4 +1,4 @@
-# DQN on a mix of shape families: a new object every episode, its family drawn by weight (deepcov/objects.py),
+# DQN on a mix of shape families: a new object every episode, its family drawn by weight (deepcov/sim/objects.py),
 # read only through its points and the look-ahead (observation after_points), so one network serves any object.
 # Train: deepcov train configs/dqn_objects.yaml --run-dir runs/dqn_objects   (-> checkpoints/dqn_objects.pt, 30 min)
 # Leave one family out: add  "world.families={bell: 1, box: 1, ...}"  without that family (README, "Objects").
@@ -7,7 +7,7 @@ seed: 1                 # the shipped checkpoint's run; seed 0's run is in the R
 world:
   kinematics: grid
   shapes: null          # random objects from the mix below
-  families:             # family -> weight (deepcov.objects.FAMILIES)
+  families:             # family -> weight (deepcov.sim.objects.FAMILIES)
     bell: 1.0
     box: 1.0
     dome: 1.0
@@ -20,7 +20,7 @@ world:
     spline: 1.0
 settings:
   env:
-    observation: after_points  # after without (a, b, c) (deepcov/observations.py)
+    observation: after_points  # after without (a, b, c) (deepcov/sim/observations.py)
     device: cpu
     threads: 1
     num_envs: 64

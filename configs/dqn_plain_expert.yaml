@@ -1,4 +1,4 @@
-# DQN on the plain observation with the oracle as a demonstrator (DQfD + DAgger): configs/dqn_plain.yaml plus a
+# DQN on the plain observation with the oracle as a demonstrator (DQfD + DAgger): configs/experiments/dqn_plain.yaml plus a
 # large-margin loss on labelled states of 3 072 random objects of their own (solved in 3-6 minutes on one core) that
 # asks the optimal actions to be valued a step above the others. Before the first frame the network takes 3 000 steps
 # on that loss alone (DQfD's pretraining); then each gradient step adds 5x it, and every 25k frames the network's own

@@ -8,7 +8,7 @@ world:
   shapes: null          # random objects (world.md §2)
 settings:
   env:
-    observation: after    # plain | rich | rich2 | after (deepcov/observations.py)
+    observation: after    # plain | rich | rich2 | after (deepcov/sim/observations.py)
     device: cpu
     threads: 1
     num_envs: 64

@@ -1,5 +1,5 @@
 # The paper's random-object run (world.md §8, §9; Fig. 5c): 100 000 episodes, a new object every episode,
-# the paper's state. Batched: n_envs environments share the table (see deepcov/learners/tabular.py).
+# the paper's state. Batched: n_envs environments share the table (see deepcov/learners/tabular/training.py).
 learner: tabular
 seed: 0
 world:

@@ -32,7 +32,7 @@ def _is_the_command() -> bool:
 def _register_holding_ctrl_c() -> None:
     """Register, holding a Ctrl-C until the imports are done: one inside numpy's import surfaces as an
     unrelated ImportError. Then it is the command's exit (130, one line), or a KeyboardInterrupt elsewhere."""
-    from deepcov.interrupt import deferred_interrupt
+    from deepcov.util.interrupt import deferred_interrupt
 
     try:
         with deferred_interrupt():

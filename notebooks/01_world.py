@@ -40,9 +40,11 @@ torch.set_num_threads(1)
 
 from matplotlib import patheffects
 
-from deepcov import compare, oracle, plots, render
-from deepcov.config import WorldConfig
-from deepcov.world import World
+from deepcov.experiments import compare
+from deepcov.figures import render
+from deepcov.sim import draw, oracle
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.world import World
 
 world = World(WorldConfig(dtype="float64"), seed=0)
 c = world.config
@@ -67,18 +69,18 @@ obj = world.objects(shape_t)
 cover = world.coverable(obj["points"], obj["free"])
 fig, axes = plt.subplots(2, 3, figsize=(13, 8.6), layout="constrained")
 for ax, shape, pts, free, ok in zip(axes.flat, shapes, obj["points"], obj["free"], cover):
-    plots.draw_cells(ax, world, free)
-    plots.draw_object(ax, world, shape, pts)
-    plots.draw_points(ax, pts, crossed=~ok)
+    draw.draw_cells(ax, world, free)
+    draw.draw_object(ax, world, shape, pts)
+    draw.draw_points(ax, pts, crossed=~ok)
     ax.set_title(f"(a, b, c) = {shape}: {int(free.sum())} free cells, {int(ok.sum())}/11 coverable", fontsize=9)
 
 # %%
 # 500 random objects from the paper's ranges: how much room they leave, and whether every point is coverable
-draw = World(WorldConfig(), seed=1).reset(batch_size=500)
-ok = world.coverable(draw.points.double(), draw.free).all(-1)
+sample = World(WorldConfig(), seed=1).reset(batch_size=500)
+ok = world.coverable(sample.points.double(), sample.free).all(-1)
 print(
-    f"free cells: mean {draw.free.sum(-1).float().mean():.1f}, min {int(draw.free.sum(-1).min())}, "
-    f"max {int(draw.free.sum(-1).max())}; objects with an uncoverable point: {int((~ok).sum())} of 500"
+    f"free cells: mean {sample.free.sum(-1).float().mean():.1f}, min {int(sample.free.sum(-1).min())}, "
+    f"max {int(sample.free.sum(-1).max())}; objects with an uncoverable point: {int((~ok).sum())} of 500"
 )
 
 # %% [markdown]
@@ -90,7 +92,7 @@ print(
 # FOV behind the near flank are occluded (×); covered points are ringed.
 
 # %%
-display(plots.sensor_figure(world, (8, 8, 2)))
+display(draw.sensor_figure(world, (8, 8, 2)))
 
 # %% [markdown]
 # ## What each cell sees
@@ -115,7 +117,7 @@ image = render.draw_cell_values(
     cmap="magma",
     label="most points covered by one view from each cell",
 )
-plots.draw_object(left, world, shape, points, hull=False)
+draw.draw_object(left, world, shape, points, hull=False)
 fig.colorbar(image, ax=left, shrink=0.8)
 views = (table & free[:, None, None]).sum((0, 1))
 right.bar(range(11), views.numpy(), color="tab:blue")
@@ -130,12 +132,12 @@ print(
 )
 
 # %%
-display(plots.scene_figure(world, shape, cell=best_cell, camera=best_camera, labels=False))
+display(draw.scene_figure(world, shape, cell=best_cell, camera=best_camera, labels=False))
 
 # %% [markdown]
 # ## The oracle: fewest steps to cover every point
 #
-# `deepcov.oracle` solves the grid episode exactly by dynamic programming over (cell, coverage mask),
+# `deepcov.sim.oracle` solves the grid episode exactly by dynamic programming over (cell, coverage mask),
 # $2^{11}$ masks per cell. For (8, 8, 2) world.md §9 expects 88 free start cells, a mean of 5.42 steps,
 # minimum 4 and maximum 8.
 
@@ -147,7 +149,7 @@ fig, ax = plt.subplots(figsize=(6, 5), layout="constrained")
 image = render.draw_cell_values(
     ax, world, steps.double(), free, cmap="viridis_r", label="oracle's fewest steps from each start cell, (8, 8, 2)"
 )
-plots.draw_object(ax, world, shape, points, hull=False)
+draw.draw_object(ax, world, shape, points, hull=False)
 for cell in free.nonzero().squeeze(1).tolist():
     x, y = world.cell_centres[cell].tolist()
     ax.text(

@@ -46,15 +46,18 @@ ROOT = next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "pyproject.toml
 os.chdir(ROOT)  # checkpoints/ and configs/ paths are relative to the repository root
 torch.set_num_threads(1)
 
-from deepcov import compare, oracle, plots, render, shipped
-from deepcov.evaluation import all_start_cases, evaluation_world, run_episodes
-from deepcov.explore import explorer, explorer_figure
+from deepcov.eval.scoring import all_start_cases, evaluation_world, run_episodes
+from deepcov.experiments import compare
+from deepcov.figures import render
+from deepcov.figures.explore import explorer, explorer_figure
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
-from deepcov.learners.tabular import dense_table
-from deepcov.observations import paper_index
-from deepcov.runs import load_checkpoint
+from deepcov.learners.tabular.training import dense_table
+from deepcov.runs import shipped
+from deepcov.runs.checkpoints import load_checkpoint
+from deepcov.sim import draw, oracle
+from deepcov.sim.observations import paper_index
 
-SINGLE, RANDOM = shipped.resolve(SINGLE), shipped.resolve(RANDOM)
+SINGLE, RANDOM = shipped.resolve_checkpoint(SINGLE), shipped.resolve_checkpoint(RANDOM)
 data = load_checkpoint(SINGLE)
 config = checkpoint_config(data)
 q = dense_table(data["table"])  # [states, actions]
@@ -102,7 +105,7 @@ for ax, k in zip(axes[0], shown):
         label=f"n_new = {k}: max Q and greedy action",
     )
     render.draw_cell_actions(ax, world, Q[k].argmax(-1), free & visited[k])
-    plots.draw_object(ax, world, shape, points, hull=False)
+    draw.draw_object(ax, world, shape, points, hull=False)
 render.camera_legend(axes[0, -1], world)
 fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="max_a Q")
 # %% [markdown]
@@ -124,7 +127,7 @@ for cam, ax in enumerate(axes):
         vmax=hi,
         label=f"camera θ = {world.config.cameras_deg[cam]:g}°",
     )
-    plots.draw_object(ax, world, shape, points, hull=False)
+    draw.draw_object(ax, world, shape, points, hull=False)
 fig.colorbar(image, ax=axes.tolist(), shrink=0.8, label="max over moves of Q (n_new = 0)")
 # %% [markdown]
 # ## Why the paper's state aliases coverage situations
@@ -180,15 +183,15 @@ print(
 # %%
 def mask_scene(ax, mask_bits, title):
     covered = torch.tensor([(mask_bits >> i) & 1 == 1 for i in range(11)])
-    plots.draw_cells(ax, world, free)
-    plots.draw_object(ax, world, shape, points, hull=False)
+    draw.draw_cells(ax, world, free)
+    draw.draw_object(ax, world, shape, points, hull=False)
     a_best = int(qstar[cell, mask_bits].argmax())
     move, cam = divmod(a_best, world.config.n_cameras)
     dest = world.step(
         render.grid_states(world, shape, covered).index(torch.tensor([cell])), torch.tensor([a_best])
     ).state.position[0]
-    plots.draw_view(ax, world, points, dest, cam, colour="tab:green")
-    plots.draw_points(ax, points, colours=["0.55" if v else "white" for v in covered.tolist()])
+    draw.draw_view(ax, world, points, dest, cam, colour="tab:green")
+    draw.draw_points(ax, points, colours=["0.55" if v else "white" for v in covered.tolist()])
     ax.scatter(*world.cell_centres[cell].tolist(), marker="*", s=300, color="black", zorder=9)
     a_tab = int(greedy[cell])
     value = qstar[cell, mask_bits]
@@ -240,7 +243,7 @@ per_cell[cells] = (steps / best).float()
 image = render.draw_cell_values(
     bx, world, per_cell, free, cmap="magma_r", label="tabular steps / optimum from each start cell"
 )
-plots.draw_object(bx, world, shape, points, hull=False)
+draw.draw_object(bx, world, shape, points, hull=False)
 fig.colorbar(image, ax=bx, shrink=0.8)
 # %%
 start = int(cells[(steps / best).argmax()]) if bool(success.any()) else int(cells[0])

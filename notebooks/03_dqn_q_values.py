@@ -19,7 +19,7 @@
 # `checkpoints/dqn.pt` is a DQN trained on a new random object every episode, with the oracle as a demonstrator
 # in training only (`configs/dqn_fast_expert.yaml`: a large-margin loss on the oracle's labelled states beside
 # the TD loss); it acts alone. Its input is
-# the observation of `deepcov.observations` (pose, last camera, coverage mask, $(a, b, c)$ and, for the
+# the observation of `deepcov.sim.observations` (pose, last camera, coverage mask, $(a, b, c)$ and, for the
 # shipped "after" kind, a one-step look-ahead of all 45 actions with the afterstate of each: the points still
 # to cover and where they lie from where the action ends), its output 45 action values in *scaled* reward
 # units (rewards are multiplied by `reward_scale` before learning). Below, values are divided by
@@ -51,14 +51,17 @@ ROOT = next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "pyproject.toml
 os.chdir(ROOT)  # checkpoints/ and configs/ paths are relative to the repository root
 torch.set_num_threads(1)
 
-from deepcov import compare, oracle, plots, render, shipped
-from deepcov.evaluation import all_start_cases, evaluation_world
-from deepcov.explore import explorer, explorer_figure
+from deepcov.eval.scoring import all_start_cases, evaluation_world
+from deepcov.experiments import compare
+from deepcov.figures import render
+from deepcov.figures.explore import explorer, explorer_figure
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
-from deepcov.runs import load_checkpoint
-from deepcov.world import State
+from deepcov.runs import shipped
+from deepcov.runs.checkpoints import load_checkpoint
+from deepcov.sim import draw, oracle
+from deepcov.sim.world import State
 
-DQN = shipped.resolve(DQN)
+DQN = shipped.resolve_checkpoint(DQN)
 data = load_checkpoint(DQN)
 config = checkpoint_config(data)
 s = config.settings
@@ -121,8 +124,8 @@ def camera_maps(shape, covered, camera=-1, t=0, title=""):
     render.draw_cell_values(axes[k], world, q.amax(-1), free, vmin=lo, vmax=hi, label="max Q, greedy action")
     render.draw_cell_actions(axes[k], world, q.argmax(-1), free)
     for ax in axes:
-        plots.draw_object(ax, world, shape, points, hull=False)
-        plots.draw_points(
+        draw.draw_object(ax, world, shape, points, hull=False)
+        draw.draw_points(
             ax, points, colours=["0.25" if v else "white" for v in covered.tolist()], numbers=False, size=18
         )
         ax.set_xticks([])
@@ -165,7 +168,7 @@ for row, (name, shapes) in zip(axes, rows.items()):
         v = q_values(state).amax(-1)
         free = free_of(sh)
         image = render.draw_cell_values(ax, world, v, free, label=f"vary {name}: (a, b, c) = {sh}")
-        plots.draw_object(ax, world, sh, state.points[0], hull=False)
+        draw.draw_object(ax, world, sh, state.points[0], hull=False)
         ax.set_xticks([])
         ax.set_yticks([])
         fig.colorbar(image, ax=ax, shrink=0.7)
@@ -265,12 +268,12 @@ i = int(order[0])
 one = states.index(torch.tensor([i]))
 fig, ax = plt.subplots(figsize=(6.4, 6), layout="constrained")
 points = one.points[0]
-plots.draw_cells(ax, world, free_of(shape))
-plots.draw_object(ax, world, shape, points, hull=False)
+draw.draw_cells(ax, world, free_of(shape))
+draw.draw_object(ax, world, shape, points, hull=False)
 for action, colour in ((int(choice[i]), "tab:red"), (int(qstar[i].argmax()), "tab:green")):
     dest = world.step(one, torch.tensor([action])).state.position[0]
-    plots.draw_view(ax, world, points, dest, action % world.config.n_cameras, colour=colour)
-plots.draw_points(ax, points, colours=["0.55" if v else "white" for v in one.covered[0].tolist()])
+    draw.draw_view(ax, world, points, dest, action % world.config.n_cameras, colour=colour)
+draw.draw_points(ax, points, colours=["0.55" if v else "white" for v in one.covered[0].tolist()])
 ax.scatter(*one.position[0].tolist(), marker="*", s=300, color="black", zorder=9)
 ax.set_title(f"worst visited state: regret {float(regret[i]):.2f} (red: DQN, green: optimal)", fontsize=9)
 # %% [markdown]
@@ -319,7 +322,7 @@ OBSERVATIONS = {
 agents = {}  # observation -> (greedy policy, Q-function in reward units)
 gammas = set()
 for name, path in OBSERVATIONS.items():
-    path = shipped.resolve(path)
+    path = shipped.resolve_checkpoint(path)
     checkpoint = load_checkpoint(path)
     settings = checkpoint_config(checkpoint).settings
     assert settings.env.observation == name, f"{path} observes {settings.env.observation!r}"

@@ -47,9 +47,9 @@ import tempfile
 
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from deepcov import render
-from deepcov.config import WorldConfig
-from deepcov.plots_training import moving_mean, oracle_mean_steps
+from deepcov.figures import render
+from deepcov.figures.training import moving_mean, oracle_mean_steps
+from deepcov.sim.config import WorldConfig
 
 tmp = Path(tempfile.mkdtemp(prefix="deepcov_curves_"))
 COMMANDS = {
@@ -88,7 +88,7 @@ for label, (config, *overrides) in COMMANDS.items():
 # ## Reading the event files
 #
 # `EventAccumulator(path).Reload()` parses one event file; `Tags()["scalars"]` lists what was logged and
-# `Scalars(tag)` returns `(wall_time, step, value)` events. `deepcov.render.read_scalars` does this for every
+# `Scalars(tag)` returns `(wall_time, step, value)` events. `deepcov.figures.render.read_scalars` does this for every
 # event file under a run directory.
 
 # %%

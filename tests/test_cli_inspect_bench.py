@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -14,20 +13,19 @@ import numpy as np
 import pytest
 import torch
 
-from deepcov import plots
 from deepcov.cli import main
-from deepcov.config import WorldConfig
-from deepcov.world import World
+from deepcov.sim import draw
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def numpy_reference():
-    spec = importlib.util.spec_from_file_location("numpy_reference", ROOT / "benchmarks" / "numpy_reference.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    from deepcov.experiments import numpy_world
+
+    return numpy_world
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +88,7 @@ def test_inspect_visibility_bits_agree_with_world_trace(inspect_882):
     assert inspect_882["visibility"][54][2] >> 5 & 1 and inspect_882["visibility"][54][2] >> 6 & 1
     # The far side is occluded: from cell 21 (centre (3, 5)) facing +x (camera 0, -85 deg) the
     # right flank p7, p8 lies inside the FOV behind the left flank.
-    from deepcov import geometry
+    from deepcov.sim import geometry
 
     theta = torch.deg2rad(torch.tensor([-85.0], dtype=torch.float64))
     inside = geometry.in_fov(points, world.cell_centres[21][None], theta, 40.0, 10.0)[0]
@@ -114,7 +112,7 @@ def test_inspect_writes_png_and_summary(tmp_path, capsys):
 
 
 def test_inspect_default_view_choice():
-    from deepcov.commands.inspect import choose_view, make_world
+    from deepcov.cli.inspect import choose_view, make_world
 
     world = make_world(8.0, 8.0, 2.0)
     cell, camera = choose_view(world, None, None)
@@ -209,7 +207,7 @@ def test_bench_json_keys(capsys):
 
 
 def test_bench_default_steps():
-    from deepcov.bench import default_steps
+    from deepcov.experiments.bench import default_steps
 
     assert [default_steps(b) for b in (1, 256, 4096, 65536)] == [500, 500, 256, 20]
 
@@ -304,22 +302,22 @@ def test_numpy_reference_steps_per_second(numpy_reference):
 
 # --------------------------------------------------------------------------- drawing
 def test_episode_and_sensor_figures(tmp_path):
-    from deepcov import oracle
+    from deepcov.sim import oracle
 
     world = World(WorldConfig(dtype="float64"))
     shape = (10.0, 10.0, 2.5)  # the paper's Fig. 6a object
     plan = oracle.optimal_plan(world, shape, 0)
-    episode = plots.record_episode(world, shape, 0, actions=plan)
+    episode = draw.record_episode(world, shape, 0, actions=plan)
     assert episode.positions.shape == (len(plan) + 1, 2) and episode.seen.shape == (len(plan), 11)
     first = episode.first_covered
     assert (first > 0).all() and first.max() == len(plan)  # the optimal plan's last step covers something new
     for k, t in enumerate(first):
         assert episode.seen[t - 1, k] and not episode.seen[: t - 1, k].any()
-    fig = plots.episode_figure(world, episode)
+    fig = draw.episode_figure(world, episode)
     fig.savefig(tmp_path / "episode.png")
-    cell, camera = plots.occluding_view(world, (8.0, 8.0, 2.0))
+    cell, camera = draw.occluding_view(world, (8.0, 8.0, 2.0))
     assert world.fixed is False and 0 <= cell < 100 and 0 <= camera < 5
-    plots.sensor_figure(world).savefig(tmp_path / "sensor.png")
+    draw.sensor_figure(world).savefig(tmp_path / "sensor.png")
     assert (tmp_path / "episode.png").stat().st_size > 0 and (tmp_path / "sensor.png").stat().st_size > 0
 
 
@@ -330,10 +328,10 @@ def test_ray_hits_match_the_tracer():
     c = world.config
     for cell, camera in [(54, 2), (21, 0), (42, 2)]:
         deg = c.cameras_deg[camera]
-        hits, seen = plots.ray_hits(world, points, world.cell_centres[cell], deg)
+        hits, seen = draw.ray_hits(world, points, world.cell_centres[cell], deg)
         segs = seen.any(0)
         visible = segs | np.roll(segs, 1)
-        from deepcov import geometry
+        from deepcov.sim import geometry
 
         theta = torch.deg2rad(torch.tensor([deg], dtype=torch.float64))
         inside = geometry.in_fov(points[None], world.cell_centres[cell][None], theta, c.fov_deg, c.range_m)[0]
@@ -343,19 +341,19 @@ def test_ray_hits_match_the_tracer():
 
 
 def test_drawn_hits_lie_on_their_rays_and_the_hull_ring_is_the_worlds():
-    from deepcov import geometry
+    from deepcov.sim import geometry
 
     world = World(WorldConfig(dtype="float64"))
     obj = world.objects(torch.tensor([[8.0, 8.0, 2.0]], dtype=torch.float64))
     points, position = obj["points"][0], world.cell_centres[54]
-    rho = plots.ray_origins(world, position, 0.0)
-    hits, _ = plots.ray_hits(world, points, position, 0.0)
+    rho = draw.ray_origins(world, position, 0.0)
+    hits, _ = draw.ray_hits(world, points, position, 0.0)
     x = position.numpy()
     for origin, hit in zip(rho, hits, strict=True):
         if np.isfinite(hit).all():  # on the segment from rho_i to the sensor
             d, e = x - origin, hit - origin
             assert abs(d[0] * e[1] - d[1] * e[0]) < 1e-9 and 0 <= e @ d <= d @ d + 1e-9
-    ring = plots.hull_ring(points)
+    ring = draw.hull_ring(points)
     centres = world.cell_centres
     inside = matplotlib.path.Path(ring).contains_points(centres.numpy())
     hull = geometry.collides(centres[None], obj["normals"], obj["offsets"])[0].numpy()

@@ -12,13 +12,15 @@ import json
 import pytest
 import torch
 
-from deepcov import compare, oracle, render
 from deepcov.cli import main
-from deepcov.config import WorldConfig
-from deepcov.evaluation import evaluation_world, run_episodes
+from deepcov.eval.scoring import evaluation_world, run_episodes
+from deepcov.experiments import compare
+from deepcov.experiments.training import run_training
+from deepcov.figures import render
 from deepcov.learners import load_run_config
-from deepcov.policies import GreedyPolicy
-from deepcov.training import run_training
+from deepcov.sim import oracle
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.policies import GreedyPolicy
 
 CASES = [
     {"a": 8.0, "b": 8.0, "c": 2.0, "start_cell": 0},

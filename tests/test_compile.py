@@ -2,7 +2,7 @@
 
 import torch
 
-from deepcov.world import TRACE_CHUNK, World
+from deepcov.sim.world import TRACE_CHUNK, World
 
 
 def test_compiled_trace_matches_eager():

@@ -9,8 +9,10 @@ import pytest
 from pydantic import Field
 
 from deepcov import learners
-from deepcov.config import ConfigError, RunConfig, Strict, WorldConfig, check_shape, dump_config
-from deepcov.learners import LearnerParts, load_run_config
+from deepcov.learners.registry import LearnerParts, load_run_config
+from deepcov.runs.config import RunConfig, dump_config
+from deepcov.sim.config import WorldConfig, check_shape
+from deepcov.util.settings import ConfigError, Strict
 
 CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
 

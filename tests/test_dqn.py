@@ -6,13 +6,14 @@ import pytest
 import torch
 
 from deepcov.cli import main
-from deepcov.config import ConfigError
-from deepcov.evaluation import run_episodes, summarize, validation_set
+from deepcov.eval.scoring import run_episodes, summarize, validation_set
+from deepcov.figures.render import read_scalars
 from deepcov.learners import dqn, load_run_config, validate_run_config
-from deepcov.policies import random_policy
-from deepcov.render import read_scalars
-from deepcov.runs import RunDir, load_checkpoint
-from deepcov.world import World, WorldConfig
+from deepcov.runs.checkpoints import load_checkpoint
+from deepcov.runs.rundir import RunDir
+from deepcov.sim.policies import random_policy
+from deepcov.sim.world import World, WorldConfig
+from deepcov.util.settings import ConfigError
 
 TINY = {
     "learner": "dqn",
@@ -195,7 +196,7 @@ def test_epsilon_in_closed_form_matches_torchrl_steps(frames):
     from torchrl.data import Categorical
     from torchrl.modules import EGreedyModule
 
-    from deepcov.learners.dqn import _anneal
+    from deepcov.learners.dqn.training import _anneal
 
     stepped, closed = (EGreedyModule(Categorical(45), 1.0, 0.02, 25000) for _ in range(2))
     stepped.step(frames)
@@ -223,8 +224,9 @@ def test_oracle_demonstrations_teach_the_optimal_actions(tmp_path):
 def test_pretraining_ranks_the_oracles_actions_first():
     """DQfD's pretraining on the large-margin loss alone: the greedy action becomes an optimal one on most of the
     demonstrated states (an untrained network picks one on few), and the margin loss falls."""
-    from deepcov.expert import Demonstrations, margin_loss
-    from deepcov.learners.dqn import ExpertSettings, _pretrain
+    from deepcov.learners.dqn.expert import Demonstrations, margin_loss
+    from deepcov.learners.dqn.settings import ExpertSettings
+    from deepcov.learners.dqn.training import _pretrain
 
     torch.manual_seed(0)
     demos = Demonstrations(World(WorldConfig(), seed=3), "plain", 4, torch.Generator().manual_seed(0))

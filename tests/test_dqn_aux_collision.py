@@ -9,13 +9,14 @@ from test_dqn import tiny
 from torchrl.envs.utils import check_env_specs
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
-from deepcov.evaluation import evaluation_world, run_episodes, validation_set
-from deepcov.learners import dqn, load_checkpoint, policy_for_checkpoint
-from deepcov.learners.dqn import DQNSettings, check_run
-from deepcov.learners.dqn_utils import make_network, predict_collision
-from deepcov.render import read_scalars
-from deepcov.runs import RunDir
-from deepcov.world import N_MOVES, World, WorldConfig
+from deepcov.eval.scoring import evaluation_world, run_episodes, validation_set
+from deepcov.figures.render import read_scalars
+from deepcov.learners import dqn, policy_for_checkpoint
+from deepcov.learners.dqn.builders import make_network, predict_collision
+from deepcov.learners.dqn.settings import DQNSettings, check_run
+from deepcov.runs.checkpoints import load_checkpoint
+from deepcov.runs.rundir import RunDir
+from deepcov.sim.world import N_MOVES, World, WorldConfig
 
 sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
 import collision_probe  # noqa: E402

@@ -6,13 +6,14 @@ from test_dqn import tiny
 from torchrl.envs.utils import check_env_specs
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
-from deepcov.learners import dqn, load_checkpoint, policy_for_checkpoint
-from deepcov.learners.dqn import DQNSettings
-from deepcov.learners.dqn_utils import make_network, predict_gain
-from deepcov.observations import lookahead
-from deepcov.render import read_scalars
-from deepcov.runs import RunDir
-from deepcov.world import World, WorldConfig
+from deepcov.figures.render import read_scalars
+from deepcov.learners import dqn, policy_for_checkpoint
+from deepcov.learners.dqn.builders import make_network, predict_gain
+from deepcov.learners.dqn.settings import DQNSettings
+from deepcov.runs.checkpoints import load_checkpoint
+from deepcov.runs.rundir import RunDir
+from deepcov.sim.observations import lookahead
+from deepcov.sim.world import World, WorldConfig
 
 
 def test_env_gain_counts_what_each_action_newly_covers():

@@ -3,10 +3,10 @@
 import pytest
 import torch
 
-from deepcov.learners.dqn import DQNSettings
-from deepcov.learners.dqn_utils import BoundsScaling, GreedyQPolicy, make_network
-from deepcov.observations import get_builder, observation_bounds
-from deepcov.world import World, WorldConfig
+from deepcov.learners.dqn.builders import BoundsScaling, GreedyQPolicy, make_network
+from deepcov.learners.dqn.settings import DQNSettings
+from deepcov.sim.observations import get_builder, observation_bounds
+from deepcov.sim.world import World, WorldConfig
 
 
 @pytest.mark.parametrize("observation", ["plain", "points"])

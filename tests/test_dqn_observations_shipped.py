@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from deepcov.learners import checkpoint_config, load_run_config, policy_for_checkpoint
-from deepcov.world import World
+from deepcov.runs import shipped
+from deepcov.sim.world import World
 
 ROOT = Path(__file__).parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -26,7 +27,7 @@ import make_checkpoints  # noqa: E402
     ],
 )
 def test_shipped_checkpoint_loads_weights_only_and_matches_its_config(name, observation, network):
-    data = torch.load(ROOT / "checkpoints" / f"{name}.pt", map_location="cpu", weights_only=True)
+    data = torch.load(shipped.checkpoint(name), map_location="cpu", weights_only=True)
     stored = checkpoint_config(data)
     assert stored.settings.env.observation == observation and stored.settings.model.network == network
     # the config file, as shipped, is the one the checkpoint was trained with

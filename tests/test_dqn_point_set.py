@@ -3,10 +3,10 @@
 import pytest
 import torch
 
-from deepcov.learners.dqn import DQNSettings
-from deepcov.learners.dqn_utils import PointSetNet, make_network
-from deepcov.observations import get_builder, point_layout
-from deepcov.world import World, WorldConfig
+from deepcov.learners.dqn.builders import PointSetNet, make_network
+from deepcov.learners.dqn.settings import DQNSettings
+from deepcov.sim.observations import get_builder, point_layout
+from deepcov.sim.world import World, WorldConfig
 
 
 def test_point_layout_by_hand():

@@ -1,12 +1,12 @@
-"""deepcov.expert: the oracle's Q* of visited states, its labelled episodes, and DQfD's large-margin loss."""
+"""deepcov.learners.dqn.expert: the oracle's Q* of visited states, its labelled episodes, DQfD's large-margin loss."""
 
 import pytest
 import torch
 
-from deepcov import expert
-from deepcov.config import WorldConfig
-from deepcov.oracle import case_optimal_steps, optimal_q_values
-from deepcov.world import World
+from deepcov.learners.dqn import expert
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.oracle import case_optimal_steps, optimal_q_values
+from deepcov.sim.world import World
 
 
 def test_state_q_values_match_the_oracle_q_star():

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 import torch
 
-from deepcov import explore, plots
-from deepcov.config import WorldConfig
-from deepcov.evaluation import evaluation_world
-from deepcov.plots_training import oracle_mean_steps, plot_dqn_history, plot_training, shapes_title
-from deepcov.policies import GreedyPolicy
+from deepcov.eval.scoring import evaluation_world
+from deepcov.figures import explore
+from deepcov.figures.training import oracle_mean_steps, plot_dqn_history, plot_training, shapes_title
+from deepcov.sim import draw
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.policies import GreedyPolicy
 
 
 def test_explorer_figure_and_controls():
@@ -35,8 +36,8 @@ def test_masked_episode_starts_with_the_mask_covered():
 
 def test_episode_figure_has_a_legend_for_every_mark():
     world = evaluation_world(WorldConfig())
-    episode = plots.record_episode(world, (8.0, 8.0, 2.0), 95, actions=[2, 7, 12])
-    fig = plots.episode_figure(world, episode)
+    episode = draw.record_episode(world, (8.0, 8.0, 2.0), 95, actions=[2, 7, 12])
+    fig = draw.episode_figure(world, episode)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     for mark in ("agent", "never covered", "FOV", "ray", "colliding cell", "object segments"):
         assert any(mark in label for label in labels), mark

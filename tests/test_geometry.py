@@ -19,9 +19,9 @@ from conftest import requires_cuda
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from deepcov import geometry
-from deepcov.config import WorldConfig
-from deepcov.world import World
+from deepcov.sim import geometry
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.world import World
 
 TAN20 = math.tan(math.radians(20))  # half the 40 degree angle of view
 SIN20, COS20 = math.sin(math.radians(20)), math.cos(math.radians(20))

@@ -9,10 +9,11 @@ import torch
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
-from deepcov import observations
-from deepcov.config import ConfigError, WorldConfig
 from deepcov.envs import ENV_ID, CoverageEnv, CoverageVectorEnv
-from deepcov.world import World
+from deepcov.sim import observations
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.world import World
+from deepcov.util.settings import ConfigError
 
 PAPER = (8.0, 8.0, 2.0)
 

@@ -10,11 +10,12 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
-from deepcov import ENV_ID, observations
-from deepcov.config import WorldConfig
+from deepcov import ENV_ID
 from deepcov.envs import CoverageEnv, CoverageVectorEnv
-from deepcov.observations import get_builder, observation_bounds
-from deepcov.world import World
+from deepcov.sim import observations
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.observations import get_builder, observation_bounds
+from deepcov.sim.world import World
 
 PAPER = (8.0, 8.0, 2.0)
 
@@ -103,7 +104,7 @@ def test_vector_env_takes_the_observation_and_reports_tabular_state():
 
 @pytest.mark.parametrize("network", ["mlp", "dueling"])
 def test_dqn_networks_read_the_points_observation(network):
-    from deepcov.learners.dqn_utils import GreedyQPolicy, make_network
+    from deepcov.learners.dqn.builders import GreedyQPolicy, make_network
 
     world = World(WorldConfig(), seed=0)
     net = make_network(world, "points", network, [32], 16)

@@ -7,10 +7,10 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import plugin_data_pb2
 
-from deepcov import metrics
-from deepcov.evaluation import better, summarize
+from deepcov.eval.scoring import better, summarize
+from deepcov.experiments.training import run_training, summary_line
 from deepcov.learners import load_run_config
-from deepcov.training import run_training, summary_line
+from deepcov.runs import metrics
 
 VOCABULARY = {metrics.EPISODIC_RETURN, metrics.EPISODIC_LENGTH, metrics.SPS, metrics.EPSILON, *metrics.VALIDATION}
 TINY = {

@@ -10,10 +10,11 @@ import pytest
 import scalar_reference as ref
 import torch
 
-from deepcov import objects, oracle
-from deepcov.config import ConfigError, WorldConfig
 from deepcov.learners import validate_run_config
-from deepcov.world import World
+from deepcov.sim import objects, oracle
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.world import World
+from deepcov.util.settings import ConfigError
 
 # Hand-built objects of 11 points: a box, an L-shaped step and an overhanging (inverted) trapezoid.
 BOX = [[4, 0], [4, 3], [4, 6], [4, 9], [6, 9], [8, 9], [10, 9], [10, 6], [10, 3], [10, 1.5], [10, 0]]
@@ -154,7 +155,7 @@ def test_free_cells_and_tracer_match_the_scalar_reference(name):
 def test_hull_of_collinear_points_keeps_every_side():
     """The box's sides hold 4, 4 and 5 collinear points: its hull is still the 4 sides."""
     for dtype in (torch.float32, torch.float64):
-        from deepcov import geometry
+        from deepcov.sim import geometry
 
         normals, offsets = geometry.hull_halfplanes(torch.tensor([BOX], dtype=dtype), merge=True)
         edges = normals.norm(dim=-1) > 0
@@ -257,7 +258,7 @@ def test_torchrl_env_resets_with_points():
 
 
 def test_cases_files_take_points(tmp_path):
-    from deepcov.evaluation import check_cases, evaluation_world, load_cases
+    from deepcov.eval.scoring import check_cases, evaluation_world, load_cases
 
     path = tmp_path / "cases.json"
     path.write_text(json.dumps([{"points": BOX, "start_cell": 0}, {"points": STEP, "start_cell": 99}]))
@@ -296,7 +297,7 @@ def test_inspect_points_json_is_the_bells_format(tmp_path, capsys):
 
 # --------------------------------------------------------------------------- the learner on any object
 def test_after_points_observation_is_after_without_the_shape():
-    from deepcov.observations import get_builder, plain_size
+    from deepcov.sim.observations import get_builder, plain_size
 
     world = World(WorldConfig(families={"box": 1.0, "blob": 1.0}), seed=0)
     state = world.reset(batch_size=6)
@@ -311,7 +312,7 @@ def test_after_points_observation_is_after_without_the_shape():
 def test_dqn_trains_on_a_family_mix_and_evaluates_point_cases(tmp_path, capsys):
     from deepcov.cli import main
     from deepcov.learners import dqn
-    from deepcov.runs import RunDir
+    from deepcov.runs.rundir import RunDir
 
     config = validate_run_config(
         {

@@ -7,10 +7,10 @@ import functools
 import pytest
 import torch
 
-from deepcov import observations
-from deepcov.config import WorldConfig
-from deepcov.observations import Layout, Rich
-from deepcov.world import N_MOVES, World
+from deepcov.sim import observations
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.observations import Layout, Rich
+from deepcov.sim.world import N_MOVES, World
 
 BUILDER = Rich(depth=2, after=True)  # every block at once
 NAMES = [name for name, _, _ in BUILDER.blocks(WorldConfig()).blocks]

@@ -8,9 +8,9 @@ from collections import deque
 import pytest
 import torch
 
-from deepcov import oracle
-from deepcov.config import WorldConfig
-from deepcov.world import World
+from deepcov.sim import oracle
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.world import World
 
 # world.md §4, written out independently of the world: move 0 stays, move m heads (m - 1) * 45 degrees.
 MOVES = [(0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
@@ -264,7 +264,7 @@ def test_oracle_same_on_every_device(device):
 
 
 def test_validation_set_leaves_out_walled_in_starts():
-    from deepcov.evaluation import validation_set
+    from deepcov.eval.scoring import validation_set
 
     world = World(seed=0)
     # Seed 5's first 8 draws hold a start walled in by its object (the oracle's -1) and no uncoverable point.

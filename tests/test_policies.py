@@ -7,10 +7,10 @@ import math
 import pytest
 import torch
 
-from deepcov import oracle
-from deepcov.config import WorldConfig
-from deepcov.policies import GreedyPolicy, random_policy, rollout
-from deepcov.world import World
+from deepcov.sim import oracle
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.policies import GreedyPolicy, random_policy, rollout
+from deepcov.sim.world import World
 
 SHAPES = torch.tensor([(8.0, 8.0, 2.0), (10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0, 1.0)])
 

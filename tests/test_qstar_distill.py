@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 import torch
 
-from deepcov import shipped
 from deepcov.learners import checkpoint_config
-from deepcov.learners.dqn import policy_from_checkpoint
-from deepcov.runs import load_checkpoint
-from deepcov.world import World
+from deepcov.learners.dqn.training import policy_from_checkpoint
+from deepcov.runs import shipped
+from deepcov.runs.checkpoints import load_checkpoint
+from deepcov.sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))

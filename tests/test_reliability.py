@@ -16,13 +16,14 @@ import pytest
 import torch
 import yaml
 
-from deepcov import jsonio
 from deepcov.cli import main
-from deepcov.runs import atomic_save, load_checkpoint
+from deepcov.runs import shipped
+from deepcov.runs.checkpoints import atomic_save, load_checkpoint
+from deepcov.util import jsonio
 
 ROOT = Path(__file__).resolve().parent.parent
-TABULAR = str(ROOT / "checkpoints" / "tabular_random.pt")
-DQN = str(ROOT / "checkpoints" / "dqn.pt")
+TABULAR = str(shipped.checkpoint("tabular_random"))
+DQN = str(shipped.checkpoint("dqn"))
 TINY_TABULAR = {
     "learner": "tabular",
     "seed": 1,
@@ -205,7 +206,7 @@ def test_deeply_nested_input_is_one_line(tmp_path, capsys):
 
 
 def test_allocation_failures_are_one_line_and_bugs_keep_their_traceback(monkeypatch, capsys):
-    import deepcov.commands.inspect as inspect_command
+    import deepcov.cli.inspect as inspect_command
 
     def no_memory(*args, **kwargs):
         raise RuntimeError("[enforce fail at alloc_cpu.cpp:119] DefaultCPUAllocator: not enough memory: you tried")
@@ -311,7 +312,7 @@ def test_a_read_only_directory_is_one_line(tmp_path, capsys):
 
 def test_a_full_disk_is_one_line_and_keeps_the_last_checkpoint(tmp_path, capsys, monkeypatch):
     """ENOSPC at the second periodic checkpoint (/dev/full stands for a full disk): the first one survives."""
-    import deepcov.runs as runs
+    import deepcov.runs.rundir as runs
 
     cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
     run = tmp_path / "run"
@@ -358,7 +359,7 @@ def test_one_process_per_run_dir_and_no_stale_lock(tmp_path, capsys):
         [
             sys.executable,
             "-c",
-            f"from deepcov.runs import RunDir; r = RunDir({str(run)!r}); r.acquire(); "
+            f"from deepcov.runs.rundir import RunDir; r = RunDir({str(run)!r}); r.acquire(); "
             "print('held', flush=True); import time; time.sleep(60)",
         ],
         stdout=subprocess.PIPE,

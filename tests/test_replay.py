@@ -5,10 +5,10 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
 
-from deepcov.config import WorldConfig
-from deepcov.observations import get_builder, observation_size
-from deepcov.replay import CompactObservations, ObservationCodec
-from deepcov.world import World
+from deepcov.learners.dqn.replay import CompactObservations, ObservationCodec
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.observations import get_builder, observation_size
+from deepcov.sim.world import World
 
 
 def observations(world: World, kind: str, batch: int = 128, steps: int = 12) -> torch.Tensor:

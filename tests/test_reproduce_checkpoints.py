@@ -5,10 +5,10 @@ from pathlib import Path
 
 import torch
 
-from deepcov import shipped
 from deepcov.cli import main
 from deepcov.learners import checkpoint_config
-from deepcov.runs import load_checkpoint
+from deepcov.runs import shipped
+from deepcov.runs.checkpoints import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -20,7 +20,10 @@ def test_paper_single_retrains_to_the_shipped_table(tmp_path, capsys):
     config = ROOT / make_checkpoints.CHECKPOINTS["tabular_single"]
     assert main(["train", str(config), "--run-dir", str(tmp_path / "run")]) == 0
     capsys.readouterr()
-    ours, theirs = load_checkpoint(tmp_path / "run" / "checkpoint.pt"), load_checkpoint(shipped.TABULAR_SINGLE)
+    ours, theirs = (
+        load_checkpoint(tmp_path / "run" / "checkpoint.pt"),
+        load_checkpoint(shipped.checkpoint("tabular_single")),
+    )
     # The same run config once validated (settings added since the shipped run take their defaults).
     assert checkpoint_config(ours) == checkpoint_config(theirs)
     assert (ours["episode"], ours["env_steps"], ours["epsilon"]) == (

@@ -8,11 +8,11 @@ import pytest
 import torch
 from PIL import Image
 
-from deepcov import shipped
 from deepcov.cli import main
-from deepcov.config import WorldConfig
-from deepcov.evaluation import evaluation_world
-from deepcov.oracle import case_optimal_steps
+from deepcov.eval.scoring import evaluation_world
+from deepcov.runs import shipped
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.oracle import case_optimal_steps
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,7 +24,7 @@ def _main(capsys, argv):
 
 
 def test_shipped_checkpoints_exist_beside_the_package():
-    for path in (shipped.TABULAR_SINGLE, shipped.TABULAR_RANDOM, shipped.DQN):
+    for path in (shipped.checkpoint("tabular_single"), shipped.checkpoint("tabular_random"), shipped.checkpoint("dqn")):
         assert path.is_file() and path.is_absolute()
 
 

@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 import yaml
 
-from deepcov import stats, sweep
 from deepcov.cli import main
+from deepcov.experiments import stats
+from deepcov.experiments.sweep import plan as sweep
 
 TINY = {
     "learner": "tabular",
@@ -251,8 +252,8 @@ def test_sweep_end_to_end(swept):
 def test_a_trial_trains_exactly_as_deepcov_train(swept, tmp_path, capsys):
     import torch
 
-    from deepcov.learners.tabular import dense_table
-    from deepcov.runs import load_checkpoint
+    from deepcov.learners.tabular.training import dense_table
+    from deepcov.runs.checkpoints import load_checkpoint
 
     out, *_ = swept
     trial = json.loads((out / "summary.json").read_text())["trials"][1]  # alpha 0.1, seed 2
@@ -353,7 +354,7 @@ class InterruptAfterFirstTrial:
 
 @pytest.mark.slow
 def test_resume_skips_finished_trials(ray_session, tmp_path, capsys):
-    from deepcov.sweep_tune import run_sweep
+    from deepcov.experiments.sweep.tune import run_sweep
 
     cfg = write_config(tmp_path / "cfg.yaml")
     out = tmp_path / "out"

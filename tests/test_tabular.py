@@ -3,11 +3,13 @@
 import pytest
 import torch
 
-from deepcov import observations
-from deepcov.config import ConfigError
 from deepcov.learners import tabular, validate_run_config
-from deepcov.runs import CheckpointError
-from deepcov.world import World
+from deepcov.learners.tabular import qlearning
+from deepcov.runs.checkpoints import CheckpointError
+from deepcov.sim import observations
+from deepcov.sim.transitions import TransitionTable
+from deepcov.sim.world import World
+from deepcov.util.settings import ConfigError
 
 # A world where one step can cover every target: 3 points, a wide camera with a long range.
 ONE_STEP = dict(n_points=3, shapes=[[2.0, 10.0, 3.0]], fov_deg=90.0, range_m=20.0, max_steps=1)
@@ -28,14 +30,14 @@ def test_q_update_takes_the_mean_td_error_of_duplicates():
     s = torch.tensor([0, 0, 1, 0, 2, 2])
     a = torch.tensor([1, 1, 0, 0, 1, 1])
     target = torch.tensor([1.0, 3.0, 5.0, -2.0, 1.0, 3.0])
-    tabular.q_update(q, s, a, target, alpha=0.5)
+    qlearning.q_update(q, s, a, target, alpha=0.5)
     expected = torch.tensor([[-1.0, 1.0], [2.5, 0.0], [0.0, 2.0]])  # (0,1): 0.5 * mean(1, 3); (2,1): mean error 0
     assert torch.equal(q, expected)
 
 
 def test_q_update_single_entries_are_plain_q_learning():
     q = torch.full((4, 3), 1.0)
-    tabular.q_update(q, torch.tensor([3]), torch.tensor([2]), torch.tensor([-1.0]), alpha=0.1)
+    qlearning.q_update(q, torch.tensor([3]), torch.tensor([2]), torch.tensor([-1.0]), alpha=0.1)
     assert q[3, 2].item() == pytest.approx(1.0 + 0.1 * (-1.0 - 1.0))
     assert (q.view(-1)[:-1] == 1.0).all()
 
@@ -59,7 +61,7 @@ def test_exact_index_matches_given_shapes_and_refuses_unknown_objects():
 def test_transition_table_agrees_with_world_step():
     config = run_config({"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]})
     world = World(config.world, seed=0)
-    table = tabular.TransitionTable(world)
+    table = TransitionTable(world)
     g = torch.Generator().manual_seed(0)
     n = 300
     free_cells = world.fixed_objects["free"][0].nonzero().squeeze(1)
@@ -92,10 +94,10 @@ def test_terminal_bootstraps_nothing_and_truncation_bootstraps(mode):
         n_envs=16,
         eval_every=0,
     )
-    trainer = tabular.Trainer(config, "cpu")
+    trainer = qlearning.Trainer(config, "cpu")
     trainer.q.fill_(4.0)
     trainer.run(NoHooks())
-    table = tabular.TransitionTable(trainer.world)
+    table = TransitionTable(trainer.world)
     q = trainer.q.view(-1)
     start = torch.arange(100) * 8  # exact index of (cell, mask 0)
     k = (start[:, None] * 45 + torch.arange(45)).reshape(-1)  # every (start, action)
@@ -150,8 +152,8 @@ def test_bad_settings_are_one_line_config_errors(settings, where):
 
 def test_exact_state_converges_to_the_discounted_optimum_on_a_small_object():
     """Deterministic MDP, α = 1, uniform exploration: batched Q-learning is asynchronous value iteration."""
-    from deepcov import oracle
-    from deepcov.evaluation import all_start_cases, evaluation_world, run_episodes, summarize
+    from deepcov.eval.scoring import all_start_cases, evaluation_world, run_episodes, summarize
+    from deepcov.sim import oracle
 
     world_cfg = {"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]}
     config = run_config(
@@ -165,7 +167,7 @@ def test_exact_state_converges_to_the_discounted_optimum_on_a_small_object():
         epsilon_decay=1.0,
         eval_every=0,
     )
-    trainer = tabular.Trainer(config, "cpu")
+    trainer = qlearning.Trainer(config, "cpu")
     trainer.run(NoHooks())
     ew = evaluation_world(config.world)
     shapes, cells = all_start_cases(ew, (8.0, 8.0, 2.0))

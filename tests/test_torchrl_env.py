@@ -4,10 +4,10 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from deepcov.config import WorldConfig
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
-from deepcov.observations import BUILDERS, Rich, get_builder, lookahead, observation_size
-from deepcov.world import World
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.observations import BUILDERS, Rich, get_builder, lookahead, observation_size
+from deepcov.sim.world import World
 
 
 @pytest.mark.parametrize("kind", sorted(BUILDERS))
@@ -143,7 +143,7 @@ def test_afterstate_features_against_world_step(kinematics):
 
 
 def test_afterstate_network_features_from_each_destination():
-    from deepcov.learners.dqn_utils import make_network
+    from deepcov.learners.dqn.builders import make_network
 
     world = World(seed=4)
     state = world.reset(batch_size=3)

@@ -9,8 +9,8 @@ import torch
 import yaml
 
 from deepcov.cli import main
-from deepcov.learners.tabular import dense_table
-from deepcov.runs import load_checkpoint
+from deepcov.learners.tabular.training import dense_table
+from deepcov.runs.checkpoints import load_checkpoint
 
 TINY_FIXED = {
     "learner": "tabular",

@@ -21,9 +21,9 @@ from conftest import requires_cuda
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from deepcov import observations
-from deepcov.config import WorldConfig
-from deepcov.world import State, World
+from deepcov.sim import observations
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.world import State, World
 
 STAY, EAST, NORTH_EAST, NORTH, NORTH_WEST, WEST, SOUTH_WEST, SOUTH, SOUTH_EAST = range(9)
 PAPER = (8.0, 8.0, 2.0)

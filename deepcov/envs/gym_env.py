@@ -2,7 +2,7 @@
 
 ``CoverageEnv`` wraps a ``World`` with batch size 1 and only translates: a numpy action
 in, the world's reward, flags and observations out. Geometry, kinematics and rewards
-live in ``deepcov.world``; this module holds the pieces the single and the vector env
+live in ``deepcov.sim.world``; this module holds the pieces the single and the vector env
 share: building the world config, the observation space, the conversion of a state to
 numpy observations and the parsing of reset options.
 
@@ -19,9 +19,10 @@ import torch
 from gymnasium import spaces
 from pydantic import ValidationError
 
-from deepcov.config import ConfigError, WorldConfig, check_shape
-from deepcov.observations import Builder, get_builder, observation_bounds, paper_index
-from deepcov.world import State, World
+from deepcov.sim.config import WorldConfig, check_shape
+from deepcov.sim.observations import Builder, get_builder, observation_bounds, paper_index
+from deepcov.sim.world import State, World
+from deepcov.util.settings import ConfigError
 
 RESET_OPTIONS = ("shape", "points", "start_cell")
 
@@ -43,7 +44,7 @@ def world_config(config: WorldConfig | dict | None = None, **overrides: Any) -> 
 
 
 def observation_space(world: World, kind: str = "plain") -> spaces.Box:
-    """The flat observation space of builder ``kind`` (``deepcov.observations.observation_bounds``)."""
+    """The flat observation space of builder ``kind`` (``deepcov.sim.observations.observation_bounds``)."""
     low, high = observation_bounds(world, kind)
     return spaces.Box(to_numpy(low, np.float32), to_numpy(high, np.float32), dtype=np.float32)
 
@@ -121,7 +122,7 @@ def parse_reset_options(options: dict | None, world: World, n: int) -> tuple[tor
 
 
 def _points_option(given, world: World, n: int) -> torch.Tensor:
-    from deepcov.objects import check_points
+    from deepcov.sim.objects import check_points
 
     p = world.config.n_points
     try:
@@ -155,7 +156,7 @@ class CoverageEnv(gymnasium.Env):
     **overrides)``; ``config`` is a ``WorldConfig`` (or its dict), ``overrides`` are its fields
     (``shapes=[(8, 8, 2)]``, ``kinematics="continuous"``, ``max_steps=50``, ...).
 
-    Observation: a flat float32 ``Box`` of the builder ``observation`` (``deepcov.observations``):
+    Observation: a flat float32 ``Box`` of the builder ``observation`` (``deepcov.sim.observations``):
     ``plain`` [2 + K + P + 3] = ``observations.plain`` (position / W, one-hot of the last camera,
     coverage mask, (a, b, c) scaled so the random ranges map to [0, 1]; its bounds are exact, the
     shape entries widened to every fixed shape of the config, and a reset option shape outside
@@ -174,7 +175,7 @@ class CoverageEnv(gymnasium.Env):
     covered by this step) and "tabular_state".
 
     ``render_mode="rgb_array"``: ``render()`` returns the scene as an H x W x 3 uint8 array
-    (object, free cells, agent, FOV and rays of the last camera, covered points; ``deepcov.frames``).
+    (object, free cells, agent, FOV and rays of the last camera, covered points; ``deepcov.sim.frames``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
@@ -229,6 +230,6 @@ class CoverageEnv(gymnasium.Env):
             return None
         if self.state is None:
             raise RuntimeError("call reset() before render()")
-        from deepcov.frames import state_frame
+        from deepcov.sim.frames import state_frame
 
         return state_frame(self.world, self.state)

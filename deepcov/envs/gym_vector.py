@@ -2,7 +2,7 @@
 
 ``CoverageVectorEnv`` holds one ``State`` of batch N; every call is a single batched
 ``World.step`` / ``World.reset`` (no loop over sub-environments), converted to numpy at
-the boundary. Geometry, kinematics and rewards live in ``deepcov.world``.
+the boundary. Geometry, kinematics and rewards live in ``deepcov.sim.world``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from deepcov.config import WorldConfig
 from deepcov.envs.gym_env import (
     check_in_bounds,
     observation_space,
@@ -26,8 +25,9 @@ from deepcov.envs.gym_env import (
     tabular_info,
     world_config,
 )
-from deepcov.observations import get_builder
-from deepcov.world import State, World
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.observations import get_builder
+from deepcov.sim.world import State, World
 
 
 class CoverageVectorEnv(VectorEnv):

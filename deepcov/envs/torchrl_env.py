@@ -2,7 +2,7 @@
 
 ``CoverageTorchRLEnv(world, num_envs)`` has ``batch_size=[num_envs]``; it holds the
 current ``State`` and only translates: actions in, the world's reward and done flags
-out, the observation from a pluggable builder (``deepcov.observations``). A partial
+out, the observation from a pluggable builder (``deepcov.sim.observations``). A partial
 reset (the ``"_reset"`` mask a collector sends) re-draws only the masked entries through
 ``World.reset(state, mask)``. No geometry, reward or kinematics lives here.
 """
@@ -14,15 +14,15 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from deepcov.observations import Rich, get_builder, observation_size
-from deepcov.world import N_MOVES, State, World
+from deepcov.sim.observations import Rich, get_builder, observation_size
+from deepcov.sim.world import N_MOVES, State, World
 
 
 class CoverageTorchRLEnv(EnvBase):
     """``num_envs`` coverage episodes stepped together (world.md §4-§7).
 
     world: the batched core (its device is the env's device); num_envs: batch size N;
-    observation: name of a builder in ``deepcov.observations.BUILDERS``.
+    observation: name of a builder in ``deepcov.sim.observations.BUILDERS``.
     Keys: ``observation`` [N, D] float, ``action`` [N] long in 0..44, ``reward`` [N, 1],
     ``done``/``terminated``/``truncated`` [N, 1] bool, ``steps`` [N, 1] long (steps taken).
     ``reset(TensorDict(points=[N, P, 2] or shape=[N, 3], start_cell=[N]))`` fixes the objects and
@@ -108,7 +108,7 @@ class CoverageTorchRLEnv(EnvBase):
         if shapes is not None and points is not None:
             raise ValueError("reset entries shape and points are exclusive: give the objects one way")
         if points is not None:
-            from deepcov.objects import check_points
+            from deepcov.sim.objects import check_points
 
             c = self.world.config
             for obj in torch.unique(points.reshape(-1, c.n_points, 2).double().cpu(), dim=0):

@@ -1,158 +1,24 @@
-"""The learners deepcov knows, in one table: name -> settings model, ``train``, ``policy_from_checkpoint``.
+"""The learners: each one a subpackage (``tabular``, ``dqn``), all of them named in one table (``registry``).
 
-Each learner is one module of this package; adding one is that module and one entry in
-``LEARNERS``. Config loading, evaluation and the train command all ask this table, so no
-lower layer finds a learner by its name. A learner's module is imported the first time
-the table is asked about it, by the loader written out beside its entry (the DQN imports
-torchrl, which takes seconds); the modules import only what lies below this package
-(config, world, runs, metrics, evaluation), so nothing imports back up into it.
-
-A learner module provides:
-
-- a settings model (a ``deepcov.config.Strict`` subclass): what a config's ``settings:`` holds;
-- ``train(config, run, *, resume, device, budget) -> TrainResult``: train into the prepared
-  ``RunDir``, log the metrics vocabulary (``deepcov.metrics``), stop when the config's own
-  schedule or the ``Budget`` ends, write ``checkpoint.pt``;
-- ``policy_from_checkpoint(data, config, world)``: the greedy policy ``(world, state) -> actions
-  [B]`` of one of its checkpoints (``data``, whose stored config is ``config``);
-- ``check_run(config)``: ValueError (one line) for settings that cannot run here (called before
-  anything is written to the run directory).
+Adding a learner is its subpackage and one entry in ``registry.LEARNERS``.
 """
 
-from __future__ import annotations
-
-from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, NamedTuple
-
-from pydantic import ValidationError
-
-from deepcov.config import (
-    ConfigError,
-    RunConfig,
-    Strict,
-    WorldConfig,
-    apply_overrides,
-    check_keys,
-    one_line,
-    read_mapping,
+from deepcov.learners.base import TrainResult
+from deepcov.learners.registry import (
+    LEARNERS,
+    checkpoint_config,
+    get_learner,
+    load_run_config,
+    policy_for_checkpoint,
+    validate_run_config,
 )
-from deepcov.runs import CheckpointError, expect_learner, load_checkpoint
 
-
-@dataclass(frozen=True)
-class TrainResult:
-    """What a learner's ``train`` reports: environment steps of the whole run, and the final
-    validation of the weights its checkpoint keeps (``deepcov.evaluation.summarize``'s fields)."""
-
-    steps: int
-    validation: dict[str, Any]
-
-
-def _runs_anywhere(config: RunConfig) -> None:
-    """A learner without settings that depend on this machine."""
-
-
-class LearnerParts(NamedTuple):
-    settings: type[Strict]
-    train: Callable[..., TrainResult]
-    policy_from_checkpoint: Callable
-    check_run: Callable[[RunConfig], None] = _runs_anywhere
-
-
-def _tabular() -> LearnerParts:
-    from deepcov.learners import tabular
-
-    return LearnerParts(tabular.TabularSettings, tabular.train, tabular.policy_from_checkpoint, tabular.check_run)
-
-
-def _dqn() -> LearnerParts:
-    from deepcov.learners import dqn
-
-    return LearnerParts(dqn.DQNSettings, dqn.train, dqn.policy_from_checkpoint, dqn.check_run)
-
-
-LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "dqn": _dqn}
-
-
-def get_learner(name: str) -> LearnerParts:
-    """The parts of learner ``name``; ValueError (one line) for a name the table does not hold."""
-    if name not in LEARNERS:
-        raise ValueError(f"unknown learner {name!r} (known: {', '.join(sorted(LEARNERS))})")
-    return LEARNERS[name]()
-
-
-# ----------------------------------------------------------------- run configs
-def validate_run_config(data: dict, source: str = "config") -> RunConfig:
-    """A RunConfig from plain data, its ``settings`` typed by the learner's model; ConfigError (one line)."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{source} is not a mapping")
-    name = data.get("learner")
-    model = get_learner(name).settings if isinstance(name, str) and name in LEARNERS else None
-    check_keys(data, model, source)
-    if model is None:
-        known = ", ".join(sorted(LEARNERS))
-        what = f"unknown learner {name!r}" if isinstance(name, str) else f"needs a learner name (got {name!r})"
-        raise ConfigError(f"{source}: learner: {what} (known: {known})")
-    # Groups are validated from plain data in JSON mode (``Strict.from_data``: strict types, lists for tuples).
-    try:
-        settings = model.from_data(data.get("settings") or {})
-    except ValidationError as err:
-        dot = "." if err.errors()[0]["loc"] else ": "
-        raise ConfigError(f"{source}: settings{dot}{one_line(err)}") from None
-    except ConfigError as err:
-        raise ConfigError(f"{source}: settings: {err}") from None
-    typed = {**data, "settings": settings}
-    if "world" in data:
-        try:
-            typed["world"] = WorldConfig.from_data(data["world"])
-        except ValidationError as err:
-            dot = "." if err.errors()[0]["loc"] else ": "
-            raise ConfigError(f"{source}: world{dot}{one_line(err)}") from None
-        except ConfigError as err:
-            raise ConfigError(f"{source}: world: {err}") from None
-    try:
-        return RunConfig.model_validate(typed)
-    except ValidationError as err:
-        raise ConfigError(f"{source}: {one_line(err)}") from None
-
-
-def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
-    """Read and validate a run config file with dotted ``key=value`` overrides; ConfigError (one line)."""
-    return validate_run_config(apply_overrides(read_mapping(path), list(overrides)), str(path))
-
-
-def checkpoint_config(data: dict) -> RunConfig:
-    """The RunConfig stored in a checkpoint, validated; CheckpointError (one line) when it is not usable."""
-    try:
-        config = validate_run_config(data["config"], "config")
-    except ConfigError as err:
-        raise CheckpointError(str(err)) from None
-    if config.learner != data["learner"]:
-        raise CheckpointError(f"labelled learner {data['learner']!r} but its config is for {config.learner!r}")
-    return config
-
-
-def load_for_resume(path: str | Path, config: RunConfig) -> dict:
-    """A periodic checkpoint to resume ``config``'s run from: same learner and world, else CheckpointError.
-
-    (``run_training`` also requires the whole config to equal the run's ``config.yaml``; the
-    learner checks that each stored state fits, ``deepcov.runs.load_state``.)
-    """
-    data = load_checkpoint(path)
-    expect_learner(data, config.learner)
-    if checkpoint_config(data).world != config.world:
-        raise CheckpointError(f"{path} was written by a run on another world")
-    return data
-
-
-# ----------------------------------------------------------------- policies
-def policy_for_checkpoint(path_or_data: str | Path | dict, world):
-    """The greedy policy ``(world, state) -> actions [B]`` of a checkpoint (a path or a loaded dict),
-    from the learner that made it. Raises CheckpointError (one line) for a missing, corrupt or unknown one."""
-    data = path_or_data if isinstance(path_or_data, dict) else load_checkpoint(path_or_data)
-    learner = data.get("learner")
-    if not isinstance(learner, str) or learner not in LEARNERS:
-        raise CheckpointError(f"made by unknown learner {learner!r}")
-    return get_learner(learner).policy_from_checkpoint(data, checkpoint_config(data), world)
+__all__ = [
+    "LEARNERS",
+    "TrainResult",
+    "checkpoint_config",
+    "get_learner",
+    "load_run_config",
+    "policy_for_checkpoint",
+    "validate_run_config",
+]

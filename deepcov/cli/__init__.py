@@ -1,0 +1,93 @@
+"""The ``deepcov`` command line: parses, calls into the library, prints.
+
+Each subcommand is one module of this package, ``deepcov/cli/<name>.py``, with
+``add_parser(subparsers)`` and ``run(args) -> int``; ``deepcov.cli.parser.COMMANDS`` lists them in the order of
+``deepcov --help``.
+
+One error path (``main``): bad input and faults of the machine end the command with one
+line on stderr and exit status 2, never a traceback. These are ``UsageError``, the
+library's ``ValueError`` (``ConfigError``, ``CheckpointError``, a bad case or shape),
+every ``OSError`` (missing or unwritable files, a full disk, a name too long), a
+``RecursionError`` (deeply nested input), and an allocation that cannot be made
+(``MemoryError``, ``torch.OutOfMemoryError``, or torch's ``RuntimeError`` saying so). Ctrl-C
+ends with exit status 130 and a short message. Anything else is a bug and keeps its
+traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from deepcov.cli.errors import UsageError
+
+# torch's messages for an allocation it cannot make (CPU and CUDA)
+_ALLOCATION_FAILURES = (
+    "not enough memory",
+    "can't allocate",
+    "cannot allocate",
+    "out of memory",
+    "invalid buffer size",
+)
+
+
+def _allocation_failure(err: RuntimeError) -> bool:
+    return isinstance(err, torch_oom()) or any(m in str(err).lower() for m in _ALLOCATION_FAILURES)
+
+
+def torch_oom() -> type[BaseException]:
+    import torch
+
+    return getattr(torch, "OutOfMemoryError", MemoryError)
+
+
+def one_line(err: BaseException) -> str:
+    """The first line of an exception's message (its type where it has none)."""
+    if isinstance(err, OSError) and err.strerror:  # "No space left on device: 'run/x.pt'", never errno noise
+        where = f": {err.filename}" if err.filename else ""
+        return f"{err.strerror}{where}"
+    if isinstance(err, RecursionError):
+        return "input nested too deeply"
+    lines = str(err).strip().splitlines()
+    return lines[0] if lines else type(err).__name__
+
+
+def fail(message: str) -> int:
+    print(f"deepcov: error: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        from deepcov.util.interrupt import deferred_interrupt
+
+        with deferred_interrupt():  # a Ctrl-C inside the imports would surface as some library's error
+            from deepcov.cli.parser import build_parser  # the commands import torch: inside the deferral
+
+            args = build_parser().parse_args(argv)
+        return int(args.run(args) or 0)
+    except (UsageError, ValueError, OSError, RecursionError) as err:
+        if _interrupted(err):
+            return _interrupted_exit()
+        return fail(one_line(err))
+    except MemoryError:
+        return fail("not enough memory for this input")
+    except RuntimeError as err:
+        if _interrupted(err):
+            return _interrupted_exit()
+        if not _allocation_failure(err):
+            raise  # a bug: keep its traceback
+        return fail(f"not enough memory for this input ({one_line(err)})")
+    except KeyboardInterrupt:
+        return _interrupted_exit()
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Whether a Ctrl-C set off ``err``."""
+    from deepcov.util.errors import error_cause
+
+    return error_cause(err, KeyboardInterrupt) is not None
+
+
+def _interrupted_exit() -> int:
+    print("deepcov: interrupted", file=sys.stderr)
+    return 130

@@ -1,0 +1,122 @@
+"""``deepcov compare (--cases FILE | --shapes N [--seed S]) [--json] [--tabular PATH ...] [--dqn PATH ...]``
+and ``deepcov compare (--cases FILE | --shapes N [--seed S]) --sweep DIR [--json]``.
+
+Runs the tabular reference, the DQN, the greedy heuristic, the random policy and the oracle
+on the same cases (``deepcov.experiments.compare``, where every row field is defined). The learned
+policies come from the shipped ``checkpoints/tabular_random.pt`` and ``checkpoints/dqn.pt``
+(found from any directory, ``deepcov.runs.shipped``) unless ``--tabular`` / ``--dqn`` name others
+(several: one row each). A default checkpoint that does not exist is skipped with a warning on
+stderr; a checkpoint named on the command line that does not exist is an error (one line, exit 2).
+With ``--json`` the output is exactly one JSON object ``{"rows": [{"learner", "checkpoint",
+"success_rate", "mean_steps", "ratio_to_optimal", "collisions"}, ...]}`` (``null`` for a mean over
+no successful episode; ``checkpoint`` is null for the baselines; docs/metrics.md defines each field).
+
+``--sweep DIR``: every finished trial of a ``deepcov sweep`` directory on the cases, aggregated
+per group (``deepcov.experiments.sweep.compare``): ``{"rows": [{"learner", "group", "n", "success_rate",
+"success_rate_ci", "mean_ratio_to_optimal", "mean_ratio_to_optimal_ci", "collisions"}, ...],
+"failed": [{"name", "error"}, ...]}``.
+"""
+
+from __future__ import annotations
+
+from deepcov.cli.errors import UsageError
+from deepcov.util import jsonio
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "compare",
+        help="run every learner, the baselines and the oracle on the same cases",
+        description="Compare the tabular reference, the DQN, the greedy heuristic, the random policy and the oracle "
+        "on the same cases: success rate, mean steps of the successful episodes, mean ratio of their steps to the "
+        "oracle's fewest steps on the same case, and collisions.",
+    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument(
+        "--cases", help='JSON list of {"a", "b", "c", "start_cell"} or {"points", "start_cell"} (the evaluate format)'
+    )
+    src.add_argument("--shapes", type=int, metavar="N", help="draw N random held-out cases instead (see --seed)")
+    p.add_argument("--seed", type=int, default=2024, help="seed of --shapes and of the random policy (default 2024)")
+    p.add_argument(
+        "--tabular", nargs="+", metavar="PATH", help="tabular checkpoints (default checkpoints/tabular_random.pt)"
+    )
+    p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints (default checkpoints/dqn.pt)")
+    p.add_argument("--sweep", metavar="DIR", help="a deepcov sweep directory: its checkpoints aggregated per group")
+    p.add_argument(
+        "--uncoverable",
+        choices=["refuse", "score"],
+        default="refuse",
+        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from deepcov.eval.scoring import load_cases
+    from deepcov.experiments import compare
+    from deepcov.runs import shipped
+    from deepcov.util.devices import resolve_device
+
+    device = resolve_device(args.device)
+    if args.sweep is not None:
+        if args.tabular or args.dqn:
+            raise UsageError("--sweep compares the sweep's own checkpoints: leave out --tabular and --dqn")
+        return _run_sweep(args)
+    given = {k: getattr(args, k) for k in ("tabular", "dqn")}
+    paths = {
+        k: [str(shipped.resolve_checkpoint(p)) for p in v]
+        if v
+        else str(shipped.resolve_checkpoint(compare.DEFAULT_CHECKPOINTS[k]))
+        for k, v in given.items()
+    }
+    explicit = {k for k in paths if getattr(args, k)}
+    learned, skipped = compare.load_learned(paths, explicit)
+    world_config = compare.common_world({k: w for k, (_, w, _) in learned.items()})
+    if args.cases is not None:
+        shapes, cells = load_cases(args.cases)
+        source = f"cases file {args.cases}"
+    else:
+        shapes, cells = compare.draw_cases(world_config, args.shapes, args.seed)
+        source = f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
+    result = compare.compare(
+        shapes, cells, learned, world_config, seed=args.seed, device=device, uncoverable=args.uncoverable
+    )
+    if args.json:
+        print(jsonio.dumps({"rows": result.rows}))
+        return 0
+    print(f"{len(cells)} cases: {source}" + (f"; skipped (no checkpoint): {', '.join(skipped)}" if skipped else ""))
+    print(compare.format_table(result.rows))
+    solvable = int((result.optimum >= 0).sum())
+    print(
+        f"mean steps: over each learner's successful episodes (optimal: the oracle's fewest steps over the {solvable} "
+        "cases where all points can be covered); ratio to optimal: mean over successful episodes of steps / the "
+        "oracle's fewest steps on the same case; collisions: per episode (docs/metrics.md)"
+    )
+    return 0
+
+
+def _run_sweep(args) -> int:
+    from deepcov.eval.scoring import load_cases
+    from deepcov.experiments import compare
+    from deepcov.experiments.sweep import compare as compare_sweep
+
+    if args.cases is not None:
+        shapes, cells = load_cases(args.cases)
+        source = f"cases file {args.cases}"
+    else:  # drawn in the world of the sweep's first checkpoint
+        shapes, cells = compare.draw_cases(compare_sweep.first_world(args.sweep), args.shapes, args.seed)
+        source = f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
+    rows, failed = compare_sweep.compare_sweep(args.sweep, shapes, cells, device=args.device)
+    if args.json:
+        print(jsonio.dumps({"rows": rows, "failed": failed}))
+        return 0
+    print(f"{len(cells)} cases: {source}; sweep {args.sweep}")
+    print(compare_sweep.format_table(rows, failed))
+    print(
+        "per group over its trials (seeds): the mean of each trial's success rate and of its ratio to optimal "
+        "(mean over its successful episodes of steps / the oracle's fewest steps on the same case), with 95 % "
+        "bootstrap intervals of the mean; collisions: per episode, mean over the trials (docs/metrics.md)"
+    )
+    return 0

@@ -1,0 +1,120 @@
+"""``deepcov evaluate --checkpoint PATH (--cases FILE | OBJECT (--all-starts | --start-cell N)) [--json]``.
+
+OBJECT is ``--shape A B C`` or ``--points FILE`` (one object ``{"points": [[x, y], ...]}``).
+
+Runs the checkpoint's greedy policy (any learner: the checkpoint names it) for one
+episode per case, beside the oracle's fewest steps of the same case. With ``--json`` prints
+exactly one JSON object: ``{"results": [{"steps", "success", "collisions", "covered",
+"optimal_steps", "ratio_to_optimal"}, ...], "summary": {...}}``, the results in case order;
+``optimal_steps`` is null where the points cannot all be covered from the start, and
+``ratio_to_optimal`` (steps / optimal steps) is null unless the episode succeeded. The summary
+is ``deepcov.eval.scoring.summarize``'s (success rate, mean steps of the successful episodes, their
+mean ratio to the oracle's fewest steps, collisions per episode; docs/metrics.md) with
+``mean_optimal_steps`` (over the cases with an optimum), ``learner`` and ``checkpoint``.
+"""
+
+from __future__ import annotations
+
+from deepcov.cli.errors import UsageError
+from deepcov.util import jsonio
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "evaluate",
+        help="run a checkpoint's greedy policy on given cases",
+        description="Run the greedy policy of a checkpoint (tabular or DQN) for one episode per case. A cases file "
+        'is a JSON list of {"a": .., "b": .., "c": .., "start_cell": ..} or of {"points": [[x, y], ...], '
+        '"start_cell": ..}.',
+    )
+    p.add_argument("--checkpoint", required=True, help="checkpoint file (e.g. checkpoints/tabular_single.pt)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--cases", help="JSON file of cases")
+    src.add_argument("--shape", nargs=3, type=float, metavar=("A", "B", "C"), help="one object (a, b, c)")
+    src.add_argument("--points", metavar="FILE", help='one object given by its points: JSON {"points": [[x, y], ...]}')
+    starts = p.add_mutually_exclusive_group()
+    starts.add_argument("--all-starts", action="store_true", help="with --shape or --points: every free start cell")
+    starts.add_argument("--start-cell", type=int, help="with --shape or --points: one start cell i + 10 j")
+    p.add_argument(
+        "--uncoverable",
+        choices=["refuse", "score"],
+        default="refuse",
+        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    p.set_defaults(run=run)
+
+
+def format_summary(summary: dict) -> str:
+    """``summarize``'s fields in words (a mean over no successful episode prints as -)."""
+    return (
+        f"success rate {_num(summary['success_rate'], '.3f')}, mean steps (successful) "
+        f"{_num(summary['mean_steps'], '.2f')}, ratio to optimum {_num(summary['ratio_to_optimal'], '.3f')}, "
+        f"collisions per episode {_num(summary['collisions'], '.2f')}"
+    )
+
+
+def run(args) -> int:
+    import torch
+
+    from deepcov.eval.scoring import Validation, all_start_cases, check_cases, evaluation_world, load_cases
+    from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.runs import shipped
+    from deepcov.runs.checkpoints import load_checkpoint
+    from deepcov.util.devices import resolve_device
+
+    one = "--shape" if args.shape is not None else "--points" if args.points is not None else None
+    if one and not (args.all_starts or args.start_cell is not None):
+        raise UsageError(f"{one} needs --all-starts or --start-cell N")
+    if args.cases is not None and (args.all_starts or args.start_cell is not None):
+        raise UsageError("--all-starts and --start-cell go with --shape or --points, not --cases")
+    device = resolve_device(args.device)
+    data = load_checkpoint(shipped.resolve_checkpoint(args.checkpoint))
+    world = evaluation_world(checkpoint_config(data).world, device)
+    if args.points is not None:
+        from deepcov.sim.objects import read_points
+
+        obj = read_points(args.points, world.config)
+    else:
+        obj = args.shape
+    if args.cases is not None:
+        shapes, cells = load_cases(args.cases)
+    elif args.all_starts:
+        shapes, cells = all_start_cases(world, obj)
+    else:
+        shapes, cells = torch.tensor([obj], dtype=torch.float64), torch.tensor([args.start_cell])
+    coverable = check_cases(world, shapes, cells, args.uncoverable)
+    validation = Validation(world, shapes, cells, coverable)
+    validation.solve(torch.arange(len(validation)))  # every case's optimum, reported beside its result
+    validation.optimum[~coverable] = -1  # no plan covers all P points there
+    results, summary = validation.run(policy_for_checkpoint(data, world))
+    optimum = validation.optimum.tolist()
+    for r, best in zip(results, optimum, strict=True):
+        r["optimal_steps"] = best if best >= 0 else None
+        r["ratio_to_optimal"] = r["steps"] / best if r["success"] and best > 0 else None
+    solvable = [b for b in optimum if b >= 0]
+    summary.update(
+        mean_optimal_steps=sum(solvable) / len(solvable) if solvable else None,
+        learner=data["learner"],
+        checkpoint=str(args.checkpoint),
+    )
+    if args.json:
+        print(jsonio.dumps({"results": results, "summary": summary}))
+        return 0
+    for i, (cell, r) in enumerate(zip(cells.tolist(), results, strict=True)):
+        name = "({:g}, {:g}, {:g})".format(*shapes[i].tolist()) if shapes.ndim == 2 else f"case {i}"
+        print(
+            f"{name} start {cell:3d}: steps {r['steps']:3d}  success {str(r['success']):5s}  "
+            f"collisions {r['collisions']}  covered {r['covered']}  optimum {_num(r['optimal_steps'], 'd')}  "
+            f"ratio {_num(r['ratio_to_optimal'], '.2f')}"
+        )
+    print(
+        f"{summary['episodes']} episodes: {format_summary(summary)}; oracle's optimum "
+        f"{_num(summary['mean_optimal_steps'], '.2f')} mean steps"
+    )
+    return 0
+
+
+def _num(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)

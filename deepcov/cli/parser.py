@@ -1,0 +1,20 @@
+"""The ``deepcov`` parser: every subcommand module, in the order of ``deepcov --help``."""
+
+from __future__ import annotations
+
+import argparse
+
+from deepcov import __version__
+from deepcov.cli import bench, compare, evaluate, inspect, render, sweep, train
+from deepcov.cli.errors import Parser
+
+COMMANDS = (inspect, bench, train, evaluate, compare, render, sweep)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(prog="deepcov", description="Camera coverage planning with ray tracing and RL.")
+    parser.add_argument("--version", action="version", version=f"deepcov {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for module in COMMANDS:
+        module.add_parser(sub)
+    return parser

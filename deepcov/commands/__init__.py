@@ -1,1 +1,0 @@
-"""One module per ``deepcov`` subcommand (see ``deepcov.cli``)."""

@@ -1,0 +1,1 @@
+"""Scoring policies on cases: episodes, summaries against the oracle, validation sets."""

@@ -1,0 +1,1 @@
+"""Above the learners: one training entry point, comparisons, sweeps, statistics over seeds, benchmarks."""

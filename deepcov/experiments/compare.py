@@ -1,0 +1,202 @@
+"""Every learner on the same cases: tabular, DQN, greedy heuristic, random policy and the oracle.
+
+A case is an object (a, b, c) and a free start cell (the ``evaluate`` cases format). Each
+policy runs one greedy episode per case, batched over the cases (``run_episodes``; the
+loop is over time only); the oracle's row is the exact fewest steps of each case
+(``oracle.case_optimal_steps``).
+
+Success means every target point (the object's coverable points, world.md §7) is covered
+within ``max_steps``. Each row is ``evaluation.summarize`` of the learner's episodes
+(docs/metrics.md): ``success_rate``; ``mean_steps`` of the successful episodes (for
+``optimal``, the oracle's mean fewest steps over every case where full coverage is
+possible); ``ratio_to_optimal``, the mean over the successful episodes of steps / the
+oracle's fewest steps for the same case (1.0 for ``optimal``); ``collisions``, moves into
+the object per episode (0 for ``optimal``: an optimal plan never collides, since staying
+gives the same view one action index lower). A mean over no episode is ``None``.
+
+World: every policy and the oracle run on one world, the checkpoints' world in
+random-object mode (``evaluation_world``); checkpoints trained on different worlds
+(objects aside) cannot be compared and are refused."""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from deepcov.eval.scoring import check_cases, evaluation_world, reference_world, run_episodes, summarize, validation_set
+from deepcov.learners import checkpoint_config, policy_for_checkpoint
+from deepcov.runs import shipped
+from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
+from deepcov.sim.config import WorldConfig
+from deepcov.sim.oracle import case_optimal_steps
+from deepcov.sim.policies import GreedyPolicy, random_policy
+
+LEARNERS = ("tabular", "dqn", "greedy", "random", "optimal")
+DEFAULT_CHECKPOINTS = {"tabular": shipped.checkpoint("tabular_random"), "dqn": shipped.checkpoint("dqn")}
+ROW_KEYS = ("learner", "checkpoint", "success_rate", "mean_steps", "ratio_to_optimal", "collisions")
+
+
+@dataclass
+class Comparison:
+    """Rows in ``LEARNERS`` order (learners without a checkpoint left out; several checkpoints of one
+    learner in the order given), and the per-case data.
+
+    episodes: entrant label (as in ``load_learned``; the baselines' learner names) -> one
+    ``{"steps", "success", "collisions", "covered"}`` per case (the
+    oracle's: its fewest steps, success where full coverage is possible); optimum: long [n],
+    the oracle's fewest steps per case, -1 where the P points cannot all be covered.
+    """
+
+    rows: list[dict]
+    episodes: dict[str, list[dict]]
+    optimum: torch.Tensor
+
+
+def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """n held-out cases drawn with ``seed`` by the learners' validation rule (``evaluation.validation_set``):
+    random objects whose points are all coverable, and free start cells from which the oracle can cover
+    every point (the rule of ``benchmarks/heldout_cases.json``).
+
+    Choose a seed neither learner trained or validated on (training 0, tabular validation 12345, DQN
+    validation 1000003). Returns shapes float64 [n, 3], start cells long [n].
+    """
+    if n < 1:
+        raise ValueError(f"--shapes {n}: need at least one case")
+    shapes, cells = validation_set(evaluation_world(world_config), n, seed)
+    return shapes.cpu().to(torch.float64), cells.cpu()
+
+
+def row(learner: str, episodes: list[dict], optimum: torch.Tensor, checkpoint: str | None = None) -> dict:
+    """One row: the learner's name, its checkpoint (None for the baselines) and ``evaluation.summarize``
+    of its episodes against the per-case optimum."""
+    summary = summarize(episodes, optimum.tolist())
+    return {"learner": learner, "checkpoint": checkpoint, **{k: summary[k] for k in ROW_KEYS[2:]}}
+
+
+def oracle_episodes(optimum: torch.Tensor, n_points: int) -> list[dict]:
+    """The oracle's row data in the episodes' format: steps = fewest steps, success = reachable."""
+    return [
+        {"steps": s, "success": s >= 0, "collisions": 0, "covered": n_points if s >= 0 else 0} for s in optimum.tolist()
+    ]
+
+
+def load_learned(
+    paths: dict[str, str | list[str] | None], explicit: set[str], device: str | torch.device = "cpu"
+) -> tuple[dict[str, tuple[dict, WorldConfig, str]], list[str]]:
+    """Load the learned policies' checkpoints: label -> (checkpoint dict, its world config, its path).
+
+    paths: learner -> one checkpoint path or several (None = not wanted). The label is the learner's
+    name when it has one checkpoint, ``learner:path`` when it has several. A missing checkpoint the
+    user named (``explicit``) raises CheckpointError (one line); a missing default one is skipped with
+    a warning on stderr. Returns the loaded ones and the learners skipped.
+    """
+    loaded, skipped = {}, []
+    for learner, given in paths.items():
+        if given is None:
+            continue
+        many = [given] if isinstance(given, str | Path) else list(given)
+        if len(set(map(str, many))) < len(many):
+            raise CheckpointError(f"--{learner}: a checkpoint is named twice")
+        for path in map(str, many):
+            if learner not in explicit and not Path(path).is_file():
+                print(f"deepcov: warning: {learner}: default checkpoint {path} not found; row skipped", file=sys.stderr)
+                skipped.append(learner)
+                continue
+            data = load_checkpoint(path)
+            if data.get("learner") != learner:
+                raise CheckpointError(f"--{learner} {path}: checkpoint was made by learner {data.get('learner')!r}")
+            loaded[learner if len(many) == 1 else f"{learner}:{path}"] = (data, checkpoint_config(data).world, path)
+    return loaded, skipped
+
+
+def common_world(configs: dict[str, WorldConfig]) -> WorldConfig:
+    """The world every entrant shares (objects aside: fixed objects and the training mix of families;
+    ``--shapes`` draws bells); ValueError when checkpoints disagree."""
+    worlds = {k: v.random_objects().model_copy(update={"families": {"bell": 1.0}}) for k, v in configs.items()}
+    if not worlds:
+        return WorldConfig()
+    (first, base), *rest = worlds.items()
+    for name, other in rest:
+        if other != base:
+            diff = [k for k in WorldConfig.model_fields if getattr(other, k) != getattr(base, k)]
+            raise ValueError(f"the {first} and {name} checkpoints were trained on different worlds ({', '.join(diff)})")
+    return base
+
+
+def compare(
+    shapes: torch.Tensor,
+    start_cells: torch.Tensor,
+    learned: dict[str, tuple[dict, WorldConfig]],
+    world_config: WorldConfig | None = None,
+    seed: int = 0,
+    device: str | torch.device = "cpu",
+    progress: bool = True,
+    uncoverable: str = "refuse",
+) -> Comparison:
+    """Run every learner on the cases and summarize (rows in ``LEARNERS`` order).
+
+    shapes [n, 3] or points [n, P, 2], start_cells [n]; learned: ``load_learned``'s output; world_config: the
+    world of the baselines (default: the checkpoints' common world); seed: the random
+    policy's generator. Raises ValueError (one line) for a bad case, and for a case whose points
+    cannot all be covered from its start unless ``uncoverable="score"``, which scores it as a
+    failure for every learner (the oracle's included).
+    """
+    config = world_config or common_world({k: w for k, (_, w, _) in learned.items()})
+    world = evaluation_world(config, device)
+    coverable = check_cases(world, shapes, start_cells, uncoverable)
+    generator = torch.Generator(device=world.device)
+    generator.manual_seed(seed)
+    policies: dict[str, Callable] = {k: policy_for_checkpoint(data, world) for k, (data, _, _) in learned.items()}
+    policies.update(greedy=GreedyPolicy(), random=random_policy(generator))
+    bar = tqdm(total=len(policies) + 1, desc="compare", unit="learner", disable=not progress, leave=False)
+    bar.set_postfix_str("optimal")
+    optimum = case_optimal_steps(reference_world(world), shapes, start_cells).cpu()
+    optimum[~coverable] = -1  # the oracle covers the coverable points; success needs all P
+    bar.update()
+    if config.kinematics == "grid":  # the oracle is exact: -1 is coverable, but not within max_steps
+        late = coverable & (optimum < 0)
+        if uncoverable == "refuse" and bool(late.any()):
+            i = int(late.nonzero()[0])
+            raise ValueError(f"case {i}: its points cannot all be covered within max_steps={config.max_steps}")
+        coverable = coverable & (optimum >= 0)
+    episodes = {"optimal": oracle_episodes(optimum, config.n_points)}
+    for learner, policy in policies.items():
+        bar.set_postfix_str(learner)
+        with torch.no_grad():
+            episodes[learner] = run_episodes(world, policy, shapes, start_cells, coverable)
+        bar.update()
+    bar.close()
+
+    def learner_of(label):
+        return learned[label][0]["learner"] if label in learned else label
+
+    rows = []
+    for k in sorted(episodes, key=lambda k: LEARNERS.index(learner_of(k))):  # stable: checkpoints in given order
+        rows.append(row(learner_of(k), episodes[k], optimum, learned[k][2] if k in learned else None))
+    return Comparison(rows=rows, episodes=episodes, optimum=optimum)
+
+
+def format_table(rows: list[dict]) -> str:
+    """The rows as a fixed-width text table (Markdown-compatible)."""
+
+    def num(v, fmt):
+        return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
+
+    lines = [
+        "| learner | success rate | mean steps (successful) | ratio to optimal | collisions per episode |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    labels = [r["learner"] for r in rows]
+    for r in rows:
+        label = f"{r['learner']} ({r['checkpoint']})" if labels.count(r["learner"]) > 1 else r["learner"]
+        lines.append(
+            f"| {label} | {num(r['success_rate'], '.3f')} | {num(r['mean_steps'], '.2f')} | "
+            f"{num(r['ratio_to_optimal'], '.3f')} | {num(r['collisions'], '.3f')} |"
+        )
+    return "\n".join(lines)

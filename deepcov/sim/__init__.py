@@ -1,0 +1,4 @@
+"""The simulation: geometry and ray tracing, objects and their families, the world's settings, the batched world,
+the exact oracle, baseline policies, observations, cases, and drawing the scene.
+
+Everything here is pure batched torch on any device; nothing here knows a learner."""

@@ -1,0 +1,17 @@
+"""Finding the error behind an error: libraries turn some exceptions into others while handling them."""
+
+from __future__ import annotations
+
+
+def error_cause(err: BaseException | None, kind: type[BaseException]) -> BaseException | None:
+    """The first exception of ``kind`` in ``err``'s context chain (itself included), or None.
+
+    Libraries turn some errors into others while handling them: torch's zip writer raises a
+    RuntimeError ("unexpected pos ...") after a failed write, and a Ctrl-C inside a library can
+    surface as another error."""
+    seen = 0
+    while err is not None and seen < 8:
+        if isinstance(err, kind):
+            return err
+        err, seen = err.__context__, seen + 1
+    return None
