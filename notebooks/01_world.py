@@ -40,9 +40,9 @@ torch.set_num_threads(1)
 
 from matplotlib import patheffects
 
-from deepcov.experiments import compare
 from deepcov.figures import render
 from deepcov.sim import draw, oracle
+from deepcov.sim.cases import draw_cases
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.world import World
 
@@ -179,8 +179,8 @@ display(render.render_episode(world, shape, start, "oracle's optimal plan"))
 # --shapes N --seed S` draws them. Random objects need more steps than (8, 8, 2) on average.
 
 # %%
-shapes, cells = compare.draw_cases(WorldConfig(), 48, seed=7)
-best = oracle.case_optimal_steps(world, shapes, cells)
+cases = draw_cases(WorldConfig(), 48, seed=7)
+best = oracle.case_optimal_steps(world, cases.objects, cases.start_cells)
 print(f"48 random cases: optimum mean {best.double().mean():.2f}, min {int(best.min())}, max {int(best.max())}")
 fig, ax = plt.subplots(figsize=(6, 3), layout="constrained")
 ax.hist(best.numpy(), bins=range(int(best.min()), int(best.max()) + 2), color="tab:blue", rwidth=0.9)

@@ -46,15 +46,16 @@ ROOT = next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "pyproject.toml
 os.chdir(ROOT)  # checkpoints/ and configs/ paths are relative to the repository root
 torch.set_num_threads(1)
 
-from deepcov.eval.scoring import all_start_cases, evaluation_world, run_episodes
+from deepcov.eval.scoring import evaluation_world, run_episodes
 from deepcov.experiments import compare
 from deepcov.figures import render
 from deepcov.figures.explore import explorer, explorer_figure
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
-from deepcov.learners.tabular.training import dense_table
+from deepcov.learners.tabular.policy import dense_table
 from deepcov.runs import shipped
 from deepcov.runs.checkpoints import load_checkpoint
 from deepcov.sim import draw, oracle
+from deepcov.sim.cases import all_start_cases, draw_cases
 from deepcov.sim.observations import paper_index
 
 SINGLE, RANDOM = shipped.resolve_checkpoint(SINGLE), shipped.resolve_checkpoint(RANDOM)
@@ -218,9 +219,10 @@ fig.suptitle(
 
 # %%
 policy = policy_for_checkpoint(data, world)
-shapes, cells = all_start_cases(world, shape)
-results = run_episodes(world, policy, shapes, cells)
-best = oracle.case_optimal_steps(world, shapes, cells)
+cases = all_start_cases(world, shape)
+cells = cases.start_cells
+results = run_episodes(world, policy, cases)
+best = oracle.case_optimal_steps(world, cases.objects, cells)
 row = compare.row("tabular", results, best)
 steps = torch.tensor([r["steps"] for r in results])
 success = torch.tensor([r["success"] for r in results])
@@ -257,8 +259,7 @@ display(render.render_episode(world, shape, start, "tabular_single (greedy)", po
 
 # %%
 learned, _ = compare.load_learned({"tabular": str(RANDOM)}, {"tabular"})
-shapes, cells = compare.draw_cases(learned["tabular"][1], 48, seed=2024)
-result = compare.compare(shapes, cells, learned, progress=False)
+result = compare.compare(draw_cases(learned["tabular"][1], 48, seed=2024), learned, progress=False)
 print(compare.format_table(result.rows))
 
 # %% [markdown]

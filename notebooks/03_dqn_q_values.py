@@ -51,14 +51,14 @@ ROOT = next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "pyproject.toml
 os.chdir(ROOT)  # checkpoints/ and configs/ paths are relative to the repository root
 torch.set_num_threads(1)
 
-from deepcov.eval.scoring import all_start_cases, evaluation_world
-from deepcov.experiments import compare
+from deepcov.eval.scoring import evaluation_world
 from deepcov.figures import render
 from deepcov.figures.explore import explorer, explorer_figure
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.runs import shipped
 from deepcov.runs.checkpoints import load_checkpoint
 from deepcov.sim import draw, oracle
+from deepcov.sim.cases import all_start_cases, draw_cases
 from deepcov.sim.world import State
 
 DQN = shipped.resolve_checkpoint(DQN)
@@ -188,8 +188,8 @@ for row, (name, shapes) in zip(axes, rows.items()):
 # %%
 def visited_states(shape, act=policy):
     # every state of act's episodes (act(world, state) -> actions [B]) from all free starts: one State [N]
-    shapes, cells = all_start_cases(world, shape)
-    state = world.reset(shapes=shapes.to(world.dtype), start_cell=cells)
+    cases = all_start_cases(world, shape)
+    state = world.reset(shapes=cases.objects.to(world.dtype), start_cell=cases.start_cells)
     seen = []
     for _ in range(world.config.max_steps):  # one step of all unfinished episodes per iteration
         seen.append(state)
@@ -284,8 +284,7 @@ ax.set_title(f"worst visited state: regret {float(regret[i]):.2f} (red: DQN, gre
 # (at most about 300 per object).
 
 # %%
-shapes, _ = compare.draw_cases(config.world, 4, seed=11)
-for sh in shapes.tolist():
+for sh in draw_cases(config.world, 4, seed=11).objects.tolist():
     st = distinct(visited_states(tuple(sh)))
     sub = st.index(torch.arange(0, st.batch_size, max(1, st.batch_size // 300)))
     qn = q_values(sub)
@@ -396,7 +395,7 @@ def scores_on(obj):
     return rows
 
 
-held_out, _ = compare.draw_cases(config.world, 6, seed=11)
+held_out = draw_cases(config.world, 6, seed=11).objects
 objects = [(8.0, 8.0, 2.0)] + [tuple(sh) for sh in held_out.tolist()]
 scores = pd.concat([r for obj in objects for r in scores_on(obj)], ignore_index=True)
 nets = scores[scores.agent != "random action"]

@@ -1,5 +1,5 @@
 # The paper's tabular learner (world.md §8) on one object that is not a bell: the L-shaped step of
-# docs/object_step.json, given by its 11 boundary points. A sanity anchor beside the DQN on families.
+# deepcov/cases/objects/step.json, given by its 11 boundary points. A sanity anchor beside the DQN on families.
 # Train: deepcov train configs/experiments/tabular_step.yaml --run-dir runs/tabular_step
 # The exact-state variant (as configs/experiments/paper_single_exact.yaml): configs/experiments/tabular_step_exact.yaml
 learner: tabular

@@ -1,4 +1,4 @@
-# The exact-state tabular learner (cell, coverage mask) on the L-shaped step of docs/object_step.json,
+# The exact-state tabular learner (cell, coverage mask) on the L-shaped step of deepcov/cases/objects/step.json,
 # as configs/experiments/paper_single_exact.yaml does on the paper's bell: it should reach the oracle's optimum.
 # Train: deepcov train configs/experiments/tabular_step_exact.yaml --run-dir runs/tabular_step_exact
 learner: tabular

@@ -54,7 +54,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from deepcov.eval.scoring import load_cases
+    from deepcov.eval.scoring import evaluation_world
     from deepcov.experiments import compare
     from deepcov.runs import shipped
     from deepcov.util.devices import resolve_device
@@ -74,19 +74,12 @@ def run(args) -> int:
     explicit = {k for k in paths if getattr(args, k)}
     learned, skipped = compare.load_learned(paths, explicit)
     world_config = compare.common_world({k: w for k, (_, w, _) in learned.items()})
-    if args.cases is not None:
-        shapes, cells = load_cases(args.cases)
-        source = f"cases file {args.cases}"
-    else:
-        shapes, cells = compare.draw_cases(world_config, args.shapes, args.seed)
-        source = f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
-    result = compare.compare(
-        shapes, cells, learned, world_config, seed=args.seed, device=device, uncoverable=args.uncoverable
-    )
+    cases, source = _cases(args, world_config, evaluation_world(world_config, device))
+    result = compare.compare(cases, learned, world_config, seed=args.seed, device=device, uncoverable=args.uncoverable)
     if args.json:
         print(jsonio.dumps({"rows": result.rows}))
         return 0
-    print(f"{len(cells)} cases: {source}" + (f"; skipped (no checkpoint): {', '.join(skipped)}" if skipped else ""))
+    print(f"{len(cases)} cases: {source}" + (f"; skipped (no checkpoint): {', '.join(skipped)}" if skipped else ""))
     print(compare.format_table(result.rows))
     solvable = int((result.optimum >= 0).sum())
     print(
@@ -97,22 +90,29 @@ def run(args) -> int:
     return 0
 
 
-def _run_sweep(args) -> int:
-    from deepcov.eval.scoring import load_cases
-    from deepcov.experiments import compare
-    from deepcov.experiments.sweep import compare as compare_sweep
+def _cases(args, world_config, world):
+    """The cases of ``--cases FILE`` (or a shipped cases name) or ``--shapes N --seed S``, checked against
+    ``world``; and how to name them."""
+    from deepcov.runs import shipped
+    from deepcov.sim.cases import draw_cases, read_cases
 
     if args.cases is not None:
-        shapes, cells = load_cases(args.cases)
-        source = f"cases file {args.cases}"
-    else:  # drawn in the world of the sweep's first checkpoint
-        shapes, cells = compare.draw_cases(compare_sweep.first_world(args.sweep), args.shapes, args.seed)
-        source = f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
-    rows, failed = compare_sweep.compare_sweep(args.sweep, shapes, cells, device=args.device)
+        return read_cases(shipped.resolve_cases(args.cases), world, args.uncoverable), f"cases file {args.cases}"
+    cases = draw_cases(world_config, args.shapes, args.seed)
+    return cases, f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
+
+
+def _run_sweep(args) -> int:
+    from deepcov.eval.scoring import evaluation_world
+    from deepcov.experiments.sweep import compare as compare_sweep
+
+    world_config = compare_sweep.first_world(args.sweep)  # cases are drawn in, and checked against, its world
+    cases, source = _cases(args, world_config, evaluation_world(world_config))
+    rows, failed = compare_sweep.compare_sweep(args.sweep, cases, device=args.device)
     if args.json:
         print(jsonio.dumps({"rows": rows, "failed": failed}))
         return 0
-    print(f"{len(cells)} cases: {source}; sweep {args.sweep}")
+    print(f"{len(cases)} cases: {source}; sweep {args.sweep}")
     print(compare_sweep.format_table(rows, failed))
     print(
         "per group over its trials (seeds): the mean of each trial's success rate and of its ratio to optimal "

@@ -58,10 +58,11 @@ def format_summary(summary: dict) -> str:
 def run(args) -> int:
     import torch
 
-    from deepcov.eval.scoring import Validation, all_start_cases, check_cases, evaluation_world, load_cases
+    from deepcov.eval.scoring import Validation, evaluation_world
     from deepcov.learners import checkpoint_config, policy_for_checkpoint
     from deepcov.runs import shipped
     from deepcov.runs.checkpoints import load_checkpoint
+    from deepcov.sim.cases import all_start_cases, check_cases, read_cases
     from deepcov.util.devices import resolve_device
 
     one = "--shape" if args.shape is not None else "--points" if args.points is not None else None
@@ -79,13 +80,15 @@ def run(args) -> int:
     else:
         obj = args.shape
     if args.cases is not None:
-        shapes, cells = load_cases(args.cases)
+        cases = read_cases(shipped.resolve_cases(args.cases), world, args.uncoverable)
     elif args.all_starts:
-        shapes, cells = all_start_cases(world, obj)
+        cases = all_start_cases(world, obj, args.uncoverable)
     else:
-        shapes, cells = torch.tensor([obj], dtype=torch.float64), torch.tensor([args.start_cell])
-    coverable = check_cases(world, shapes, cells, args.uncoverable)
-    validation = Validation(world, shapes, cells, coverable)
+        cases = check_cases(
+            world, torch.tensor([obj], dtype=torch.float64), torch.tensor([args.start_cell]), args.uncoverable
+        )
+    shapes, cells, coverable = cases.objects, cases.start_cells, cases.coverable
+    validation = Validation(world, cases)
     validation.solve(torch.arange(len(validation)))  # every case's optimum, reported beside its result
     validation.optimum[~coverable] = -1  # no plan covers all P points there
     results, summary = validation.run(policy_for_checkpoint(data, world))

@@ -29,10 +29,11 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from deepcov.eval.scoring import check_cases, evaluation_world, reference_world, run_episodes, summarize, validation_set
+from deepcov.eval.scoring import evaluation_world, reference_world, run_episodes, summarize
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.runs import shipped
 from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
+from deepcov.sim.cases import Cases
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.oracle import case_optimal_steps
 from deepcov.sim.policies import GreedyPolicy, random_policy
@@ -56,20 +57,6 @@ class Comparison:
     rows: list[dict]
     episodes: dict[str, list[dict]]
     optimum: torch.Tensor
-
-
-def draw_cases(world_config: WorldConfig, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """n held-out cases drawn with ``seed`` by the learners' validation rule (``evaluation.validation_set``):
-    random objects whose points are all coverable, and free start cells from which the oracle can cover
-    every point (the rule of ``benchmarks/heldout_cases.json``).
-
-    Choose a seed neither learner trained or validated on (training 0, tabular validation 12345, DQN
-    validation 1000003). Returns shapes float64 [n, 3], start cells long [n].
-    """
-    if n < 1:
-        raise ValueError(f"--shapes {n}: need at least one case")
-    shapes, cells = validation_set(evaluation_world(world_config), n, seed)
-    return shapes.cpu().to(torch.float64), cells.cpu()
 
 
 def row(learner: str, episodes: list[dict], optimum: torch.Tensor, checkpoint: str | None = None) -> dict:
@@ -130,8 +117,7 @@ def common_world(configs: dict[str, WorldConfig]) -> WorldConfig:
 
 
 def compare(
-    shapes: torch.Tensor,
-    start_cells: torch.Tensor,
+    cases: Cases,
     learned: dict[str, tuple[dict, WorldConfig]],
     world_config: WorldConfig | None = None,
     seed: int = 0,
@@ -141,15 +127,16 @@ def compare(
 ) -> Comparison:
     """Run every learner on the cases and summarize (rows in ``LEARNERS`` order).
 
-    shapes [n, 3] or points [n, P, 2], start_cells [n]; learned: ``load_learned``'s output; world_config: the
-    world of the baselines (default: the checkpoints' common world); seed: the random
-    policy's generator. Raises ValueError (one line) for a bad case, and for a case whose points
-    cannot all be covered from its start unless ``uncoverable="score"``, which scores it as a
-    failure for every learner (the oracle's included).
+    cases: checked against ``world_config``'s evaluation world (``deepcov.sim.cases``); learned:
+    ``load_learned``'s output; world_config: the world of the baselines (default: the checkpoints'
+    common world); seed: the random policy's generator. A case whose points cannot all be covered
+    (``cases.coverable``) is a failure for every learner, the oracle's included; on the grid, a case
+    the oracle cannot cover within max_steps is refused (ValueError, one line) unless
+    ``uncoverable="score"``, which scores it so too.
     """
     config = world_config or common_world({k: w for k, (_, w, _) in learned.items()})
     world = evaluation_world(config, device)
-    coverable = check_cases(world, shapes, start_cells, uncoverable)
+    shapes, start_cells, coverable = cases.objects, cases.start_cells, cases.coverable
     generator = torch.Generator(device=world.device)
     generator.manual_seed(seed)
     policies: dict[str, Callable] = {k: policy_for_checkpoint(data, world) for k, (data, _, _) in learned.items()}
@@ -169,7 +156,7 @@ def compare(
     for learner, policy in policies.items():
         bar.set_postfix_str(learner)
         with torch.no_grad():
-            episodes[learner] = run_episodes(world, policy, shapes, start_cells, coverable)
+            episodes[learner] = run_episodes(world, policy, Cases(shapes, start_cells, coverable))
         bar.update()
     bar.close()
 

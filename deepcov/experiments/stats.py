@@ -43,15 +43,22 @@ def mean_ci(scores: np.ndarray, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRA
     scores = np.asarray(scores, dtype=np.float64)
     if scores.ndim != 2 or scores.shape[0] < 1:
         raise ValueError(f"scores must be [n_runs >= 1, m], got shape {scores.shape}")
-    with warnings.catch_warnings():  # arch deprecates the RandomState that rliable hands it
-        warnings.simplefilter("ignore", FutureWarning)
-        _, intervals = library.get_interval_estimates(
-            {"runs": scores},
-            lambda s: s.mean(axis=0),
-            reps=reps,
-            confidence_interval_size=CONFIDENCE,
-            random_state=np.random.RandomState(seed),
-        )
+    # rliable hands arch a RandomState, yet part of the resampling still draws from numpy's global
+    # generator: seed that too (and restore it), so the same runs always give the same interval.
+    global_state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():  # arch deprecates the RandomState that rliable hands it
+            warnings.simplefilter("ignore", FutureWarning)
+            _, intervals = library.get_interval_estimates(
+                {"runs": scores},
+                lambda s: s.mean(axis=0),
+                reps=reps,
+                confidence_interval_size=CONFIDENCE,
+                random_state=np.random.RandomState(seed),
+            )
+    finally:
+        np.random.set_state(global_state)
     return np.asarray(intervals["runs"], dtype=np.float64).reshape(2, -1)
 
 

@@ -61,13 +61,14 @@ def oracle_mean_steps(world_config, cases: int = 16, seed: int = 12345) -> tuple
     """The oracle's mean fewest steps for the coverage-time plots, and what it is a mean over.
 
     Fixed objects: every free start cell of each object (the exact mean the learner could reach).
-    Random objects: ``cases`` held-out cases (``evaluation.validation_set``), a reference level (the
+    Random objects: ``cases`` held-out cases (``deepcov.sim.cases.validation_set``), a reference level (the
     oracle costs about a second per random object, so not every training object is solved).
     """
     import torch
 
-    from deepcov.eval.scoring import evaluation_world, validation_set
+    from deepcov.eval.scoring import evaluation_world
     from deepcov.sim import oracle
+    from deepcov.sim.cases import validation_set
 
     if world_config is None:
         return None
@@ -79,8 +80,8 @@ def oracle_mean_steps(world_config, cases: int = 16, seed: int = 12345) -> tuple
         return float(ok.mean()), f"oracle's optimum, mean over the {ok.numel()} free starts"
     from deepcov.sim.oracle import case_optimal_steps as optimal_steps
 
-    shapes, cells = validation_set(world, cases, seed)
-    best = optimal_steps(world, shapes, cells).double()
+    held = validation_set(world, cases, seed)
+    best = optimal_steps(world, held.objects, held.start_cells).double()
     best = best[best >= 0]
     return float(best.mean()), f"oracle's optimum, mean over {best.numel()} random cases"
 

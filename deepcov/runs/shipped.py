@@ -1,13 +1,17 @@
-"""What ships with deepcov: the pretrained checkpoints and the live configs, as package data.
+"""What ships with deepcov: the pretrained checkpoints, the live configs and the held-out cases, as package data.
 
-The checkpoints are ``deepcov/checkpoints/<name>.pt`` and the configs ``configs/<name>.yaml``
-(the package ``deepcov.configs``, mapped onto the repository's top-level ``configs/`` folder by
-``pyproject.toml``), so a wheel, a plain ``pip install .`` and an editable install all carry them.
+- checkpoints: ``deepcov/checkpoints/<name>.pt``;
+- configs: ``deepcov/configs/<name>.yaml`` (a link to the repository's top-level ``configs/`` folder, so
+  a wheel, a plain ``pip install .`` and an editable install all carry the live configs);
+- cases: ``deepcov/cases/<name>.json`` (``heldout``: the 256 held-out bell cases of the DQN tables;
+  ``families/<family>``: 100 held-out cases of each shape family; ``bell_8_8_2``: every start of the
+  paper's object; ``objects/step``: a points object).
 
-A shipped checkpoint or config can be named instead of given as a path: ``resolve_checkpoint("dqn")``
-(``deepcov evaluate --checkpoint dqn``, ``deepcov.load_policy("dqn")``) and ``resolve_config("paper_single")``
-(``deepcov train paper_single``). A path that exists is always used as given; the older spelling
-``checkpoints/dqn.pt`` (the folder before the package carried it) still names the shipped file.
+Each can be named instead of given as a path: ``resolve_checkpoint("dqn")`` (``deepcov evaluate
+--checkpoint dqn``, ``deepcov.load_policy("dqn")``), ``resolve_config("paper_single")`` (``deepcov train
+paper_single``), ``resolve_cases("heldout")`` (``--cases heldout``). A path that exists is always used as
+given; the older spelling ``checkpoints/dqn.pt`` (the folder before the package carried it) still names
+the shipped file.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from pathlib import Path
 
 CHECKPOINT_DIR = Path(str(resources.files("deepcov") / "checkpoints"))
 CONFIG_DIR = Path(str(resources.files("deepcov") / "configs"))
+CASES_DIR = Path(str(resources.files("deepcov") / "cases"))
 
 
 def checkpoint_names() -> list[str]:
@@ -29,6 +34,11 @@ def config_names() -> list[str]:
     return sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
 
 
+def case_names() -> list[str]:
+    """The names of the shipped cases files (``heldout``, ``families/star``, ...)."""
+    return sorted(str(p.relative_to(CASES_DIR).with_suffix("")) for p in CASES_DIR.rglob("*.json"))
+
+
 def checkpoint(name: str) -> Path:
     """The file of shipped checkpoint ``name``."""
     return CHECKPOINT_DIR / f"{name}.pt"
@@ -38,8 +48,8 @@ def _named(path: str | Path, folder: Path, suffix: str, legacy: str) -> Path:
     path = Path(path)
     if path.exists() or path.is_absolute():
         return path
-    if len(path.parts) == 1 and path.suffix == "" and (folder / f"{path.name}{suffix}").is_file():
-        return folder / f"{path.name}{suffix}"  # a bare name: "dqn"
+    if path.suffix == "" and (folder / f"{path}{suffix}").is_file():
+        return folder / f"{path}{suffix}"  # a name: "dqn", "families/star"
     if path.parts[:1] == (legacy,) and len(path.parts) == 2 and (folder / path.name).is_file():
         return folder / path.name  # "checkpoints/dqn.pt" from any directory
     return path
@@ -48,6 +58,11 @@ def _named(path: str | Path, folder: Path, suffix: str, legacy: str) -> Path:
 def resolve_checkpoint(path: str | Path) -> Path:
     """``path`` itself when it exists (or is absolute); else the shipped checkpoint it names, if any."""
     return _named(path, CHECKPOINT_DIR, ".pt", "checkpoints")
+
+
+def resolve_cases(path: str | Path) -> Path:
+    """``path`` itself when it exists (or is absolute); else the shipped cases file it names, if any."""
+    return _named(path, CASES_DIR, ".json", "cases")
 
 
 def resolve_config(path: str | Path) -> Path:

@@ -18,7 +18,7 @@ from deepcov.sim import draw
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.world import World
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

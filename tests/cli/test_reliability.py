@@ -21,7 +21,7 @@ from deepcov.runs import shipped
 from deepcov.runs.checkpoints import atomic_save, load_checkpoint
 from deepcov.util import jsonio
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TABULAR = str(shipped.checkpoint("tabular_random"))
 DQN = str(shipped.checkpoint("dqn"))
 TINY_TABULAR = {

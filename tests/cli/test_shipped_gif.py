@@ -14,7 +14,7 @@ from deepcov.runs import shipped
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.oracle import case_optimal_steps
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _main(capsys, argv):

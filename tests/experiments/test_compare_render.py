@@ -19,6 +19,7 @@ from deepcov.experiments.training import run_training
 from deepcov.figures import render
 from deepcov.learners import load_run_config
 from deepcov.sim import oracle
+from deepcov.sim.cases import check_cases
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.policies import GreedyPolicy
 
@@ -82,13 +83,16 @@ def _shapes_cells():
     return shapes, torch.tensor([c["start_cell"] for c in CASES])
 
 
+def _cases():
+    return check_cases(evaluation_world(WorldConfig()), *_shapes_cells())
+
+
 @pytest.fixture(scope="module")
 def result(runs):
     """compare() on CASES with both tiny checkpoints."""
     learned, skipped = compare.load_learned({"tabular": runs["tabular"], "dqn": runs["dqn"]}, {"tabular", "dqn"})
     assert not skipped
-    shapes, cells = _shapes_cells()
-    return compare.compare(shapes, cells, learned, progress=False)
+    return compare.compare(_cases(), learned, progress=False)
 
 
 # --------------------------------------------------------------------------- compare
@@ -144,12 +148,11 @@ def test_optimal_row_matches_the_oracle_and_spec(result):
 
 def test_greedy_and_random_rows(result):
     world = evaluation_world(WorldConfig())
-    shapes, cells = _shapes_cells()
-    assert result.episodes["greedy"] == run_episodes(world, GreedyPolicy(), shapes, cells)
-    again = compare.compare(shapes, cells, {}, progress=False)  # no checkpoints: greedy, random, optimal
+    assert result.episodes["greedy"] == run_episodes(world, GreedyPolicy(), _cases())
+    again = compare.compare(_cases(), {}, progress=False)  # no checkpoints: greedy, random, optimal
     assert [r["learner"] for r in again.rows] == ["greedy", "random", "optimal"]
     assert again.episodes["random"] == result.episodes["random"]  # the random policy is seeded
-    other = compare.compare(shapes, cells, {}, seed=1, progress=False)
+    other = compare.compare(_cases(), {}, seed=1, progress=False)
     assert other.episodes["random"] != result.episodes["random"]
 
 

@@ -59,6 +59,15 @@ def percentile_bootstrap(values, reps=100_000, seed=1):
     return np.percentile(values[idx].mean(1), [2.5, 97.5])
 
 
+def test_intervals_do_not_depend_on_numpys_global_generator():
+    values = [0.0, 0.2, 0.5, 0.9, 1.0]
+    np.random.seed(1)
+    first = stats.aggregate(values)["ci"]
+    np.random.seed(5)
+    assert stats.aggregate(values)["ci"] == first
+    assert np.random.randint(1 << 30) == np.random.RandomState(5).randint(1 << 30)  # its state is left as it was
+
+
 def test_aggregate_on_known_numbers():
     assert stats.aggregate([0.25, 0.25, 0.25]) == {"mean": 0.25, "iqm": 0.25, "ci": [0.25, 0.25]}
     assert stats.aggregate([3.0]) == {"mean": 3.0, "iqm": 3.0, "ci": [3.0, 3.0]}  # one seed: no spread
@@ -134,6 +143,8 @@ def test_bad_grid_fails_in_one_line_before_anything_runs(tmp_path, capsys, grid,
 
 
 def test_without_ray_the_command_says_how_to_install(tmp_path, capsys, monkeypatch):
+    import deepcov.experiments.sweep.tune  # noqa: F401  its optional import of Ray is done once, before ray is hidden
+
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
     cfg = write_config(tmp_path / "cfg.yaml")
     err = one_line_error(capsys, ["sweep", cfg, "--out", str(tmp_path / "out"), "--seeds", "1"])

@@ -6,11 +6,12 @@ import pytest
 import torch
 
 from deepcov.cli import main
-from deepcov.eval.scoring import run_episodes, summarize, validation_set
+from deepcov.eval.scoring import run_episodes, summarize
 from deepcov.figures.render import read_scalars
 from deepcov.learners import dqn, load_run_config, validate_run_config
 from deepcov.runs.checkpoints import load_checkpoint
 from deepcov.runs.rundir import RunDir
+from deepcov.sim.cases import validation_set
 from deepcov.sim.policies import random_policy
 from deepcov.sim.world import World, WorldConfig
 from deepcov.util.settings import ConfigError
@@ -58,10 +59,10 @@ def test_tiny_training_improves_on_random(trained):
     assert data["learner"] == "dqn" and data["frames"] >= 8192
     config = validate_run_config(data["config"])
     world = World(config.world, seed=0)
-    shapes, cells = validation_set(world, 32, 99)
+    cases = validation_set(world, 32, 99)
 
     def steps_and_success(policy):
-        results = run_episodes(world, policy, shapes, cells)
+        results = run_episodes(world, policy, cases)
         return sum(r["steps"] for r in results) / len(results), summarize(results)["success_rate"]
 
     learned = steps_and_success(dqn.policy_from_checkpoint(data, config, world))

@@ -9,16 +9,17 @@ from test_dqn import tiny
 from torchrl.envs.utils import check_env_specs
 
 from deepcov.envs.torchrl_env import CoverageTorchRLEnv
-from deepcov.eval.scoring import evaluation_world, run_episodes, validation_set
+from deepcov.eval.scoring import evaluation_world, run_episodes
 from deepcov.figures.render import read_scalars
 from deepcov.learners import dqn, policy_for_checkpoint
 from deepcov.learners.dqn.builders import make_network, predict_collision
 from deepcov.learners.dqn.settings import DQNSettings, check_run
 from deepcov.runs.checkpoints import load_checkpoint
 from deepcov.runs.rundir import RunDir
+from deepcov.sim.cases import validation_set
 from deepcov.sim.world import N_MOVES, World, WorldConfig
 
-sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import collision_probe  # noqa: E402
 
 
@@ -115,10 +116,10 @@ def test_collision_probe_sees_the_collisions_evaluate_counts(tmp_path):
     )
     dqn.train(config, run)
     world = evaluation_world(config.world)
-    shapes, cells = validation_set(world, 16, 7)
+    cases = validation_set(world, 16, 7)
     data = load_checkpoint(run.final_checkpoint)
-    episodes = run_episodes(world, policy_for_checkpoint(data, world), shapes, cells)
-    out = collision_probe.probe(str(run.final_checkpoint), shapes, cells)
+    episodes = run_episodes(world, policy_for_checkpoint(data, world), cases)
+    out = collision_probe.probe(str(run.final_checkpoint), cases.objects, cases.start_cells)
     assert out["greedy_collisions"] == sum(e["collisions"] for e in episodes) > 0  # 512 frames: it still collides
     assert 0 <= out["error"] <= 1 and 0 <= out["miss"] <= 1
 

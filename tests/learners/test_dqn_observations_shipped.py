@@ -10,7 +10,7 @@ from deepcov.learners import checkpoint_config, load_run_config, policy_for_chec
 from deepcov.runs import shipped
 from deepcov.sim.world import World
 
-ROOT = Path(__file__).parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import make_checkpoints  # noqa: E402

@@ -13,7 +13,7 @@ from deepcov.runs import shipped
 from deepcov.runs.checkpoints import load_checkpoint
 from deepcov.sim.world import World
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import qstar_distill as qd  # noqa: E402
@@ -50,7 +50,7 @@ def test_distilled_checkpoint_acts_like_a_dqn_checkpoint(tmp_path, capsys):
 
 
 def test_seed_ci_scores_each_checkpoint_and_their_interval(tmp_path, capsys):
-    cases = json.loads((ROOT / "benchmarks" / "heldout_cases.json").read_text())[:3]
+    cases = json.loads((ROOT / "deepcov" / "cases" / "heldout.json").read_text())[:3]
     (tmp_path / "cases.json").write_text(json.dumps(cases))
     paths = [str(shipped.CHECKPOINT_DIR / "dqn_plain.pt"), str(shipped.CHECKPOINT_DIR / "dqn_points.pt")]
     seed_ci.main([*paths, "--cases", str(tmp_path / "cases.json")])

@@ -10,7 +10,7 @@ from deepcov.learners import checkpoint_config
 from deepcov.runs import shipped
 from deepcov.runs.checkpoints import load_checkpoint
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import make_checkpoints  # noqa: E402

@@ -152,8 +152,9 @@ def test_bad_settings_are_one_line_config_errors(settings, where):
 
 def test_exact_state_converges_to_the_discounted_optimum_on_a_small_object():
     """Deterministic MDP, α = 1, uniform exploration: batched Q-learning is asynchronous value iteration."""
-    from deepcov.eval.scoring import all_start_cases, evaluation_world, run_episodes, summarize
+    from deepcov.eval.scoring import evaluation_world, run_episodes, summarize
     from deepcov.sim import oracle
+    from deepcov.sim.cases import all_start_cases
 
     world_cfg = {"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]}
     config = run_config(
@@ -170,11 +171,11 @@ def test_exact_state_converges_to_the_discounted_optimum_on_a_small_object():
     trainer = qlearning.Trainer(config, "cpu")
     trainer.run(NoHooks())
     ew = evaluation_world(config.world)
-    shapes, cells = all_start_cases(ew, (8.0, 8.0, 2.0))
-    learned = summarize(run_episodes(ew, trainer.policy(), shapes, cells))
+    cases = all_start_cases(ew, (8.0, 8.0, 2.0))
+    learned = summarize(run_episodes(ew, trainer.policy(), cases))
     qstar = oracle.optimal_q_values(trainer.world, (8.0, 8.0, 2.0), gamma=config.settings.gamma)
     q_best = torch.nan_to_num(qstar, nan=-1e9).float().reshape(-1, 45)
     best = tabular.TabularPolicy(q_best, "exact", trainer.fixed_points)
-    optimum = summarize(run_episodes(ew, best, shapes, cells))
+    optimum = summarize(run_episodes(ew, best, cases))
     assert learned["success_rate"] == 1.0
     assert learned["mean_steps"] <= optimum["mean_steps"] + 0.1

@@ -14,7 +14,7 @@ from deepcov.runs.config import RunConfig, dump_config
 from deepcov.sim.config import WorldConfig, check_shape
 from deepcov.util.settings import ConfigError, Strict
 
-CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
+CONFIGS = sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.yaml"))
 
 
 class NullSettings(Strict):

@@ -258,22 +258,24 @@ def test_torchrl_env_resets_with_points():
 
 
 def test_cases_files_take_points(tmp_path):
-    from deepcov.eval.scoring import check_cases, evaluation_world, load_cases
+    from deepcov.eval.scoring import evaluation_world
+    from deepcov.sim.cases import parse_cases, read_cases
 
     path = tmp_path / "cases.json"
     path.write_text(json.dumps([{"points": BOX, "start_cell": 0}, {"points": STEP, "start_cell": 99}]))
-    shapes, cells_ = load_cases(path)
+    shapes, cells_ = parse_cases(path)
     assert shapes.shape == (2, 11, 2) and cells_.tolist() == [0, 99]
-    check_cases(evaluation_world(WorldConfig()), shapes, cells_)
+    cases = read_cases(path, evaluation_world(WorldConfig()))
+    assert torch.equal(cases.objects, shapes) and cases.coverable.all()
     path.write_text(json.dumps([{"points": BOX, "start_cell": 0}, {"a": 8, "b": 8, "c": 2, "start_cell": 0}]))
     with pytest.raises(ValueError, match="mixes points and"):
-        load_cases(path)
+        parse_cases(path)
     path.write_text(json.dumps([{"points": BOX, "start_cell": 2}]))
     with pytest.raises(ValueError, match="case 0: start_cell 2 collides"):
-        check_cases(evaluation_world(WorldConfig()), *load_cases(path))
+        read_cases(path, evaluation_world(WorldConfig()))
     path.write_text(json.dumps([{"points": _with(3, [4, 25]), "start_cell": 0}]))
     with pytest.raises(ValueError, match=r"case 0: point 3 \(4, 25\) lies outside"):
-        check_cases(evaluation_world(WorldConfig()), *load_cases(path))
+        read_cases(path, evaluation_world(WorldConfig()))
 
 
 def test_inspect_points_json_is_the_bells_format(tmp_path, capsys):

@@ -264,13 +264,14 @@ def test_oracle_same_on_every_device(device):
 
 
 def test_validation_set_leaves_out_walled_in_starts():
-    from deepcov.eval.scoring import validation_set
+    from deepcov.sim.cases import validation_set
 
     world = World(seed=0)
     # Seed 5's first 8 draws hold a start walled in by its object (the oracle's -1) and no uncoverable point.
     draw = World(seed=5).reset(batch_size=8)
     trapped = oracle.optimal_steps(world, draw.shape).gather(1, draw.cell[:, None]).squeeze(1) < 0
     assert trapped.tolist() == [True] + [False] * 7
-    shapes, cells = validation_set(world, 8, 5)
+    cases = validation_set(world, 8, 5)
+    shapes, cells = cases.objects.to(draw.shape.dtype), cases.start_cells
     assert torch.equal(shapes[:7], draw.shape[1:]) and torch.equal(cells[:7], draw.cell[1:])
     assert (oracle.optimal_steps(world, shapes).gather(1, cells[:, None]) >= 0).all()

@@ -23,12 +23,13 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from deepcov.eval.scoring import check_cases, evaluation_world, reference_world, run_episodes
+from deepcov.eval.scoring import evaluation_world, reference_world, run_episodes
 from deepcov.experiments.compare import row
 from deepcov.experiments.stats import aggregate
 from deepcov.experiments.sweep.plan import group_label, read_summary
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.runs.checkpoints import load_checkpoint
+from deepcov.sim.cases import Cases, check_cases
 from deepcov.sim.oracle import case_optimal_steps
 
 ROW_KEYS = (
@@ -56,8 +57,7 @@ def first_world(sweep_dir: str | Path):
 
 def compare_sweep(
     sweep_dir: str | Path,
-    shapes: torch.Tensor,
-    start_cells: torch.Tensor,
+    cases: Cases,
     device: str | torch.device = "cpu",
     progress: bool = True,
 ) -> tuple[list[dict], list[dict]]:
@@ -72,18 +72,18 @@ def compare_sweep(
         for t in summary["trials"]
         if not t.get("checkpoint")
     ]
-    worlds, optima, per_trial = {}, {}, {}
+    worlds, checked, optima, per_trial = {}, {}, {}, {}
     for trial in tqdm(finished, desc="compare", unit="trial", disable=not progress, leave=False):
         data = load_checkpoint(sweep_dir / trial["checkpoint"])
         world_config = checkpoint_config(data).world.model_copy(update={"shapes": None})
         key = world_config.model_dump_json()
         if key not in worlds:
             worlds[key] = evaluation_world(world_config, device)
-            check_cases(worlds[key], shapes, start_cells)
-            optima[key] = case_optimal_steps(reference_world(worlds[key]), shapes, start_cells).cpu()
+            checked[key] = check_cases(worlds[key], cases.objects, cases.start_cells)  # each trial world's own check
+            optima[key] = case_optimal_steps(reference_world(worlds[key]), cases.objects, cases.start_cells).cpu()
         world = worlds[key]
         with torch.no_grad():
-            episodes = run_episodes(world, policy_for_checkpoint(data, world), shapes, start_cells)
+            episodes = run_episodes(world, policy_for_checkpoint(data, world), checked[key])
         per_trial[trial["name"]] = row(data["learner"], episodes, optima[key], trial["checkpoint"])
     rows = []
     for group in summary["groups"]:

@@ -81,7 +81,7 @@ class ActionInNet(nn.Module):
     """Q(s, a) from shared weights: a state trunk, then one small head applied to every action.
 
     obs [B, D] -> Q [B, A]. The trunk reads the state-wide features ``glob`` [G] -> h [B, H];
-    the head reads relu(U h + W x_a + e_a) for every action a, where x_a = obs[:, act[a]] [F]
+    the head reads relu(U h + W x_a + e_a) for every action a, where x_a = ``obs[:, act[a]]`` [F]
     are the action's own features (its look-ahead gains, collision, distances) and e_a a
     learned embedding of a. What one action learns (more new points is better, a collision
     is costly) holds for all 45 at once.

@@ -32,7 +32,7 @@ from torchrl.modules import EGreedyModule
 from torchrl.objectives import HardUpdate, SoftUpdate
 from tqdm import tqdm
 
-from deepcov.eval.scoring import Validation, better, reference_world, validation_set
+from deepcov.eval.scoring import Validation, better, reference_world
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn import builders as U
 from deepcov.learners.dqn.expert import Demonstrations, margin_loss
@@ -48,6 +48,7 @@ from deepcov.runs.checkpoints import (
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import VALIDATION_KEYS, MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
+from deepcov.sim.cases import validation_set
 from deepcov.sim.world import World
 from deepcov.util.devices import resolve_device
 from deepcov.util.interrupt import deferred_interrupt
@@ -101,7 +102,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     # validation cases, scored against the grid oracle (for continuous kinematics a reference only)
     val_world = World(config.world, device, seed=0)
     validation = Validation(
-        val_world, *validation_set(reference_world(val_world), s.logger.val_cases, s.logger.val_seed)
+        val_world, validation_set(reference_world(val_world), s.logger.val_cases, s.logger.val_seed)
     )
     greedy = U.GreedyQPolicy(net, s.env.observation)
     # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap

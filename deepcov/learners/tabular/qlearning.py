@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from deepcov.eval.scoring import Validation, validation_set
+from deepcov.eval.scoring import Validation
 from deepcov.learners.tabular.policy import TabularPolicy, sparse_table
 from deepcov.runs.checkpoints import (
     atomic_save,
@@ -46,6 +46,7 @@ from deepcov.runs.checkpoints import (
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
+from deepcov.sim.cases import validation_set
 from deepcov.sim.observations import exact_index, n_exact_states, n_paper_states, paper_index
 from deepcov.sim.transitions import TransitionTable
 from deepcov.sim.world import State, World
@@ -158,7 +159,7 @@ class Trainer:
         self.evals: list[dict] = []
         self.timing = dict(table_s=0.0, eval_s=0.0, log_s=0.0, checkpoint_s=0.0)  # this session's seconds
         self.fixed_points = self.world.fixed_objects["points"] if self.world.fixed else None
-        self.validation = Validation(self.world, *validation_set(self.world, self.s.val_size, self.s.val_seed))
+        self.validation = Validation(self.world, validation_set(self.world, self.s.val_size, self.s.val_seed))
         self.budget = Budget()
 
     # --------------------------------------------------------------- checkpoints
