@@ -1,12 +1,105 @@
 """deepcov: camera coverage planning with ray tracing and reinforcement learning.
 
 Importing the package registers the gymnasium environment ``deepcov/Coverage-v0`` (by entry-point
-strings: nothing heavy is imported until ``gymnasium.make``).
+strings: nothing heavy is imported until ``gymnasium.make``). ``load_policy`` loads a shipped or
+saved checkpoint's greedy policy.
+
+The package is laid out by concern (docs/api.md): ``util`` < ``sim`` < ``envs``, ``runs`` < ``eval``
+< ``figures`` < ``learners`` < ``experiments`` < ``cli``. The flat module paths of earlier releases
+(``deepcov.world``, ``deepcov.config``, ...) still import, with a DeprecationWarning naming the new one.
 """
 
-__version__ = "0.1.0"
+from __future__ import annotations
 
-ENV_ID = "deepcov/Coverage-v0"
+import sys
+import warnings
+from dataclasses import dataclass
+from importlib.abc import Loader, MetaPathFinder
+from importlib.machinery import ModuleSpec
+from types import ModuleType
+from typing import Any
+
+from deepcov.envs import ENV_ID
+
+__version__ = "0.1.0"
+__all__ = ["ENV_ID", "LoadedPolicy", "__version__", "load_policy"]
+
+
+@dataclass(frozen=True)
+class LoadedPolicy:
+    """A checkpoint's greedy policy, the world it acts in, and its run config.
+
+    Call it as any policy: ``actions = policy(world, state)``; ``policy.world`` is the checkpoint's
+    world in random-object mode (any object can be given at reset, ``deepcov.eval.scoring.evaluation_world``).
+    """
+
+    policy: Any
+    world: Any
+    config: Any
+    checkpoint: str
+
+    def __call__(self, world, state):
+        return self.policy(world, state)
+
+
+def load_policy(checkpoint: str = "dqn", device: str = "cpu") -> LoadedPolicy:
+    """The greedy policy of a checkpoint: a shipped name (``"dqn"``, ``"tabular_single"``; ``deepcov
+    configs`` lists them) or a path. Raises CheckpointError (one line) for a missing or invalid one."""
+    from deepcov.eval.scoring import evaluation_world
+    from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.runs import shipped
+    from deepcov.runs.checkpoints import load_checkpoint
+
+    path = shipped.resolve_checkpoint(checkpoint)
+    data = load_checkpoint(path)
+    config = checkpoint_config(data)
+    world = evaluation_world(config.world, device)
+    return LoadedPolicy(policy_for_checkpoint(data, world), world, config, str(path))
+
+
+# ----------------------------------------------------------------- the module paths of earlier releases
+MOVED = {
+    "deepcov.geometry": "deepcov.sim.geometry",
+    "deepcov.objects": "deepcov.sim.objects",
+    "deepcov.world": "deepcov.sim.world",
+    "deepcov.oracle": "deepcov.sim.oracle",
+    "deepcov.policies": "deepcov.sim.policies",
+    "deepcov.observations": "deepcov.sim.observations",
+    "deepcov.plots": "deepcov.sim.draw",
+    "deepcov.evaluation": "deepcov.eval.scoring",
+    "deepcov.render": "deepcov.figures.render",
+    "deepcov.explore": "deepcov.figures.explore",
+    "deepcov.compare": "deepcov.experiments.compare",
+    "deepcov.training": "deepcov.experiments.training",
+    "deepcov.jsonio": "deepcov.util.jsonio",
+    "deepcov.shipped": "deepcov.runs.shipped",
+}
+SPLIT = {"deepcov.config": ("deepcov.util.settings", "deepcov.sim.config", "deepcov.runs.config")}
+
+
+class _MovedModules(MetaPathFinder, Loader):
+    """``import deepcov.world`` gives ``deepcov.sim.world`` (the same module object), with a warning."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        return ModuleSpec(fullname, self) if fullname in MOVED or fullname in SPLIT else None
+
+    def create_module(self, spec):
+        homes = SPLIT.get(spec.name, (MOVED.get(spec.name),))
+        warnings.warn(f"{spec.name} moved to {' and '.join(homes)}", DeprecationWarning, stacklevel=3)
+        for home in homes:
+            __import__(home)
+        if spec.name in MOVED:
+            return sys.modules[homes[0]]
+        merged = ModuleType(spec.name, f"Earlier home of the names now in {', '.join(homes)}.")
+        for home in homes:
+            merged.__dict__.update({k: v for k, v in vars(sys.modules[home]).items() if not k.startswith("__")})
+        return merged
+
+    def exec_module(self, module):
+        pass
+
+
+sys.meta_path.append(_MovedModules())
 
 
 def _register() -> None:
@@ -24,7 +117,6 @@ def _register() -> None:
 def _is_the_command() -> bool:
     """Whether this process is the ``deepcov`` command (its console script or ``python -m deepcov.cli``)."""
     import os
-    import sys
 
     return os.path.basename(sys.argv[0]) == "deepcov" or "deepcov.cli" in getattr(sys, "orig_argv", ())
 
@@ -40,8 +132,6 @@ def _register_holding_ctrl_c() -> None:
     except KeyboardInterrupt:
         if not _is_the_command():
             raise
-        import sys
-
         print("deepcov: interrupted", file=sys.stderr)
         raise SystemExit(130) from None
 

@@ -1,20 +1,29 @@
 """Thin environment adapters over the batched ``World``.
 
-- ``CoverageEnv``: a ``gymnasium.Env`` (batch 1), registered as ``deepcov/Coverage-v0``
+- ``CoverageEnv``: a ``gymnasium.Env`` (batch 1), registered as ``deepcov/Coverage-v0`` (``ENV_ID``)
   by ``import deepcov``, so ``gymnasium.make("deepcov/Coverage-v0", shapes=[(8, 8, 2)])`` works, and
   ``gymnasium.make_vec("deepcov/Coverage-v0", num_envs=N)`` gives the vector env.
 - ``CoverageVectorEnv``: a ``gymnasium.vector.VectorEnv`` driven by one World of batch N.
-- ``CoverageTorchRLEnv``: a TorchRL ``EnvBase`` (imported lazily: TorchRL is slow to import).
+- ``CoverageTorchRLEnv``: a TorchRL ``EnvBase``.
+
+The classes are imported when first asked for (torch and TorchRL are slow to import), so
+``import deepcov`` can register the environment by name alone.
 """
 
-from deepcov import ENV_ID
-from deepcov.envs.gym_env import CoverageEnv
-from deepcov.envs.gym_vector import CoverageVectorEnv
+ENV_ID = "deepcov/Coverage-v0"
 
 __all__ = ["ENV_ID", "CoverageEnv", "CoverageVectorEnv", "CoverageTorchRLEnv"]
 
 
 def __getattr__(name: str):
+    if name == "CoverageEnv":
+        from deepcov.envs.gym_env import CoverageEnv
+
+        return CoverageEnv
+    if name == "CoverageVectorEnv":
+        from deepcov.envs.gym_vector import CoverageVectorEnv
+
+        return CoverageVectorEnv
     if name == "CoverageTorchRLEnv":
         from deepcov.envs.torchrl_env import CoverageTorchRLEnv
 

@@ -52,6 +52,7 @@ from deepcov.sim.cases import validation_set
 from deepcov.sim.world import World
 from deepcov.util.devices import resolve_device
 from deepcov.util.interrupt import deferred_interrupt
+from deepcov.util.seeding import stream_seed
 
 
 def train(
@@ -74,16 +75,16 @@ def train(
 def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, interrupt, cleanup) -> TrainResult:
     s: DQNSettings = config.settings
     torch.set_num_threads(s.env.threads)
-    torch.manual_seed(config.seed)
+    torch.manual_seed(stream_seed(config.seed, "torch"))
 
     # env and model
-    world = World(config.world, device, seed=config.seed)
+    world = World(config.world, device, seed=stream_seed(config.seed, "world"))
     aux, aux_collision = s.loss.aux_gain_weight > 0, s.loss.aux_collision_weight > 0
     env = U.make_env(world, s.env.num_envs, s.env.observation, gain=aux, collision=aux_collision)
     net = _network(world, s).to(device)
     demos, demos_s = _demonstrations(config, device)
     if demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
-        demos_s += _pretrain(net, demos, s.expert, s.optim.lr, config.seed)
+        demos_s += _pretrain(net, demos, s.expert, s.optim.lr, stream_seed(config.seed, "pretraining"))
     actor = U.make_actor(net, env)
     egreedy = EGreedyModule(
         env.action_spec_unbatched, s.collector.eps_init, s.collector.eps_end, s.collector.eps_frames, device=device
@@ -283,8 +284,8 @@ def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, f
     if not e.objects:
         return None, 0.0
     t0 = time.perf_counter()
-    world = World(config.world, device, seed=config.seed + 7_919)
-    gen = torch.Generator().manual_seed(config.seed)
+    world = World(config.world, device, seed=stream_seed(config.seed, "demonstrations"))
+    gen = torch.Generator().manual_seed(stream_seed(config.seed, "pretraining"))
     with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc="oracle demonstrations") as bar:
         demos = Demonstrations(
             world,

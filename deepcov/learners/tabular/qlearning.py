@@ -50,6 +50,7 @@ from deepcov.sim.cases import validation_set
 from deepcov.sim.observations import exact_index, n_exact_states, n_paper_states, paper_index
 from deepcov.sim.transitions import TransitionTable
 from deepcov.sim.world import State, World
+from deepcov.util.seeding import stream_seed
 
 TABULAR_FORMAT = 1
 
@@ -142,7 +143,7 @@ class Trainer:
 
     def __init__(self, config: RunConfig, device: str):
         self.config, self.s = config, config.settings
-        self.world = World(config.world, device=device, seed=config.seed)
+        self.world = World(config.world, device=device, seed=stream_seed(config.seed, "world"))
         self.device = self.world.device
         self.kind = self.s.state
         self.q = torch.zeros(n_rows(self.world, self.kind), config.world.n_actions, device=self.device)
@@ -151,9 +152,10 @@ class Trainer:
         self.env_steps = 0
         self.sequential_table = self.s.mode == "sequential" and TransitionTable.fits(config.world)
         self.n_envs = 1 if self.s.mode == "sequential" else self.s.n_envs
-        self.np_rng = np.random.Generator(np.random.PCG64(config.seed + 1))  # sequential table loop
+        explore = stream_seed(config.seed, "exploration")
+        self.np_rng = np.random.Generator(np.random.PCG64(explore))  # sequential table loop
         self.torch_rng = torch.Generator(device=self.device)  # batched loop
-        self.torch_rng.manual_seed(config.seed + 1)
+        self.torch_rng.manual_seed(explore)
         self.batch: dict | None = None  # in-flight batched state between checkpoints
         self.log = EpisodeLog(self.s.log_every)
         self.evals: list[dict] = []
