@@ -1,9 +1,10 @@
+# Makes: deepcov/checkpoints/dqn.pt (python benchmarks/make_checkpoints.py --only dqn)
+# Train: deepcov train configs/dqn_fast_expert.yaml --run-dir runs/dqn [--time-limit 60: the one-minute run]
 # DQN on random objects in one minute: configs/experiments/dqn_fast.yaml on both cores, with the oracle as a demonstrator.
 # Before the first frame the oracle plays 4 episodes on each of 256 random objects of their own (about 10 s) and
 # the network takes 1 000 steps on the large-margin loss alone (DQfD's pretraining, about 17 s); then the fast
 # loop, each gradient step adding 5x that loss, and every 20k frames the greedy network plays on the objects and
 # the oracle labels the states it reaches (DAgger). Rewards and TD loss as in dqn_fast.yaml.
-# Train: deepcov train configs/dqn_fast_expert.yaml --run-dir runs/dqn_fast_expert [--time-limit 60]
 learner: dqn
 seed: 0
 world:

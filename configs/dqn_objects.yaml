@@ -1,6 +1,7 @@
+# Makes: deepcov/checkpoints/dqn_objects.pt (python benchmarks/make_checkpoints.py --only dqn_objects)
+# Train: deepcov train configs/dqn_objects.yaml --run-dir runs/dqn_objects
 # DQN on a mix of shape families: a new object every episode, its family drawn by weight (deepcov/sim/objects.py),
 # read only through its points and the look-ahead (observation after_points), so one network serves any object.
-# Train: deepcov train configs/dqn_objects.yaml --run-dir runs/dqn_objects   (-> checkpoints/dqn_objects.pt, 30 min)
 # Leave one family out: add  "world.families={bell: 1, box: 1, ...}"  without that family (README, "Objects").
 learner: dqn
 seed: 1                 # the shipped checkpoint's run; seed 0's run is in the README beside it

@@ -1,3 +1,5 @@
+# Makes: deepcov/checkpoints/dqn_plain.pt (python benchmarks/make_checkpoints.py --only dqn_plain)
+# Train: deepcov train configs/dqn_plain_expert.yaml --run-dir runs/dqn_plain
 # DQN on the plain observation with the oracle as a demonstrator (DQfD + DAgger): configs/experiments/dqn_plain.yaml plus a
 # large-margin loss on labelled states of 3 072 random objects of their own (solved in 3-6 minutes on one core) that
 # asks the optimal actions to be valued a step above the others. Before the first frame the network takes 3 000 steps
@@ -7,7 +9,6 @@
 # minutes with three runs sharing the two cores of a slow VM, about 30 on a faster one, two runs at a time) rather
 # than a time limit, so that a run repeats exactly on one machine; the kept weights are the best of checks on 512
 # cases.
-# Train: deepcov train configs/dqn_plain_expert.yaml --run-dir runs/dqn_plain_expert
 learner: dqn
 seed: 0
 world:

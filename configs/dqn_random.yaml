@@ -1,6 +1,7 @@
-# DQN on random objects: a new object from the paper's ranges every episode; the shipped checkpoints/dqn.pt.
+# Makes: deepcov/checkpoints/dqn_first.pt (python benchmarks/make_checkpoints.py --only dqn_first)
+# Train: deepcov train configs/dqn_random.yaml --run-dir runs/dqn_first
+# DQN on random objects: a new object from the paper's ranges every episode; the first DQN (deepcov/checkpoints/dqn_first.pt).
 # 1 thread, 64 envs, batch 256, 4 updates per 256 frames, the action_in network with a 64-wide head.
-# Train: deepcov train configs/dqn_random.yaml --run-dir runs/dqn_random
 learner: dqn
 seed: 0
 world:

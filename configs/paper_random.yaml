@@ -1,3 +1,5 @@
+# Makes: deepcov/checkpoints/tabular_random.pt (python benchmarks/make_checkpoints.py --only tabular_random)
+# Train: deepcov train configs/paper_random.yaml --run-dir runs/tabular_random
 # The paper's random-object run (world.md §8, §9; Fig. 5c): 100 000 episodes, a new object every episode,
 # the paper's state. Batched: n_envs environments share the table (see deepcov/learners/tabular/training.py).
 learner: tabular

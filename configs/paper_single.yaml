@@ -1,3 +1,5 @@
+# Makes: deepcov/checkpoints/tabular_single.pt (python benchmarks/make_checkpoints.py --only tabular_single)
+# Train: deepcov train configs/paper_single.yaml --run-dir runs/tabular_single
 # The paper's single-object run (world.md §8, §9; Fig. 5a, 5b): 5000 episodes on (a, b, c) = (8, 8, 2),
 # the paper's state (cell, n_new, d̂), one environment, ε decayed after every step.
 learner: tabular

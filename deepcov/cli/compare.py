@@ -33,7 +33,9 @@ def add_parser(subparsers) -> None:
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument(
-        "--cases", help='JSON list of {"a", "b", "c", "start_cell"} or {"points", "start_cell"} (the evaluate format)'
+        "--cases",
+        help='cases file (a JSON list of {"a", "b", "c", "start_cell"} or {"points", "start_cell"}) or a shipped '
+        "cases name (heldout, bell_8_8_2, families/star, ...)",
     )
     src.add_argument("--shapes", type=int, metavar="N", help="draw N random held-out cases instead (see --seed)")
     p.add_argument("--seed", type=int, default=2024, help="seed of --shapes and of the random policy (default 2024)")

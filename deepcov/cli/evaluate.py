@@ -27,9 +27,11 @@ def add_parser(subparsers) -> None:
         'is a JSON list of {"a": .., "b": .., "c": .., "start_cell": ..} or of {"points": [[x, y], ...], '
         '"start_cell": ..}.',
     )
-    p.add_argument("--checkpoint", required=True, help="checkpoint file (e.g. checkpoints/tabular_single.pt)")
+    p.add_argument(
+        "--checkpoint", required=True, help="checkpoint file, or a shipped checkpoint's name (e.g. tabular_single, dqn)"
+    )
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--cases", help="JSON file of cases")
+    src.add_argument("--cases", help="cases file, or a shipped cases name (heldout, bell_8_8_2, families/star, ...)")
     src.add_argument("--shape", nargs=3, type=float, metavar=("A", "B", "C"), help="one object (a, b, c)")
     src.add_argument("--points", metavar="FILE", help='one object given by its points: JSON {"points": [[x, y], ...]}')
     starts = p.add_mutually_exclusive_group()

@@ -34,7 +34,9 @@ def add_parser(subparsers) -> None:
         "heuristic as in the paper's Fig. 6; or the sensor model (--sensor); or training curves (--curves).",
     )
     what = p.add_mutually_exclusive_group(required=True)
-    what.add_argument("--checkpoint", help="tabular or DQN checkpoint whose greedy policy is drawn")
+    what.add_argument(
+        "--checkpoint", help="tabular or DQN checkpoint (a file or a shipped name) whose greedy policy is drawn"
+    )
     what.add_argument("--optimal", action="store_true", help="draw the oracle's optimal plan")
     what.add_argument("--greedy", action="store_true", help="draw the greedy heuristic's episode")
     what.add_argument("--sensor", action="store_true", help="draw the sensor model (FOV rotations, occlusion)")

@@ -23,7 +23,9 @@ def add_parser(subparsers) -> None:
         "locally or on a Ray cluster, and summarize the validation metrics per grid point: mean, interquartile "
         "mean and 95 % bootstrap confidence interval of the mean over seeds (DIR/summary.json).",
     )
-    p.add_argument("config", help="run config YAML (e.g. configs/paper_single.yaml)")
+    p.add_argument(
+        "config", help="run config YAML, or a shipped config's name (e.g. configs/paper_single.yaml, paper_single)"
+    )
     p.add_argument("--out", required=True, help="sweep directory: trials/<name>/ run directories, summary.json")
     p.add_argument("--seeds", type=int, default=3, help="seeds per grid point: config seed + 0..N-1 (default 3)")
     p.add_argument(
@@ -44,7 +46,9 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     from deepcov.cli.errors import UsageError
     from deepcov.experiments.sweep import plan as sweep
+    from deepcov.runs import shipped
 
+    args.config = str(shipped.resolve_config(args.config))
     sweep.ray_environment(args.address)  # before Ray is first imported
     from deepcov.experiments.sweep.tune import import_tune, run_sweep
 

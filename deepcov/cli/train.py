@@ -18,7 +18,9 @@ def add_parser(subparsers) -> None:
         "config.yaml, TensorBoard events, periodic checkpoints, checkpoint.pt and training figures. Ends with one "
         "summary line: environment steps, wall time, validation success, mean steps, ratio to optimum, checkpoint.",
     )
-    p.add_argument("config", help="run config YAML (e.g. configs/paper_single.yaml)")
+    p.add_argument(
+        "config", help="run config YAML, or a shipped config's name (e.g. configs/paper_single.yaml, paper_single)"
+    )
     p.add_argument("overrides", nargs="*", metavar="key=value", help="dotted overrides, e.g. settings.episodes=200")
     p.add_argument("--run-dir", required=True, help="directory of the run (created; refused if it holds a run)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
@@ -58,8 +60,9 @@ def run(args) -> int:
 def _run(args) -> int:
     from deepcov.experiments.training import run_training, summary_line
     from deepcov.learners import load_run_config
+    from deepcov.runs import shipped
 
-    config = load_run_config(args.config, args.overrides)
+    config = load_run_config(shipped.resolve_config(args.config), args.overrides)
     if args.time_limit is not None and not args.time_limit > 0:
         raise UsageError(f"--time-limit {args.time_limit:g}: must be positive")
     if args.frames is not None and args.frames < 1:
