@@ -18,3 +18,11 @@ def test_stable_baselines3_example_trains_and_plays_an_episode():
     exec(compile(_block("stable_baselines3"), "README.md", "exec"), scope)
     assert scope["model"].num_timesteps == 500
     assert scope["done"] and "tabular_state" in scope["info"]
+
+
+def test_world_example_runs_with_the_documented_imports():
+    scope: dict = {}
+    exec(compile(_block("GreedyPolicy"), "README.md", "exec"), scope)
+    assert tuple(scope["obs"].shape) == (4096, 21)
+    assert tuple(scope["best"].shape) == (1, 100)
+    assert set(scope["result"]) >= {"steps", "success", "collisions", "covered"}

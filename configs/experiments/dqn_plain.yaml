@@ -1,5 +1,5 @@
 # DQN on the plain observation (pose, camera, coverage mask, a, b, c): a dueling MLP of generic layers only,
-# its inputs scaled from their known bounds to [-1, 1]; the shipped checkpoints/dqn_plain.pt (docs/dqn.md).
+# its inputs scaled from their known bounds to [-1, 1]; the rewards-only recipe behind the plain DQN, before the demonstrator (configs/dqn_plain_expert.yaml makes deepcov/checkpoints/dqn_plain.pt; docs/journal.md).
 # Train: deepcov train configs/experiments/dqn_plain.yaml --run-dir runs/dqn_plain --time-limit 600
 learner: dqn
 seed: 0

@@ -1,6 +1,6 @@
 # DQN on the points observation: plain plus the 11 boundary points relative to the agent, from the shape's
 # closed form (no ray tracing, no look-ahead); the same dueling MLP as configs/experiments/dqn_plain.yaml, inputs scaled
-# from their known bounds to [-1, 1]; the shipped checkpoints/dqn_points.pt (docs/dqn.md).
+# from their known bounds to [-1, 1]; the rewards-only recipe behind the points DQN (configs/dqn_points_expert.yaml makes deepcov/checkpoints/dqn_points.pt; docs/journal.md).
 # Train: deepcov train configs/experiments/dqn_points.yaml --run-dir runs/dqn_points --time-limit 600
 learner: dqn
 seed: 0

@@ -1,5 +1,5 @@
-# DQN on random objects: a new object from the paper's ranges every episode.
-# Train: deepcov train configs/dqn_random.yaml --run-dir runs/dqn_random
+# DQN on random objects with the `rich2` observation (the look-ahead of the grid's moves, grid kinematics only).
+# Train: deepcov train configs/experiments/dqn_rich2.yaml --run-dir runs/dqn_rich2
 learner: dqn
 seed: 0
 world:

@@ -176,9 +176,9 @@ def check_cases(world: World, objects, start_cells, uncoverable: str = "refuse")
         if bool(collides.any()):
             i = s + int(collides.nonzero()[0])
             raise ValueError(f"case {i}: start_cell {cells[i]} collides with the {world.describe_object(shapes[i])}")
-        seen = world.visibility_table(obj["points"]).any(2)[inverse]  # [m, C, P]: some camera sees the point
+        table = world.visibility_table(obj["points"])[inverse]  # [m, C, K, P]
         reach = world.reachable_cells(free, chunk_cells) if c.kinematics == "grid" else free
-        ok.append((seen & reach[:, :, None]).any(1).all(1).cpu())
+        ok.append(coverable_points(table, reach).all(1).cpu())  # every point seen from a cell the start reaches
     coverable = torch.cat(ok) if ok else torch.zeros(0, dtype=torch.bool)
     if uncoverable == "refuse" and not bool(coverable.all()):
         i = int((~coverable).nonzero()[0])

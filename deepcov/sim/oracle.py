@@ -24,7 +24,7 @@ from collections.abc import Sequence
 
 import torch
 
-from deepcov.sim.world import World, coverable_points, warn_uncoverable
+from deepcov.sim.world import World, coverable_points, missing_points, warn_uncoverable
 
 
 def _grid_only(world: World) -> None:
@@ -90,8 +90,7 @@ def _object_tables(world: World, shapes: torch.Tensor) -> tuple[dict[str, torch.
 
 def uncoverable(world: World, shapes: torch.Tensor) -> dict[int, list[int]]:
     """Object index -> indices of its points that no free cell centre covers (only objects that have some)."""
-    cover = _object_tables(world, shapes)[2]
-    return {i: ks for i, row in enumerate(cover.tolist()) if (ks := [k for k, ok in enumerate(row) if not ok])}
+    return missing_points(_object_tables(world, shapes)[2])
 
 
 def optimal_steps(world: World, shapes: torch.Tensor, chunk: int = 8) -> torch.Tensor:

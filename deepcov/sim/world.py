@@ -34,12 +34,17 @@ def coverable_points(table: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
     return (table & free[:, :, None, None]).any(dim=(1, 2))
 
 
+def missing_points(cover: torch.Tensor) -> dict[int, list[int]]:
+    """Object index -> the indices of its points ``cover`` [n, P] marks uncoverable (objects that have some)."""
+    return {i: ks for i, row in enumerate(cover.tolist()) if (ks := [k for k, ok in enumerate(row) if not ok])}
+
+
 def warn_uncoverable(given, cover: torch.Tensor, stacklevel: int = 3) -> None:
     """The one warning for objects with uncoverable points (``cover`` [n, P] False), if any.
 
     given: the objects as bells (a, b, c) [n, 3] or boundary points [n, P, 2] (``World.as_objects``).
     """
-    missing = {i: ks for i, row in enumerate(cover.tolist()) if (ks := [k for k, ok in enumerate(row) if not ok])}
+    missing = missing_points(cover)
     if not missing:
         return
     given = torch.as_tensor(given)
