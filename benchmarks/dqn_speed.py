@@ -17,10 +17,11 @@ For each device it prints
    machine all see the same load; ``--sequential``: one after the other, each with the machine to
    itself, which is how the README's numbers are measured), each run's overall, collection and
    learning frames/s (TensorBoard ``charts/*``), and every
-   periodic checkpoint scored on the held-out cases (``benchmarks/heldout_cases.json``, never the
-   validation seed): the training time at which the weights first reach at least 99 % success and at
-   most 1.15x (then 1.05x) the oracle's optimum (``ratio_to_optimal``, docs/metrics.md),
-   and the final ``checkpoint.pt`` (best-validated weights) scored the same way.
+   periodic checkpoint scored on the held-out cases as ``deepcov curve RUN_DIR`` scores them
+   (``deepcov/cases/heldout.json``, never the validation seed): the training time at which the weights
+   first reach at least 99 % success and at most 1.15x (then 1.05x) the oracle's optimum
+   (``ratio_to_optimal``, docs/metrics.md), and the final ``checkpoint.pt`` (best-validated weights)
+   scored the same way. ``--out-dir DIR`` keeps the runs, for ``deepcov curve DIR/<config>/<device>``.
 
 Timings on a machine shared with other jobs vary by 2x or more: compare configurations only within one
 run of this script, and read the load averages printed beside each section.
@@ -42,7 +43,6 @@ from pathlib import Path
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).parent))
 CONFIGS = {"first (30 min)": "configs/dqn_random.yaml", "fast": "configs/experiments/dqn_fast.yaml"}
 # trained too: the fast loop with the oracle's demonstrations, pretraining and DAgger (2 threads: --sequential)
 TRAINED = {**CONFIGS, "fast + oracle": "configs/dqn_fast_expert.yaml"}
@@ -79,8 +79,8 @@ class Learner:
         from torchrl.modules import EGreedyModule
         from torchrl.objectives import SoftUpdate
 
-        from deepcov.learners import dqn_utils as U
         from deepcov.learners import load_run_config
+        from deepcov.learners.dqn import builders as U
         from deepcov.sim.world import World
 
         config = load_run_config(ROOT / path)
@@ -188,7 +188,7 @@ class Learner:
 
 
 def _make_env(world_config, seed: int, num_envs: int, observation: str, device: str):
-    from deepcov.learners import dqn_utils as U
+    from deepcov.learners.dqn import builders as U
     from deepcov.sim.world import World
 
     return U.make_env(World(world_config, device, seed=seed), num_envs, observation)
@@ -276,41 +276,15 @@ def train(paths: list[str], device: str, seconds: float, every: int, out_dir: Pa
     return runs
 
 
-def checkpoint_curve(run_dir: Path) -> list[dict]:
-    """Every periodic checkpoint of a run, then its final ``checkpoint.pt``, scored on the held-out cases
-    (``benchmarks/heldout_cases.json``): ``{"checkpoint", "frames", "wall_s", **summary, "eval_s"}``."""
-    from dqn_heldout import score
-
-    from deepcov.eval.scoring import load_cases
-    from deepcov.learners import policy_for_checkpoint
-    from deepcov.runs.checkpoints import load_checkpoint
-    from deepcov.sim import oracle
-    from deepcov.sim.config import WorldConfig
-    from deepcov.sim.world import World
-
-    world = World(WorldConfig(), seed=0)
-    shapes, cells = load_cases(ROOT / "benchmarks/heldout_cases.json")
-    optimum = oracle.optimal_steps(world, shapes).gather(1, cells[:, None]).squeeze(1)
-    curve = []
-    for ckpt in sorted((run_dir / "checkpoints").glob("step_*.pt")) + [run_dir / "checkpoint.pt"]:
-        data = load_checkpoint(ckpt)
-        r = score(world, policy_for_checkpoint(data, world), shapes, cells, optimum)
-        r["eval_s"] = r.pop("wall_s")  # the scoring's own time
-        curve.append(dict(checkpoint=ckpt.name, frames=data["frames"], wall_s=data.get("wall_s"), **r))
-    return curve
-
-
-def first_reaching(curve: list[dict], ratio: float) -> dict | None:
-    """Training time and frames of the first checkpoint with >= 99 % success and at most ``ratio``."""
-    for c in curve:
-        if c["success_rate"] >= 0.99 and c["ratio_to_optimal"] is not None and c["ratio_to_optimal"] <= ratio:
-            return dict(wall_s=c["wall_s"], frames=c["frames"])
-    return None
-
-
 def score_run(run: dict) -> dict:
-    """A run's frames/s (TensorBoard ``charts/*``) and every checkpoint scored on the held-out cases."""
+    """A run's frames/s (TensorBoard ``charts/*``) and every checkpoint scored on the held-out cases
+    (``deepcov curve``'s scoring, ``deepcov.experiments.curve``: ``deepcov/cases/heldout.json``, never the
+    validation seed)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from deepcov.experiments.curve import checkpoint_curve, first_reaching
+    from deepcov.experiments.heldout import HeldOut
+    from deepcov.runs import shipped
 
     run_dir = run["run_dir"]
     events = EventAccumulator(str(run_dir)).Reload()
@@ -318,8 +292,8 @@ def score_run(run: dict) -> dict:
     for tag in ("charts/SPS", "charts/collect_SPS", "charts/learn_SPS"):
         values = [e.value for e in events.Scalars(tag)] if tag in events.Tags()["scalars"] else []
         charts[tag.split("/")[1]] = statistics.median(values[len(values) // 4 :]) if values else None  # past warm-up
-    curve = checkpoint_curve(run_dir)
-    final = curve.pop()
+    scored = checkpoint_curve(run_dir, HeldOut.read(shipped.resolve_cases("heldout")), progress=False)
+    curve, final = scored["points"], scored["final"]
     return dict(
         command_s=run["command_s"],
         load_before=run["load_before"],

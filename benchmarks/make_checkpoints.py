@@ -3,11 +3,11 @@
     python benchmarks/make_checkpoints.py [--only tabular_single,tabular_random,dqn] [--runs DIR] [--dry-run]
 
 Each checkpoint is the final ``checkpoint.pt`` of one ``deepcov train CONFIG --run-dir DIR`` (the
-commands the README shows), copied into ``checkpoints/`` atomically:
+commands the README shows), copied into the shipped ``deepcov/checkpoints/`` atomically (``--out``):
 
 - ``tabular_single.pt``: ``configs/paper_single.yaml`` (about 10-30 s on 2 CPU cores). Training is
   seeded and runs on tabulated dynamics, so the table comes out bit for bit the same on the same code
-  (``tests/test_reproduce_checkpoints.py`` checks it);
+  (``tests/learners/test_reproduce_checkpoints.py`` checks it);
 - ``tabular_random.pt``: ``configs/paper_random.yaml`` (about 30-90 s);
 - ``dqn.pt``: ``configs/dqn_fast_expert.yaml`` (the fast configuration with the oracle as a demonstrator, on
   both cores; 30 minutes: its ``time_limit_s``; not bit-reproducible, as the frames reached in the time limit
@@ -73,7 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", default=",".join(DEFAULT), help=f"comma-separated, of {', '.join(CHECKPOINTS)}")
     p.add_argument("--runs", type=Path, default=ROOT / "runs" / "make_checkpoints", help="where the runs go")
-    p.add_argument("--out", type=Path, default=ROOT / "checkpoints", help="where the checkpoints go")
+    p.add_argument(
+        "--out", type=Path, default=ROOT / "deepcov" / "checkpoints", help="where the checkpoints go (the shipped ones)"
+    )
     p.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = p.parse_args(argv)
     names = [n for n in args.only.split(",") if n]

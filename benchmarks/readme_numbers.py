@@ -3,7 +3,7 @@
     python benchmarks/readme_numbers.py [--only single,seeds,random,scenarios,compare,dqn,speed] [--runs DIR]
 
 Each section runs the commands the README shows (``deepcov evaluate/compare/inspect/bench --json``,
-``deepcov train``, the benchmark scripts) and prints the table rows they give, in markdown:
+``deepcov train``, ``benchmarks/tabular_speed.py``) and prints the table rows they give, in markdown:
 
 - ``single`` (about 1 minute): the shipped ``checkpoints/tabular_single.pt`` from every free start of
   (8, 8, 2) against the oracle; a fresh ``configs/paper_single.yaml`` run's training curve (plateau,
@@ -15,8 +15,8 @@ Each section runs the commands the README shows (``deepcov evaluate/compare/insp
 - ``scenarios`` (about 1 minute): the paper's Fig. 6 objects under ``tabular_random.pt`` from every free
   start, and the oracle's fewest steps (docs/tabular.md);
 - ``compare`` (about 2 minutes): the two ``deepcov compare`` tables of the README;
-- ``dqn`` (about 2 minutes): ``benchmarks/dqn_heldout.py`` on the shipped DQN (and any run checkpoints
-  the README names that exist under the repository);
+- ``dqn`` (about 2 minutes): ``deepcov compare --cases heldout --dqn dqn ...`` on the shipped DQN (and any
+  run checkpoints the README names that exist under the repository) beside the baselines;
 - ``speed`` (about 10 minutes, needs a quiet machine): ``deepcov bench`` eager and compiled, and
   ``benchmarks/tabular_speed.py``.
 
@@ -94,7 +94,7 @@ def curve(run_dir: Path) -> dict:
 
 
 def single(runs: Path) -> None:
-    ev = evaluate("checkpoints/tabular_single.pt", "--shape", "8", "8", "2", "--all-starts")
+    ev = evaluate("tabular_single", "--shape", "8", "8", "2", "--all-starts")
     s, best = ev["summary"], optimum((8, 8, 2))
     wins = sum(r["success"] for r in ev["results"])
     c = curve(train("configs/paper_single.yaml", runs / "paper_single"))
@@ -127,17 +127,16 @@ def seeds(runs: Path) -> None:
 
 
 def random(runs: Path) -> None:
-    from deepcov.eval.scoring import validation_set
+    from deepcov.sim.cases import validation_set, write_cases
     from deepcov.sim.config import WorldConfig
     from deepcov.sim.world import World
 
     c = curve(train("configs/paper_random.yaml", runs / "paper_random"))
-    shapes, cells = validation_set(World(WorldConfig()), 512, 12345)  # the config's val_size and val_seed
+    held = validation_set(World(WorldConfig()), 512, 12345)  # the config's val_size and val_seed
     with tempfile.TemporaryDirectory() as tmp:
         cases = Path(tmp) / "validation.json"
-        rows = zip(shapes.tolist(), cells.tolist(), strict=True)
-        cases.write_text(json.dumps([dict(a=a, b=b, c=cc, start_cell=k) for (a, b, cc), k in rows]))
-        s = evaluate("checkpoints/tabular_random.pt", "--cases", str(cases))["summary"]
+        write_cases(held, cases)
+        s = evaluate("tabular_random", "--cases", str(cases))["summary"]
     print("\n## paper_random: 100 000 episodes, the shipped checkpoints/tabular_random.pt\n")
     print("| | deepcov |\n|---|---|")
     print(f"| discounted reward over the last 20 000 episodes | {c['last_20000_discounted']:.2f} per episode |")
@@ -157,7 +156,7 @@ def scenarios(runs: Path) -> None:
     print("|---|---|---|")
     for shape in SCENARIOS:
         a, b, c = (f"{v:g}" for v in shape)
-        ev = evaluate("checkpoints/tabular_random.pt", "--shape", a, b, c, "--all-starts")
+        ev = evaluate("tabular_random", "--shape", a, b, c, "--all-starts")
         wins = [r["steps"] for r in ev["results"] if r["success"]]
         n, best = len(ev["results"]), optimum(shape)
         won = f", {np.mean(wins):.1f}" if wins else ""
@@ -169,11 +168,8 @@ def scenarios(runs: Path) -> None:
 
 def compare(runs: Path) -> None:
     for title, args in (
-        ("held-out random objects", ["--cases", "benchmarks/heldout_cases.json"]),
-        (
-            "(8, 8, 2) from every free start",
-            ["--cases", "docs/cases_8_8_2.json", "--tabular", "checkpoints/tabular_single.pt"],
-        ),
+        ("held-out random objects", ["--cases", "heldout"]),
+        ("(8, 8, 2) from every free start", ["--cases", "bell_8_8_2", "--tabular", "tabular_single"]),
     ):
         print(f"\n## deepcov compare {' '.join(args)} ({title})\n")
         print("\n".join(deepcov("compare", *args).splitlines()[1:-1]))
@@ -182,8 +178,9 @@ def compare(runs: Path) -> None:
 def dqn(runs: Path) -> None:
     named = ["runs/dqn_random_seed1", "runs/dqn_rich", "runs/dqn_rich2", "runs/dqn_plain", "runs/dqn_continuous"]
     extra = [f"{r}/checkpoint.pt" for r in named if (ROOT / r / "checkpoint.pt").is_file()]
-    print("\n## The DQN on the 256 held-out cases (benchmarks/dqn_heldout.py)\n")
-    print(script("benchmarks/dqn_heldout.py", "--checkpoints", "checkpoints/dqn.pt", *extra))
+    args = ["--cases", "heldout", "--dqn", "dqn", *extra]
+    print(f"\n## The DQN on the 256 held-out cases (deepcov compare {' '.join(args)})\n")
+    print("\n".join(deepcov("compare", *args).splitlines()[1:-1]))
 
 
 def speed(runs: Path) -> None:

@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import torch
+from deepcov.runs.checkpoints import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {
@@ -55,7 +55,7 @@ def run_case(name: str, device: str) -> dict:
         start = time.perf_counter()
         subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wall = time.perf_counter() - start
-        final = torch.load(run_dir / "checkpoint.pt", map_location="cpu", weights_only=False)
+        final = load_checkpoint(run_dir / "checkpoint.pt")
         size = (run_dir / "checkpoint.pt").stat().st_size
     seconds, timing = final["train_seconds"], final["timing"]
     loop = seconds - timing["table_s"] - timing["eval_s"] - timing["log_s"] - timing["checkpoint_s"]

@@ -1,4 +1,4 @@
-# DQN on random objects with the `rich2` observation (the look-ahead of the grid's moves, grid kinematics only).
+# DQN on random objects with the `rich2` observation: `rich` plus a two-step look-ahead (grid kinematics only).
 # Train: deepcov train configs/experiments/dqn_rich2.yaml --run-dir runs/dqn_rich2
 learner: dqn
 seed: 0

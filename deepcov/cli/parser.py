@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 
 from deepcov import __version__
-from deepcov.cli import bench, compare, evaluate, inspect, render, sweep, train
+from deepcov.cli import bench, cases, compare, configs, curve, evaluate, families, inspect, render, stats, sweep, train
 from deepcov.cli.errors import Parser
 
-COMMANDS = (inspect, bench, train, evaluate, compare, render, sweep)
+COMMANDS = (configs, inspect, bench, train, evaluate, compare, stats, curve, families, cases, render, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:

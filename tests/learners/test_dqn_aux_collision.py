@@ -19,7 +19,7 @@ from deepcov.runs.rundir import RunDir
 from deepcov.sim.cases import validation_set
 from deepcov.sim.world import N_MOVES, World, WorldConfig
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "configs" / "experiments" / "probes"))  # not the package
 import collision_probe  # noqa: E402
 
 

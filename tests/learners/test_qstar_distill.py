@@ -1,6 +1,6 @@
-"""benchmarks/qstar_distill.py (its losses, its checkpoint) and seed_ci.py."""
+"""The probe configs/experiments/probes/qstar_distill.py: its losses, its checkpoint (``deepcov stats`` reads it:
+tests/cli/test_analysis_cli.py scores checkpoints over seeds)."""
 
-import json
 import sys
 from pathlib import Path
 
@@ -9,15 +9,13 @@ import torch
 
 from deepcov.learners import checkpoint_config
 from deepcov.learners.dqn.training import policy_from_checkpoint
-from deepcov.runs import shipped
 from deepcov.runs.checkpoints import load_checkpoint
 from deepcov.sim.world import World
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "configs" / "experiments" / "probes"))  # a probe script, not part of the package
 
 import qstar_distill as qd  # noqa: E402
-import seed_ci  # noqa: E402
 
 
 def test_fit_losses():
@@ -47,14 +45,3 @@ def test_distilled_checkpoint_acts_like_a_dqn_checkpoint(tmp_path, capsys):
     state = world.reset(batch_size=3)
     actions = policy_from_checkpoint(data, config, world)(world, state)
     assert actions.shape == (3,) and ((actions >= 0) & (actions < world.config.n_actions)).all()
-
-
-def test_seed_ci_scores_each_checkpoint_and_their_interval(tmp_path, capsys):
-    cases = json.loads((ROOT / "deepcov" / "cases" / "heldout.json").read_text())[:3]
-    (tmp_path / "cases.json").write_text(json.dumps(cases))
-    paths = [str(shipped.CHECKPOINT_DIR / "dqn_plain.pt"), str(shipped.CHECKPOINT_DIR / "dqn_points.pt")]
-    seed_ci.main([*paths, "--cases", str(tmp_path / "cases.json")])
-    lines = capsys.readouterr().out.splitlines()
-    assert [line.split(":")[0] for line in lines[:2]] == paths
-    assert lines[2].startswith("success_rate over 2 checkpoints: ") and "[" in lines[2]
-    assert lines[3].startswith("ratio_to_optimal over 2 checkpoints: ")
