@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 import torch
 import yaml
+from tiny import TINY_DQN, TINY_TABULAR, tiny
 
 from deepcov.cli import main
 from deepcov.runs import shipped
@@ -24,31 +25,7 @@ from deepcov.util import jsonio
 ROOT = Path(__file__).resolve().parents[2]
 TABULAR = str(shipped.checkpoint("tabular_random"))
 DQN = str(shipped.checkpoint("dqn"))
-TINY_TABULAR = {
-    "learner": "tabular",
-    "seed": 1,
-    "world": {"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]},
-    "settings": {"episodes": 60, "checkpoint_every": 20, "eval_every": 0, "epsilon_decay": 0.999},
-}
-TINY_DQN = {
-    "learner": "dqn",
-    "seed": 3,
-    "world": {"shapes": [[8.0, 8.0, 2.0]], "max_steps": 40},
-    "settings": {
-        "env": {"observation": "rich", "num_envs": 16},
-        "collector": {"total_frames": 10_000_000, "frames_per_batch": 64, "init_random_frames": 128},
-        "buffer": {"buffer_size": 4096, "batch_size": 32},
-        "optim": {"updates_per_batch": 8},
-        "model": {"hidden": [32], "head": 16},
-        "logger": {
-            "val_every_frames": 10_000_000,
-            "val_cases": 4,
-            "figure_every_frames": 10_000_000,
-            "checkpoint_every_frames": 256,
-            "log_every_frames": 256,
-        },
-    },
-}
+TINY_TAB = tiny(TINY_TABULAR, settings={"episodes": 60, "checkpoint_every": 20, "eval_every": 0})
 
 
 def write(path: Path, data) -> str:
@@ -105,7 +82,7 @@ def test_a_malicious_checkpoint_runs_no_code(tmp_path, capsys):
         err = one_line_error(capsys, argv)
         assert "not a valid deepcov checkpoint" in err and "system" in err, err
     # train --resume reads the latest periodic checkpoint
-    cfg = write(tmp_path / "t.yaml", TINY_TABULAR)
+    cfg = write(tmp_path / "t.yaml", TINY_TAB)
     run = tmp_path / "run"
     assert main(["train", cfg, "--run-dir", str(run)]) == 0
     (run / "checkpoint.pt").unlink()
@@ -235,20 +212,20 @@ def test_allocation_failures_are_one_line_and_bugs_keep_their_traceback(monkeypa
     ],
 )
 def test_bad_settings_are_refused_before_anything_is_written(tmp_path, capsys, change, words):
-    data = json.loads(json.dumps(TINY_TABULAR))
+    data = json.loads(json.dumps(TINY_TAB))
     for key, value in change.items():
         data[key] = {**data[key], **value} if isinstance(value, dict) else value
     cfg = write(tmp_path / "c.yaml", data)
     run = tmp_path / "run"
     assert words in one_line_error(capsys, ["train", cfg, "--run-dir", str(run)])
     assert not run.exists()
-    assert main(["train", write(tmp_path / "ok.yaml", TINY_TABULAR), "--run-dir", str(run)]) == 0  # a retry works
+    assert main(["train", write(tmp_path / "ok.yaml", TINY_TAB), "--run-dir", str(run)]) == 0  # a retry works
 
 
 def test_yaml_integers_are_valid_floats(tmp_path):
     from deepcov.learners import load_run_config
 
-    config = load_run_config(write(tmp_path / "c.yaml", {**TINY_TABULAR, "world": {"w1": 1, "shapes": [[8, 8, 2]]}}))
+    config = load_run_config(write(tmp_path / "c.yaml", {**TINY_TAB, "world": {"w1": 1, "shapes": [[8, 8, 2]]}}))
     assert config.world.w1 == 1.0 and config.world.shapes == [(8.0, 8.0, 2.0)]
 
 
@@ -267,7 +244,7 @@ def test_an_unavailable_settings_device_is_refused_before_anything_is_written(tm
 
 
 def test_empty_run_dir_name_is_refused(tmp_path, capsys):
-    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    cfg = write(tmp_path / "c.yaml", TINY_TAB)
     assert "empty" in one_line_error(capsys, ["train", cfg, "--run-dir", ""])
 
 
@@ -283,7 +260,7 @@ def _mount_tmpfs(where: Path, options: str) -> bool:
 
 
 def test_a_file_as_run_dir_or_its_parent_is_one_line(tmp_path, capsys):
-    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    cfg = write(tmp_path / "c.yaml", TINY_TAB)
     afile = tmp_path / "afile"
     afile.write_text("x")
     assert "is a file" in one_line_error(capsys, ["train", cfg, "--run-dir", str(afile)])
@@ -292,7 +269,7 @@ def test_a_file_as_run_dir_or_its_parent_is_one_line(tmp_path, capsys):
 
 
 def test_a_read_only_directory_is_one_line(tmp_path, capsys):
-    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    cfg = write(tmp_path / "c.yaml", TINY_TAB)
     ro = tmp_path / "ro"
     if _can_mount():  # root ignores file modes: a read-only file system instead
         if not _mount_tmpfs(ro, "ro,size=64k"):
@@ -314,7 +291,7 @@ def test_a_full_disk_is_one_line_and_keeps_the_last_checkpoint(tmp_path, capsys,
     """ENOSPC at the second periodic checkpoint (/dev/full stands for a full disk): the first one survives."""
     import deepcov.runs.rundir as runs
 
-    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    cfg = write(tmp_path / "c.yaml", TINY_TAB)
     run = tmp_path / "run"
     real_fdopen, writes = os.fdopen, []
 
@@ -351,7 +328,7 @@ def test_a_full_tmpfs_keeps_the_previous_file(tmp_path):
 
 # ----------------------------------------------------------------- the run directory's lock and temporaries
 def test_one_process_per_run_dir_and_no_stale_lock(tmp_path, capsys):
-    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    cfg = write(tmp_path / "c.yaml", TINY_TAB)
     run = tmp_path / "run"
     assert main(["train", cfg, "--run-dir", str(run), "settings.episodes=40"]) == 0
     (run / "checkpoint.pt").unlink()
@@ -377,7 +354,7 @@ def test_one_process_per_run_dir_and_no_stale_lock(tmp_path, capsys):
 
 
 def test_temporaries_of_a_killed_write_are_removed_at_the_next_start(tmp_path):
-    cfg = write(tmp_path / "c.yaml", TINY_TABULAR)
+    cfg = write(tmp_path / "c.yaml", TINY_TAB)
     run = tmp_path / "run"
     assert main(["train", cfg, "--run-dir", str(run), "settings.episodes=40"]) == 0
     (run / "checkpoint.pt").unlink()
@@ -474,17 +451,16 @@ def test_ctrl_c_while_the_command_imports_ends_without_a_traceback(tmp_path, imp
 
 
 # ----------------------------------------------------------------- DQN resume
-RESUME_DQN = {
-    "learner": "dqn",
-    "seed": 5,
-    "world": {"shapes": None, "max_steps": 30},
-    "settings": {
+RESUME_DQN = tiny(
+    TINY_DQN,
+    seed=5,
+    world={"shapes": None, "max_steps": 30},
+    settings={
         "env": {"observation": "after", "num_envs": 8},
         "collector": {"total_frames": 768, "frames_per_batch": 32, "init_random_frames": 96, "eps_frames": 512},
         "buffer": {"buffer_size": 2048, "batch_size": 32, "checkpoint_buffer": True},
         "optim": {"updates_per_batch": 2},
         "loss": {"n_steps": 3},
-        "model": {"hidden": [32], "head": 16},
         "logger": {
             "val_every_frames": 256,
             "val_cases": 4,
@@ -493,7 +469,7 @@ RESUME_DQN = {
             "log_every_frames": 128,
         },
     },
-}
+)
 
 
 @pytest.mark.slow

@@ -7,22 +7,18 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from tiny import TINY_TABULAR, tiny
 
 from deepcov.cli import main
 from deepcov.learners.tabular.training import dense_table
 from deepcov.runs.checkpoints import load_checkpoint
 
-TINY_FIXED = {
-    "learner": "tabular",
-    "seed": 1,
-    "world": {"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]},
-    "settings": {"episodes": 150, "checkpoint_every": 50, "eval_every": 50, "epsilon_decay": 0.999},
-}
-TINY_RANDOM = {
-    "learner": "tabular",
-    "seed": 2,
-    "world": {"n_points": 5, "shapes": None},
-    "settings": {
+TINY_FIXED = TINY_TABULAR
+TINY_RANDOM = tiny(
+    TINY_TABULAR,
+    seed=2,
+    world={"shapes": None},
+    settings={
         "episodes": 48,
         "mode": "batched",
         "n_envs": 8,
@@ -30,9 +26,8 @@ TINY_RANDOM = {
         "eval_every": 16,
         "val_size": 8,
         "log_every": 4,
-        "epsilon_decay": 0.999,
     },
-}
+)
 
 
 def write_config(tmp_path, data, name="cfg.yaml"):

@@ -15,17 +15,13 @@ import sys
 import numpy as np
 import pytest
 import yaml
+from tiny import TINY_TABULAR, tiny
 
 from deepcov.cli import main
 from deepcov.experiments import stats
 from deepcov.experiments.sweep import plan as sweep
 
-TINY = {
-    "learner": "tabular",
-    "seed": 1,
-    "world": {"shapes": [[8.0, 8.0, 2.0]]},  # the shipped DQN's world, objects aside: compare takes both
-    "settings": {"episodes": 150, "checkpoint_every": 50, "eval_every": 50, "epsilon_decay": 0.999},
-}
+TINY = tiny(TINY_TABULAR, drop=("world.n_points",))  # the shipped DQN's world, objects aside: compare takes both
 TRIAL_KEYS = ["name", "seed", "overrides", "run_dir", "checkpoint", "validation"]
 GROUP_KEYS = ["overrides", "n", "seeds", "success_rate", "ratio_to_optimal"]
 STAT_KEYS = ["mean", "iqm", "ci"]

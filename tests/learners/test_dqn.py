@@ -4,6 +4,7 @@ import json
 
 import pytest
 import torch
+from tiny import TINY_DQN, tiny
 
 from deepcov.cli import main
 from deepcov.eval.scoring import run_episodes, summarize
@@ -16,14 +17,12 @@ from deepcov.sim.policies import random_policy
 from deepcov.sim.world import World, WorldConfig
 from deepcov.util.settings import ConfigError
 
-TINY = {
-    "learner": "dqn",
-    "seed": 3,
-    "world": {"shapes": [[8.0, 8.0, 2.0]], "max_steps": 40},
-    "settings": {
-        "env": {"observation": "rich", "num_envs": 16},
-        "collector": {"total_frames": 8192, "frames_per_batch": 64, "init_random_frames": 512, "eps_frames": 2048},
-        "buffer": {"buffer_size": 4096, "batch_size": 64, "checkpoint_buffer": True},
+TINY = tiny(
+    TINY_DQN,
+    drop=("settings.model.head",),
+    settings={
+        "collector": {"total_frames": 8192, "init_random_frames": 512, "eps_frames": 2048},
+        "buffer": {"batch_size": 64, "checkpoint_buffer": True},
         "optim": {"updates_per_batch": 4, "lr": 0.001},
         "loss": {"gamma": 0.9},
         "model": {"hidden": [64]},
@@ -35,7 +34,7 @@ TINY = {
             "log_every_frames": 512,
         },
     },
-}
+)
 
 
 def tiny(**groups):
