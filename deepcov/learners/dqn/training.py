@@ -35,14 +35,13 @@ from tqdm import tqdm
 from deepcov.eval.scoring import Validation, better, reference_world
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn import builders as U
+from deepcov.learners.dqn import resume as R
 from deepcov.learners.dqn.expert import Demonstrations, margin_loss
 from deepcov.learners.dqn.settings import DQNSettings, ExpertSettings
 from deepcov.runs.checkpoints import (
     CheckpointError,
     atomic_save,
-    checkpoint_header,
     expect_learner,
-    load_resume_checkpoint,
     load_state,
 )
 from deepcov.runs.config import RunConfig
@@ -111,8 +110,8 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
 
     frames, history, best, resumed = 0, [], None, None
     if resume:
-        resumed = _load_latest(run, config)
-        frames, history, best = _restore(resumed, net, loss, optim, egreedy, buffer)
+        resumed = R.load_latest(run, config)
+        frames, history, best = R.restore(resumed, net, loss, optim, egreedy, buffer)
     # a resumed run drops the events an interrupted one logged after its last checkpoint
     logger = MetricsLogger(run.root, purge_step=frames + 1 if resume else None)
     if not resume:
@@ -130,7 +129,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         auto_register_policy_transforms=False,
     )
     if resumed is not None:
-        _continue(resumed, world, env, collector, multistep, target, val_world, demos)
+        R.continue_run(resumed, world, env, collector, multistep, target, val_world, demos)
     # without its replay buffer, a resumed run learns again once a batch has refilled it
     learn_after = s.collector.init_random_frames
     if resumed is not None and "buffer" not in resumed:
@@ -224,9 +223,9 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
             logger.figure("validation/greedy_episode", episode_figure(val_world, greedy, validation, frames), frames)
         if frames >= next_ckpt and frames < end:
             next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
-            data = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
+            data = R.checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best)
             data["wall_s"] = budget.elapsed()  # this session's time so far, set-up included (benchmarks/dqn_speed.py)
-            data["run_state"] = _run_state(
+            data["run_state"] = R.run_state(
                 env, collector, multistep, target, val_world, demos, s.buffer.checkpoint_buffer
             )
             if s.buffer.checkpoint_buffer:
@@ -237,7 +236,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         validate()  # the budget ended between two validations
     bar.close()
     collector.shutdown()
-    final = _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best)
+    final = R.checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best)
     final["wall_s"] = budget.elapsed()
     kept = history[-1]
     if s.logger.keep_best and best is not None:
@@ -352,85 +351,6 @@ def _round_up(n: int, k: int) -> int:
 
 def _after(frames: int, every: int) -> int:
     return (frames // every + 1) * every
-
-
-def _checkpoint(config, net, loss, optim, egreedy, world, frames, history, best) -> dict:
-    return dict(
-        **checkpoint_header(config),
-        model=net.state_dict(),
-        loss=loss.state_dict(),
-        optimizer=optim.state_dict(),
-        egreedy=egreedy.state_dict(),
-        rng=dict(torch=torch.get_rng_state(), world=world.generator.get_state()),
-        frames=frames,
-        history=history,
-        best=best,
-    )
-
-
-def _run_state(env, collector, multistep, target, val_world, demos, with_states: bool) -> dict:
-    """What a periodic checkpoint needs beyond the learner's modules for a resumed run to continue exactly:
-    the episodes in flight (the world's state and the collector's carrier, the next step's input), the n-step
-    window, the target network's update counter, the validation world's generator and, ``with_states`` (as the
-    replay buffer, ``buffer.checkpoint_buffer``), the states a network played for the oracle to label."""
-    window = None if multistep is None else multistep._buffer  # torchrl keeps the last n steps there
-    return dict(
-        episodes={k: v.clone() for k, v in vars(env.base_env.state).items()},
-        carrier=collector._carrier.to_dict(),  # torchrl's Collector keeps the next step's input there
-        window=None if window is None else dict(data=window.to_dict(), batch_size=list(window.batch_size)),
-        target_counter=getattr(target, "counter", 0),  # HardUpdate's steps since its last copy
-        val_world_rng=val_world.generator.get_state(),
-        demonstrations=None if demos is None else demos.state_dict(states=with_states),
-    )
-
-
-def _load_latest(run: RunDir, config: RunConfig) -> dict:
-    path = run.latest_checkpoint()
-    if path is None:
-        raise ValueError(f"--resume: {run.root} holds no periodic checkpoint")
-    return load_resume_checkpoint(path, config)
-
-
-def _restore(data: dict, net, loss, optim, egreedy, buffer) -> tuple[int, list, dict | None]:
-    """Load a periodic checkpoint into the learner's modules; CheckpointError (one line) where a part does not fit."""
-    for part, module in (("model", net), ("loss", loss), ("optimizer", optim), ("egreedy", egreedy)):
-        load_state(module, data.get(part), part)
-    try:
-        frames, history, best = int(data["frames"]), list(data["history"]), data.get("best")
-    except (KeyError, TypeError, ValueError) as err:
-        raise CheckpointError(f"its training progress is malformed ({type(err).__name__})") from None
-    if "buffer" in data:
-        load_state(buffer, data["buffer"], "replay buffer")
-    return frames, history, best
-
-
-def _continue(data: dict, world: World, env, collector, multistep, target, val_world, demos) -> None:
-    """After the collector is built (its first reset draws from the generators): the generators' states and,
-    where the checkpoint holds them, the episodes in flight, so the run goes on as if never stopped."""
-    from tensordict import TensorDict
-
-    from deepcov.sim.world import State
-
-    try:
-        torch.set_rng_state(data["rng"]["torch"])
-        world.generator.set_state(data["rng"]["world"])
-        state = data.get("run_state")
-        if state is None:  # a checkpoint without it: the env starts fresh episodes
-            return
-        device = world.device
-        env.base_env.state = State(**{k: v.to(device) for k, v in state["episodes"].items()})
-        carrier = collector._carrier
-        collector._carrier = TensorDict(state["carrier"], batch_size=carrier.batch_size, device=carrier.device)
-        if multistep is not None and state["window"] is not None:
-            window = state["window"]
-            multistep._buffer = TensorDict(window["data"], batch_size=window["batch_size"], device=device)
-        if hasattr(target, "counter"):
-            target.counter = int(state["target_counter"])
-        val_world.generator.set_state(state["val_world_rng"])
-        if demos is not None and state.get("demonstrations") is not None:
-            demos.load_state_dict(state["demonstrations"])
-    except (KeyError, TypeError, ValueError, RuntimeError) as err:
-        raise CheckpointError(f"its run state does not fit this run ({type(err).__name__}: {err})") from None
 
 
 class _Stats:
