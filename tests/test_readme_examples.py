@@ -3,6 +3,8 @@
 import re
 from pathlib import Path
 
+import pytest
+
 README = Path(__file__).resolve().parent.parent / "README.md"
 
 
@@ -13,6 +15,7 @@ def _block(marker: str) -> str:
     return found[0]
 
 
+@pytest.mark.slow
 def test_stable_baselines3_example_trains_and_plays_an_episode():
     scope: dict = {}
     exec(compile(_block("stable_baselines3"), "README.md", "exec"), scope)
@@ -20,6 +23,7 @@ def test_stable_baselines3_example_trains_and_plays_an_episode():
     assert scope["done"] and "tabular_state" in scope["info"]
 
 
+@pytest.mark.slow
 def test_world_example_runs_with_the_documented_imports():
     scope: dict = {}
     exec(compile(_block("GreedyPolicy"), "README.md", "exec"), scope)

@@ -72,6 +72,7 @@ def test_configs_lists_every_shipped_config_checkpoint_and_cases_file(capsys):
 
 
 # ------------------------------------------------------------------------------ stats
+@pytest.mark.slow
 def test_stats_of_one_checkpoint_twice_is_its_compare_row_with_a_zero_width_interval(capsys, tmp_path):
     cases = str(first_cases(tmp_path, "heldout", 4))
     compared = run_json(capsys, ["compare", "--cases", cases, "--dqn", "dqn_plain"])["rows"]
@@ -87,6 +88,7 @@ def test_stats_of_one_checkpoint_twice_is_its_compare_row_with_a_zero_width_inte
         assert agg["mean"] == pytest.approx(mine[key]) and agg["ci"] == pytest.approx([mine[key], mine[key]])
 
 
+@pytest.mark.slow
 def test_stats_over_two_checkpoints_in_the_order_given(capsys, tmp_path):
     cases = str(first_cases(tmp_path, "heldout", 4))
     out = run_json(capsys, ["stats", "dqn_points", "dqn_plain", "--cases", cases])
@@ -105,6 +107,7 @@ def test_stats_errors_are_one_line(capsys, tmp_path):
 
 
 # ------------------------------------------------------------------------------ families
+@pytest.mark.slow
 def test_families_rows_are_what_evaluate_gives_on_each_familys_cases(capsys, tmp_path):
     out = run_json(capsys, ["families", "dqn_objects", "--families", "star", "bell", "--limit", "3"])
     assert out["checkpoints"] == ["dqn_objects"]

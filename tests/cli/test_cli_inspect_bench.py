@@ -96,6 +96,7 @@ def test_inspect_visibility_bits_agree_with_world_trace(inspect_882):
     assert not inspect_882["visibility"][21][0] >> 7 & 1 and not inspect_882["visibility"][21][0] >> 8 & 1
 
 
+@pytest.mark.slow
 def test_inspect_writes_png_and_summary(tmp_path, capsys):
     out = tmp_path / "scene.png"
     code, stdout, err = _run_main(capsys, ["inspect", "--a", "8", "--b", "8", "--c", "2", "--out", str(out)])
@@ -185,6 +186,7 @@ def test_inspect_bad_output_path_exits_2(tmp_path, capsys):
         ["compare", "--shapes", "2", "--sweep", ".", "--dqn", "x.pt"],  # a UsageError raised inside a command
     ],
 )
+@pytest.mark.slow
 def test_console_script_bad_input_has_no_traceback(args):
     """``python -m deepcov.cli`` end to end: one stderr line, status 2."""
     proc = subprocess.run([sys.executable, "-m", "deepcov.cli", *args], capture_output=True, text=True, cwd=ROOT)
@@ -301,6 +303,7 @@ def test_numpy_reference_steps_per_second(numpy_reference):
 
 
 # --------------------------------------------------------------------------- drawing
+@pytest.mark.slow
 def test_episode_and_sensor_figures(tmp_path):
     from deepcov.sim import oracle
 

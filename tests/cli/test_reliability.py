@@ -54,6 +54,7 @@ class _Payload:
         return os.system, (f"touch {self.marker}",)
 
 
+@pytest.mark.slow
 def test_a_malicious_checkpoint_runs_no_code(tmp_path, capsys):
     marker = tmp_path / "ran"
     evil = tmp_path / "evil.pt"
@@ -116,6 +117,7 @@ UNCOVERABLE = {"a": 100000, "b": 10, "c": 4, "start_cell": 0}  # no cell sees an
 WALLED_IN = {"a": 17.01, "b": 13.85, "c": 3.15, "start_cell": 9}  # a free pocket under the base chord
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", [UNCOVERABLE, WALLED_IN], ids=["no-coverable-point", "walled-in"])
 def test_impossible_cases_are_refused_or_scored_as_failures(tmp_path, capsys, case):
     cases = write(tmp_path / "cases.json", [{"a": 8, "b": 8, "c": 2, "start_cell": 0}, case])
@@ -171,6 +173,7 @@ def test_impossible_requests_are_one_line(tmp_path, capsys, monkeypatch, argv, w
     assert words in one_line_error(capsys, argv)
 
 
+@pytest.mark.slow
 def test_deeply_nested_input_is_one_line(tmp_path, capsys):
     deep_json = tmp_path / "deep.json"
     deep_json.write_text("[" * 200_000 + "]" * 200_000)
@@ -211,6 +214,7 @@ def test_allocation_failures_are_one_line_and_bugs_keep_their_traceback(monkeypa
         ({"settings": {"state": "exact"}, "world": {"shapes": None}}, "exact"),
     ],
 )
+@pytest.mark.slow
 def test_bad_settings_are_refused_before_anything_is_written(tmp_path, capsys, change, words):
     data = json.loads(json.dumps(TINY_TAB))
     for key, value in change.items():
@@ -327,6 +331,7 @@ def test_a_full_tmpfs_keeps_the_previous_file(tmp_path):
 
 
 # ----------------------------------------------------------------- the run directory's lock and temporaries
+@pytest.mark.slow
 def test_one_process_per_run_dir_and_no_stale_lock(tmp_path, capsys):
     cfg = write(tmp_path / "c.yaml", TINY_TAB)
     run = tmp_path / "run"
@@ -353,6 +358,7 @@ def test_one_process_per_run_dir_and_no_stale_lock(tmp_path, capsys):
     assert main(["train", cfg, "--run-dir", str(run), "--resume", "settings.episodes=40"]) == 0
 
 
+@pytest.mark.slow
 def test_temporaries_of_a_killed_write_are_removed_at_the_next_start(tmp_path):
     cfg = write(tmp_path / "c.yaml", TINY_TAB)
     run = tmp_path / "run"
@@ -432,6 +438,7 @@ def _wait_until_mapped(pid: int, library: str, timeout: float = 60.0) -> None:
     raise AssertionError(f"{library} never loaded")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc to see what the process imports")
 @pytest.mark.parametrize("importing", ["numpy", "torch"])  # numpy: the package's gymnasium import; torch: the command's
 def test_ctrl_c_while_the_command_imports_ends_without_a_traceback(tmp_path, importing):

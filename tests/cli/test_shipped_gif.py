@@ -28,6 +28,7 @@ def test_shipped_checkpoints_exist_beside_the_package():
         assert path.is_file() and path.is_absolute()
 
 
+@pytest.mark.slow
 def test_compare_and_evaluate_from_another_directory(tmp_path, monkeypatch, capsys):
     cases = tmp_path / "cases.json"
     cases.write_text(
@@ -63,6 +64,7 @@ def test_compare_and_evaluate_from_another_directory(tmp_path, monkeypatch, caps
     assert code == 2 and "none.pt" in err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", [["--optimal"], ["--checkpoint", "checkpoints/tabular_single.pt"]])
 def test_render_gif_has_one_frame_per_step(source, tmp_path, capsys):
     out = tmp_path / "episode.gif"

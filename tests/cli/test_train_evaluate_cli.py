@@ -91,6 +91,7 @@ def test_tensorboard_has_the_per_episode_and_interval_scalars(fixed_run):
     assert "hyperparameters/text_summary" in acc.Tags()["tensors"]
 
 
+@pytest.mark.slow
 def test_resume_gives_the_same_table_as_an_uninterrupted_run(fixed_run, tmp_path):
     root, cfg = fixed_run
     run = tmp_path / "run"
@@ -105,6 +106,7 @@ def test_resume_gives_the_same_table_as_an_uninterrupted_run(fixed_run, tmp_path
     assert all(np.array_equal(a[k], b[k]) for k in a)
 
 
+@pytest.mark.slow
 def test_batched_random_objects_resume_equals_uninterrupted(tmp_path):
     cfg = write_config(tmp_path, TINY_RANDOM)
     assert main(["train", cfg, "--run-dir", str(tmp_path / "full")]) == 0
@@ -121,6 +123,7 @@ def test_batched_random_objects_resume_equals_uninterrupted(tmp_path):
     assert len(a["steps"]) == 48 and all(np.array_equal(a[k], b[k]) for k in a)
 
 
+@pytest.mark.slow
 def test_overrides_after_the_options_and_refusals(fixed_run, tmp_path, capsys):
     _, cfg = fixed_run
     run = tmp_path / "short"
@@ -224,6 +227,7 @@ def test_evaluate_bad_checkpoints_and_shapes_are_one_line(fixed_run, tmp_path, c
     )
 
 
+@pytest.mark.slow
 def test_exact_state_checkpoint_refuses_other_objects(tmp_path, capsys):
     data = {**TINY_FIXED, "settings": {"episodes": 20, "state": "exact", "eval_every": 0}}
     cfg = write_config(tmp_path, data)

@@ -20,6 +20,7 @@ from deepcov.sim.world import World
 PAPER = (8.0, 8.0, 2.0)
 
 
+@pytest.mark.slow
 def test_import_deepcov_registers_the_env_without_torchrl():
     code = (
         "import sys, gymnasium, deepcov; "
@@ -32,6 +33,7 @@ def test_import_deepcov_registers_the_env_without_torchrl():
     assert out.stdout.strip() == "(43,)"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("observation", ["plain", "points", "rich", "after"])
 def test_check_env_passes_for_every_observation(observation):
     env = gymnasium.make(ENV_ID, observation=observation, render_mode="rgb_array")
@@ -61,6 +63,7 @@ def test_points_observation_is_plain_plus_relative_points():
     assert bool(((obs >= low) & (obs <= high)).all())
 
 
+@pytest.mark.slow
 def test_render_frame_shows_the_scene():
     env = CoverageEnv(render_mode="rgb_array")
     env.reset(options={"shape": PAPER, "start_cell": 54})
@@ -74,6 +77,7 @@ def test_render_frame_shows_the_scene():
         assert CoverageEnv().render() is None  # no render mode: a warning, no frame
 
 
+@pytest.mark.slow
 def test_record_video_writes_an_episode(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers import RecordVideo

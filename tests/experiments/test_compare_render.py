@@ -203,6 +203,7 @@ def test_compare_bad_input_exits_2_with_one_line(argv, runs, cases_file, tmp_pat
 
 
 # --------------------------------------------------------------------------- render
+@pytest.mark.slow
 @pytest.mark.parametrize("source", ["tabular", "dqn", "optimal", "greedy"])
 def test_render_writes_png(source, runs, tmp_path, capsys):
     out = tmp_path / f"{source}.png"
@@ -230,6 +231,7 @@ def test_render_writes_png(source, runs, tmp_path, capsys):
     assert out.read_bytes()[:8] == PNG
 
 
+@pytest.mark.slow
 def test_render_sensor_and_curves(runs, tmp_path, capsys):
     sensor, curves = tmp_path / "sensor.png", tmp_path / "curves.png"
     assert _main(capsys, ["render", "--sensor", "--out", str(sensor), "--dpi", "40"])[0] == 0

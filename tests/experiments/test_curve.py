@@ -93,6 +93,7 @@ def expected_first(points: list[dict], ratio: float, min_success: float):
     return None
 
 
+@pytest.mark.slow
 def test_curve_scores_every_checkpoint_and_finds_the_first_to_reach_each_target(capsys, tmp_path, cases, summaries):
     run = make_run(tmp_path / "run", [("dqn_first", 100, 10.0), ("dqn", 200, 20.0)], final="dqn")
     first, fast = summaries["dqn_first"], summaries["dqn"]
@@ -123,6 +124,7 @@ def test_curve_scores_every_checkpoint_and_finds_the_first_to_reach_each_target(
     assert f"{run}: to 1x not reached; final " in text and "to 1x: reached by 0 of 1 runs" in text
 
 
+@pytest.mark.slow
 def test_curve_over_a_sweeps_trials_counts_a_run_that_never_reaches_apart(capsys, tmp_path, cases, summaries):
     sweep = tmp_path / "sweep"
     make_run(sweep / "trials" / "a", [("dqn_first", 100, 10.0), ("dqn", 300, 30.0)], final="dqn")
@@ -146,6 +148,7 @@ def test_curve_over_a_sweeps_trials_counts_a_run_that_never_reaches_apart(capsys
     assert s["wall_s"]["mean"] == 27.5
 
 
+@pytest.mark.slow
 def test_curve_out_draws_the_figure_and_labels_name_the_runs(capsys, tmp_path, cases):
     run = make_run(tmp_path / "run", [("dqn", 100, 1.0)], final="dqn")
     png = tmp_path / "curve.png"
@@ -157,6 +160,7 @@ def test_curve_out_draws_the_figure_and_labels_name_the_runs(capsys, tmp_path, c
     assert "\nfast: to 2x 100 frames, 1 s;" in text and f"wrote {png}" in text
 
 
+@pytest.mark.slow
 def test_curve_history_reads_the_checkpoints_validation_history(capsys, tmp_path):
     out = run_json(capsys, ["curve", "--history", "dqn_first", "dqn", "--targets", "1.15"])
     assert out["cases"] is None and [c["run"] for c in out["runs"]] == ["dqn_first", "dqn"]

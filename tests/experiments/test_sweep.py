@@ -64,6 +64,7 @@ def test_intervals_do_not_depend_on_numpys_global_generator():
     assert np.random.randint(1 << 30) == np.random.RandomState(5).randint(1 << 30)  # its state is left as it was
 
 
+@pytest.mark.slow
 def test_aggregate_on_known_numbers():
     assert stats.aggregate([0.25, 0.25, 0.25]) == {"mean": 0.25, "iqm": 0.25, "ci": [0.25, 0.25]}
     assert stats.aggregate([3.0]) == {"mean": 3.0, "iqm": 3.0, "ci": [3.0, 3.0]}  # one seed: no spread

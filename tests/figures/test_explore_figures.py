@@ -12,6 +12,7 @@ from deepcov.sim.config import WorldConfig
 from deepcov.sim.policies import GreedyPolicy
 
 
+@pytest.mark.slow
 def test_explorer_figure_and_controls():
     world = evaluation_world(WorldConfig())
     q = lambda state: torch.arange(45, dtype=torch.float64).expand(state.batch_size, 45)  # noqa: E731

@@ -148,6 +148,7 @@ def test_training_writes_its_learning_curve_png(trained):
     assert png.is_file() and png.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_plain_dqn_target_and_compact_buffer_train(tmp_path):
     run = RunDir(tmp_path / "single")
     config = tiny(
@@ -176,6 +177,7 @@ def test_plain_dqn_target_and_compact_buffer_train(tmp_path):
         ("points", "point_set"),
     ],
 )
+@pytest.mark.slow
 def test_every_observation_kind_trains_through_the_compact_buffer(tmp_path, observation, network):
     """Learning updates run for each kind (plain stores no counts: an empty part of the compact buffer)."""
     run = RunDir(tmp_path / "run")
@@ -190,6 +192,7 @@ def test_every_observation_kind_trains_through_the_compact_buffer(tmp_path, obse
     assert data["frames"] == 512 and data["config"]["settings"]["env"]["observation"] == observation
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frames", [0, 2560, 12800, 25000, 60000])
 def test_epsilon_in_closed_form_matches_torchrl_steps(frames):
     """``_anneal`` sets the epsilon that ``EGreedyModule.step`` reaches one frame at a time (float32 drift aside)."""
@@ -206,6 +209,7 @@ def test_epsilon_in_closed_form_matches_torchrl_steps(frames):
     assert stepped.eps.item() == pytest.approx(expected, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_oracle_demonstrations_teach_the_optimal_actions(tmp_path):
     """With the large-margin loss alone mattering (a large weight), its logged value falls as training goes on."""
     run = RunDir(tmp_path / "run")

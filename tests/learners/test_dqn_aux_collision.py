@@ -71,6 +71,7 @@ def test_aux_collision_refused_without_a_dueling_trunk_or_the_grid():
         check_run(config)
 
 
+@pytest.mark.slow
 def test_training_with_the_collision_loss_and_gate_learns_it_and_loads(tmp_path):
     run = RunDir(tmp_path / "run")
     config = tiny(
@@ -104,6 +105,7 @@ def test_collision_probe_counts_by_hand():
     assert collision_probe.rates(counts) == dict(error=1 / 18, miss=0.5, greedy_collisions=1, called=1.0)
 
 
+@pytest.mark.slow
 def test_collision_probe_sees_the_collisions_evaluate_counts(tmp_path):
     """End to end on a tiny run: the probe's greedy collisions are those ``run_episodes`` reports."""
     run = RunDir(tmp_path / "run")

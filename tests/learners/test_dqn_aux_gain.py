@@ -45,6 +45,7 @@ def test_aux_gain_refused_without_a_dueling_trunk():
         DQNSettings.model_validate({"env": {"observation": "after"}, "loss": {"aux_gain_weight": 1.0}})
 
 
+@pytest.mark.slow
 def test_training_with_the_auxiliary_loss_logs_it_and_loads(tmp_path):
     run = RunDir(tmp_path / "run")
     config = tiny(

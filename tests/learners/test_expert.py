@@ -9,6 +9,7 @@ from deepcov.sim.oracle import case_optimal_steps, optimal_q_values
 from deepcov.sim.world import World
 
 
+@pytest.mark.slow
 def test_state_q_values_match_the_oracle_q_star():
     world = World(WorldConfig(), seed=3)
     shapes = world.sample_shapes(2)

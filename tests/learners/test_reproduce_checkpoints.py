@@ -3,6 +3,7 @@
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 from deepcov.cli import main
@@ -16,6 +17,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import make_checkpoints  # noqa: E402
 
 
+@pytest.mark.slow
 def test_paper_single_retrains_to_the_shipped_table(tmp_path, capsys):
     config = ROOT / make_checkpoints.CHECKPOINTS["tabular_single"]
     assert main(["train", str(config), "--run-dir", str(tmp_path / "run")]) == 0

@@ -150,6 +150,7 @@ def test_bad_settings_are_one_line_config_errors(settings, where):
     assert where in str(err.value) and "\n" not in str(err.value)
 
 
+@pytest.mark.slow
 def test_exact_state_converges_to_the_discounted_optimum_on_a_small_object():
     """Deterministic MDP, α = 1, uniform exploration: batched Q-learning is asynchronous value iteration."""
     from deepcov.eval.scoring import evaluation_world, run_episodes, summarize

@@ -116,6 +116,7 @@ def test_summarize_defines_the_ratio_over_successful_episodes():
     assert better({"success_rate": 0.0, "ratio_to_optimal": None}, None)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("learner", sorted(TINY))
 def test_both_budgets_stop_every_learner(learner, tmp_path):
     path, overrides = TINY[learner]

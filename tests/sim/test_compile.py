@@ -1,10 +1,12 @@
 """The torch.compile'd tracer (World(compile=True)) agrees with the eager one."""
 
+import pytest
 import torch
 
 from deepcov.sim.world import TRACE_CHUNK, World
 
 
+@pytest.mark.slow
 def test_compiled_trace_matches_eager():
     eager, compiled = World(seed=3), World(seed=3, compile=True)
     n = 3 * TRACE_CHUNK  # views with some point in the FOV: a full chunk and a shorter one (dynamic shapes)
@@ -19,6 +21,7 @@ def test_compiled_trace_matches_eager():
     assert (got != want).any(-1).sum() <= 3
 
 
+@pytest.mark.slow
 def test_compiled_object_geometry_matches_eager():
     eager, compiled = World(seed=3), World(seed=3, compile=True)
     for n in (7, 41):  # dynamic shapes: one compiled graph for every batch size

@@ -342,6 +342,7 @@ BAND64 = 1e-10  # metres: float64 rounding here is ~1e-14, so closer calls than 
 BAND32 = 1e-4  # metres: float32 rounding here is ~1e-6 (points, rays, rotations)
 
 
+@pytest.mark.slow
 @settings(max_examples=60)
 @given(shape=wide_shapes)
 def test_points_match_reference(shape):
@@ -500,6 +501,7 @@ def test_float32_and_float64_visibility_tables_agree(device):
     assert torch.equal(tables["float32"], tables["float64"])
 
 
+@pytest.mark.slow
 def test_visibility_table_matches_reference_on_the_paper_shapes():
     world = make_world("float64")
     points = world.objects(torch.tensor(PAPER_SHAPES, dtype=torch.float64))["points"]

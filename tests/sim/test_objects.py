@@ -103,6 +103,7 @@ def test_every_family_draws_valid_objects_reproducibly(name):
     assert bool(((state.shape >= lo) & (state.shape <= hi)).all())  # observations stay in bounds
 
 
+@pytest.mark.slow
 def test_the_mix_follows_the_weights():
     config = WorldConfig(families={"box": 3.0, "dome": 1.0, "star": 0.0})
     shape, points, family = objects.draw(config, 4000, torch.Generator().manual_seed(0), torch.float64, "cpu", cells())
@@ -208,6 +209,7 @@ def test_fixed_point_world_matches_given_objects_and_refuses_others():
 
 
 # --------------------------------------------------------------------------- oracle
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["box", "overhang"])
 def test_oracle_on_a_point_object_matches_search_and_replays(name):
     from test_oracle import Reference
@@ -278,6 +280,7 @@ def test_cases_files_take_points(tmp_path):
         read_cases(path, evaluation_world(WorldConfig()))
 
 
+@pytest.mark.slow
 def test_inspect_points_json_is_the_bells_format(tmp_path, capsys):
     from deepcov.cli import main
 
@@ -311,6 +314,7 @@ def test_after_points_observation_is_after_without_the_shape():
     torch.testing.assert_close(points[:, layout["rel"]], after[:, get_builder("after").layout(world)["rel"]])
 
 
+@pytest.mark.slow
 def test_dqn_trains_on_a_family_mix_and_evaluates_point_cases(tmp_path, capsys):
     from deepcov.cli import main
     from deepcov.learners import dqn
@@ -353,6 +357,7 @@ def test_objects_config_file_validates():
     assert set(config.world.families) == set(objects.FAMILIES) and config.settings.env.observation == "after_points"
 
 
+@pytest.mark.slow
 def test_render_draws_point_objects_and_the_families(tmp_path, capsys):
     from deepcov.cli import main
 
@@ -378,6 +383,7 @@ def test_evaluate_all_starts_of_a_points_file(tmp_path, capsys):
     assert len(out["results"]) == 85  # the box's free cells
 
 
+@pytest.mark.slow
 def test_gif_and_gym_frames_draw_the_point_object(tmp_path):
     from deepcov.cli import main
     from deepcov.envs.gym_env import CoverageEnv

@@ -88,6 +88,7 @@ def expected(name: str, world: World, state, steps) -> torch.Tensor:
     raise AssertionError(f"no test for block {name}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_each_block_holds_its_definition(name):
     world, state, obs, steps = case()

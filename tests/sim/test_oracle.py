@@ -101,6 +101,7 @@ def test_solve_matches_exhaustive_search_on_small_world(shape):
     assert (dist[~obj["free"][0]] == -1).all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", [(8.0, 8.0, 2.0), (14.0, 15.0, 1.0), (3.0, 6.0, 3.5)])
 def test_solve_matches_forward_search_on_paper_world(shape):
     world = World()
@@ -263,6 +264,7 @@ def test_oracle_same_on_every_device(device):
     assert oracle.optimal_plan(World(device=device), shape, 0) == oracle.optimal_plan(World(), shape, 0)
 
 
+@pytest.mark.slow
 def test_validation_set_leaves_out_walled_in_starts():
     from deepcov.sim.cases import validation_set
 

@@ -426,6 +426,7 @@ shape_strategy = st.tuples(st.floats(1, 18), st.floats(5, 15), st.floats(1, 4))
     kinematics=st.sampled_from(["grid", "continuous"]),
     max_steps=st.integers(1, 12),
 )
+@pytest.mark.slow
 def test_random_object_episodes_match_reference(seed, plan, kinematics, max_steps):
     # Random objects (all 11 points are targets), traced at every step.
     world = make_world(shapes=None, seed=seed, kinematics=kinematics, max_steps=max_steps)
@@ -464,6 +465,7 @@ def test_fixed_object_episodes_match_reference(object_id, cell, plan):
     kinematics=st.sampled_from(["grid", "continuous"]),
     dtype=st.sampled_from(["float32", "float64"]),
 )
+@pytest.mark.slow
 def test_step_batch_of_one_equals_batch_of_many(seed, kinematics, dtype):
     world = make_world(shapes=None, seed=seed, kinematics=kinematics, dtype=dtype)
     n = 12
