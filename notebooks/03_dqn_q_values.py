@@ -188,7 +188,7 @@ for row, (name, shapes) in zip(axes, rows.items()):
 # %%
 def visited_states(shape, act=policy):
     # every state of act's episodes (act(world, state) -> actions [B]) from all free starts: one State [N]
-    cases = all_start_cases(world, shape)
+    cases = all_start_cases(world, shape, uncoverable="score")  # every free start, as drawn
     state = world.reset(shapes=cases.objects.to(world.dtype), start_cell=cases.start_cells)
     seen = []
     for _ in range(world.config.max_steps):  # one step of all unfinished episodes per iteration

@@ -3,7 +3,7 @@ and ``deepcov compare (--cases FILE | --shapes N [--seed S]) --sweep DIR [--json
 
 Runs the tabular reference, the DQN, the greedy heuristic, the random policy and the oracle
 on the same cases (``deepcov.experiments.compare``, where every row field is defined). The learned
-policies come from the shipped ``checkpoints/tabular_random.pt`` and ``checkpoints/dqn.pt``
+policies come from the shipped checkpoints ``tabular_random`` and ``dqn``
 (found from any directory, ``deepcov.runs.shipped``) unless ``--tabular`` / ``--dqn`` name others
 (several: one row each). A default checkpoint that does not exist is skipped with a warning on
 stderr; a checkpoint named on the command line that does not exist is an error (one line, exit 2).
@@ -20,7 +20,7 @@ per group (``deepcov.experiments.sweep.compare``): ``{"rows": [{"learner", "grou
 from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
-from deepcov.util import jsonio
+from deepcov.util import jsonio, seeding
 
 
 def add_parser(subparsers) -> None:
@@ -38,11 +38,19 @@ def add_parser(subparsers) -> None:
         "cases name (heldout, bell_8_8_2, families/star, ...)",
     )
     src.add_argument("--shapes", type=int, metavar="N", help="draw N random held-out cases instead (see --seed)")
-    p.add_argument("--seed", type=int, default=2024, help="seed of --shapes and of the random policy (default 2024)")
     p.add_argument(
-        "--tabular", nargs="+", metavar="PATH", help="tabular checkpoints (default checkpoints/tabular_random.pt)"
+        "--seed",
+        type=int,
+        default=seeding.HELDOUT,
+        help=f"seed of --shapes and of the random policy (default {seeding.HELDOUT})",
     )
-    p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints (default checkpoints/dqn.pt)")
+    p.add_argument(
+        "--tabular",
+        nargs="+",
+        metavar="PATH",
+        help="tabular checkpoints: files or shipped names (default tabular_random)",
+    )
+    p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints: files or shipped names (default dqn)")
     p.add_argument("--sweep", metavar="DIR", help="a deepcov sweep directory: its checkpoints aggregated per group")
     p.add_argument(
         "--uncoverable",
@@ -58,7 +66,6 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     from deepcov.eval.scoring import evaluation_world
     from deepcov.experiments import compare
-    from deepcov.runs import shipped
     from deepcov.util.devices import resolve_device
 
     device = resolve_device(args.device)
@@ -67,12 +74,7 @@ def run(args) -> int:
             raise UsageError("--sweep compares the sweep's own checkpoints: leave out --tabular and --dqn")
         return _run_sweep(args)
     given = {k: getattr(args, k) for k in ("tabular", "dqn")}
-    paths = {
-        k: [str(shipped.resolve_checkpoint(p)) for p in v]
-        if v
-        else str(shipped.resolve_checkpoint(compare.DEFAULT_CHECKPOINTS[k]))
-        for k, v in given.items()
-    }
+    paths = {k: v or compare.DEFAULT_CHECKPOINTS[k] for k, v in given.items()}  # rows name them as given
     explicit = {k for k in paths if getattr(args, k)}
     learned, skipped = compare.load_learned(paths, explicit)
     world_config = compare.common_world({k: w for k, (_, w, _) in learned.items()})

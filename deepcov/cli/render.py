@@ -146,10 +146,9 @@ def run(args) -> int:
 
 
 def _gif(args, world, shape, label, policy) -> int:
-    from deepcov.figures import render
-    from deepcov.sim import frames
+    from deepcov.sim import episodes, frames
 
-    episode = render.record(world, shape, args.start_cell, policy)
+    episode = episodes.record(world, shape, args.start_cell, policy)
     try:
         n = frames.save_gif(world, episode, args.out, title=label, dpi=min(args.dpi, 100))
     except (OSError, ValueError) as err:

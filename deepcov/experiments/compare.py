@@ -39,7 +39,7 @@ from deepcov.sim.oracle import case_optimal_steps
 from deepcov.sim.policies import GreedyPolicy, random_policy
 
 LEARNERS = ("tabular", "dqn", "greedy", "random", "optimal")
-DEFAULT_CHECKPOINTS = {"tabular": shipped.checkpoint("tabular_random"), "dqn": shipped.checkpoint("dqn")}
+DEFAULT_CHECKPOINTS = {"tabular": "tabular_random", "dqn": "dqn"}  # shipped names
 ROW_KEYS = ("learner", "checkpoint", "success_rate", "mean_steps", "ratio_to_optimal", "collisions")
 
 
@@ -90,12 +90,12 @@ def load_learned(
         many = [given] if isinstance(given, str | Path) else list(given)
         if len(set(map(str, many))) < len(many):
             raise CheckpointError(f"--{learner}: a checkpoint is named twice")
-        for path in map(str, many):
-            if learner not in explicit and not Path(path).is_file():
+        for path in map(str, many):  # a file, or a shipped checkpoint's name (``deepcov.runs.shipped``)
+            if learner not in explicit and not shipped.resolve_checkpoint(path).is_file():
                 print(f"deepcov: warning: {learner}: default checkpoint {path} not found; row skipped", file=sys.stderr)
                 skipped.append(learner)
                 continue
-            data = load_checkpoint(path)
+            data = load_checkpoint(shipped.resolve_checkpoint(path))
             if data.get("learner") != learner:
                 raise CheckpointError(f"--{learner} {path}: checkpoint was made by learner {data.get('learner')!r}")
             loaded[learner if len(many) == 1 else f"{learner}:{path}"] = (data, checkpoint_config(data).world, path)

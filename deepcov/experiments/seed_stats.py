@@ -21,6 +21,7 @@ from deepcov.learners import checkpoint_config
 from deepcov.runs import shipped
 from deepcov.runs.checkpoints import load_checkpoint
 from deepcov.sim.cases import read_cases
+from deepcov.util import seeding
 
 METRICS = ("success_rate", "ratio_to_optimal", "mean_steps", "collisions")
 
@@ -28,7 +29,7 @@ METRICS = ("success_rate", "ratio_to_optimal", "mean_steps", "collisions")
 def seed_stats(
     checkpoints: list[str],
     cases: str = "heldout",
-    seed: int = 2024,
+    seed: int = seeding.HELDOUT,
     device: str | torch.device = "cpu",
     uncoverable: str = "refuse",
     progress: bool = True,

@@ -12,43 +12,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-import numpy as np
 import torch
 from matplotlib.figure import Figure
 
 from deepcov.figures import render
 from deepcov.sim import draw
+from deepcov.sim.episodes import record_episode, to_numpy
 from deepcov.sim.world import State, World
 
 QValues = Callable[[State], torch.Tensor]  # states [B] -> action values [B, A]
-
-
-def masked_episode(world: World, policy, shape, start_cell: int, covered: torch.Tensor) -> draw.Episode:
-    """The greedy episode of ``policy`` from ``start_cell`` with the points ``covered`` [P] already covered."""
-    shape_t = world.as_objects(shape)
-    state = world.reset(shapes=shape_t, start_cell=torch.tensor([start_cell], device=world.device))
-    state = state.replace(covered=covered.to(world.device).reshape(1, -1) & state.targets)
-    positions, cameras, seen, collided = [state.position[0]], [], [], []
-    with torch.no_grad():
-        for _ in range(world.config.max_steps):
-            if bool((state.covered | ~state.targets).all()):
-                break
-            step = world.step(state, policy(world, state))
-            state = step.state
-            positions.append(state.position[0])
-            cameras.append(int(state.camera[0]))
-            seen.append(step.seen[0])
-            collided.append(bool(step.collided[0]))
-            if bool(step.done[0]):
-                break
-    p = world.config.n_points
-    return draw.Episode(
-        shape=draw._np(shape_t[0]),
-        positions=draw._np(torch.stack(positions)),
-        cameras=np.array(cameras, dtype=int),
-        seen=np.array([draw._np(s).astype(bool) for s in seen]).reshape(len(seen), p),
-        collided=np.array(collided, dtype=bool),
-    )
 
 
 def explorer_figure(
@@ -92,7 +64,8 @@ def explorer_figure(
         draw.draw_cells(right, world, free)
         right.set_title(f"start cell {start_cell} collides with the object: pick another", fontsize=9)
         return fig
-    episode = masked_episode(world, policy, shape, start_cell, covered)
+    with torch.no_grad():
+        episode = record_episode(world, shape, start_cell, policy=policy, covered=covered)
     from deepcov.sim.oracle import case_optimal_steps as optimal_steps
 
     best = int(optimal_steps(world, torch.tensor([[a, b, cc]]), torch.tensor([start_cell]))[0])
@@ -100,7 +73,7 @@ def explorer_figure(
     if bool(covered.any()):  # the points covered before the start: grey, not "never covered"
         from matplotlib.lines import Line2D
 
-        pts = draw._np(state.points[0])[covered.numpy()]
+        pts = to_numpy(state.points[0])[covered.numpy()]
         right.scatter(pts[:, 0], pts[:, 1], s=40, c="0.45", edgecolors="black", linewidths=0.8, zorder=6)
         start = Line2D([], [], ls="", marker="o", ms=6, color="0.45", mec="black", label="covered before the start")
         right.legend(handles=[*draw.episode_legend_handles(), start], loc="upper right", fontsize=6, framealpha=0.85)

@@ -22,7 +22,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from deepcov.runs import metrics
-from deepcov.sim import draw
+from deepcov.sim import draw, episodes
 from deepcov.sim.world import N_MOVES, State, World
 
 MOVE_NAMES = ("stay", "E", "NE", "N", "NW", "W", "SW", "S", "SE")
@@ -30,30 +30,13 @@ CAMERA_COLOURS = ("tab:red", "tab:orange", "tab:green", "tab:blue", "tab:purple"
 
 
 # --------------------------------------------------------------------------- episodes (Fig. 6)
-def record(world: World, shape: Sequence, start_cell: int, policy: Callable | None = None) -> draw.Episode:
-    """One episode from ``start_cell``: ``policy`` (greedy, until done or ``max_steps``), or with
-    ``policy=None`` the oracle's optimal plan (``oracle.optimal_plan``). Raises ValueError (one line)
-    for a colliding start cell."""
-    from deepcov.sim import oracle
-
-    free = world.objects(world.as_objects(shape))["free"][0]
-    if not 0 <= start_cell < world.config.n_cells:
-        raise ValueError(f"start cell {start_cell} is outside 0..{world.config.n_cells - 1}")
-    if not bool(free[start_cell]):
-        raise ValueError(f"start cell {start_cell} collides with the {world.describe_object(shape)}")
-    if policy is None:
-        return draw.record_episode(world, shape, start_cell, actions=oracle.optimal_plan(world, shape, start_cell))
-    with torch.no_grad():
-        return draw.record_episode(world, shape, start_cell, policy=policy)
-
-
 def render_episode(
     world: World, shape: Sequence, start_cell: int, label: str, policy: Callable | None = None
 ) -> Figure:
     """The Fig. 6 drawing of ``record``'s episode, titled with ``label``, its result and the optimum."""
     from deepcov.sim.oracle import case_optimal_steps
 
-    episode = record(world, shape, start_cell, policy)
+    episode = episodes.record(world, shape, start_cell, policy)
     best = int(case_optimal_steps(world, world.as_objects(shape), torch.tensor([start_cell]))[0])
     covered = int((episode.first_covered > 0).sum())
     steps = len(episode.cameras)

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from deepcov.util import seeding
+
 
 def moving_mean(values: np.ndarray, window: int) -> np.ndarray:
     """Trailing mean over ``window`` episodes (shorter at the start). [E] -> [E]."""
@@ -57,7 +59,9 @@ def shapes_title(world_config) -> str:
     return f"random objects, {ranges}"
 
 
-def oracle_mean_steps(world_config, cases: int = 16, seed: int = 12345) -> tuple[float, str] | None:
+def oracle_mean_steps(
+    world_config, cases: int = 16, seed: int = seeding.TABULAR_VALIDATION
+) -> tuple[float, str] | None:
     """The oracle's mean fewest steps for the coverage-time plots, and what it is a mean over.
 
     Fixed objects: every free start cell of each object (the exact mean the learner could reach).
@@ -145,20 +149,25 @@ def plot_dqn_history(history: list[dict], out_dir: str | Path, title: str = "") 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    x_key = next((k for k in ("frames", "env_steps") if history and k in history[0]), None)
-    ratio_key = next((k for k in ("steps_over_optimum", "ratio_to_optimal") if history and k in history[0]), None)
-    x = [h[x_key] for h in history] if x_key else list(range(1, len(history) + 1))
+    x = [h["frames"] for h in history]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True, layout="constrained")
-    if ratio_key:
-        top.plot(x, [h[ratio_key] for h in history], "-o", ms=3, color="tab:blue", label="DQN, validation cases")
+    ratio = [h["ratio_to_optimal"] for h in history]  # None while no validation episode succeeds
+    top.plot(
+        x,
+        [float("nan") if r is None else r for r in ratio],
+        "-o",
+        ms=3,
+        color="tab:blue",
+        label="DQN, validation cases",
+    )
     top.axhline(1.0, color="black", ls="--", lw=1.0, label="oracle's optimum (ratio 1)")
     top.set_yscale("log")
-    top.set_ylabel("mean steps / optimum (log scale)")
+    top.set_ylabel("steps / optimum per case (log scale)")
     top.legend(fontsize=8)
     bottom.plot(x, [h["success_rate"] for h in history], "-o", ms=3, color="tab:green", label="DQN, validation cases")
     bottom.set_ylim(-0.02, 1.02)
     bottom.set_ylabel("success rate")
-    bottom.set_xlabel("environment frames" if x_key else "validation")
+    bottom.set_xlabel("environment frames")
     bottom.legend(fontsize=8, loc="lower right")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)

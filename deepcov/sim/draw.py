@@ -18,8 +18,6 @@ or from the episode's own ``Step.seen``.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import torch
 from matplotlib.axes import Axes
@@ -28,16 +26,14 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 
 from deepcov.sim import geometry
+from deepcov.sim.episodes import Episode
+from deepcov.sim.episodes import to_numpy as _np
 from deepcov.sim.world import World, coverable_points
 
 # The paper's Fig. 6 colours states from black (start) through blue, cyan, green and yellow to deep red (end).
 TIME_CMAP = LinearSegmentedColormap.from_list("deepcov_time", ["black", "blue", "cyan", "green", "gold", "darkred"])
 FREE_COLOUR, COLLIDING_COLOUR = "#f4f7fb", "#f2c4c4"
 OBJECT_COLOUR, HULL_COLOUR, FOV_COLOUR = "#4a4a4a", "#b07020", "tab:blue"
-
-
-def _np(x) -> np.ndarray:
-    return x.detach().cpu().double().numpy() if isinstance(x, torch.Tensor) else np.asarray(x, dtype=float)
 
 
 # --------------------------------------------------------------------------- geometry for drawing
@@ -219,55 +215,6 @@ def object_name(shape) -> str:
         a, b, c = v.reshape(3).tolist()
         return f"(a, b, c) = ({a:g}, {b:g}, {c:g})"
     return f"object of {len(v)} points"
-
-
-@dataclasses.dataclass(frozen=True)
-class Episode:
-    """One recorded episode of a single environment, for ``episode_figure``.
-
-    positions: [T + 1, 2] metres, x_0 (start) .. x_T; cameras: [T] camera index of step t = 1..T;
-    seen: [T, P] bool, points covered from the view of step t; collided: [T] bool.
-    """
-
-    shape: np.ndarray
-    positions: np.ndarray
-    cameras: np.ndarray
-    seen: np.ndarray
-    collided: np.ndarray
-
-    @property
-    def first_covered(self) -> np.ndarray:
-        """[P] int: the step t (1..T) that first covered each point, 0 where never covered."""
-        ever = self.seen.any(0)
-        return np.where(ever, self.seen.argmax(0) + 1, 0)
-
-
-def record_episode(world: World, shape, start_cell: int, actions=None, policy=None, max_steps: int | None = None):
-    """Run one episode on ``world`` and record it: the given ``actions`` (a sequence), or ``policy``
-    (``policy(world, state) -> [1]`` actions) until done or ``max_steps`` (default: the world's)."""
-    if (actions is None) == (policy is None):
-        raise ValueError("record_episode needs exactly one of actions and policy")
-    shape_t = world.as_objects(_np(shape))
-    state = world.reset(shapes=shape_t, start_cell=torch.tensor([start_cell], device=world.device))
-    positions, cameras, seen, collided = [state.position[0]], [], [], []
-    limit = len(actions) if actions is not None else (max_steps or world.config.max_steps)
-    for t in range(limit):  # one environment, one step at a time: drawing, not a hot path
-        action = torch.tensor([actions[t]], device=world.device) if actions is not None else policy(world, state)
-        step = world.step(state, action)
-        state = step.state
-        positions.append(state.position[0])
-        cameras.append(int(state.camera[0]))
-        seen.append(step.seen[0])
-        collided.append(bool(step.collided[0]))
-        if policy is not None and bool(step.done[0]):
-            break
-    return Episode(
-        shape=_np(shape_t[0]),
-        positions=_np(torch.stack(positions)),
-        cameras=np.array(cameras, dtype=int),
-        seen=np.array([_np(s).astype(bool) for s in seen]).reshape(len(seen), -1),
-        collided=np.array(collided, dtype=bool),
-    )
 
 
 def episode_figure(world: World, episode: Episode, ax: Axes | None = None, title: str | None = None):

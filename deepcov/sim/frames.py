@@ -3,7 +3,7 @@
 ``draw_state`` draws one moment of an episode (object, free cells, the agent, its FOV and rays,
 covered and uncovered points, the path so far) from ``deepcov.sim.draw``' building blocks;
 ``state_frame`` turns it into an H x W x 3 uint8 array (matplotlib's Agg canvas), and
-``save_gif`` animates a recorded ``draw.Episode`` with one frame per step (``PillowWriter``).
+``save_gif`` animates a recorded ``Episode`` with one frame per step (``PillowWriter``).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from deepcov.sim import draw
+from deepcov.sim.episodes import Episode, to_numpy
 from deepcov.sim.world import State, World
 
 COVERED_COLOUR = "tab:green"
@@ -32,7 +33,7 @@ def draw_state(
     after reset: no FOV drawn); covered [P] bool: points covered so far; path [T, 2]: the
     positions visited so far (drawn as a line).
     """
-    obj = world.objects(world.as_objects(draw._np(shape)))
+    obj = world.objects(world.as_objects(to_numpy(shape)))
     points = obj["points"][0]
     draw.draw_cells(ax, world, obj["free"][0])
     draw.draw_object(ax, world, shape, points, hull=False)
@@ -51,9 +52,9 @@ def draw_state(
             Line2D([], [], ls="", marker="o", ms=9, mfc="none", mec=draw.FOV_COLOUR, label="seen in this view"),
         ]
     else:
-        x = draw._np(position)
+        x = to_numpy(position)
         ax.scatter([x[0]], [x[1]], s=60, marker="s", color=draw.FOV_COLOUR, edgecolors="black", zorder=7)
-    covered = draw._np(covered).astype(bool)
+    covered = to_numpy(covered).astype(bool)
     draw.draw_points(ax, points, colours=np.where(covered, COVERED_COLOUR, "white"), numbers=False)
     handles += [
         Line2D([], [], ls="", marker="s", color=draw.FOV_COLOUR, mec="black", label="agent"),
@@ -66,7 +67,7 @@ def draw_state(
 
 
 def state_title(world: World, shape, t: int, covered) -> str:
-    covered = draw._np(covered).astype(bool)
+    covered = to_numpy(covered).astype(bool)
     return f"{draw.object_name(shape)}, step {t}: {int(covered.sum())}/{covered.size} points covered"
 
 
@@ -91,7 +92,7 @@ def state_frame(world: World, state: State, index: int = 0, size_px: int = 480) 
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
-def save_gif(world: World, episode: draw.Episode, path: str | Path, title: str = "", fps: float = 2, dpi: int = 100):
+def save_gif(world: World, episode: Episode, path: str | Path, title: str = "", fps: float = 2, dpi: int = 100):
     """Animate ``episode``: frame t (0 .. T) shows the agent after step t, the points covered so far
     and the path; written with matplotlib's ``PillowWriter``. Returns the number of frames (T + 1)."""
     from matplotlib.animation import FuncAnimation, PillowWriter

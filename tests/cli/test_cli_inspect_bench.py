@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from deepcov.cli import main
-from deepcov.sim import draw
+from deepcov.sim import draw, episodes
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.world import World
 
@@ -310,7 +310,7 @@ def test_episode_and_sensor_figures(tmp_path):
     world = World(WorldConfig(dtype="float64"))
     shape = (10.0, 10.0, 2.5)  # the paper's Fig. 6a object
     plan = oracle.optimal_plan(world, shape, 0)
-    episode = draw.record_episode(world, shape, 0, actions=plan)
+    episode = episodes.record_episode(world, shape, 0, actions=plan)
     assert episode.positions.shape == (len(plan) + 1, 2) and episode.seen.shape == (len(plan), 11)
     first = episode.first_covered
     assert (first > 0).all() and first.max() == len(plan)  # the optimal plan's last step covers something new

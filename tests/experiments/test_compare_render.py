@@ -18,7 +18,7 @@ from deepcov.experiments import compare
 from deepcov.experiments.training import run_training
 from deepcov.figures import render
 from deepcov.learners import load_run_config
-from deepcov.sim import oracle
+from deepcov.sim import episodes, oracle
 from deepcov.sim.cases import check_cases
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.policies import GreedyPolicy
@@ -271,7 +271,7 @@ def test_render_unwritable_out(tmp_path, capsys):
 
 def test_optimal_episode_covers_everything_in_the_optimum():
     world = evaluation_world(WorldConfig())
-    episode = render.record(world, (10.0, 10.0, 2.5), 95)
+    episode = episodes.record(world, (10.0, 10.0, 2.5), 95)
     best = int(oracle.case_optimal_steps(world, torch.tensor([[10.0, 10.0, 2.5]]), torch.tensor([95]))[0])
     assert len(episode.cameras) == best
     assert (episode.first_covered > 0).all() and not episode.collided.any()

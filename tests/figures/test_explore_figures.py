@@ -7,7 +7,7 @@ import torch
 from deepcov.eval.scoring import evaluation_world
 from deepcov.figures import explore
 from deepcov.figures.training import oracle_mean_steps, plot_dqn_history, plot_training, shapes_title
-from deepcov.sim import draw
+from deepcov.sim import draw, episodes
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.policies import GreedyPolicy
 
@@ -28,16 +28,16 @@ def test_explorer_figure_and_controls():
     assert len(ui.children) == 4  # a, b, c / start cell, camera / the mask toggles / the figure
 
 
-def test_masked_episode_starts_with_the_mask_covered():
+def test_an_episode_can_start_with_points_covered():
     world = evaluation_world(WorldConfig())
     all_but_one = torch.tensor([i != 5 for i in range(11)])
-    episode = explore.masked_episode(world, GreedyPolicy(), (8.0, 8.0, 2.0), 95, all_but_one)
+    episode = episodes.record_episode(world, (8.0, 8.0, 2.0), 95, policy=GreedyPolicy(), covered=all_but_one)
     assert episode.seen[:, 5].any() and len(episode.cameras) < 10  # only p5 was left to cover
 
 
 def test_episode_figure_has_a_legend_for_every_mark():
     world = evaluation_world(WorldConfig())
-    episode = draw.record_episode(world, (8.0, 8.0, 2.0), 95, actions=[2, 7, 12])
+    episode = episodes.record_episode(world, (8.0, 8.0, 2.0), 95, actions=[2, 7, 12])
     fig = draw.episode_figure(world, episode)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     for mark in ("agent", "never covered", "FOV", "ray", "colliding cell", "object segments"):
@@ -52,5 +52,6 @@ def test_training_figures_name_the_object_and_draw_the_optimum(tmp_path):
     assert shapes_title(config) == "(a, b, c) = (8, 8, 2)" and "random objects" in shapes_title(WorldConfig())
     paths = plot_training(episodes, tmp_path, False, 0.8, config)
     assert [p.name for p in paths] == ["fig5a_reward.png", "fig5b_coverage_time.png"]
-    history = [{"frames": f, "steps_over_optimum": 3 / (1 + f), "success_rate": f / 4} for f in range(1, 5)]
+    history = [{"frames": f, "ratio_to_optimal": 3 / (1 + f), "success_rate": f / 4} for f in range(1, 5)]
+    history[0]["ratio_to_optimal"] = None  # no validation episode succeeded yet
     assert plot_dqn_history(history, tmp_path, "test").name == "learning_curve.png"

@@ -8,6 +8,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from deepcov.runs.config import RunConfig
+from deepcov.util import seeding
 from deepcov.util.settings import Strict
 
 
@@ -111,7 +112,7 @@ class LoggerSettings(Strict):
     log_every_frames: int = Field(10_000, ge=1, description="frames between scalar logs")
     val_every_frames: int = Field(100_000, ge=1, description="frames between greedy validations")
     val_cases: int = Field(128, ge=1, description="validation (object, start cell) cases")
-    val_seed: int = Field(1_000_003, description="seed of the validation cases (held-out uses another)")
+    val_seed: int = Field(seeding.DQN_VALIDATION, description="seed of the validation cases (held-out uses another)")
     figure_every_frames: int = Field(500_000, ge=1, description="frames between greedy-episode figures")
     checkpoint_every_frames: int = Field(200_000, ge=1, description="frames between periodic checkpoints")
     keep_best: bool = Field(

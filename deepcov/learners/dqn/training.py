@@ -48,6 +48,7 @@ from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import VALIDATION_KEYS, MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
 from deepcov.sim.cases import validation_set
+from deepcov.sim.episodes import record_episode
 from deepcov.sim.world import World
 from deepcov.util.devices import resolve_device
 from deepcov.util.interrupt import deferred_interrupt
@@ -326,11 +327,11 @@ def _pretrain(net, demos: Demonstrations, e: ExpertSettings, lr: float, seed: in
 
 def episode_figure(world: World, policy, validation: Validation, frames: int):
     """The greedy episode of the first validation case, drawn as in the paper's Fig. 6 (``deepcov.sim.draw``)."""
-    from deepcov.sim import draw
+    from deepcov.sim import draw  # matplotlib: only when a figure is due
 
     shape, cell = validation.shapes[0].tolist(), int(validation.start_cells[0])
     with torch.no_grad():
-        episode = draw.record_episode(world, shape, cell, policy=policy)
+        episode = record_episode(world, shape, cell, policy=policy)
     validation.solve(torch.tensor([0]))
     title = f"frames {frames}: {len(episode.cameras)} steps (oracle {int(validation.optimum[0])})"
     return draw.episode_figure(world, episode, title=title)

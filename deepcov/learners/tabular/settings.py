@@ -8,6 +8,7 @@ from pydantic import Field
 
 from deepcov.runs.config import RunConfig
 from deepcov.sim.observations import n_exact_states
+from deepcov.util import seeding
 from deepcov.util.settings import Strict
 
 MAX_EXACT_STATES = 2**22  # rows of an exact-state table (204 800 for P = 11 and one object)
@@ -32,7 +33,7 @@ class TabularSettings(Strict):
     eval_every: int = Field(500, ge=0, description="episodes between greedy evaluations (0 = never)")
     log_every: int = Field(1, ge=1, description="episodes averaged into one TensorBoard point (1 = every episode)")
     val_size: int = Field(256, ge=1, le=100_000, description="random objects in the validation set")
-    val_seed: int = Field(12345, description="seed of the validation set of random objects")
+    val_seed: int = Field(seeding.TABULAR_VALIDATION, description="seed of the validation set of random objects")
     threads: int = Field(1, ge=1, le=256, description="torch CPU threads")
 
 
