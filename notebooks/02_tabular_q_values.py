@@ -58,8 +58,7 @@ from deepcov.sim import draw, oracle
 from deepcov.sim.cases import all_start_cases, draw_cases
 from deepcov.sim.observations import paper_index
 
-SINGLE, RANDOM = shipped.resolve_checkpoint(SINGLE), shipped.resolve_checkpoint(RANDOM)
-data = load_checkpoint(SINGLE)
+data = load_checkpoint(shipped.resolve_checkpoint(SINGLE))  # a file, or the shipped one it names
 config = checkpoint_config(data)
 q = dense_table(data["table"])  # [states, actions]
 world = evaluation_world(config.world)
@@ -280,7 +279,7 @@ def table_q(state):
 
 
 half = [i <= 4 for i in range(11)]
-display(explorer_figure(world, table_q, policy, shape, half, camera=2, start_cell=95, label=SINGLE.name))
+display(explorer_figure(world, table_q, policy, shape, half, camera=2, start_cell=95, label=Path(SINGLE).name))
 
 # %%
-explorer(world, table_q, policy, label=SINGLE.name, shape=shape, start_cell=95)
+explorer(world, table_q, policy, label=Path(SINGLE).name, shape=shape, start_cell=95)

@@ -61,8 +61,7 @@ from deepcov.sim import draw, oracle
 from deepcov.sim.cases import all_start_cases, draw_cases
 from deepcov.sim.world import State
 
-DQN = shipped.resolve_checkpoint(DQN)
-data = load_checkpoint(DQN)
+data = load_checkpoint(shipped.resolve_checkpoint(DQN))  # a file, or the shipped one it names
 config = checkpoint_config(data)
 s = config.settings
 world = evaluation_world(config.world)
@@ -537,7 +536,9 @@ display(by_left.loc["plain"].T.round(1))
 
 # %%
 half = [i <= 4 for i in range(11)]
-display(explorer_figure(world, q_values, policy, (10.0, 10.0, 2.5), half, camera=2, start_cell=95, label=DQN.name))
+display(
+    explorer_figure(world, q_values, policy, (10.0, 10.0, 2.5), half, camera=2, start_cell=95, label=Path(DQN).name)
+)
 
 # %%
-explorer(world, q_values, policy, label=DQN.name, shape=(10.0, 10.0, 2.5), start_cell=95)
+explorer(world, q_values, policy, label=Path(DQN).name, shape=(10.0, 10.0, 2.5), start_cell=95)
