@@ -48,8 +48,7 @@ def family_table(
     names = check_families(families)
     if not checkpoints:
         raise ValueError("name at least one checkpoint")
-    paths = [str(shipped.resolve_checkpoint(c)) for c in checkpoints]
-    loaded = [(path, load_checkpoint(path)) for path in paths]
+    loaded = [(str(c), load_checkpoint(shipped.resolve_checkpoint(c))) for c in checkpoints]  # rows name them as given
     world = compare.common_world({path: checkpoint_config(data).world for path, data in loaded})
     out = []
     bar = tqdm(total=len(names) * len(loaded), desc="families", unit="checkpoint", disable=not progress, leave=False)

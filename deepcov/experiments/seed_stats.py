@@ -43,10 +43,9 @@ def seed_stats(
     """
     if not checkpoints:
         raise ValueError("name at least one checkpoint")
-    paths = [str(shipped.resolve_checkpoint(c)) for c in checkpoints]
     learned = {}
-    for i, path in enumerate(paths):
-        data = load_checkpoint(path)
+    for i, path in enumerate(map(str, checkpoints)):  # rows name them as given
+        data = load_checkpoint(shipped.resolve_checkpoint(path))
         learned[f"{data['learner']} {i + 1}"] = (data, checkpoint_config(data).world, path)  # the bar's label
     world_config = compare.common_world({label: w for label, (_, w, _) in learned.items()})
     checked = read_cases(shipped.resolve_cases(cases), evaluation_world(world_config, device), uncoverable)

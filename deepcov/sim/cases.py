@@ -65,8 +65,8 @@ class Cases:
                 dict(zip("abc", o, strict=True), start_cell=c)
                 for o, c in zip(self.objects.tolist(), cells, strict=True)
             ]
-        rounded = [[[round(x, 6), round(y, 6)] for x, y in o] for o in self.objects.tolist()]
-        return [{"points": o, "start_cell": c} for o, c in zip(rounded, cells, strict=True)]
+        # full precision: a point rounded onto the ground chord would make a valid polygon touch itself
+        return [{"points": o, "start_cell": c} for o, c in zip(self.objects.tolist(), cells, strict=True)]
 
 
 def write_cases(cases: Cases, path: str | Path) -> None:

@@ -92,7 +92,7 @@ def test_stats_of_one_checkpoint_twice_is_its_compare_row_with_a_zero_width_inte
 def test_stats_over_two_checkpoints_in_the_order_given(capsys, tmp_path):
     cases = str(first_cases(tmp_path, "heldout", 4))
     out = run_json(capsys, ["stats", "dqn_points", "dqn_plain", "--cases", cases])
-    assert [r["checkpoint"] for r in out["rows"]] == [str(shipped.checkpoint(n)) for n in ("dqn_points", "dqn_plain")]
+    assert [r["checkpoint"] for r in out["rows"]] == ["dqn_points", "dqn_plain"]  # as named on the command line
     ratios = [r["ratio_to_optimal"] for r in out["rows"]]
     agg = out["aggregate"]["ratio_to_optimal"]
     assert agg["mean"] == pytest.approx(sum(ratios) / 2)
@@ -126,7 +126,7 @@ def test_families_rows_are_what_evaluate_gives_on_each_familys_cases(capsys, tmp
         assert f["cases"] == 3
         assert f["optimal_mean_steps"] == pytest.approx(ev["summary"]["mean_optimal_steps"])
         (r,) = f["rows"]
-        assert r["learner"] == "dqn" and r["checkpoint"] == str(shipped.checkpoint("dqn_objects"))
+        assert r["learner"] == "dqn" and r["checkpoint"] == "dqn_objects"
         assert {k: r[k] for k in ROW_NUMBERS} == pytest.approx({k: ev["summary"][k] for k in ROW_NUMBERS})
     code, text, _ = run_cli(capsys, ["families", "dqn_objects", "--families", "box", "--limit", "2"])
     lines = text.splitlines()
