@@ -132,7 +132,7 @@ def random(runs: Path) -> None:
     from deepcov.sim.world import World
 
     c = curve(train("configs/paper_random.yaml", runs / "paper_random"))
-    held = validation_set(World(WorldConfig()), 512, 12345)  # the config's val_size and val_seed
+    held = validation_set(World(WorldConfig()), 512, 12345)  # the config's val_cases and val_seed
     with tempfile.TemporaryDirectory() as tmp:
         cases = Path(tmp) / "validation.json"
         write_cases(held, cases)

@@ -39,7 +39,7 @@ CASES = {
         [
             "settings.mode=sequential",
             "settings.episodes=300",
-            "settings.eval_every=0",
+            "settings.val_every=0",
             "settings.checkpoint_every=1000",
         ],
     ),

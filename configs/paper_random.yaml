@@ -16,7 +16,7 @@ settings:
   n_envs: 1024
   state: paper
   checkpoint_every: 20000
-  eval_every: 10000
+  val_every: 10000
   log_every: 100
-  val_size: 512
+  val_cases: 512
   val_seed: 12345

@@ -15,5 +15,5 @@ settings:
   mode: sequential
   state: paper
   checkpoint_every: 1000
-  eval_every: 250
+  val_every: 250
   log_every: 1

@@ -56,7 +56,7 @@ COMMANDS = {
     "tabular (8, 8, 2)": [
         "configs/paper_single.yaml",
         "settings.episodes=300",
-        "settings.eval_every=50",
+        "settings.val_every=50",
         "settings.checkpoint_every=10000",
     ],
     "dqn (random objects)": [

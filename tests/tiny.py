@@ -15,7 +15,7 @@ TINY_TABULAR = {
     "learner": "tabular",
     "seed": 1,
     "world": {"n_points": 5, "shapes": [[8.0, 8.0, 2.0]]},
-    "settings": {"episodes": 150, "checkpoint_every": 50, "eval_every": 50, "epsilon_decay": 0.999},
+    "settings": {"episodes": 150, "checkpoint_every": 50, "val_every": 50, "epsilon_decay": 0.999},
 }
 
 TINY_DQN = {

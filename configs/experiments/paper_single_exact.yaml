@@ -17,5 +17,5 @@ settings:
   n_envs: 1024
   state: exact
   checkpoint_every: 100000
-  eval_every: 25000
+  val_every: 25000
   log_every: 100

@@ -21,6 +21,7 @@ A learner module provides:
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
@@ -68,10 +69,36 @@ def get_learner(name: str) -> LearnerParts:
 
 
 # ----------------------------------------------------------------- run configs
-def validate_run_config(data: dict, source: str = "config") -> RunConfig:
-    """A RunConfig from plain data, its ``settings`` typed by the learner's model; ConfigError (one line)."""
+# Settings renamed so that both learners name their validation alike (``val_cases``, ``val_seed``,
+# ``val_every``): the old names are read as the new ones, from config files with a DeprecationWarning.
+RENAMED = {"tabular": {"val_size": "val_cases", "eval_every": "val_every"}}
+
+
+def _renamed(data: dict, source: str, warn: bool) -> dict:
+    """``data`` with a learner's renamed settings under their new names; ConfigError when both are given."""
+    renames = RENAMED.get(data.get("learner"), {})
+    settings = data.get("settings")
+    if not isinstance(settings, dict) or not set(renames) & set(settings):
+        return data
+    settings = dict(settings)
+    for old, new in renames.items():
+        if old in settings:
+            if new in settings:
+                raise ConfigError(f"{source}: settings.{old} and settings.{new} are one setting: give {new}")
+            if warn:
+                warnings.warn(f"{source}: settings.{old} is now settings.{new}", DeprecationWarning, stacklevel=4)
+            settings[new] = settings.pop(old)
+    return {**data, "settings": settings}
+
+
+def validate_run_config(data: dict, source: str = "config", warn: bool = True) -> RunConfig:
+    """A RunConfig from plain data, its ``settings`` typed by the learner's model; ConfigError (one line).
+
+    warn: a DeprecationWarning for settings under their earlier names (``RENAMED``); a checkpoint's stored
+    config is read without it."""
     if not isinstance(data, dict):
         raise ConfigError(f"{source} is not a mapping")
+    data = _renamed(data, source, warn)
     name = data.get("learner")
     model = get_learner(name).settings if isinstance(name, str) and name in LEARNERS else None
     check_keys(data, model, source)
@@ -110,7 +137,7 @@ def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:
 def checkpoint_config(data: dict) -> RunConfig:
     """The RunConfig stored in a checkpoint, validated; CheckpointError (one line) when it is not usable."""
     try:
-        config = validate_run_config(data["config"], "config")
+        config = validate_run_config(data["config"], "config", warn=False)
     except ConfigError as err:
         raise CheckpointError(str(err)) from None
     if config.learner != data["learner"]:

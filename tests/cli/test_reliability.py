@@ -25,7 +25,7 @@ from deepcov.util import jsonio
 ROOT = Path(__file__).resolve().parents[2]
 TABULAR = str(shipped.checkpoint("tabular_random"))
 DQN = str(shipped.checkpoint("dqn"))
-TINY_TAB = tiny(TINY_TABULAR, settings={"episodes": 60, "checkpoint_every": 20, "eval_every": 0})
+TINY_TAB = tiny(TINY_TABULAR, settings={"episodes": 60, "checkpoint_every": 20, "val_every": 0})
 
 
 def write(path: Path, data) -> str:

@@ -23,8 +23,8 @@ TINY_RANDOM = tiny(
         "mode": "batched",
         "n_envs": 8,
         "checkpoint_every": 16,
-        "eval_every": 16,
-        "val_size": 8,
+        "val_every": 16,
+        "val_cases": 8,
         "log_every": 4,
     },
 )
@@ -127,9 +127,9 @@ def test_batched_random_objects_resume_equals_uninterrupted(tmp_path):
 def test_overrides_after_the_options_and_refusals(fixed_run, tmp_path, capsys):
     _, cfg = fixed_run
     run = tmp_path / "short"
-    assert main(["train", cfg, "--run-dir", str(run), "settings.episodes=20", "settings.eval_every=0"]) == 0
+    assert main(["train", cfg, "--run-dir", str(run), "settings.episodes=20", "settings.val_every=0"]) == 0
     assert load_checkpoint(run / "checkpoint.pt")["episode"] == 20
-    err = one_line_error(capsys, ["train", cfg, "--run-dir", str(run), "settings.episodes=20", "settings.eval_every=0"])
+    err = one_line_error(capsys, ["train", cfg, "--run-dir", str(run), "settings.episodes=20", "settings.val_every=0"])
     assert "already holds a run" in err
     err = one_line_error(capsys, ["train", cfg, "--run-dir", str(run), "--resume"])
     assert "differs" in err
@@ -229,7 +229,7 @@ def test_evaluate_bad_checkpoints_and_shapes_are_one_line(fixed_run, tmp_path, c
 
 @pytest.mark.slow
 def test_exact_state_checkpoint_refuses_other_objects(tmp_path, capsys):
-    data = {**TINY_FIXED, "settings": {"episodes": 20, "state": "exact", "eval_every": 0}}
+    data = {**TINY_FIXED, "settings": {"episodes": 20, "state": "exact", "val_every": 0}}
     cfg = write_config(tmp_path, data)
     assert main(["train", cfg, "--run-dir", str(tmp_path / "run")]) == 0
     ckpt = str(tmp_path / "run" / "checkpoint.pt")

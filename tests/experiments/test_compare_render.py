@@ -45,7 +45,7 @@ def runs(tmp_path_factory):
     tabular = _train(
         "configs/paper_random.yaml",
         root / "tabular",
-        ["settings.episodes=32", "settings.n_envs=16", "settings.val_size=4", "settings.eval_every=0"],
+        ["settings.episodes=32", "settings.n_envs=16", "settings.val_cases=4", "settings.val_every=0"],
     )
     dqn = _train(
         "configs/dqn_random.yaml",

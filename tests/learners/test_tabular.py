@@ -92,7 +92,7 @@ def test_terminal_bootstraps_nothing_and_truncation_bootstraps(mode):
         state="exact",
         mode=mode,
         n_envs=16,
-        eval_every=0,
+        val_every=0,
     )
     trainer = qlearning.Trainer(config, "cpu")
     trainer.q.fill_(4.0)
@@ -167,7 +167,7 @@ def test_exact_state_converges_to_the_discounted_optimum_on_a_small_object():
         alpha=1.0,
         epsilon0=1.0,
         epsilon_decay=1.0,
-        eval_every=0,
+        val_every=0,
     )
     trainer = qlearning.Trainer(config, "cpu")
     trainer.run(NoHooks())

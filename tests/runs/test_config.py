@@ -246,3 +246,14 @@ def test_unknown_key_names_the_closest_valid_one(tmp_path, override, hint):
     assert hint in message and "\n" not in message
     if override.startswith("world.zzz"):
         assert "did you mean" not in message
+
+
+def test_the_tabular_validation_settings_read_their_earlier_names():
+    from deepcov.learners import validate_run_config
+
+    old = {"learner": "tabular", "settings": {"val_size": 8, "eval_every": 0}}
+    with pytest.warns(DeprecationWarning, match="settings.val_size is now settings.val_cases"):
+        config = validate_run_config(old)
+    assert (config.settings.val_cases, config.settings.val_every) == (8, 0)
+    with pytest.raises(ConfigError, match="one setting: give val_cases"):
+        validate_run_config({"learner": "tabular", "settings": {"val_size": 8, "val_cases": 8}}, warn=False)

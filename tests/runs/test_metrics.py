@@ -16,7 +16,7 @@ VOCABULARY = {metrics.EPISODIC_RETURN, metrics.EPISODIC_LENGTH, metrics.SPS, met
 TINY = {
     "tabular": (
         "configs/paper_single.yaml",
-        ["settings.episodes=60", "settings.eval_every=20", "settings.checkpoint_every=1000", "world.n_points=5"],
+        ["settings.episodes=60", "settings.val_every=20", "settings.checkpoint_every=1000", "world.n_points=5"],
     ),
     "dqn": (
         "configs/dqn_random.yaml",

@@ -161,7 +161,7 @@ class Trainer:
         self.evals: list[dict] = []
         self.timing = dict(table_s=0.0, eval_s=0.0, log_s=0.0, checkpoint_s=0.0)  # this session's seconds
         self.fixed_points = self.world.fixed_objects["points"] if self.world.fixed else None
-        self.validation = Validation(self.world, validation_set(self.world, self.s.val_size, self.s.val_seed))
+        self.validation = Validation(self.world, validation_set(self.world, self.s.val_cases, self.s.val_seed))
         self.budget = Budget()
 
     # --------------------------------------------------------------- checkpoints
@@ -345,7 +345,7 @@ class Hooks:
             self.interrupt.check()
         self.bar.update(min(n, self.bar.total - self.bar.n))  # never past its total
         prev, now = t.episode - n, t.episode
-        if _crossed(prev, now, self.s.eval_every):
+        if _crossed(prev, now, self.s.val_every):
             self.interval(t)
         if _crossed(prev, now, self.s.checkpoint_every) and now < self.s.episodes:
             clock = time.perf_counter()

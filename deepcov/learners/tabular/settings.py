@@ -30,9 +30,9 @@ class TabularSettings(Strict):
         "paper", description="paper: (cell, n_new, d̂) of world.md §8; exact: (object, cell, coverage mask)"
     )
     checkpoint_every: int = Field(1000, ge=1, description="episodes between periodic checkpoints")
-    eval_every: int = Field(500, ge=0, description="episodes between greedy evaluations (0 = never)")
+    val_every: int = Field(500, ge=0, description="episodes between greedy validations (0 = never)")
     log_every: int = Field(1, ge=1, description="episodes averaged into one TensorBoard point (1 = every episode)")
-    val_size: int = Field(256, ge=1, le=100_000, description="random objects in the validation set")
+    val_cases: int = Field(256, ge=1, le=100_000, description="random objects in the validation set")
     val_seed: int = Field(seeding.TABULAR_VALIDATION, description="seed of the validation set of random objects")
     threads: int = Field(1, ge=1, le=256, description="torch CPU threads")
 
