@@ -20,6 +20,7 @@ per group (``deepcov.experiments.sweep.compare``): ``{"rows": [{"learner", "grou
 from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
+from deepcov.cli.options import add_scoring_options
 from deepcov.util import jsonio, seeding
 
 
@@ -52,14 +53,7 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints: files or shipped names (default dqn)")
     p.add_argument("--sweep", metavar="DIR", help="a deepcov sweep directory: its checkpoints aggregated per group")
-    p.add_argument(
-        "--uncoverable",
-        choices=["refuse", "score"],
-        default="refuse",
-        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    add_scoring_options(p)
     p.set_defaults(run=run)
 
 

@@ -23,6 +23,7 @@ With ``--json`` the output is one object ``{"cases": n or null (--history), "tar
 from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
+from deepcov.cli.options import add_scoring_options
 from deepcov.util import jsonio
 
 TARGETS = (1.15, 1.05)  # deepcov.experiments.curve's defaults, not imported: --help stays light
@@ -64,14 +65,7 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("--labels", nargs="+", metavar="LABEL", help="one label per run, for the printout and figure")
     p.add_argument("--out", metavar="FILE.png", help="draw the ratio and success rate against frames here")
-    p.add_argument(
-        "--uncoverable",
-        choices=["refuse", "score"],
-        default="refuse",
-        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    add_scoring_options(p)
     p.set_defaults(run=run)
 
 

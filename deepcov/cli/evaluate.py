@@ -16,6 +16,7 @@ mean ratio to the oracle's fewest steps, collisions per episode; docs/metrics.md
 from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
+from deepcov.cli.options import add_scoring_options
 from deepcov.util import jsonio
 
 
@@ -37,14 +38,7 @@ def add_parser(subparsers) -> None:
     starts = p.add_mutually_exclusive_group()
     starts.add_argument("--all-starts", action="store_true", help="with --shape or --points: every free start cell")
     starts.add_argument("--start-cell", type=int, help="with --shape or --points: one start cell i + 10 j")
-    p.add_argument(
-        "--uncoverable",
-        choices=["refuse", "score"],
-        default="refuse",
-        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    add_scoring_options(p)
     p.set_defaults(run=run)
 
 

@@ -10,6 +10,7 @@ episodes, their mean ratio to the oracle's fewest steps) per checkpoint. With ``
 
 from __future__ import annotations
 
+from deepcov.cli.options import add_scoring_options
 from deepcov.util import jsonio
 
 
@@ -24,14 +25,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("checkpoints", nargs="+", metavar="CHECKPOINT", help="checkpoint files or shipped names")
     p.add_argument("--families", nargs="+", metavar="F", help="families to run (default all)")
     p.add_argument("--limit", type=int, metavar="N", help="only the first N cases of each family's file")
-    p.add_argument(
-        "--uncoverable",
-        choices=["refuse", "score"],
-        default="refuse",
-        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    add_scoring_options(p)
     p.set_defaults(run=run)
 
 

@@ -11,6 +11,7 @@ has the value).
 
 from __future__ import annotations
 
+from deepcov.cli.options import add_scoring_options
 from deepcov.util import jsonio
 
 
@@ -24,14 +25,7 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("checkpoints", nargs="+", metavar="CHECKPOINT", help="checkpoint files or shipped names")
     p.add_argument("--cases", default="heldout", help="cases file or shipped name (default heldout: 256 cases)")
-    p.add_argument(
-        "--uncoverable",
-        choices=["refuse", "score"],
-        default="refuse",
-        help="a case whose points cannot all be covered from its start: refuse it (default) or score it as a failure",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
+    add_scoring_options(p)
     p.set_defaults(run=run)
 
 

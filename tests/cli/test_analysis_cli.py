@@ -10,8 +10,8 @@ from __future__ import annotations
 import json
 
 import pytest
+from cli_run import one_line_error, run_cli, run_json
 
-from deepcov.cli import main
 from deepcov.eval.scoring import evaluation_world
 from deepcov.runs import shipped
 from deepcov.sim.cases import draw_cases, parse_cases, read_cases
@@ -19,28 +19,6 @@ from deepcov.sim.config import WorldConfig
 from deepcov.sim.objects import FAMILIES
 
 ROW_NUMBERS = ("success_rate", "mean_steps", "ratio_to_optimal", "collisions")
-
-
-def run_cli(capsys, argv):
-    capsys.readouterr()
-    code = main(argv)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def run_json(capsys, argv):
-    code, out, err = run_cli(capsys, [*argv, "--json"])
-    assert code == 0, err
-    return json.loads(out)
-
-
-def one_line_error(capsys, argv, match: str):
-    code, _, err = run_cli(capsys, argv)
-    err = err.strip()
-    assert code == 2, err
-    assert err.startswith("deepcov: error:") and "\n" not in err, err
-    assert match in err, err
-    return err
 
 
 def first_cases(tmp_path, name: str, n: int):

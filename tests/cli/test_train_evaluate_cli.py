@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from cli_run import one_line_error
 from tiny import TINY_TABULAR, tiny
 
 from deepcov.cli import main
@@ -34,15 +35,6 @@ def write_config(tmp_path, data, name="cfg.yaml"):
     path = tmp_path / name
     path.write_text(yaml.safe_dump(data))
     return str(path)
-
-
-def one_line_error(capsys, argv):
-    capsys.readouterr()
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert err.startswith("deepcov: error:") and "\n" not in err, err
-    return err
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,7 @@ import json
 
 import pytest
 import torch
+from cli_run import one_line_error, run_cli, run_json
 
 from deepcov.cli import main
 from deepcov.experiments import curve
@@ -24,27 +25,6 @@ from deepcov.runs.checkpoints import load_checkpoint
 
 PNG = b"\x89PNG\r\n\x1a\n"
 NUMBERS = ("success_rate", "mean_steps", "ratio_to_optimal", "collisions")
-
-
-def run_cli(capsys, argv):
-    capsys.readouterr()
-    code = main(argv)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def run_json(capsys, argv):
-    code, out, err = run_cli(capsys, [*argv, "--json"])
-    assert code == 0, err
-    return json.loads(out)
-
-
-def one_line_error(capsys, argv, match: str):
-    code, _, err = run_cli(capsys, argv)
-    err = err.strip()
-    assert code == 2, err
-    assert err.startswith("deepcov: error:") and "\n" not in err, err
-    assert match in err, err
 
 
 def make_run(root, steps: list[tuple[str, int, float]], final: str):

@@ -15,6 +15,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
+from cli_run import one_line_error, run_cli
 from tiny import TINY_TABULAR, tiny
 
 from deepcov.cli import main
@@ -30,21 +31,6 @@ STAT_KEYS = ["mean", "iqm", "ci"]
 def write_config(path, data=TINY):
     path.write_text(yaml.safe_dump(data))
     return str(path)
-
-
-def run_cli(capsys, argv):
-    capsys.readouterr()
-    code = main(argv)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def one_line_error(capsys, argv):
-    code, _, err = run_cli(capsys, argv)
-    err = err.strip()
-    assert code == 2, err
-    assert err.startswith("deepcov: error:") and "\n" not in err, err
-    return err
 
 
 # ------------------------------------------------------------------------------ statistics
