@@ -18,6 +18,9 @@ import jupytext
 import nbformat
 import pytest
 
+# one xdist worker runs this module, so its module-scoped fixtures are built once (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_notebooks")
+
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 NAMES = sorted(p.stem for p in NOTEBOOKS.glob("[0-9][0-9]_*.py"))
 
@@ -60,6 +63,7 @@ def test_q_value_notebooks_have_a_parameter_cell_and_controls(name):
 EXECUTE = """
 import sys, jupytext
 from nbclient import NotebookClient
+
 nb = jupytext.read(sys.argv[1])
 NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": sys.argv[2]}}).execute()
 assert all(c.execution_count for c in nb.cells if c.cell_type == "code"), "a code cell did not run"

@@ -14,6 +14,9 @@ from deepcov.cli import main
 from deepcov.learners.tabular.training import dense_table
 from deepcov.runs.checkpoints import load_checkpoint
 
+# one xdist worker runs this module, so its module-scoped fixtures are built once (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_train_evaluate_cli")
+
 TINY_FIXED = TINY_TABULAR
 TINY_RANDOM = tiny(
     TINY_TABULAR,

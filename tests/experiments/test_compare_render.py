@@ -23,6 +23,9 @@ from deepcov.sim.cases import check_cases
 from deepcov.sim.config import WorldConfig
 from deepcov.sim.policies import GreedyPolicy
 
+# one xdist worker runs this module, so its module-scoped fixtures are built once (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_compare_render")
+
 CASES = [
     {"a": 8.0, "b": 8.0, "c": 2.0, "start_cell": 0},
     {"a": 10.0, "b": 10.0, "c": 2.5, "start_cell": 95},

@@ -23,6 +23,9 @@ from deepcov.learners import load_run_config
 from deepcov.runs import shipped
 from deepcov.runs.checkpoints import load_checkpoint
 
+# one xdist worker runs this module, so its module-scoped fixtures are built once (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_curve")
+
 PNG = b"\x89PNG\r\n\x1a\n"
 NUMBERS = ("success_rate", "mean_steps", "ratio_to_optimal", "collisions")
 

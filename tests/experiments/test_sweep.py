@@ -22,6 +22,9 @@ from deepcov.cli import main
 from deepcov.experiments import stats
 from deepcov.experiments.sweep import plan as sweep
 
+# one xdist worker runs this module, so its module-scoped fixtures are built once (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_sweep")
+
 TINY = tiny(TINY_TABULAR, drop=("world.n_points",))  # the shipped DQN's world, objects aside: compare takes both
 TRIAL_KEYS = ["name", "seed", "overrides", "run_dir", "checkpoint", "validation"]
 GROUP_KEYS = ["overrides", "n", "seeds", "success_rate", "ratio_to_optimal"]

@@ -17,6 +17,9 @@ from deepcov.sim.policies import random_policy
 from deepcov.sim.world import World, WorldConfig
 from deepcov.util.settings import ConfigError
 
+# one xdist worker runs this module, so its module-scoped fixtures are built once (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_dqn")
+
 TINY = tiny(
     TINY_DQN,
     drop=("settings.model.head",),

@@ -12,6 +12,9 @@ from deepcov.experiments.training import run_training, summary_line
 from deepcov.learners import load_run_config
 from deepcov.runs import metrics
 
+# one xdist worker runs this module, so its module-scoped fixtures are built once (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_metrics")
+
 VOCABULARY = {metrics.EPISODIC_RETURN, metrics.EPISODIC_LENGTH, metrics.SPS, metrics.EPSILON, *metrics.VALIDATION}
 TINY = {
     "tabular": (
