@@ -121,11 +121,10 @@ class Validation:
     def __init__(self, world: World, cases: Cases):
         self.world = world
         self.cases = cases
-        self.shapes, self.start_cells = cases.objects, cases.start_cells
-        self.optimum = torch.full((len(self.start_cells),), -2, dtype=torch.long)
+        self.optimum = torch.full((len(cases),), -2, dtype=torch.long)
 
     def __len__(self) -> int:
-        return len(self.start_cells)
+        return len(self.cases)
 
     def solve(self, idx: torch.Tensor) -> None:
         """Solve the oracle for the cases ``idx`` [m] not solved yet."""
@@ -134,7 +133,7 @@ class Validation:
         idx = idx[self.optimum[idx] == -2]
         if idx.numel():
             self.optimum[idx] = case_optimal_steps(
-                reference_world(self.world), self.shapes[idx], self.start_cells[idx]
+                reference_world(self.world), self.cases.objects[idx], self.cases.start_cells[idx]
             ).cpu()
 
     def run(self, policy) -> tuple[list[dict], dict]:

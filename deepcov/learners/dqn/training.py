@@ -329,7 +329,7 @@ def episode_figure(world: World, policy, validation: Validation, frames: int):
     """The greedy episode of the first validation case, drawn as in the paper's Fig. 6 (``deepcov.sim.draw``)."""
     from deepcov.sim import draw  # matplotlib: only when a figure is due
 
-    shape, cell = validation.shapes[0].tolist(), int(validation.start_cells[0])
+    shape, cell = validation.cases.objects[0].tolist(), int(validation.cases.start_cells[0])
     with torch.no_grad():
         episode = record_episode(world, shape, cell, policy=policy)
     validation.solve(torch.tensor([0]))
