@@ -1,0 +1,132 @@
+"""One batched ray tracer against triangles, in torch, the same code on CPU and CUDA.
+
+Rays are ``origin + t * direction`` for t in (0, t_max); a ray is blocked when it meets a triangle
+strictly inside that range. The test is Plucker's, written as matrix products so the hardware's GEMM does
+the work: a ray's line crosses a triangle when its three edges are all on one side of the line (the
+permuted inner products of the line's and each edge's Plucker coordinates share a sign), and the
+segment's ends lie on opposite sides of the triangle's plane. Work is chunked over rays and triangles so
+temporaries stay near ``CHUNK`` ray-triangle pairs, on any batch size.
+"""
+
+from __future__ import annotations
+
+import torch
+
+CHUNK = 1 << 22  # ray-triangle pairs per block (a few [S, T] float32 temporaries of 16 MB each)
+
+
+def triangle_frames(triangles: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """triangles [T, 3, 3] -> (v0, e1, e2), each [T, 3]: a corner and the two edges leaving it."""
+    v0 = triangles[:, 0]
+    return v0, triangles[:, 1] - v0, triangles[:, 2] - v0
+
+
+def _edge_lines(triangles: torch.Tensor) -> torch.Tensor:
+    """[6, 3T]: each edge a -> b of every triangle as the Plucker vector (a x (b - a), b - a), as columns."""
+    a = triangles
+    b = triangles.roll(-1, dims=1)
+    e = b - a
+    return torch.cat([torch.linalg.cross(a, e, dim=-1), e], dim=-1).permute(2, 1, 0).reshape(6, -1)
+
+
+def _hit_blocks(origins, directions, t_max, triangles, grow):
+    """Yield (first ray, hits [S_block, T_block] bool) over blocks of rays and triangles."""
+    s = origins.shape[0]
+    dtype = origins.dtype
+    t_max = torch.as_tensor(t_max, dtype=dtype, device=origins.device).expand(s)
+    triangles = triangles.to(dtype)
+    n_tri = triangles.shape[0]
+    tri_chunk = min(n_tri, CHUNK)
+    ray_chunk = max(1, CHUNK // tri_chunk)
+    for t0 in range(0, n_tri, tri_chunk):
+        tri = triangles[t0 : t0 + tri_chunk]
+        t = tri.shape[0]
+        edges = _edge_lines(tri)  # [6, 3t], column k * t + j: edge k of triangle j
+        v0, e1, e2 = triangle_frames(tri)
+        normal = torch.linalg.cross(e1, e2, dim=-1)
+        normal = normal / normal.norm(dim=-1, keepdim=True)
+        offset = (normal * v0).sum(-1)
+        for r0 in range(0, s, ray_chunk):
+            o, d = origins[r0 : r0 + ray_chunk], directions[r0 : r0 + ray_chunk]
+            line = torch.cat([d, torch.linalg.cross(o, d, dim=-1)], dim=-1)  # (direction, moment) [S, 6]
+            sides = (line @ edges).view(-1, 3, t)  # permuted inner products [S, 3, t]
+            total = sides.sum(1)
+            crossed = (sides * total.sign()[:, None] >= -grow * total.abs()[:, None]).all(1) & (total != 0)
+            start = o @ normal.T - offset  # signed distance of each ray's origin to each plane [S, t]
+            along = d @ normal.T
+            end = start + t_max[r0 : r0 + ray_chunk, None] * along
+            across = torch.where(torch.isinf(end), start * along < 0, start * end < 0)
+            yield r0, crossed & across
+
+
+def any_hit(
+    origins: torch.Tensor,
+    directions: torch.Tensor,
+    t_max: torch.Tensor | float,
+    triangles: torch.Tensor,
+    grow: float = 0.0,
+) -> torch.Tensor:
+    """Whether each ray meets a triangle with t in (0, t_max).
+
+    origins, directions [S, 3]; t_max [S] or a float (``inf`` for unbounded rays); triangles [T, 3, 3];
+    ``grow`` widens every triangle by that much in barycentric coordinates (negative shrinks it), which is
+    how the tests bound the rays that graze an edge. Returns bool [S].
+    """
+    hit = torch.zeros(origins.shape[0], dtype=torch.bool, device=origins.device)
+    if triangles.shape[0]:
+        for r0, hits in _hit_blocks(origins, directions, t_max, triangles, grow):
+            hit[r0 : r0 + hits.shape[0]] |= hits.any(dim=1)
+    return hit
+
+
+def crossings(origins: torch.Tensor, directions: torch.Tensor, triangles: torch.Tensor) -> torch.Tensor:
+    """How many triangles [T, 3, 3] each unbounded ray (origins, directions [S, 3]) crosses: long [S]."""
+    count = torch.zeros(origins.shape[0], dtype=torch.long, device=origins.device)
+    if triangles.shape[0]:
+        for r0, hits in _hit_blocks(origins, directions, float("inf"), triangles, 0.0):
+            count[r0 : r0 + hits.shape[0]] += hits.sum(dim=1)
+    return count
+
+
+def inside(points: torch.Tensor, triangles: torch.Tensor) -> torch.Tensor:
+    """Whether each point [S, 3] is inside a closed mesh (an odd number of crossings upwards): bool [S]."""
+    skew = torch.tensor([0.0123, 0.0371, 1.0], dtype=points.dtype, device=points.device)  # misses edges
+    return crossings(points, skew.expand_as(points), triangles) % 2 == 1
+
+
+def distance_to_surface(points: torch.Tensor, triangles: torch.Tensor) -> torch.Tensor:
+    """The distance from each point [S, 3] to the nearest triangle [T, 3, 3]: [S] (brute force, chunked)."""
+    out = torch.empty(points.shape[0], dtype=points.dtype, device=points.device)
+    tri = triangles.to(points.dtype)
+    v0, e1, e2 = triangle_frames(tri)
+    normal = torch.linalg.cross(e1, e2, dim=-1)
+    normal = normal / normal.norm(dim=-1, keepdim=True)
+    gram = torch.stack([(e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)], dim=-1)
+    det = gram[:, 0] * gram[:, 2] - gram[:, 1] ** 2
+    step = max(1, CHUNK // (4 * tri.shape[0]))
+    for s0 in range(0, points.shape[0], step):
+        p = points[s0 : s0 + step, None] - v0[None]  # [S, T, 3]
+        plane = (p * normal).sum(-1)
+        d1, d2 = (p * e1).sum(-1), (p * e2).sum(-1)
+        u = (gram[:, 2] * d1 - gram[:, 1] * d2) / det
+        v = (gram[:, 0] * d2 - gram[:, 1] * d1) / det
+        over_face = (u >= 0) & (v >= 0) & (u + v <= 1)
+        edges = torch.stack([
+            _segment_distance(p, torch.zeros_like(e1), e1),
+            _segment_distance(p, torch.zeros_like(e1), e2),
+            _segment_distance(p, e1, e2),
+        ]).amin(0)
+        out[s0 : s0 + step] = torch.where(over_face, plane.abs(), edges).amin(dim=1)
+    return out
+
+
+def _segment_distance(p, a, b):
+    """Distance from p [S, T, 3] to the segments a-b [T, 3]."""
+    ab = b - a
+    t = (((p - a) * ab).sum(-1) / (ab * ab).sum(-1)).clamp(0, 1)
+    return (p - a - t[..., None] * ab).norm(dim=-1)
+
+
+def segments_blocked(starts: torch.Tensor, ends: torch.Tensor, triangles: torch.Tensor, grow: float = 0.0):
+    """Whether the open segment from each start [S, 3] to its end [S, 3] crosses a triangle [T, 3, 3]: bool [S]."""
+    return any_hit(starts, ends - starts, 1.0, triangles, grow=grow)
