@@ -5,10 +5,13 @@ world's own tables (what each pose sees, which cells are free) and nothing a lea
 
 - ``GreedyNBV``: the action whose pose sees the most targets not yet seen (ties to the lowest action); when
   no action sees anything new, one step towards the nearest pose that does (ties to the pose seeing most).
-- ``CoverThenTour``: at the first step of an episode, a fewest-views cover of the targets (``bound``'s
-  integer program), ordered by the shortest open tour from the start pose (exact for up to ``EXACT_TOUR``
-  views, OR-Tools beyond), then walked: between views the agent takes the step towards the next view that
-  sees most new targets, and a view whose targets are all seen on the way is dropped.
+- ``CoverThenTour``: at the first step of an episode, view sequences are planned and walked, and the
+  shortest walk is kept: a fewest-views cover of the targets (``bound``'s integer program) and the views
+  of the best-rate sequence below, each ordered by the shortest open tour from the start pose (exact for
+  up to ``EXACT_TOUR`` views, OR-Tools beyond) and improved by substituting views; the best-rate sequence
+  itself (always the pose seeing most new targets per step to reach it); and greedy next-best-view's own
+  walk, so it is never worse than greedy. Walking: between views the agent takes the step towards the
+  next view that sees most new targets, and a view whose targets were all seen on the way is dropped.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import numpy as np
 import torch
 
 from deepcov.sim3d import distances
-from deepcov.sim3d.world import State3D, World3D, count
+from deepcov.sim3d.world import State3D, World3D, count, unpack
 
 EXACT_TOUR = 11  # views ordered by exact dynamic programming up to this many, by OR-Tools beyond
 TOUR_SECONDS = 1.0  # OR-Tools' time per tour
@@ -189,19 +192,75 @@ class CoverThenTour:
         return action
 
     def plan(self, world: World3D, start: State3D) -> list[int]:
-        """The actions that cover every target from ``start`` (batch 1): cover, tour, walk."""
+        """The actions that cover every target from ``start`` (batch 1): the shorter walk of two view
+        sequences, the fewest-views cover in its shortest tour (improved by substituting views) and the
+        sequence that always goes to the pose seeing most new targets per step."""
         from deepcov.sim3d.bound import min_views
 
         scene = int(start.scene[0])
-        views = min_views(world, scene, time_limit=self.time_limit).views
         o = world.config.n_orientations
         here = int(start.cell[0]) * o + int(orientation_of(world, start)[0])
-        nodes = [here, *views]
+        rate = self.rate_sequence(world, start)
+        walks = [self.walk(world, start, rate)]
+        for views in (min_views(world, scene, time_limit=self.time_limit).views, rate):
+            order = [[here, *views][i] for i in open_tour(self.cost_matrix(scene, [here, *views]))]
+            walks.append(self.walk(world, start, self.substitute(world, scene, here, order)))
+        walks.append(greedy_walk(world, self.geometry, start))
+        return min(walks, key=len)
+
+    def cost_matrix(self, scene: int, nodes: list[int]) -> np.ndarray:
+        """[K, K] steps between the poses ``nodes``, at least 1 (a view is taken after a step)."""
+        o = self.geometry.world.config.n_orientations
+        idx = torch.tensor(nodes, device=self.geometry.world.device)
         cells = self.geometry.cells(scene)
-        idx = torch.tensor(nodes, device=world.device)
         cost = torch.maximum(cells[idx // o][:, idx // o], self.geometry.orients[idx % o][:, idx % o]).clamp(min=1)
-        order = [nodes[i] for i in open_tour(cost.cpu().numpy().astype(np.float64))]
-        return self.walk(world, start, order)
+        return cost.cpu().numpy().astype(np.float64)
+
+    def substitute(self, world: World3D, scene: int, here: int, order: list[int]) -> list[int]:
+        """Replace each view by the pose nearest its neighbours in the tour that still sees the targets no
+        other view of the tour sees, until no replacement shortens the tour."""
+        sees = unpack(world.visible[scene], world.n_points) & world.targets[scene]  # [P, N]
+        usable = world.free[scene].repeat_interleave(world.config.n_orientations)
+        o = world.config.n_orientations
+        order = list(order)
+        for _ in range(4):
+            changed = False
+            for i, view in enumerate(order):
+                others = order[:i] + order[i + 1 :]
+                own = sees[view] & ~(sees[others].any(0) if others else torch.zeros_like(sees[view]))
+                fits = sees[:, own].all(1) & usable
+                prev = order[i - 1] if i else here
+                cost = self.geometry.steps_from(scene, prev // o, prev % o).clamp(min=1)
+                if i + 1 < len(order):
+                    nxt = order[i + 1]
+                    cost = cost + self.geometry.steps_from(scene, nxt // o, nxt % o).clamp(min=1)
+                cost = torch.where(fits, cost, distances.FAR)
+                best = int(cost.argmin())
+                if cost[best] < cost[view]:
+                    order[i], changed = best, True
+            if not changed:
+                break
+        return order
+
+    def rate_sequence(self, world: World3D, start: State3D) -> list[int]:
+        """Views chosen one after another: the pose seeing most new targets per step to reach it."""
+        scene = int(start.scene[0])
+        o = world.config.n_orientations
+        sees = world.visible[scene] & world.targets_packed[scene]  # [P, W]
+        usable = world.free[scene].repeat_interleave(o)
+        covered = start.covered[0].clone()
+        here = here_pose(world, start)
+        order = []
+        while True:
+            gain = count(sees & ~covered) * usable
+            if int(gain.max()) == 0:
+                return order
+            steps = self.geometry.steps_from(scene, here // o, here % o).clamp(min=1)
+            rate = gain.double() / steps.double()
+            best = int(torch.where(rate == rate.max(), -steps, -distances.FAR).argmax())
+            order.append(best)
+            covered |= sees[best]
+            here = best
 
     def walk(self, world: World3D, state: State3D, order: list[int]) -> list[int]:
         """Go to each view in turn, dropping views whose targets were all seen on the way."""
@@ -221,6 +280,19 @@ class CoverThenTour:
             if here_pose(world, state) == view:
                 pending.pop(0)
         return actions
+
+
+def greedy_walk(world: World3D, geometry: Geometry, state: State3D) -> list[int]:
+    """The actions of ``GreedyNBV`` from ``state`` (batch 1) until every target is seen."""
+    greedy = GreedyNBV()
+    greedy.geometry = geometry
+    goal = world.targets_packed[state.scene]
+    actions = []
+    while not bool((state.covered == goal).all()) and len(actions) < world.config.max_steps:
+        act = greedy(world, state)
+        state = world.step(state, act).state
+        actions.append(int(act[0]))
+    return actions
 
 
 def here_pose(world: World3D, state: State3D) -> int:
