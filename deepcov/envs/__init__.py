@@ -5,14 +5,26 @@
   ``gymnasium.make_vec("deepcov/Coverage-v0", num_envs=N)`` gives the vector env.
 - ``CoverageVectorEnv``: a ``gymnasium.vector.VectorEnv`` driven by one World of batch N.
 - ``CoverageTorchRLEnv``: a TorchRL ``EnvBase``.
+- ``Coverage3DEnv``: the 3D world (docs/world3d.md) as a ``gymnasium.Env``, registered as
+  ``deepcov/Coverage3D-v0`` (``ENV3D_ID``): ``gymnasium.make("deepcov/Coverage3D-v0", families=["house"])``.
+- ``Coverage3DTorchRLEnv``: a TorchRL ``EnvBase`` over a ``World3D`` (a library of scenes).
 
 The classes are imported when first asked for (torch and TorchRL are slow to import), so
 ``import deepcov`` can register the environment by name alone.
 """
 
 ENV_ID = "deepcov/Coverage-v0"
+ENV3D_ID = "deepcov/Coverage3D-v0"
 
-__all__ = ["ENV_ID", "CoverageEnv", "CoverageVectorEnv", "CoverageTorchRLEnv"]
+__all__ = [
+    "ENV_ID",
+    "ENV3D_ID",
+    "CoverageEnv",
+    "CoverageVectorEnv",
+    "CoverageTorchRLEnv",
+    "Coverage3DEnv",
+    "Coverage3DTorchRLEnv",
+]
 
 
 def __getattr__(name: str):
@@ -28,4 +40,12 @@ def __getattr__(name: str):
         from deepcov.envs.torchrl_env import CoverageTorchRLEnv
 
         return CoverageTorchRLEnv
+    if name == "Coverage3DEnv":
+        from deepcov.envs.gym_env3d import Coverage3DEnv
+
+        return Coverage3DEnv
+    if name == "Coverage3DTorchRLEnv":
+        from deepcov.envs.torchrl_env3d import Coverage3DTorchRLEnv
+
+        return Coverage3DTorchRLEnv
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

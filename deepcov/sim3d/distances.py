@@ -27,18 +27,33 @@ def orientation_steps(config: World3DConfig, device=None) -> torch.Tensor:
     return torch.maximum(torch.maximum(dp, dt), dz).to(device)
 
 
+def _free_graph(next_cell: torch.Tensor, free: torch.Tensor):
+    """The moves between free cells as a SciPy sparse graph, and the free mask (numpy)."""
+    from scipy.sparse import csr_matrix
+
+    nxt, ok = next_cell.cpu().numpy(), free.cpu().numpy()
+    valid = (nxt >= 0) & ok[np.clip(nxt, 0, None)] & ok[:, None]
+    rows = np.broadcast_to(np.arange(len(ok))[:, None], nxt.shape)[valid]
+    return csr_matrix((np.ones(len(rows)), (rows, nxt[valid])), shape=(len(ok), len(ok))), ok
+
+
+def components(next_cell: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+    """[C] long: a label per cell, equal for free cells that reach each other (-1 for cells not free)."""
+    from scipy.sparse.csgraph import connected_components
+
+    graph, ok = _free_graph(next_cell, free)
+    _, labels = connected_components(graph, directed=False)
+    return torch.as_tensor(np.where(ok, labels, -1), device=free.device)
+
+
 def cell_steps(next_cell: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
     """[C, C] long: fewest moves between free cells (``FAR`` where unreachable or a cell is not free).
 
     next_cell [C, 7] (``camera.neighbours``), free [C] bool. Breadth-first search by SciPy's csgraph.
     """
-    from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import shortest_path
 
-    nxt, ok = next_cell.cpu().numpy(), free.cpu().numpy()
-    valid = (nxt >= 0) & ok[np.clip(nxt, 0, None)] & ok[:, None]
-    rows = np.broadcast_to(np.arange(len(ok))[:, None], nxt.shape)[valid]
-    graph = csr_matrix((np.ones(len(rows)), (rows, nxt[valid])), shape=(len(ok), len(ok)))
+    graph, ok = _free_graph(next_cell, free)
     steps = shortest_path(graph, unweighted=True, directed=False)
     steps[~ok] = np.inf
     steps[:, ~ok] = np.inf

@@ -35,3 +35,15 @@ def loads(text: str) -> Any:
         raise ValueError("nested too deeply") from None
     except json.JSONDecodeError as err:
         raise ValueError(str(err).splitlines()[0]) from None
+
+
+def read_file(path, what: str = "file") -> Any:
+    """The JSON in ``path``; ValueError in one line when it is missing or not JSON (``what`` names it)."""
+    from pathlib import Path
+
+    try:
+        return loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{what} {path} does not exist") from None
+    except (UnicodeDecodeError, ValueError) as err:
+        raise ValueError(f"{what} {path} is not valid JSON ({str(err).splitlines()[0]})") from None
