@@ -1,4 +1,6 @@
-"""``deepcov bench``: environment steps per second of the batched world (see ``deepcov.experiments.bench``)."""
+"""``deepcov bench``: environment steps per second of the batched world (see ``deepcov.experiments.bench``);
+with ``--world 3d`` the 3D world's tracer against Embree, its table build and its stepping
+(``deepcov.experiments.bench3d``)."""
 
 from __future__ import annotations
 
@@ -7,9 +9,12 @@ import argparse
 import torch
 from tqdm import tqdm
 
+from deepcov.cli.errors import UsageError
 from deepcov.util import jsonio
 
 MAX_BATCH = 2**24  # a few GB of world state; beyond it the allocation cannot be made on common machines
+BATCH_SIZES = {"2d": [1, 256, 4096, 65536], "3d": [4096]}
+THREADS_3D = 2  # torch CPU threads of --world 3d unless --threads says otherwise (the issue's 2 cores)
 
 
 def _batch_sizes(text: str) -> list[int]:
@@ -43,9 +48,14 @@ def add_parser(subparsers) -> None:
         help="environment steps per second, batched torch against a per-environment numpy reference",
         description="Step the batched world with random actions and masked resets and report environment steps "
         "per second per batch size: random shapes, the fixed object (8, 8, 2) from its cached table, and the "
-        "per-environment numpy reference with the ratio.",
+        "per-environment numpy reference with the ratio. With --world 3d: segment queries per second of deepcov's "
+        "tracer and of Embree on the same segments and meshes, the seconds to build the visibility table of a new "
+        "2016-triangle mesh with 256 points over every pose, and World3D's steps per second on a library of meshes.",
     )
-    p.add_argument("--batch-sizes", type=_batch_sizes, default=[1, 256, 4096, 65536], help="comma-separated")
+    p.add_argument("--world", choices=["2d", "3d"], default="2d", help="which world to time (default 2d)")
+    p.add_argument(
+        "--batch-sizes", type=_batch_sizes, default=None, help="comma-separated (default 1,256,4096,65536; 3d: 4096)"
+    )
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument(
         "--steps",
@@ -55,7 +65,9 @@ def add_parser(subparsers) -> None:
         "steps, 20 to 500 steps)",
     )
     p.add_argument("--numpy-steps", type=_integer(0), default=3000, help="environment steps of the numpy reference")
-    p.add_argument("--threads", type=_integer(1), default=None, help="torch CPU threads (default: torch's)")
+    p.add_argument(
+        "--threads", type=_integer(1), default=None, help=f"torch CPU threads (default: torch's; 3d: {THREADS_3D})"
+    )
     p.add_argument("--fixed", action="store_true", help="time only the fixed-object table stepping")
     p.add_argument(
         "--compile", action="store_true", help="torch.compile the tracer and object generation (compiles 10-30 s first)"
@@ -73,8 +85,11 @@ def run(args) -> int:
     from deepcov.util.devices import resolve_device
 
     resolve_device(args.device)
+    if args.world == "3d":
+        return run_3d(args)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
+    args.batch_sizes = args.batch_sizes or BATCH_SIZES["2d"]
     total = bench.total_progress(args.batch_sizes, args.steps, args.numpy_steps, args.fixed, args.repeats)
     with tqdm(total=total, desc="bench", unit="step", leave=False) as bar:
         report = bench.run_bench(
@@ -89,4 +104,29 @@ def run(args) -> int:
             repeats=args.repeats,
         )
     print(jsonio.dumps(report) if args.json else bench.format_table(report))
+    return 0
+
+
+def run_3d(args) -> int:
+    from deepcov.experiments import bench3d
+
+    for flag, given in (("--fixed", args.fixed), ("--compile", args.compile)):
+        if given:
+            raise UsageError(f"{flag} is an option of --world 2d only")
+    torch.set_num_threads(args.threads or THREADS_3D)
+    with tqdm(total=4, desc="bench 3d", leave=False) as bar:
+
+        def progress(stage: str) -> None:
+            bar.set_postfix_str(stage)
+            bar.update(1)
+
+        report = bench3d.run_bench3d(
+            args.batch_sizes or BATCH_SIZES["3d"],
+            device=args.device,
+            steps=args.steps,
+            repeats=args.repeats,
+            seed=args.seed,
+            progress=progress,
+        )
+    print(jsonio.dumps(report) if args.json else bench3d.format_table3d(report))
     return 0

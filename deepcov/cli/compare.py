@@ -53,6 +53,9 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints: files or shipped names (default dqn)")
     p.add_argument("--sweep", metavar="DIR", help="a deepcov sweep directory: its checkpoints aggregated per group")
+    p.add_argument(
+        "--exact", action="store_true", help="3D cases: add the exact optimum (small cases only, at most 20 targets)"
+    )
     add_scoring_options(p)
     p.set_defaults(run=run)
 
@@ -62,6 +65,12 @@ def run(args) -> int:
     from deepcov.experiments import compare
     from deepcov.util.devices import resolve_device
 
+    from deepcov.cli import world3d
+
+    if world3d.is_3d_cases(args.cases):
+        if args.tabular or args.dqn or args.sweep:
+            raise UsageError("3D cases compare the 3D planners: leave out --tabular, --dqn and --sweep")
+        return world3d.compare(args)
     device = resolve_device(args.device)
     if args.sweep is not None:
         if args.tabular or args.dqn:

@@ -28,8 +28,10 @@ def add_parser(subparsers) -> None:
         'is a JSON list of {"a": .., "b": .., "c": .., "start_cell": ..} or of {"points": [[x, y], ...], '
         '"start_cell": ..}.',
     )
-    p.add_argument(
-        "--checkpoint", required=True, help="checkpoint file, or a shipped checkpoint's name (e.g. tabular_single, dqn)"
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--checkpoint", help="checkpoint file, or a shipped checkpoint's name (e.g. tabular_single, dqn)")
+    who.add_argument(
+        "--policy", choices=["greedy", "cover-then-tour", "random"], help="with 3D cases: a classical planner"
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--cases", help="cases file, or a shipped cases name (heldout, bell_8_8_2, families/star, ...)")
@@ -61,6 +63,12 @@ def run(args) -> int:
     from deepcov.sim.cases import all_start_cases, check_cases, read_cases
     from deepcov.util.devices import resolve_device
 
+    from deepcov.cli import world3d
+
+    if world3d.is_3d_cases(args.cases):
+        return world3d.evaluate(args)
+    if args.policy is not None:
+        raise UsageError("--policy scores the 3D planners: give it a 3D cases file (2D cases take --checkpoint)")
     one = "--shape" if args.shape is not None else "--points" if args.points is not None else None
     if one and not (args.all_starts or args.start_cell is not None):
         raise UsageError(f"{one} needs --all-starts or --start-cell N")

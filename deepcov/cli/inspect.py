@@ -34,7 +34,16 @@ def add_parser(subparsers) -> None:
     p.add_argument("--a", type=float, help="height a (m), positive")
     p.add_argument("--b", type=float, help="centre b (m)")
     p.add_argument("--c", type=float, help="width c (m), positive")
-    p.add_argument("--points", metavar="FILE", help='instead of --a --b --c: JSON file {"points": [[x, y], ...]}')
+    p.add_argument(
+        "--points", metavar="FILE",
+        help='instead of --a --b --c: JSON file {"points": [[x, y], ...]}; with --mesh: the number of targets N',
+    )
+    p.add_argument("--mesh", metavar="FILE", help="a 3D mesh (OBJ, STL, PLY): its targets, free cells and one pose's view")
+    p.add_argument(
+        "--pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PAN", "TILT", "ZOOM"),
+        help="with --mesh: a camera at X Y Z (m), PAN and TILT (degrees), ZOOM (level index)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="with --mesh: seed of the sampled targets (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", help="draw the scene into this image file (e.g. scene.png)")
     p.add_argument("--cell", type=int, help="cell of the drawn view, i + 10 j (default: the best view)")
@@ -115,6 +124,12 @@ def choose_view(world: World, cell: int | None, camera: int | None) -> tuple[int
 
 
 def run(args) -> int:
+    if args.mesh is not None:
+        from deepcov.cli import world3d
+
+        return world3d.inspect(args)
+    if args.pose is not None:
+        raise UsageError("--pose goes with --mesh")
     bell = [args.a, args.b, args.c]
     if args.points is not None:
         if any(v is not None for v in bell):

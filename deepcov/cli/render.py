@@ -44,6 +44,12 @@ def add_parser(subparsers) -> None:
         "--curves", nargs="+", metavar="DIR", help="draw the learning curves of these runs, or of one sweep directory"
     )
     what.add_argument("--families", action="store_true", help="draw random objects of every shape family")
+    what.add_argument(
+        "--policy", choices=["greedy", "cover-then-tour", "random"], help="draw a 3D planner's episode (with --cases)"
+    )
+    p.add_argument("--cases", help="with --policy: a 3D cases file (or shipped name)")
+    p.add_argument("--case", type=int, help="with --policy: which case of --cases (default 0)")
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
     p.add_argument("--a", type=float, help="height a (m)")
     p.add_argument("--b", type=float, help="centre b (m)")
     p.add_argument("--c", type=float, help="width c (m)")
@@ -104,6 +110,14 @@ def run(args) -> int:
 
     if not MIN_DPI <= args.dpi <= MAX_DPI:
         raise UsageError(f"--dpi {args.dpi} is outside {MIN_DPI}..{MAX_DPI}")
+    if args.policy is not None:
+        from deepcov.cli import world3d
+
+        if args.cases is None:
+            raise UsageError("--policy draws an episode on a 3D cases file: give --cases FILE")
+        return world3d.render(args)
+    if args.cases is not None or args.case is not None:
+        raise UsageError("--cases and --case go with --policy (3D episodes)")
     episode = not (args.sensor or args.curves or args.families)
     if not episode and args.start_cell is not None:
         raise UsageError("--start-cell goes with --checkpoint, --optimal or --greedy")

@@ -1,7 +1,8 @@
 """3D cases: a mesh (a file or a family and seed), its targets and a start pose, checked once where they
 come in (world3d.md §9).
 
-A 3D cases file is a JSON list of ``{"mesh": FILE}`` or ``{"family": NAME, "seed": S}`` entries, each with
+A 3D cases file is a JSON list of ``{"mesh": FILE}`` or ``{"family": NAME, "seed": S}`` entries (or an
+object ``{"world": {...}, "cases": [...]}`` whose ``world`` sets ``World3DConfig`` fields), each with
 an optional ``"seed"`` (it draws the targets and the start; default 0), ``"points"`` (the number of
 targets, default the config's) and ``"start"`` (``{"cell": i, "pan": p, "tilt": t, "zoom": z}``, lattice
 indices; otherwise the seed draws it as ``World3D.reset`` does). A mesh file's path is relative to the
@@ -63,8 +64,18 @@ class Case3D(Strict):
 
 
 def is_3d(data) -> bool:
-    """Whether parsed cases-file data is a 3D cases list (its entries name a mesh or a family)."""
+    """Whether parsed cases-file data is 3D cases (its entries name a mesh or a family)."""
+    if isinstance(data, dict) and "cases" in data:
+        data = data["cases"]
     return isinstance(data, list) and bool(data) and isinstance(data[0], dict) and bool({"mesh", "family"} & set(data[0]))
+
+
+def is_3d_file(path: str | Path) -> bool:
+    """Whether the cases file at ``path`` holds 3D cases (False for 2D cases; errors surface when it is read)."""
+    try:
+        return is_3d(jsonio.read_file(path, "cases file"))
+    except ValueError:
+        return False
 
 
 def parse_cases(data, where: str = "cases") -> list[Case3D]:
@@ -82,15 +93,29 @@ def parse_cases(data, where: str = "cases") -> list[Case3D]:
     return out
 
 
-def read_cases(path: str | Path) -> list[Case3D]:
-    """The entries of a 3D cases file, mesh paths made relative to the file's folder."""
+def read_cases(path: str | Path) -> tuple[World3DConfig, list[Case3D]]:
+    """The world and the entries of a 3D cases file, mesh paths made relative to the file's folder."""
     path = Path(path)
-    cases = parse_cases(jsonio.read_file(path, "cases file"), str(path))
-    return [c.model_copy(update={"mesh": str(path.parent / c.mesh)}) if c.mesh else c for c in cases]
+    data = jsonio.read_file(path, "cases file")
+    config = World3DConfig()
+    if isinstance(data, dict):
+        unknown = sorted(set(data) - {"world", "cases"})
+        if unknown or "cases" not in data:
+            raise ValueError(f"{path}: a 3D cases object holds \"cases\" and optionally \"world\" (not {unknown})")
+        try:
+            config = World3DConfig.from_data(data.get("world", {}))
+        except ValidationError as err:
+            raise ValueError(f"{path}: world.{one_line(err)}") from None
+        data = data["cases"]
+    cases = parse_cases(data, str(path))
+    return config, [c.model_copy(update={"mesh": str(path.parent / c.mesh)}) if c.mesh else c for c in cases]
 
 
-def write_cases(cases: list[Case3D], path: str | Path) -> None:
-    Path(path).write_text(jsonio.dumps([c.model_dump(exclude_none=True) for c in cases]) + "\n")
+def write_cases(cases: list[Case3D], path: str | Path, config: World3DConfig | None = None) -> None:
+    """Write a 3D cases file (with its world when ``config`` differs from the default)."""
+    entries = [c.model_dump(exclude_none=True) for c in cases]
+    world = config.model_dump(exclude_defaults=True) if config is not None else {}
+    Path(path).write_text(jsonio.dumps({"world": world, "cases": entries} if world else entries) + "\n")
 
 
 def draw_cases(n: int, seed: int, families=None) -> list[Case3D]:

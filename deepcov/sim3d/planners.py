@@ -23,7 +23,7 @@ from deepcov.sim3d import distances
 from deepcov.sim3d.world import State3D, World3D, count, unpack
 
 EXACT_TOUR = 11  # views ordered by exact dynamic programming up to this many, by OR-Tools beyond
-TOUR_SECONDS = 1.0  # OR-Tools' time per tour
+TOUR_SECONDS = 0.3  # OR-Tools' time per tour
 
 
 class Geometry:
@@ -87,7 +87,8 @@ class GreedyNBV:
         moved, gain, collided = try_actions(world, state)
         gain = torch.where(collided, -1, gain)
         action = gain.argmax(dim=1)
-        for row in (gain.amax(dim=1) <= 0).nonzero().flatten().tolist():
+        finished = (state.covered == world.targets_packed[state.scene]).all(-1)
+        for row in ((gain.amax(dim=1) <= 0) & ~finished).nonzero().flatten().tolist():
             target = nearest_useful_pose(world, self.geometry, state, row)
             action[row] = step_towards(world, self.geometry, state, row, moved, gain, collided, target)
         return action
@@ -186,9 +187,10 @@ class CoverThenTour:
             self.geometry = Geometry(world)
         action = torch.zeros(state.batch_size, dtype=torch.long, device=world.device)
         for row in range(state.batch_size):
-            if int(state.steps[row]) == 0 or not self.plans.get(row):
+            if int(state.steps[row]) == 0 or row not in self.plans:
                 self.plans[row] = self.plan(world, state.index(torch.tensor([row], device=world.device)))
-            action[row] = self.plans[row].pop(0) if self.plans[row] else 0
+            # a finished plan stays put (its episode is over, or it ran out of steps)
+            action[row] = self.plans[row].pop(0) if self.plans[row] else int(state.zoom[row])
         return action
 
     def plan(self, world: World3D, start: State3D) -> list[int]:

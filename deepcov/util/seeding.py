@@ -12,7 +12,9 @@ use the seeds ``base + i``, so trial i's ``exploration`` stream (offset 1) start
 The fixed case sets have seeds of their own, apart from every training seed (configs use 0-9):
 ``TABULAR_VALIDATION``, ``DQN_VALIDATION`` (each learner's validation cases, the settings'
 ``val_seed`` default), ``HELDOUT`` (``deepcov compare --shapes`` and ``deepcov cases``, the shipped
-family cases) and ``HELDOUT_BELLS`` (the shipped ``deepcov/cases/heldout.json``).
+family cases) and ``HELDOUT_BELLS`` (the shipped ``deepcov/cases/heldout.json``); in 3D, ``HELDOUT_3D``
+(the shipped ``deepcov/cases/world3d/heldout.json``: mesh seeds and starts) and ``SMALL_3D`` (the small
+cases on which the planners meet the exact optimum, ``world3d/small.json``).
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ TABULAR_VALIDATION = 12_345
 DQN_VALIDATION = 1_000_003
 HELDOUT = 2_024
 HELDOUT_BELLS = 20_261_214
+HELDOUT_3D = 3_000_029
+SMALL_3D = 3_000_031
 
 
 def stream_seed(seed: int, stream: str) -> int:
