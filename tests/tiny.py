@@ -60,3 +60,12 @@ def tiny(base: dict, *, drop: tuple[str, ...] = (), **changes) -> dict:
             node = node[g]
         node.pop(leaf)
     return out
+
+
+def tiny_3d(**changes):
+    """A small 3D world (50 cells of 1 m, 4 pans, 2 tilts, 8 targets): scenes build and planners run in
+    milliseconds, and the exact search is cheap."""
+    from deepcov.sim3d.config import World3DConfig
+
+    base = dict(cell=1.0, pan_steps=4, tilts_deg=(-45.0, 0.0), n_points=8, max_steps=40, height=2.0)
+    return World3DConfig(**{**base, **changes})

@@ -192,7 +192,7 @@ def _start(world: World3D, case: Case3D, scene: int, i: int) -> State3D:
 def _reaches_all(world: World3D, start: State3D) -> bool:
     """Whether every target of the start's scene is seen from some free cell the start can reach."""
     scene, cell = int(start.scene[0]), int(start.cell[0])
-    component = distances.components(world.next_cell, world.free[scene])
+    component = distances.components(world.next_cell, world.passable[scene])
     reach = component == component[cell]  # [C]
     o = world.config.n_orientations
     sees = unpack(world.visible[scene].view(-1, o, world.visible.shape[-1]), world.n_points).any(1)  # [C, N]

@@ -27,37 +27,38 @@ def orientation_steps(config: World3DConfig, device=None) -> torch.Tensor:
     return torch.maximum(torch.maximum(dp, dt), dz).to(device)
 
 
-def _free_graph(next_cell: torch.Tensor, free: torch.Tensor):
-    """The moves between free cells as a SciPy sparse graph, and the free mask (numpy)."""
+def _free_graph(next_cell: torch.Tensor, passable: torch.Tensor):
+    """The moves that can be made as a SciPy sparse graph, and which cells are free (numpy)."""
     from scipy.sparse import csr_matrix
 
-    nxt, ok = next_cell.cpu().numpy(), free.cpu().numpy()
-    valid = (nxt >= 0) & ok[np.clip(nxt, 0, None)] & ok[:, None]
+    nxt, valid = next_cell.cpu().numpy(), passable.cpu().numpy()
+    ok = valid[:, 0]  # "stay" can be made exactly from the free cells
     rows = np.broadcast_to(np.arange(len(ok))[:, None], nxt.shape)[valid]
     return csr_matrix((np.ones(len(rows)), (rows, nxt[valid])), shape=(len(ok), len(ok))), ok
 
 
-def components(next_cell: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+def components(next_cell: torch.Tensor, passable: torch.Tensor) -> torch.Tensor:
     """[C] long: a label per cell, equal for free cells that reach each other (-1 for cells not free)."""
     from scipy.sparse.csgraph import connected_components
 
-    graph, ok = _free_graph(next_cell, free)
+    graph, ok = _free_graph(next_cell, passable)
     _, labels = connected_components(graph, directed=False)
-    return torch.as_tensor(np.where(ok, labels, -1), device=free.device)
+    return torch.as_tensor(np.where(ok, labels, -1), device=passable.device)
 
 
-def cell_steps(next_cell: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+def cell_steps(next_cell: torch.Tensor, passable: torch.Tensor) -> torch.Tensor:
     """[C, C] long: fewest moves between free cells (``FAR`` where unreachable or a cell is not free).
 
-    next_cell [C, 7] (``camera.neighbours``), free [C] bool. Breadth-first search by SciPy's csgraph.
+    next_cell [C, 7] (``camera.neighbours``), passable [C, 7] bool (``World3D.passable`` of one scene; moves
+    are symmetric). Breadth-first search by SciPy's csgraph.
     """
     from scipy.sparse.csgraph import shortest_path
 
-    graph, ok = _free_graph(next_cell, free)
+    graph, ok = _free_graph(next_cell, passable)
     steps = shortest_path(graph, unweighted=True, directed=False)
     steps[~ok] = np.inf
     steps[:, ~ok] = np.inf
-    return torch.as_tensor(np.where(np.isinf(steps), FAR, steps).astype(np.int64), device=free.device)
+    return torch.as_tensor(np.where(np.isinf(steps), FAR, steps).astype(np.int64), device=passable.device)
 
 
 def pose_steps(cells: torch.Tensor, orients: torch.Tensor, from_cell, from_orient) -> torch.Tensor:

@@ -26,8 +26,7 @@ def pose_transitions(world: World3D, scene: int) -> torch.Tensor:
     nxt = world.next_cell  # [C, 7]
     c = nxt.shape[0]
     stay = torch.arange(c, device=world.device)[:, None].expand_as(nxt)
-    target = torch.where(nxt < 0, stay, nxt)
-    cell_after = torch.where(world.free[scene][target], target, stay)  # [C, 7]
+    cell_after = torch.where(world.passable[scene], nxt, stay)  # [C, 7]
     n_move, n_pan, n_tilt, n_zoom = config.action_dims
     o = config.n_orientations
     orient = torch.arange(o, device=world.device)
@@ -62,7 +61,7 @@ def fewest_steps(world: World3D, start: State3D, upper: int, max_frontier: int =
     nxt = pose_transitions(world, scene)
     o = world.config.n_orientations
     # admissible estimate: cell steps to the nearest free cell that sees target j, at least 1
-    cells = distances.cell_steps(world.next_cell, world.free[scene])
+    cells = distances.cell_steps(world.next_cell, world.passable[scene])
     sees_from_cell = sees.view(-1, o, n).any(1) & world.free[scene][:, None]  # [C, n]
     to_target = torch.where(sees_from_cell[None], cells[:, :, None], distances.FAR).amin(1).clamp(min=1)  # [C, n]
     pose = world.pose_index(start.cell, start.pan, start.tilt, start.zoom)

@@ -36,7 +36,7 @@ class Geometry:
 
     def cells(self, scene: int) -> torch.Tensor:
         if scene not in self._cells:
-            self._cells[scene] = distances.cell_steps(self.world.next_cell, self.world.free[scene])
+            self._cells[scene] = distances.cell_steps(self.world.next_cell, self.world.passable[scene])
         return self._cells[scene]
 
     def steps_to(self, scene: int, cell, orient, to_cell, to_orient) -> torch.Tensor:

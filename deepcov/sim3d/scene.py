@@ -55,6 +55,7 @@ class Scene:
     free: torch.Tensor  # [C] bool
     visible: torch.Tensor  # [C, O, N] bool
     seed: int
+    passable: torch.Tensor  # [C, 7] bool: the move can be made (world3d.md §4)
 
     @property
     def coverable(self) -> torch.Tensor:
@@ -93,4 +94,19 @@ def make_scene(mesh: Mesh, config: World3DConfig, seed: int = 0, device=None, po
     triangles = torch.as_tensor(mesh.triangles, dtype=torch.float32, device=device)
     free = free_cells(triangles, centres, config.clearance, mesh.closed)
     table = visibility_table(config, triangles, pts, nrm, centres)
-    return Scene(mesh, pts, nrm, free, table, seed)
+    return Scene(mesh, pts, nrm, free, table, seed, passable_moves(config, triangles, centres, free))
+
+
+def passable_moves(config: World3DConfig, triangles: torch.Tensor, centres: torch.Tensor, free: torch.Tensor):
+    """[C, 7] bool: a move can be made when it stays on the lattice, from a free cell to a free cell, and the
+    segment between the two centres crosses no triangle (no walking through a wall thinner than a cell)."""
+    nxt = camera.neighbours(config, centres.device)
+    to = nxt.clamp(min=0)
+    ok = (nxt >= 0) & free[:, None] & free[to]
+    src, move = ok.nonzero(as_tuple=True)
+    dst = to[src, move]
+    crossing = src != dst  # "stay" crosses nothing
+    blocked = torch.zeros_like(crossing)
+    blocked[crossing] = tracer.segments_blocked(centres[src[crossing]], centres[dst[crossing]], triangles)
+    ok[src[blocked], move[blocked]] = False
+    return ok

@@ -112,6 +112,7 @@ class World3D:
         self.targets = targets  # [M, N] the coverable points: the episode's targets (world3d.md §3)
         self.targets_packed = pack(targets)
         self.free = torch.stack([s.free.to(self.device) for s in scenes])  # [M, C]
+        self.passable = torch.stack([s.passable.to(self.device) for s in scenes])  # [M, C, 7]
         self.next_cell = camera.neighbours(config, self.device)  # [C, 7]
         self.pan_change = torch.tensor(PAN_CHANGES, device=self.device)
         self.tilt_change = torch.tensor(TILT_CHANGES, device=self.device)
@@ -168,9 +169,9 @@ class World3D:
         move, dpan, dtilt, zoom = self.decode_action(action)
         target = self.next_cell[state.cell, move]
         blocked = target < 0
-        target = torch.where(blocked, state.cell, target)
-        collided = ~self.free[state.scene, target]
-        cell = torch.where(collided, state.cell, target)
+        # world3d.md §4: a move into a cell that is not free, or through a triangle, collides
+        collided = ~blocked & ~self.passable[state.scene, state.cell, move]
+        cell = torch.where(blocked | collided, state.cell, target)
         pan = (state.pan + self.pan_change[dpan]) % self.config.pan_steps
         tilt = (state.tilt + self.tilt_change[dtilt]).clamp(0, len(self.config.tilts_deg) - 1)
         return state.replace(cell=cell, pan=pan, tilt=tilt, zoom=zoom), collided, blocked
