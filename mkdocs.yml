@@ -53,6 +53,7 @@ nav:
   - Home: index.md
   - Reference:
       - The world: world.md
+      - The 3D world: world3d.md
       - Objects and cases: objects.md
       - Observations: observations.md
       - Tabular Q-learning: tabular.md
@@ -67,6 +68,7 @@ nav:
   - API:
       - deepcov.util: api/util.md
       - deepcov.sim: api/sim.md
+      - deepcov.sim3d: api/sim3d.md
       - deepcov.envs: api/envs.md
       - deepcov.runs: api/runs.md
       - deepcov.eval: api/eval.md

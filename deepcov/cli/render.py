@@ -47,6 +47,7 @@ def add_parser(subparsers) -> None:
     what.add_argument(
         "--policy", choices=["greedy", "cover-then-tour", "random"], help="draw a 3D planner's episode (with --cases)"
     )
+    what.add_argument("--families3d", action="store_true", help="draw a mesh of every 3D family (see --seed)")
     p.add_argument("--cases", help="with --policy: a 3D cases file (or shipped name)")
     p.add_argument("--case", type=int, help="with --policy: which case of --cases (default 0)")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
@@ -110,6 +111,12 @@ def run(args) -> int:
 
     if not MIN_DPI <= args.dpi <= MAX_DPI:
         raise UsageError(f"--dpi {args.dpi} is outside {MIN_DPI}..{MAX_DPI}")
+    if args.families3d:
+        from deepcov.figures.render3d import families_figure, save_figure
+
+        save_figure(families_figure(seed=args.seed), args.out)
+        print(f"wrote {args.out}")
+        return 0
     if args.policy is not None:
         from deepcov.cli import world3d
 

@@ -3,7 +3,8 @@
 Each family draws its sizes from a seeded generator and turns the result by a random angle about z, so
 one (family, seed) is one mesh, the same on every machine. Self-occlusion is the point of each: courtyards
 hide their inner walls, arches their underside, rings the inside of the hole, L and U blocks their inner
-corners. Sizes keep every mesh inside x, y in [-1.3, 1.3] m and z in [0, 1.8] m.
+corners. Sizes keep every mesh inside x, y in [-1.45, 1.45] m and z in [0, 2.05] m (a courtyard's
+corners reach 1.42 m from the axis once turned; a ring stands up to 2 (0.8 + 0.22) m tall).
 """
 
 from __future__ import annotations

@@ -121,4 +121,16 @@ def load_mesh(path: str | Path, config: World3DConfig) -> Mesh:
     faces = getattr(loaded, "faces", None)
     if vertices is None or faces is None or len(faces) == 0:
         raise MeshError(f"{path}: holds no triangles")
-    return check_mesh(np.asarray(vertices), np.asarray(faces), config, name=str(path))
+    mesh = check_mesh(np.asarray(vertices), np.asarray(faces), config, name=str(path))
+    return _join_corners(mesh)
+
+
+def _join_corners(mesh: Mesh) -> Mesh:
+    """The mesh with corners at exactly the same place made one vertex (in order of first use): STL stores
+    every triangle's corners apart, and a closed surface must be known as closed (``Mesh.closed``, and with it
+    the inside test of the free cells). Nothing moves."""
+    _, first, inverse = np.unique(mesh.vertices, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return Mesh(mesh.vertices[first[order]], rank[inverse.reshape(-1)][mesh.faces], mesh.name)

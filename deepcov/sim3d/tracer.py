@@ -6,6 +6,12 @@ the work: a ray's line crosses a triangle when its three edges are all on one si
 permuted inner products of the line's and each edge's Plucker coordinates share a sign), and the
 segment's ends lie on opposite sides of the triangle's plane. Work is chunked over rays and triangles so
 temporaries stay near ``CHUNK`` ray-triangle pairs, on any batch size.
+
+``any_hit`` on more than ``CULL_ABOVE`` triangles first sorts them along a Morton curve into clusters of
+``CLUSTER`` and tests each ray against each cluster's bounding box (padded by ``BOX_PAD``, so the culling
+only ever drops pairs the exact test would reject); only the rays that reach a box and have no hit yet are
+tested against its triangles. The boxes' test and the gathering of the rays that pass take one host sync
+per cluster: the tables are built once per mesh, so this is off the stepping path.
 """
 
 from __future__ import annotations
@@ -13,6 +19,9 @@ from __future__ import annotations
 import torch
 
 CHUNK = 1 << 22  # ray-triangle pairs per block (a few [S, T] float32 temporaries of 16 MB each)
+CLUSTER = 32  # triangles per bounding box of any_hit's culling
+CULL_ABOVE = 2 * CLUSTER  # any_hit culls by boxes on more triangles than this
+BOX_PAD = 1e-4  # metres added to every side of a cluster's box (plus the growth of its triangles)
 
 
 def triangle_frames(triangles: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -72,10 +81,63 @@ def any_hit(
     ``grow`` widens every triangle by that much in barycentric coordinates (negative shrinks it), which is
     how the tests bound the rays that graze an edge. Returns bool [S].
     """
+    if triangles.shape[0] > CULL_ABOVE:
+        return _culled_any_hit(origins, directions, t_max, triangles, grow)
+    return _dense_any_hit(origins, directions, t_max, triangles, grow)
+
+
+def _dense_any_hit(origins, directions, t_max, triangles, grow):
+    """``any_hit`` testing every ray against every triangle."""
     hit = torch.zeros(origins.shape[0], dtype=torch.bool, device=origins.device)
     if triangles.shape[0]:
         for r0, hits in _hit_blocks(origins, directions, t_max, triangles, grow):
             hit[r0 : r0 + hits.shape[0]] |= hits.any(dim=1)
+    return hit
+
+
+def clusters(triangles: torch.Tensor) -> torch.Tensor:
+    """The triangles [T, 3, 3] in Morton order of their centroids (1024 levels per axis): long [T], read in
+    consecutive runs of ``CLUSTER`` as spatially compact clusters."""
+    centre = triangles.mean(dim=1)
+    lo, hi = centre.amin(0), centre.amax(0)
+    q = ((centre - lo) / (hi - lo).clamp(min=1e-12) * 1023).long().clamp(0, 1023)
+    code = torch.zeros_like(q[:, 0])
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return code.argsort()
+
+
+def _culled_any_hit(origins, directions, t_max, triangles, grow):
+    """``any_hit`` through bounding boxes of Morton clusters (module docstring); the same answer as the
+    dense test (the boxes only drop pairs that cannot meet)."""
+    s = origins.shape[0]
+    dtype = origins.dtype
+    t_max = torch.as_tensor(t_max, dtype=dtype, device=origins.device).expand(s)
+    triangles = triangles.to(dtype)[clusters(triangles)]
+    n_tri = triangles.shape[0]
+    k = -(-n_tri // CLUSTER)
+    padded = torch.cat([triangles, triangles[-1:].expand(k * CLUSTER - n_tri, 3, 3)])  # repeats: boxes only
+    corners = padded.reshape(k, CLUSTER * 3, 3)
+    lo, hi = corners.amin(1), corners.amax(1)  # [K, 3]
+    pad = BOX_PAD + 2 * abs(grow) * (hi - lo).amax(-1, keepdim=True)
+    lo, hi = lo - pad, hi + pad
+    tiny = torch.finfo(dtype).tiny
+    inv = 1.0 / torch.where(directions.abs() < tiny, torch.full_like(directions, tiny), directions)  # finite
+    reach = torch.empty(s, k, dtype=torch.bool, device=origins.device)
+    step = max(1, CHUNK // (4 * k))
+    for r0 in range(0, s, step):
+        o, i = origins[r0 : r0 + step, None], inv[r0 : r0 + step, None]  # [S, 1, 3]
+        t1, t2 = (lo - o) * i, (hi - o) * i  # [S, K, 3] where the ray crosses each box's slabs
+        near = torch.minimum(t1, t2).amax(-1)
+        far = torch.maximum(t1, t2).amin(-1)
+        reach[r0 : r0 + step] = (near <= far) & (far >= 0) & (near <= t_max[r0 : r0 + step, None])
+    hit = torch.zeros(s, dtype=torch.bool, device=origins.device)
+    for j in range(k):
+        rays = (reach[:, j] & ~hit).nonzero().squeeze(1)
+        if rays.numel():
+            tri = triangles[j * CLUSTER : (j + 1) * CLUSTER]
+            hit[rays] |= _dense_any_hit(origins[rays], directions[rays], t_max[rays], tri, grow)
     return hit
 
 
@@ -111,11 +173,13 @@ def distance_to_surface(points: torch.Tensor, triangles: torch.Tensor) -> torch.
         u = (gram[:, 2] * d1 - gram[:, 1] * d2) / det
         v = (gram[:, 0] * d2 - gram[:, 1] * d1) / det
         over_face = (u >= 0) & (v >= 0) & (u + v <= 1)
-        edges = torch.stack([
-            _segment_distance(p, torch.zeros_like(e1), e1),
-            _segment_distance(p, torch.zeros_like(e1), e2),
-            _segment_distance(p, e1, e2),
-        ]).amin(0)
+        edges = torch.stack(
+            [
+                _segment_distance(p, torch.zeros_like(e1), e1),
+                _segment_distance(p, torch.zeros_like(e1), e2),
+                _segment_distance(p, e1, e2),
+            ]
+        ).amin(0)
         out[s0 : s0 + step] = torch.where(over_face, plane.abs(), edges).amin(dim=1)
     return out
 
