@@ -285,7 +285,8 @@ def make_buffer(world: World, env, size: int, batch_size: int, device) -> Replay
 
 
 class GreedyQPolicy:
-    """The greedy policy of a Q-network: ``policy(world, state) -> actions [B]`` (argmax Q)."""
+    """The greedy policy of a Q-network: ``policy(world, state) -> actions [B]`` (argmax Q, ties to the lowest
+    action); ``q_values`` are the Q-values it acts on, for search at decision time (``deepcov.eval.search``)."""
 
     def __init__(self, net: nn.Module, observation: str):
         self.net = net
@@ -293,5 +294,10 @@ class GreedyQPolicy:
         self.build = get_builder(observation)
 
     @torch.no_grad()
+    def q_values(self, world: World, state: State) -> torch.Tensor:
+        """Q(state, a) for every action: [B, A] float."""
+        return self.net(self.build(world, state))
+
+    @torch.no_grad()
     def __call__(self, world: World, state: State) -> torch.Tensor:
-        return self.net(self.build(world, state)).argmax(-1)
+        return self.q_values(world, state).argmax(-1)

@@ -31,17 +31,22 @@ def dense_table(table: dict, device="cpu") -> torch.Tensor:
 
 
 class TabularPolicy:
-    """Greedy policy of a Q table: ``policy(world, state) -> [B]`` actions (ties: lowest index)."""
+    """Greedy policy of a Q table: ``policy(world, state) -> [B]`` actions (ties: lowest index); ``q_values``
+    are the table's rows it acts on, for search at decision time (``deepcov.eval.search``)."""
 
     def __init__(self, q: torch.Tensor, kind: str, fixed_points: torch.Tensor | None):
         self.q, self.kind, self.fixed_points = q, kind, fixed_points
 
-    def __call__(self, world: World, state: State) -> torch.Tensor:
+    def q_values(self, world: World, state: State) -> torch.Tensor:
+        """The table's row of each state: [B, A] float, on the world's device."""
         if self.kind == "exact":
             row = exact_index(world, state, self.fixed_points)
         else:
             row = paper_index(world, state)
-        return self.q[row.to(self.q.device)].argmax(-1).to(world.device)
+        return self.q[row.to(self.q.device)].to(world.device)
+
+    def __call__(self, world: World, state: State) -> torch.Tensor:
+        return self.q_values(world, state).argmax(-1)
 
 
 def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> TabularPolicy:

@@ -1,0 +1,495 @@
+"""Search at decision time over a learned Q-function, with the batched world as the model.
+
+Any value-based policy (one with ``q_values(world, state) -> [B, A]``: the DQN's ``GreedyQPolicy``, the
+tabular ``TabularPolicy``) can plan instead of acting greedily. ``Search`` is itself a policy
+(``policy(world, state) -> actions [B]``), so ``run_episodes``, ``compare``, ``render`` run it as any other:
+
+- **greedy**: the Q-function's greedy rollout from the state, always the first candidate (the *incumbent*);
+- **sample** (``sample:N``): N rollouts, the greedy one and N - 1 drawn from softmax(Q / temperature);
+- **beam** (``beam:W``, SGBS-style): W partial plans per case; at each depth every plan's ``expand`` best
+  actions by Q are stepped, each child is scored by a greedy rollout (to the episode's end, or ``depth`` steps
+  and then max Q), the W best distinct children are kept (coverage, cell, camera: children reaching the same
+  state are one), and children that cannot beat the incumbent even covering every remaining target in one
+  step are pruned;
+- **mirror**: the same search on the case mirrored about x = W/2 (``mirror_state``; the world has this symmetry,
+  see below), its plans mapped back and re-run on the case itself.
+
+Every candidate is scored on the world's own reward and termination (``World.step``): a plan's score is its
+return plus ``SUCCESS_BONUS`` when it covers every target, and the best complete plan seen wins; a candidate
+replaces the incumbent only when strictly better, so search never scores below the greedy rollout and a
+budget of one (``beam:1``, ``sample:1``) is the greedy policy. The search only chooses actions: the episode
+is then stepped by whoever runs the policy, with the world's numbers.
+
+All cases (and their mirrored copies, and every beam and rollout) step in one batch. The plan of a case is
+computed at its first decision and then followed (the world is deterministic): the policy remembers, by a
+fingerprint of each state along the plan, which action the plan takes there. ``timing`` holds the seconds
+spent planning, the cases and the decisions (plan steps) planned.
+
+The symmetry: mirroring x -> W - x maps the grid onto itself (cell (i, j) -> (g - 1 - i, j)), move m's
+heading h onto 180 - h (``MIRROR_MOVES``), camera rotation theta onto -theta (the cameras are symmetric about
+0: camera k -> K - 1 - k), a bell (a, b, c) onto (a, W - b, c) with its points in reverse order, and the ray
+tracer commutes with it, so a mirrored plan covers the mirrored points in the same steps (up to rounding: it
+is re-run on the case itself, so rounding can cost the candidate, never the score). The observations are not
+invariant (they hold x, b and the point order), so the mirrored case is a second, different question to the
+same network. ``mirror_state`` needs random-object worlds (fixed objects are table lookups) and symmetric
+cameras, and refuses others.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, fields
+
+import numpy as np
+import torch
+
+from deepcov.sim.world import MOVE_OFFSETS, State, World
+
+SUCCESS_BONUS = 1.0e6  # a plan that covers every target beats any that does not
+MIRROR_MOVES = tuple(MOVE_OFFSETS.index((-dx, dy)) for dx, dy in MOVE_OFFSETS)  # move m -> its mirror image
+SPEC_KEYS = ("beam", "expand", "depth", "sample", "temperature", "mirror", "seed")
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    """What a search does, as ``--search`` spells it: ``beam:8``, ``sample:32``, ``beam:8,depth:4,mirror``.
+
+    beam: partial plans kept per case (0: no beam search); expand: actions tried from each (default: beam,
+    at most the action count); depth: greedy steps scoring a child before its max Q is added (None: to the
+    episode's end); sample: rollouts per case, the greedy one included (0: none); temperature: of the
+    sampled rollouts' softmax over Q; mirror: also search the mirrored case; seed: of the sampled rollouts.
+    """
+
+    beam: int = 0
+    expand: int | None = None
+    depth: int | None = None
+    sample: int = 0
+    temperature: float = 1.0
+    mirror: bool = False
+    seed: int = 0
+
+    @classmethod
+    def parse(cls, text: str) -> SearchSpec:
+        """A spec from ``key:value`` items separated by commas (``mirror`` alone is ``mirror:1``); ValueError
+        (one line) for anything else."""
+        values: dict = {}
+        for item in str(text).split(","):
+            key, _, value = item.strip().partition(":")
+            key, value = key.strip(), value.strip() or ("1" if key.strip() == "mirror" else "")
+            if key not in SPEC_KEYS:
+                raise ValueError(f"search {text!r}: unknown item {key!r} (known: {', '.join(SPEC_KEYS)})")
+            if key in values:
+                raise ValueError(f"search {text!r}: {key} is given twice")
+            try:
+                number = float(value) if key == "temperature" else int(value)
+            except ValueError:
+                raise ValueError(f"search {text!r}: {key} needs a number (got {value!r})") from None
+            values[key] = bool(number) if key == "mirror" else number
+        spec = cls(**values)
+        spec.check(text)
+        return spec
+
+    def check(self, text: str | None = None) -> None:
+        name = f"search {text if text is not None else str(self)!r}"
+        if self.beam < 0 or self.sample < 0 or self.seed < 0:
+            raise ValueError(f"{name}: beam, sample and seed must be >= 0")
+        if self.beam == 0 and self.sample == 0:
+            raise ValueError(f"{name}: needs beam:W or sample:N (at least 1)")
+        if self.expand is not None and (self.expand < 1 or self.beam == 0):
+            raise ValueError(f"{name}: expand must be >= 1 and goes with beam")
+        if self.depth is not None and (self.depth < 0 or self.beam == 0):
+            raise ValueError(f"{name}: depth must be >= 0 and goes with beam")
+        if not self.temperature > 0:
+            raise ValueError(f"{name}: temperature must be > 0")
+
+    def __str__(self) -> str:
+        default = SearchSpec()
+        items = []
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v != getattr(default, f.name):
+                items.append(f.name if f.name == "mirror" else f"{f.name}:{v:g}" if isinstance(v, float) else f"{f.name}:{v}")
+        return ",".join(items)
+
+
+def q_function(policy):
+    """The ``q_values(world, state) -> [B, A]`` of a value-based policy (a ``deepcov.LoadedPolicy``'s too);
+    ValueError (one line) for a policy without Q-values."""
+    inner = getattr(policy, "policy", policy)
+    q = getattr(inner, "q_values", None)
+    if q is None:
+        raise ValueError(f"search needs a policy with Q-values (a DQN or tabular checkpoint), not {type(inner).__name__}")
+    return q
+
+
+def score(ret: torch.Tensor, terminated: torch.Tensor) -> torch.Tensor:
+    """A complete plan's score: its return on the world's reward, plus SUCCESS_BONUS when it covered every target."""
+    return ret.double() + SUCCESS_BONUS * terminated.double()
+
+
+# ----------------------------------------------------------------------------- the symmetry
+def mirror_actions(world: World, actions: torch.Tensor) -> torch.Tensor:
+    """Actions (move * K + camera) mirrored about x = W/2; -1 (no action) stays. Any shape."""
+    k = world.config.n_cameras
+    moves = torch.tensor(MIRROR_MOVES, device=actions.device)
+    a = actions.clamp_min(0)
+    out = moves[a // k] * k + (k - 1 - a % k)
+    return torch.where(actions >= 0, out, actions)
+
+
+def check_mirror(world: World) -> None:
+    """ValueError (one line) unless ``world`` has the mirror symmetry ``mirror_state`` uses."""
+    cams = world.camera_deg
+    if world.fixed:
+        raise ValueError("mirror: the world's fixed objects are table lookups; use a random-object world")
+    if not torch.allclose(cams, -cams.flip(0), atol=1e-9):
+        raise ValueError("mirror: the cameras are not symmetric about 0 degrees")
+
+
+def mirror_state(world: World, state: State) -> State:
+    """``state`` mirrored about x = W/2 (see the module's note): the object's points mirrored in reverse order,
+    its hull and free cells re-derived, (a, b, c) -> (a, W - b, c), coverage and targets reversed, the cell,
+    position and camera mirrored. [B] -> [B]."""
+    c = world.config
+    g = c.grid
+    w = c.workspace
+    points = state.points.flip(1) * torch.tensor([-1.0, 1.0], dtype=world.dtype, device=world.device)
+    points = points + torch.tensor([w, 0.0], dtype=world.dtype, device=world.device)
+    shape = state.shape * torch.tensor([1.0, -1.0, 1.0], dtype=world.dtype, device=world.device)
+    shape = shape + torch.tensor([0.0, w, 0.0], dtype=world.dtype, device=world.device)
+    obj = world.objects(points, shape=shape)
+    i, j = state.cell % g, state.cell // g
+    cell = (g - 1 - i) + g * j
+    camera = torch.where(state.camera >= 0, c.n_cameras - 1 - state.camera, state.camera)
+    position = state.position * torch.tensor([-1.0, 1.0], dtype=world.dtype, device=world.device)
+    position = position + torch.tensor([w, 0.0], dtype=world.dtype, device=world.device)
+    return state.replace(
+        shape=obj["shape"],
+        points=obj["points"],
+        normals=obj["normals"],
+        offsets=obj["offsets"],
+        free=obj["free"],
+        targets=state.targets.flip(1),
+        position=position,
+        cell=cell,
+        camera=camera,
+        covered=state.covered.flip(1),
+    )
+
+
+# ----------------------------------------------------------------------------- the search
+class QCache:
+    """Q-values of the states one plan call meets, each computed once: rollouts from sibling children pass the
+    same states many times (about 7 times on the shipped ``after`` DQN's held-out cases).
+
+    A state is known by its case (an index into the plan call's roots, so the object), cell, camera, n_new,
+    step and coverage: everything an observation reads on grid kinematics (continuous kinematics, where the
+    position is not the cell's centre, is not cached)."""
+
+    def __init__(self, q_values, world: World):
+        self.q = q_values
+        self.on = world.config.kinematics == "grid"
+        self.index: dict[tuple, int] = {}
+        self.store: torch.Tensor | None = None
+        self.size = 0
+
+    def __call__(self, world: World, state: State, case: torch.Tensor) -> torch.Tensor:
+        if not self.on:
+            return self.q(world, state)
+        bits = (state.covered.long() << torch.arange(state.covered.shape[1], device=world.device)).sum(-1)
+        cols = torch.stack([case, state.cell, state.camera, state.n_new, state.t, bits], 1).tolist()
+        keys = [tuple(k) for k in cols]
+        pos = [self.index.get(k, -1) for k in keys]
+        new: dict[tuple, int] = {}
+        for i, (k, p) in enumerate(zip(keys, pos, strict=True)):
+            if p < 0 and k not in new:
+                new[k] = i
+        if new:
+            rows = torch.tensor(list(new.values()), dtype=torch.long, device=world.device)
+            values = self.q(world, state.index(rows))
+            self._grow(values)
+            for j, k in enumerate(new):
+                self.index[k] = self.size - len(new) + j
+            pos = [self.index[k] for k in keys]
+        return self.store.index_select(0, torch.tensor(pos, dtype=torch.long, device=world.device))
+
+    def _grow(self, values: torch.Tensor) -> None:
+        need = self.size + values.shape[0]
+        if self.store is None or need > self.store.shape[0]:
+            store = values.new_empty((max(2 * need, 1024), values.shape[1]))
+            if self.store is not None:
+                store[: self.size] = self.store[: self.size]
+            self.store = store
+        self.store[self.size : need] = values
+        self.size = need
+
+
+@dataclass
+class Plans:
+    """The best plan found per state: actions long [B, T] at their step index t (-1 before the state's t and
+    after the plan ends), their score (``score``) [B] float64, and the greedy rollout's score [B]."""
+
+    actions: torch.Tensor
+    score: torch.Tensor
+    greedy_score: torch.Tensor
+
+
+class Search:
+    """A search policy over ``q_values`` (``q_function``) with ``spec`` (``SearchSpec`` or its text).
+
+    ``plan(world, state)`` returns ``Plans``; calling it as a policy plans each state's case at its first
+    decision and follows the plan. ``timing``: ``{"seconds", "cases", "decisions"}`` of the plans made.
+    """
+
+    def __init__(self, q_values, spec: SearchSpec | str):
+        self.q = q_values
+        self.spec = SearchSpec.parse(spec) if isinstance(spec, str) else spec
+        self.spec.check()
+        self.memo: dict[bytes, int] = {}
+        self.timing = {"seconds": 0.0, "cases": 0, "decisions": 0}
+
+    # -------------------------------------------------------------- as a policy
+    def __call__(self, world: World, state: State) -> torch.Tensor:
+        keys = fingerprints(state)
+        missing = [i for i, k in enumerate(keys) if k not in self.memo]
+        if missing:
+            t0 = time.perf_counter()
+            idx = torch.tensor(missing, dtype=torch.long, device=world.device)
+            sub = state.index(idx)
+            plans = self.plan(world, sub)
+            steps = self._remember(world, sub, plans.actions)
+            self.timing["seconds"] += time.perf_counter() - t0
+            self.timing["cases"] += len(missing)
+            self.timing["decisions"] += steps
+        return torch.tensor([self.memo[k] for k in keys], dtype=torch.long, device=world.device)
+
+    def forget(self) -> None:
+        """Drop the remembered plans and the timing."""
+        self.memo.clear()
+        self.timing = {"seconds": 0.0, "cases": 0, "decisions": 0}
+
+    def _remember(self, world: World, state: State, actions: torch.Tensor) -> int:
+        """Walk each plan through the world, remembering its action at every state on the way; the steps walked."""
+        done = torch.zeros(state.batch_size, dtype=torch.bool, device=world.device)
+        steps = 0
+        while not bool(done.all()):
+            active = (~done).nonzero().squeeze(1)
+            sub = state.index(active)
+            a = actions[active, sub.t]
+            if bool((a < 0).any()):
+                raise RuntimeError("a plan ended before its episode did")
+            for k, act in zip(fingerprints(sub), a.tolist(), strict=True):
+                self.memo.setdefault(k, act)  # a state two plans pass keeps the first one's action
+            out = world.step(sub, a)
+            state = state.scatter(active, out.state)
+            done[active] = out.done
+            steps += active.numel()
+        return steps
+
+    # -------------------------------------------------------------- planning
+    @torch.no_grad()
+    def plan(self, world: World, state: State) -> Plans:
+        """The best plan from every state of ``state`` [B] (not finished ones)."""
+        s = self.spec
+        b = state.batch_size
+        roots = state
+        if s.mirror:
+            check_mirror(world)
+            roots = _cat([state, mirror_state(world, state)])
+        best, greedy = self._search(world, roots)
+        if not s.mirror:
+            return Plans(best.actions, best.score, greedy)
+        # The mirrored cases' plans, mapped back and re-run on the cases themselves.
+        back = mirror_actions(world, best.actions[b:])
+        ret, ended, term, acts = _replay(world, state, back)
+        again = score(ret, term)
+        take = ended & (again > best.score[:b])
+        actions = torch.where(take[:, None], acts, best.actions[:b])
+        return Plans(actions, torch.where(take, again, best.score[:b]), greedy[:b])
+
+    def _search(self, world: World, roots: State) -> tuple[Plans, torch.Tensor]:
+        s = self.spec
+        n = roots.batch_size
+        dev = world.device
+        cases = torch.arange(n, device=dev)
+        self._q = QCache(self.q, world)
+        _, ret, done, term, acts = self._rollout(world, roots, cases, None)
+        best = Plans(acts, score(ret, term), score(ret, term))
+        greedy = best.score.clone()
+        if s.sample > 1:
+            gen = torch.Generator(device=dev).manual_seed(s.seed)
+            rep = cases.repeat_interleave(s.sample - 1)
+            _, r2, _, t2, a2 = self._rollout(world, roots.index(rep), rep, None, gen)
+            _improve(best, rep, score(r2, t2), a2)
+        if s.beam:
+            self._beam(world, roots, best)
+        self._q = None
+        return best, greedy
+
+    def _beam(self, world: World, roots: State, best: Plans) -> None:
+        """SGBS: expand, score children by greedy rollouts, keep the best distinct ones; improves ``best``."""
+        s = self.spec
+        c = world.config
+        dev = world.device
+        width = s.beam
+        expand = min(s.expand or width, c.n_actions)
+        prune = c.w1 >= 0 and c.w2 >= 0 and c.w3 >= 0
+        nodes = roots
+        case = torch.arange(roots.batch_size, device=dev)
+        prefix = torch.full((roots.batch_size, c.max_steps), -1, dtype=torch.long, device=dev)
+        acc = torch.zeros(roots.batch_size, dtype=torch.float64, device=dev)
+        while nodes.batch_size:
+            q = self._q(world, nodes, case)
+            order = torch.sort(q, dim=-1, descending=True, stable=True).indices[:, :expand]  # ties: lowest action
+            m = nodes.batch_size
+            rep = torch.arange(m, device=dev).repeat_interleave(expand)
+            parent = nodes.index(rep)
+            action = order.reshape(-1)
+            out = world.step(parent, action)
+            child, ccase = out.state, case[rep]
+            cprefix = prefix[rep].clone()
+            cprefix[torch.arange(rep.numel(), device=dev), parent.t] = action
+            cacc = acc[rep] + out.reward.double()
+            # Children that end the episode are complete plans.
+            fin = out.done.nonzero().squeeze(1)
+            if fin.numel():
+                _improve(best, ccase[fin], score(cacc[fin], out.terminated[fin]), cprefix[fin])
+            live = (~out.done).nonzero().squeeze(1)
+            if prune and live.numel():
+                left = (child.targets & ~child.covered).index_select(0, live).sum(-1).double()
+                bound = cacc[live] + c.w3 * left - c.w1 + SUCCESS_BONUS
+                live = live[bound > best.score[ccase[live]] + 1e-6]
+            if live.numel() == 0:
+                break
+            child, ccase, cprefix, cacc = child.index(live), ccase[live], cprefix[live], cacc[live]
+            # Each child scored by a greedy rollout: a complete plan, or a partial one valued by max Q.
+            end, ret, done, term, acts = self._rollout(world, child, ccase, s.depth)
+            total = cacc + ret.double()
+            whole = torch.where(acts >= 0, acts, cprefix)
+            if bool(done.any()):
+                d = done.nonzero().squeeze(1)
+                _improve(best, ccase[d], score(total[d], term[d]), whole[d])
+            value = total + SUCCESS_BONUS * term.double()
+            if not bool(done.all()):
+                open_ = (~done).nonzero().squeeze(1)
+                value[open_] = total[open_] + self._q(world, end.index(open_), ccase[open_]).amax(-1).double()
+            keep = _select(child, ccase, value, width)
+            nodes, case, prefix, acc = child.index(keep), ccase[keep], cprefix[keep], cacc[keep]
+
+    def _rollout(
+        self, world: World, state: State, case: torch.Tensor, limit: int | None, generator: torch.Generator | None = None
+    ):
+        """Greedy (or, with ``generator``, sampled) rollouts of every state (of roots ``case`` [n]) for ``limit``
+        steps or to the end.
+
+        Returns the states reached, return [n] (world dtype), done [n], terminated [n] and the actions long
+        [n, T] at their step index (-1 elsewhere)."""
+        c = world.config
+        n = state.batch_size
+        dev = world.device
+        acts = torch.full((n, c.max_steps), -1, dtype=torch.long, device=dev)
+        ret = torch.zeros(n, dtype=world.dtype, device=dev)
+        done = torch.zeros(n, dtype=torch.bool, device=dev)
+        term = torch.zeros_like(done)
+        steps = c.max_steps if limit is None else limit
+        for _ in range(steps):
+            active = (~done).nonzero().squeeze(1)
+            if active.numel() == 0:
+                break
+            sub = state.index(active)
+            q = self._q(world, sub, case[active])
+            if generator is None:
+                a = q.argmax(-1)
+            else:
+                p = torch.softmax(q.double() / self.spec.temperature, -1)
+                a = torch.multinomial(p, 1, generator=generator).squeeze(1)
+            out = world.step(sub, a)
+            acts[active, sub.t] = a
+            state = state.scatter(active, out.state)
+            ret.index_add_(0, active, out.reward)
+            done[active] = out.done
+            term[active] = out.terminated
+        return state, ret, done, term, acts
+
+
+# ----------------------------------------------------------------------------- helpers
+def _improve(best: Plans, case: torch.Tensor, value: torch.Tensor, actions: torch.Tensor) -> None:
+    """Replace ``best``'s plan of a case by the best candidate for it (``case`` [m], ``value`` [m], ``actions``
+    [m, T]) when that is strictly better; among equal candidates the first wins."""
+    if case.numel() == 0:
+        return
+    n = best.score.shape[0]
+    top = torch.full((n,), -torch.inf, dtype=torch.float64, device=value.device).scatter_reduce(
+        0, case, value, "amax"
+    )
+    pos = torch.arange(case.numel(), device=value.device)
+    first = torch.full((n,), case.numel(), dtype=torch.long, device=value.device)
+    first = first.scatter_reduce(0, case, torch.where(value == top[case], pos, case.numel()), "amin")
+    win = (top > best.score).nonzero().squeeze(1)
+    if win.numel():
+        best.score[win] = top[win]
+        best.actions[win] = actions[first[win]]
+
+
+def _select(state: State, case: torch.Tensor, value: torch.Tensor, width: int) -> torch.Tensor:
+    """The indices of the ``width`` best children per case by ``value``, children with the same case, cell,
+    camera and coverage counted once (the best of them)."""
+    dev = value.device
+    bits = (state.covered.long() << torch.arange(state.covered.shape[1], device=dev)).sum(-1)
+    key = torch.stack([case, state.cell, state.camera, bits], 1)
+    group = torch.unique(key, dim=0, return_inverse=True)[1]
+    order = torch.sort(-value, stable=True).indices
+    pos = torch.arange(order.numel(), device=dev)
+    first = torch.full((int(group.max()) + 1,), order.numel(), dtype=torch.long, device=dev)
+    first = first.scatter_reduce(0, group[order], pos, "amin")
+    kept = order[first[group[order]] == pos]  # by value, best first
+    kept = kept[torch.sort(case[kept], stable=True).indices]  # by case, then value
+    kc = case[kept]
+    start = torch.searchsorted(kc, kc, right=False)
+    return kept[(torch.arange(kept.numel(), device=dev) - start) < width]
+
+
+def _replay(world: World, state: State, actions: torch.Tensor):
+    """Step plans ``actions`` [B, T] (at their step index) from ``state`` until each episode ends or its plan
+    does: return [B] float64, ended [B] (the episode ended within the plan), terminated [B], and the actions
+    taken [B, T]."""
+    n = state.batch_size
+    dev = world.device
+    ret = torch.zeros(n, dtype=torch.float64, device=dev)
+    done = torch.zeros(n, dtype=torch.bool, device=dev)
+    term = torch.zeros_like(done)
+    ended = torch.zeros_like(done)
+    taken = torch.full_like(actions, -1)
+    while True:
+        active = (~done).nonzero().squeeze(1)
+        if active.numel():
+            sub = state.index(active)
+            t = sub.t.clamp_max(actions.shape[1] - 1)
+            a = actions[active, t]
+            ok = (a >= 0) & (sub.t < actions.shape[1])
+            done[active[~ok]] = True
+            active, sub, a = active[ok], sub.index(ok.nonzero().squeeze(1)), a[ok]
+        if active.numel() == 0:
+            return ret, ended, term, taken
+        out = world.step(sub, a)
+        taken[active, sub.t] = a
+        state = state.scatter(active, out.state)
+        ret.index_add_(0, active, out.reward.double())
+        done[active] = out.done
+        ended[active] = out.done
+        term[active] = out.terminated
+
+
+def _cat(states: list[State]) -> State:
+    return State(**{f.name: torch.cat([getattr(s, f.name) for s in states]) for f in fields(State)})
+
+
+def fingerprints(state: State) -> list[bytes]:
+    """One key per state [B]: its object's points, cell, camera, step and coverage (all a plan depends on)."""
+    cols = [
+        state.points.flatten(1).double(),
+        torch.stack([state.cell, state.camera, state.t], 1).double(),
+        state.covered.double(),
+    ]
+    arr = np.ascontiguousarray(torch.cat(cols, 1).cpu().numpy())
+    return [row.tobytes() for row in arr]
