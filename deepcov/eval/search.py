@@ -391,25 +391,29 @@ class Search:
         ret = torch.zeros(n, dtype=world.dtype, device=dev)
         done = torch.zeros(n, dtype=torch.bool, device=dev)
         term = torch.zeros_like(done)
-        steps = c.max_steps if limit is None else limit
-        for _ in range(steps):
-            active = (~done).nonzero().squeeze(1)
-            if active.numel() == 0:
+        rows = torch.arange(n, device=dev)  # the rows still running; ``cur`` holds their states only
+        cur = state
+        for _ in range(c.max_steps if limit is None else limit):
+            if rows.numel() == 0:
                 break
-            sub = state.index(active)
-            q = self._q(world, sub, case[active])
+            q = self._q(world, cur, case[rows])
             if generator is None:
                 a = q.argmax(-1)
             else:
                 p = torch.softmax(q.double() / self.spec.temperature, -1)
                 a = torch.multinomial(p, 1, generator=generator).squeeze(1)
-            out = world.step(sub, a)
-            acts[active, sub.t] = a
-            state = state.scatter(active, out.state)
-            ret.index_add_(0, active, out.reward)
-            done[active] = out.done
-            term[active] = out.terminated
-        return state, ret, done, term, acts
+            out = world.step(cur, a)
+            acts[rows, cur.t] = a
+            ret.index_add_(0, rows, out.reward)
+            done[rows] = out.done
+            term[rows] = out.terminated
+            still = (~out.done).nonzero().squeeze(1)
+            if still.numel() < rows.numel():
+                rows, cur = rows[still], out.state.index(still)
+            else:
+                cur = out.state
+        # The states reached: only the unfinished rows' are used (``depth``), so the rest keep their start.
+        return (state.scatter(rows, cur) if rows.numel() else state), ret, done, term, acts
 
 
 # ----------------------------------------------------------------------------- helpers
