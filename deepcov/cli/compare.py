@@ -10,6 +10,10 @@ stderr; a checkpoint named on the command line that does not exist is an error (
 With ``--json`` the output is exactly one JSON object ``{"rows": [{"learner", "checkpoint",
 "success_rate", "mean_steps", "ratio_to_optimal", "collisions"}, ...]}`` (``null`` for a mean over
 no successful episode; ``checkpoint`` is null for the baselines; docs/metrics.md defines each field).
+``--search SPEC [SPEC ...]`` adds a row per (checkpoint, search) after the checkpoint's greedy row
+(``deepcov.eval.search``): every row then has ``search`` (null for greedy ones), the search rows
+``ms_per_case`` and ``ms_per_decision`` (planning time, every case in one batch), the oracle's row its
+``ms_per_case``.
 
 ``--sweep DIR``: every finished trial of a ``deepcov sweep`` directory on the cases, aggregated
 per group (``deepcov.experiments.sweep.compare``): ``{"rows": [{"learner", "group", "n", "success_rate",
@@ -20,7 +24,7 @@ per group (``deepcov.experiments.sweep.compare``): ``{"rows": [{"learner", "grou
 from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
-from deepcov.cli.options import add_scoring_options
+from deepcov.cli.options import add_scoring_options, add_search_option
 from deepcov.util import jsonio, seeding
 
 
@@ -54,6 +58,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints: files or shipped names (default dqn)")
     p.add_argument("--sweep", metavar="DIR", help="a deepcov sweep directory: its checkpoints aggregated per group")
     add_scoring_options(p)
+    add_search_option(p, many=True)
     p.set_defaults(run=run)
 
 
@@ -64,8 +69,8 @@ def run(args) -> int:
 
     device = resolve_device(args.device)
     if args.sweep is not None:
-        if args.tabular or args.dqn:
-            raise UsageError("--sweep compares the sweep's own checkpoints: leave out --tabular and --dqn")
+        if args.tabular or args.dqn or args.search:
+            raise UsageError("--sweep compares the sweep's own checkpoints: leave out --tabular, --dqn and --search")
         return _run_sweep(args)
     given = {k: getattr(args, k) for k in ("tabular", "dqn")}
     paths = {k: v or compare.DEFAULT_CHECKPOINTS[k] for k, v in given.items()}  # rows name them as given
@@ -73,7 +78,15 @@ def run(args) -> int:
     learned, skipped = compare.load_learned(paths, explicit)
     world_config = compare.common_world({k: w for k, (_, w, _) in learned.items()})
     cases, source = _cases(args, world_config, evaluation_world(world_config, device))
-    result = compare.compare(cases, learned, world_config, seed=args.seed, device=device, uncoverable=args.uncoverable)
+    result = compare.compare(
+        cases,
+        learned,
+        world_config,
+        seed=args.seed,
+        device=device,
+        uncoverable=args.uncoverable,
+        searches=args.search or (),
+    )
     if args.json:
         print(jsonio.dumps({"rows": result.rows}))
         return 0

@@ -11,12 +11,17 @@ exactly one JSON object: ``{"results": [{"steps", "success", "collisions", "cove
 is ``deepcov.eval.scoring.summarize``'s (success rate, mean steps of the successful episodes, their
 mean ratio to the oracle's fewest steps, collisions per episode; docs/metrics.md) with
 ``mean_optimal_steps`` (over the cases with an optimum), ``learner`` and ``checkpoint``.
+
+``--search SPEC`` plans with search at decision time over the checkpoint's Q-values (``deepcov.eval.search``,
+for example ``beam:8``) instead of acting greedily; the summary then also holds ``search``, ``ms_per_case`` and
+``ms_per_decision`` (planning time per case and per step of the plans, every case planned in one batch) and the
+oracle's ``oracle_ms_per_case``.
 """
 
 from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
-from deepcov.cli.options import add_scoring_options
+from deepcov.cli.options import add_scoring_options, add_search_option
 from deepcov.util import jsonio
 
 
@@ -39,6 +44,7 @@ def add_parser(subparsers) -> None:
     starts.add_argument("--all-starts", action="store_true", help="with --shape or --points: every free start cell")
     starts.add_argument("--start-cell", type=int, help="with --shape or --points: one start cell i + 10 j")
     add_scoring_options(p)
+    add_search_option(p)
     p.set_defaults(run=run)
 
 
@@ -52,6 +58,8 @@ def format_summary(summary: dict) -> str:
 
 
 def run(args) -> int:
+    import time
+
     import torch
 
     from deepcov.eval.scoring import Validation, evaluation_world
@@ -85,9 +93,16 @@ def run(args) -> int:
         )
     shapes, cells, coverable = cases.objects, cases.start_cells, cases.coverable
     validation = Validation(world, cases)
+    t0 = time.perf_counter()
     validation.solve(torch.arange(len(validation)))  # every case's optimum, reported beside its result
+    oracle_s = time.perf_counter() - t0
     validation.optimum[~coverable] = -1  # no plan covers all P points there
-    results, summary = validation.run(policy_for_checkpoint(data, world))
+    policy = policy_for_checkpoint(data, world)
+    if args.search is not None:
+        from deepcov.eval.search import Search, q_function
+
+        policy = Search(q_function(policy), args.search)
+    results, summary = validation.run(policy)
     optimum = validation.optimum.tolist()
     for r, best in zip(results, optimum, strict=True):
         r["optimal_steps"] = best if best >= 0 else None
@@ -98,6 +113,8 @@ def run(args) -> int:
         learner=data["learner"],
         checkpoint=str(args.checkpoint),
     )
+    if args.search is not None:
+        summary.update(search=str(args.search), **policy.times(), oracle_ms_per_case=1e3 * oracle_s / len(cases))
     if args.json:
         print(jsonio.dumps({"results": results, "summary": summary}))
         return 0
@@ -112,6 +129,12 @@ def run(args) -> int:
         f"{summary['episodes']} episodes: {format_summary(summary)}; oracle's optimum "
         f"{_num(summary['mean_optimal_steps'], '.2f')} mean steps"
     )
+    if args.search is not None:
+        print(
+            f"search {summary['search']}: {summary['ms_per_case']:.1f} ms per case, {summary['ms_per_decision']:.2f} "
+            f"ms per decision ({len(cases)} cases planned in one batch); the oracle {summary['oracle_ms_per_case']:.1f} "
+            "ms per case"
+        )
     return 0
 
 

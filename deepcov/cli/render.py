@@ -4,7 +4,8 @@
   tabular or DQN checkpoint drawn as in Fig. 6 (``deepcov.figures.render.render_episode``);
   ``--optimal`` instead of ``--checkpoint``: the oracle's optimal plan; ``--greedy``: the greedy
   heuristic (``deepcov.sim.policies.GreedyPolicy``). ``--out FILE.gif``: the episode animated instead,
-  one frame per step (``deepcov.sim.frames.save_gif``).
+  one frame per step (``deepcov.sim.frames.save_gif``). ``--search SPEC`` (with ``--checkpoint``): the episode of
+  search at decision time over the checkpoint's Q-values instead (``deepcov.eval.search``, e.g. ``beam:8``).
 - ``--sensor --out FILE.png [--a A --b B --c C]``: the sensor model as in Fig. 1 and 4 (FOV at every
   camera rotation; a view where the object blocks rays), ``deepcov.sim.draw.sensor_figure``; the
   object defaults to (8, 8, 2).
@@ -22,6 +23,7 @@ instead of ``--a --b --c``.
 from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
+from deepcov.cli.options import add_search_option
 
 MIN_DPI, MAX_DPI = 10, 1200  # above it, a figure of a few inches is an image too large to allocate
 
@@ -54,6 +56,7 @@ def add_parser(subparsers) -> None:
         "--out", required=True, help="image file to write (episode.png; episode.gif: animated, one frame per step)"
     )
     p.add_argument("--dpi", type=int, default=120, help="resolution of the image (default 120)")
+    add_search_option(p)
     p.set_defaults(run=run)
 
 
@@ -105,6 +108,8 @@ def run(args) -> int:
     if not MIN_DPI <= args.dpi <= MAX_DPI:
         raise UsageError(f"--dpi {args.dpi} is outside {MIN_DPI}..{MAX_DPI}")
     episode = not (args.sensor or args.curves or args.families)
+    if args.search is not None and not args.checkpoint:
+        raise UsageError("--search goes with --checkpoint")
     if not episode and args.start_cell is not None:
         raise UsageError("--start-cell goes with --checkpoint, --optimal or --greedy")
     gif = str(args.out).lower().endswith(".gif")
@@ -129,6 +134,10 @@ def run(args) -> int:
             data = load_checkpoint(shipped.resolve_checkpoint(args.checkpoint))
             world = evaluation_world(checkpoint_config(data).world)
             policy, label = policy_for_checkpoint(data, world), f"{data['learner']} ({args.checkpoint})"
+            if args.search is not None:
+                from deepcov.eval.search import Search, q_function
+
+                policy, label = Search(q_function(policy), args.search), f"{label} + search {args.search}"
         else:
             from deepcov.sim.policies import GreedyPolicy
 

@@ -263,6 +263,14 @@ class Search:
             self.timing["decisions"] += steps
         return torch.tensor([self.memo[k] for k in keys], dtype=torch.long, device=world.device)
 
+    def times(self) -> dict:
+        """``timing`` as ``ms_per_case`` and ``ms_per_decision``: planning time / cases planned, / steps of their plans."""
+        t = self.timing
+        return {
+            "ms_per_case": 1e3 * t["seconds"] / max(t["cases"], 1),
+            "ms_per_decision": 1e3 * t["seconds"] / max(t["decisions"], 1),
+        }
+
     def forget(self) -> None:
         """Drop the remembered plans and the timing."""
         self.memo.clear()

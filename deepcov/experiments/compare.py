@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ import torch
 from tqdm import tqdm
 
 from deepcov.eval.scoring import evaluation_world, reference_world, run_episodes, summarize
+from deepcov.eval.search import Search, SearchSpec, q_function
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.runs import shipped
 from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
@@ -124,6 +126,7 @@ def compare(
     device: str | torch.device = "cpu",
     progress: bool = True,
     uncoverable: str = "refuse",
+    searches: list[SearchSpec] = (),
 ) -> Comparison:
     """Run every learner on the cases and summarize (rows in ``LEARNERS`` order).
 
@@ -133,17 +136,29 @@ def compare(
     (``cases.coverable``) is a failure for every learner, the oracle's included; on the grid, a case
     the oracle cannot cover within max_steps is refused (ValueError, one line) unless
     ``uncoverable="score"``, which scores it so too.
+
+    searches: search specs (``deepcov.eval.search``); each learned checkpoint gets a row per search after its
+    greedy row, with ``search`` (the spec), ``ms_per_case`` and ``ms_per_decision`` (planning time, all cases in
+    one batch); the greedy rows then have ``search`` None and the oracle's row its ``ms_per_case``. Without
+    searches the rows are as before. An entrant's label in ``episodes`` is ``label [spec]``.
     """
     config = world_config or common_world({k: w for k, (_, w, _) in learned.items()})
     world = evaluation_world(config, device)
     shapes, start_cells, coverable = cases.objects, cases.start_cells, cases.coverable
     generator = torch.Generator(device=world.device)
     generator.manual_seed(seed)
-    policies: dict[str, Callable] = {k: policy_for_checkpoint(data, world) for k, (data, _, _) in learned.items()}
+    policies: dict[str, Callable] = {}
+    owner: dict[str, str] = {}  # a search entrant's label -> its checkpoint's label
+    for k, (data, _, _) in learned.items():
+        policies[k] = policy_for_checkpoint(data, world)
+        for spec in searches:
+            policies[f"{k} [{spec}]"], owner[f"{k} [{spec}]"] = Search(q_function(policies[k]), spec), k
     policies.update(greedy=GreedyPolicy(), random=random_policy(generator))
     bar = tqdm(total=len(policies) + 1, desc="compare", unit="learner", disable=not progress, leave=False)
     bar.set_postfix_str("optimal")
+    t0 = time.perf_counter()
     optimum = case_optimal_steps(reference_world(world), shapes, start_cells).cpu()
+    oracle_ms = 1e3 * (time.perf_counter() - t0) / max(len(cases), 1)
     optimum[~coverable] = -1  # the oracle covers the coverable points; success needs all P
     bar.update()
     if config.kinematics == "grid":  # the oracle is exact: -1 is coverable, but not within max_steps
@@ -161,11 +176,20 @@ def compare(
     bar.close()
 
     def learner_of(label):
+        label = owner.get(label, label)
         return learned[label][0]["learner"] if label in learned else label
 
     rows = []
     for k in sorted(episodes, key=lambda k: LEARNERS.index(learner_of(k))):  # stable: checkpoints in given order
-        rows.append(row(learner_of(k), episodes[k], optimum, learned[k][2] if k in learned else None))
+        home = owner.get(k, k)
+        rows.append(row(learner_of(k), episodes[k], optimum, learned[home][2] if home in learned else None))
+        if searches:
+            search = policies.get(k)
+            rows[-1]["search"] = str(search.spec) if isinstance(search, Search) else None
+            if isinstance(search, Search):
+                rows[-1].update(search.times())
+            elif k == "optimal":
+                rows[-1]["ms_per_case"] = oracle_ms
     return Comparison(rows=rows, episodes=episodes, optimum=optimum)
 
 
@@ -179,11 +203,21 @@ def format_table(rows: list[dict]) -> str:
         "| learner | success rate | mean steps (successful) | ratio to optimal | collisions per episode |",
         "|---|---:|---:|---:|---:|",
     ]
-    labels = [r["learner"] for r in rows]
+    timed = any("search" in r for r in rows)
+    if timed:
+        lines = [lines[0] + " ms per case | ms per decision |", lines[1] + "---:|---:|"]
+    labels = [(r["learner"], r.get("search")) for r in rows]
+    checkpoints = {r["checkpoint"] for r in rows if r["learner"] not in ("greedy", "random", "optimal")}
     for r in rows:
-        label = f"{r['learner']} ({r['checkpoint']})" if labels.count(r["learner"]) > 1 else r["learner"]
-        lines.append(
+        many = labels.count((r["learner"], r.get("search"))) > 1 or (timed and len(checkpoints) > 1)
+        label = f"{r['learner']} ({r['checkpoint']})" if many and r["checkpoint"] else r["learner"]
+        if r.get("search"):
+            label += f" + search {r['search']}"
+        line = (
             f"| {label} | {num(r['success_rate'], '.3f')} | {num(r['mean_steps'], '.2f')} | "
             f"{num(r['ratio_to_optimal'], '.3f')} | {num(r['collisions'], '.3f')} |"
         )
+        if timed:
+            line += f" {num(r.get('ms_per_case'), '.1f')} | {num(r.get('ms_per_decision'), '.2f')} |"
+        lines.append(line)
     return "\n".join(lines)
