@@ -74,7 +74,13 @@ def measure(checkpoint: str, cases_name: str, specs: list[str], limit: int | Non
             }
         )
         print(checkpoint, cases_name, json.dumps(rows[-1]), flush=True)
-    return {"checkpoint": checkpoint, "cases": cases_name, "n": len(cases), "oracle_ms_per_case": 1e3 * oracle_s, "rows": rows}
+    return {
+        "checkpoint": checkpoint,
+        "cases": cases_name,
+        "n": len(cases),
+        "oracle_ms_per_case": 1e3 * oracle_s,
+        "rows": rows,
+    }
 
 
 def figure(results: list[dict], path: str) -> None:
@@ -85,7 +91,11 @@ def figure(results: list[dict], path: str) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for res in results:
-        rows = [r for r in res["rows"] if r["search"] == "greedy" or r["search"].startswith("beam:") and "," not in r["search"]]
+        rows = [
+            r
+            for r in res["rows"]
+            if r["search"] == "greedy" or r["search"].startswith("beam:") and "," not in r["search"]
+        ]
         rows.sort(key=lambda r: r["ms_per_decision"])
         label = res["checkpoint"] if res["cases"] == "heldout" else f"{res['checkpoint']} ({res['cases']})"
         line = ax.plot([r["ms_per_decision"] for r in rows], [r["ratio_to_optimal"] for r in rows], "o-", label=label)
@@ -113,15 +123,19 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", default="docs/search_budget.json")
     p.add_argument("--figure", default="docs/search_budget.png")
+    p.add_argument("--append", action="store_true", help="add to the results already in --out (the figure shows all)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     if args.families:
         jobs = [("dqn_objects", f"families/{f}") for f in FAMILIES]
     else:
         jobs = [(c, "heldout") for c in args.checkpoints]
-    results = [measure(c, cases, args.specs, args.limit) for c, cases in jobs]
+    before = json.loads(Path(args.out).read_text())["results"] if args.append and Path(args.out).is_file() else []
     meta = {"threads": args.threads, "batch": "every case of the file in one batch (up to 4096)"}
-    Path(args.out).write_text(json.dumps({**meta, "results": results}, indent=1) + "\n")
+    results = list(before)
+    for c, cases in jobs:
+        results.append(measure(c, cases, args.specs, args.limit))
+        Path(args.out).write_text(json.dumps({**meta, "results": results}, indent=1) + "\n")
     if args.figure:
         figure(results, args.figure)
     print(f"wrote {args.out}" + (f" and {args.figure}" if args.figure else ""))

@@ -131,9 +131,9 @@ def run(args) -> int:
     )
     if args.search is not None:
         print(
-            f"search {summary['search']}: {summary['ms_per_case']:.1f} ms per case, {summary['ms_per_decision']:.2f} "
-            f"ms per decision ({len(cases)} cases planned in one batch); the oracle {summary['oracle_ms_per_case']:.1f} "
-            "ms per case"
+            f"search {summary['search']}: {summary['ms_per_case']:.1f} ms per case, "
+            f"{summary['ms_per_decision']:.2f} ms per decision ({len(cases)} cases planned in one batch); "
+            f"the oracle {summary['oracle_ms_per_case']:.1f} ms per case"
         )
     return 0
 

@@ -108,7 +108,9 @@ class SearchSpec:
         for f in fields(self):
             v = getattr(self, f.name)
             if v != getattr(default, f.name):
-                items.append(f.name if f.name == "mirror" else f"{f.name}:{v:g}" if isinstance(v, float) else f"{f.name}:{v}")
+                items.append(
+                    f.name if f.name == "mirror" else f"{f.name}:{v:g}" if isinstance(v, float) else f"{f.name}:{v}"
+                )
         return ",".join(items)
 
 
@@ -118,7 +120,9 @@ def q_function(policy):
     inner = getattr(policy, "policy", policy)
     q = getattr(inner, "q_values", None)
     if q is None:
-        raise ValueError(f"search needs a policy with Q-values (a DQN or tabular checkpoint), not {type(inner).__name__}")
+        raise ValueError(
+            f"search needs a policy with Q-values (a DQN or tabular checkpoint), not {type(inner).__name__}"
+        )
     return q
 
 
@@ -264,7 +268,7 @@ class Search:
         return torch.tensor([self.memo[k] for k in keys], dtype=torch.long, device=world.device)
 
     def times(self) -> dict:
-        """``timing`` as ``ms_per_case`` and ``ms_per_decision``: planning time / cases planned, / steps of their plans."""
+        """``timing`` as ``ms_per_case`` and ``ms_per_decision``: planning time per case, per plan step."""
         t = self.timing
         return {
             "ms_per_case": 1e3 * t["seconds"] / max(t["cases"], 1),
@@ -385,7 +389,12 @@ class Search:
             nodes, case, prefix, acc = child.index(keep), ccase[keep], cprefix[keep], cacc[keep]
 
     def _rollout(
-        self, world: World, state: State, case: torch.Tensor, limit: int | None, generator: torch.Generator | None = None
+        self,
+        world: World,
+        state: State,
+        case: torch.Tensor,
+        limit: int | None,
+        generator: torch.Generator | None = None,
     ):
         """Greedy (or, with ``generator``, sampled) rollouts of every state (of roots ``case`` [n]) for ``limit``
         steps or to the end.
@@ -431,9 +440,7 @@ def _improve(best: Plans, case: torch.Tensor, value: torch.Tensor, actions: torc
     if case.numel() == 0:
         return
     n = best.score.shape[0]
-    top = torch.full((n,), -torch.inf, dtype=torch.float64, device=value.device).scatter_reduce(
-        0, case, value, "amax"
-    )
+    top = torch.full((n,), -torch.inf, dtype=torch.float64, device=value.device).scatter_reduce(0, case, value, "amax")
     pos = torch.arange(case.numel(), device=value.device)
     first = torch.full((n,), case.numel(), dtype=torch.long, device=value.device)
     first = first.scatter_reduce(0, case, torch.where(value == top[case], pos, case.numel()), "amin")

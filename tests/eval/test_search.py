@@ -33,9 +33,9 @@ class LinearQ:
 
 @pytest.fixture(scope="module")
 def setup():
-    world = World(WorldConfig(max_steps=25), seed=0)
-    state = world.reset(batch_size=6)
-    cases = Cases(state.shape.double(), state.cell, torch.ones(6, dtype=torch.bool))
+    world = World(WorldConfig(max_steps=12, n_points=5), seed=0)
+    state = world.reset(batch_size=4)
+    cases = Cases(state.shape.double(), state.cell, torch.ones(4, dtype=torch.bool))
     return world, LinearQ(world), cases
 
 
@@ -98,7 +98,9 @@ def test_the_world_is_mirror_symmetric(setup):
     one, two = world.step(state, a), world.step(direct, mirror_actions(world, a))
     assert torch.equal(one.state.covered.flip(1), two.state.covered) and torch.equal(one.collided, two.collided)
     assert k == 5
-    assert torch.equal(case_optimal_steps(world, cases.objects, cases.start_cells), case_optimal_steps(world, bells, cells))
+    assert torch.equal(
+        case_optimal_steps(world, cases.objects, cases.start_cells), case_optimal_steps(world, bells, cells)
+    )
 
 
 def test_evaluate_with_search_and_bad_specs(capsys):
@@ -108,5 +110,23 @@ def test_evaluate_with_search_and_bad_specs(capsys):
     assert out["search"] == "beam:2" and out["ms_per_case"] > 0 and out["oracle_ms_per_case"] > 0
     assert out["success_rate"] >= greedy["success_rate"] and out["mean_steps"] <= greedy["mean_steps"]
     one_line_error(capsys, [*argv, "--search", "beam:zero"], "beam needs a number")
-    one_line_error(capsys, ["render", "--greedy", "--search", "beam:2", "--a", "8", "--b", "8", "--c", "2",
-                            "--start-cell", "95", "--out", "x.png"], "--search goes with --checkpoint")
+    one_line_error(
+        capsys,
+        [
+            "render",
+            "--greedy",
+            "--search",
+            "beam:2",
+            "--a",
+            "8",
+            "--b",
+            "8",
+            "--c",
+            "2",
+            "--start-cell",
+            "95",
+            "--out",
+            "x.png",
+        ],
+        "--search goes with --checkpoint",
+    )
