@@ -114,6 +114,28 @@ def figure(results: list[dict], path: str) -> None:
     fig.savefig(path, dpi=120)
 
 
+def table(results: list[dict]) -> str:
+    """The results as a markdown table."""
+
+    def num(v, spec):
+        return "-" if v is None else format(v, spec)
+
+    lines = [
+        "| checkpoint | cases | search | success | ratio to optimal | collisions | ms per case | ms per decision "
+        "| oracle ms per case |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for res in results:
+        for r in res["rows"]:
+            lines.append(
+                f"| {res['checkpoint']} | {res['cases']} ({res['n']}) | {r['search']} "
+                f"| {num(r['success_rate'], '.3f')} "
+                f"| {num(r['ratio_to_optimal'], '.4f')} | {num(r['collisions'], '.3f')} | {r['ms_per_case']:.1f} "
+                f"| {r['ms_per_decision']:.2f} | {res['oracle_ms_per_case']:.1f} |"
+            )
+    return "\n".join(lines)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--checkpoints", nargs="+", default=["dqn", "dqn_plain", "dqn_points"])
@@ -124,7 +146,11 @@ def main() -> None:
     p.add_argument("--out", default="docs/search_budget.json")
     p.add_argument("--figure", default="docs/search_budget.png")
     p.add_argument("--append", action="store_true", help="add to the results already in --out (the figure shows all)")
+    p.add_argument("--table", action="store_true", help="only print --out's results as a markdown table")
     args = p.parse_args()
+    if args.table:
+        print(table(json.loads(Path(args.out).read_text())["results"]))
+        return
     torch.set_num_threads(args.threads)
     if args.families:
         jobs = [("dqn_objects", f"families/{f}") for f in FAMILIES]
