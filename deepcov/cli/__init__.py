@@ -4,7 +4,9 @@ Each subcommand is one module of this package, ``deepcov/cli/<name>.py``, with
 ``add_parser(subparsers)`` and ``run(args) -> int``; ``deepcov.cli.parser.COMMANDS`` lists them in the order of
 ``deepcov --help``.
 
-One error path (``main``): bad input and faults of the machine end the command with one
+One error path (``main``), one exit status per kind of ending (docs/cli.md's table): 0 success; 1 the
+work itself failed (``WorkFailed``: a run whose weights went non-finite, a sweep with a failed trial),
+one line on stderr; 2 bad input and faults of the machine end the command with one
 line on stderr and exit status 2, never a traceback. These are ``UsageError``, the
 library's ``ValueError`` (``ConfigError``, ``CheckpointError``, a bad case or shape),
 every ``OSError`` (missing or unwritable files, a full disk, a name too long), a
@@ -19,6 +21,7 @@ from __future__ import annotations
 import sys
 
 from deepcov.cli.errors import UsageError
+from deepcov.util.errors import WorkFailed
 
 # torch's messages for an allocation it cannot make (CPU and CUDA)
 _ALLOCATION_FAILURES = (
@@ -65,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
 
             args = build_parser().parse_args(argv)
         return int(args.run(args) or 0)
+    except WorkFailed as err:
+        if _interrupted(err):
+            return _interrupted_exit()
+        print(f"deepcov: error: {one_line(err)}", file=sys.stderr)
+        return 1
     except (UsageError, ValueError, OSError, RecursionError) as err:
         if _interrupted(err):
             return _interrupted_exit()

@@ -8,6 +8,11 @@ leaves a half-written checkpoint.
 Checkpoints are files people download and share, so they hold only tensors and plain
 data (dicts, lists, numbers, strings) and are read with ``torch.load(weights_only=True)``:
 a file whose pickle asks for anything else (code to run, arbitrary classes) is refused.
+
+A checkpoint is checked before it is used (``load_checkpoint``): its header, its format, and every
+floating-point tensor finite (``nonfinite``); the learner then checks that each stored state fits
+its network and the world (``load_state``). ``save_checkpoint`` runs the same finiteness check when
+a run writes one, so a run whose weights went NaN stops (``Diverged``) and keeps its last good file.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import pickle
 import re
 import tempfile
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any
 
 import torch
@@ -24,9 +30,11 @@ from pydantic import ValidationError
 
 from deepcov.runs.config import RunConfig
 from deepcov.sim.config import WorldConfig
-from deepcov.util.errors import error_cause
+from deepcov.util.errors import WorkFailed, error_cause
 
 CHECKPOINT_FORMAT = 1
+# parts of a checkpoint that only a resumed run restores, whose tensors may hold unwritten slots
+UNCHECKED = ("buffer", "run_state")
 
 
 class CheckpointError(ValueError):
@@ -34,6 +42,10 @@ class CheckpointError(ValueError):
 
     def __init__(self, reason: str):
         super().__init__(f"not a valid deepcov checkpoint: {reason}")
+
+
+class Diverged(WorkFailed):
+    """A run whose weights went non-finite: the checkpoint it was about to write is refused."""
 
 
 def checkpoint_header(config: RunConfig) -> dict:
@@ -69,12 +81,53 @@ def atomic_save(obj: Any, path: str | Path) -> None:
         raise
 
 
+def tensors(tree: Any, prefix: str = "") -> Iterator[tuple[str, torch.Tensor]]:
+    """Every tensor of nested dicts and lists, by dotted path (``model.q_net.0.weight``)."""
+    if isinstance(tree, torch.Tensor):
+        yield prefix, tree
+    elif isinstance(tree, dict):
+        for key, sub in tree.items():
+            yield from tensors(sub, f"{prefix}.{key}" if prefix else str(key))
+    elif isinstance(tree, (list, tuple)):
+        for i, sub in enumerate(tree):
+            yield from tensors(sub, f"{prefix}.{i}" if prefix else str(i))
+
+
+def nonfinite(data: dict) -> tuple[str, int] | None:
+    """The first floating-point tensor of a checkpoint (``UNCHECKED`` parts aside) with NaN or infinite
+    values, as (dotted name, how many), or None when every one is finite."""
+    for key, part in data.items():
+        if key in UNCHECKED:
+            continue
+        for name, t in tensors(part, str(key)):
+            if (t.is_floating_point() or t.is_complex()) and t.numel():
+                bad = int((~torch.isfinite(t)).sum())
+                if bad:
+                    return name, bad
+    return None
+
+
+def save_checkpoint(data: dict, path: str | Path, step: int) -> None:
+    """``atomic_save`` of a checkpoint a run wrote at ``step`` (environment steps or episodes), after the
+    check ``load_checkpoint`` makes: Diverged (one line, naming the step) when a weight is not finite, and
+    nothing is written, so the run's last good checkpoint is the latest one."""
+    bad = nonfinite(data)
+    if bad is not None:
+        raise Diverged(
+            f"training diverged by step {step}: weight {bad[0]} has {bad[1]} non-finite values; "
+            f"{Path(path).name} was not written (the last good checkpoint is kept)"
+        )
+    atomic_save(data, path)
+
+
 def load_checkpoint(path: str | Path) -> dict:
     """Load a deepcov checkpoint on the CPU without running any of its code.
 
     Only tensors and plain data are unpickled (``weights_only=True``). Raises
     CheckpointError ("not a valid deepcov checkpoint: ...", one line) for a missing,
-    unreadable or unsafe file, or one without ``learner``, ``config`` and ``format``.
+    unreadable or unsafe file, one without ``learner`` (a name), ``config`` (a mapping) and
+    ``format`` (one this release reads), or one with a non-finite weight
+    (``FILE: weight model.0.weight has 5 non-finite values``).
     """
     path = Path(path)
     if not path.is_file():
@@ -94,6 +147,11 @@ def load_checkpoint(path: str | Path) -> dict:
         raise CheckpointError(f"{path} lacks learner, config and format")
     if not isinstance(data["format"], int) or data["format"] != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path} has format {data['format']!r}; this deepcov reads {CHECKPOINT_FORMAT}")
+    if not isinstance(data["learner"], str) or not isinstance(data["config"], dict):
+        raise CheckpointError(f"{path} has a learner that is not a name or a config that is not a mapping")
+    bad = nonfinite(data)
+    if bad is not None:
+        raise CheckpointError(f"{path}: weight {bad[0]} has {bad[1]} non-finite values")
     return data
 
 
@@ -120,7 +178,7 @@ def load_resume_checkpoint(path: str | Path, config: RunConfig) -> dict:
     """
     data = load_checkpoint(path)
     expect_learner(data, config.learner)
-    stored = data["config"].get("world", {}) if isinstance(data["config"], dict) else None
+    stored = data["config"].get("world", {})
     try:
         world = WorldConfig.from_data(stored)
     except (ValidationError, ValueError):

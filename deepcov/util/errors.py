@@ -1,6 +1,11 @@
-"""Finding the error behind an error: libraries turn some exceptions into others while handling them."""
+"""The errors every layer shares: a failure of the work itself, and finding the error behind an error
+(libraries turn some exceptions into others while handling them)."""
 
 from __future__ import annotations
+
+
+class WorkFailed(Exception):
+    """The input was fine but the work failed (a run diverged, a target was not met): one line, exit 1."""
 
 
 def error_cause(err: BaseException | None, kind: type[BaseException]) -> BaseException | None:

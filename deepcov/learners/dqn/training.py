@@ -40,9 +40,9 @@ from deepcov.learners.dqn.expert import Demonstrations, margin_loss
 from deepcov.learners.dqn.settings import DQNSettings, ExpertSettings
 from deepcov.runs.checkpoints import (
     CheckpointError,
-    atomic_save,
     expect_learner,
     load_state,
+    save_checkpoint,
 )
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import VALIDATION_KEYS, MetricsLogger
@@ -231,7 +231,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
             )
             if s.buffer.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
-            atomic_save(data, run.periodic_checkpoint(frames))
+            save_checkpoint(data, run.periodic_checkpoint(frames), frames)
         stats.t_last = time.perf_counter()
     if not history or history[-1]["frames"] != frames:
         validate()  # the budget ended between two validations
@@ -244,7 +244,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         final.update(model=best["model"], model_last=final["model"], selected=best["summary"])
         kept = best["summary"]
     final["validation"] = {k: kept[k] for k in VALIDATION_KEYS}
-    atomic_save(final, run.final_checkpoint)
+    save_checkpoint(final, run.final_checkpoint, frames)
     from deepcov.figures.training import plot_dqn_history, shapes_title
 
     plot_dqn_history(history, run.root, f"observation {s.env.observation}, {shapes_title(config.world)}")

@@ -40,7 +40,7 @@ from tqdm import tqdm
 from deepcov.eval.scoring import Validation
 from deepcov.learners.tabular.policy import TabularPolicy, sparse_table
 from deepcov.runs.checkpoints import (
-    atomic_save,
+    save_checkpoint,
     checkpoint_header,
 )
 from deepcov.runs.config import RunConfig
@@ -351,7 +351,7 @@ class Hooks:
             clock = time.perf_counter()
             t.log.write(self.logger, now)
             self.logger.flush()  # what the checkpoint says was logged is on disk
-            atomic_save(t.checkpoint(), self.run.periodic_checkpoint(now))
+            save_checkpoint(t.checkpoint(), self.run.periodic_checkpoint(now), t.env_steps)
             t.timing["checkpoint_s"] += time.perf_counter() - clock
 
     def interval(self, t: Trainer) -> dict:

@@ -17,7 +17,7 @@ from deepcov.learners.tabular.qlearning import Hooks, Trainer
 from deepcov.learners.tabular.settings import check_run
 from deepcov.runs.checkpoints import (
     CheckpointError,
-    atomic_save,
+    save_checkpoint,
     load_resume_checkpoint,
 )
 from deepcov.runs.config import RunConfig
@@ -77,7 +77,7 @@ def _train(config: RunConfig, run: RunDir, resume: bool, device: str, budget: Bu
         np.savez_compressed(run.root / "episodes.npz", **episodes)
         timing = dict(train_s=seconds, **trainer.timing)
         final = trainer.checkpoint(final=True, train_seconds=seconds, timing=timing, validation=validation)
-        atomic_save(final, run.final_checkpoint)
+        save_checkpoint(final, run.final_checkpoint, trainer.env_steps)
         plot_training(episodes, run.root, not config.world.fixed, config.settings.gamma, config.world)
         rate = (trainer.env_steps - steps0) / max(seconds, 1e-9)
         logger.text("timing", f"{seconds:.1f} s, {rate:.0f} env steps/s, {trainer.episode} episodes")
