@@ -22,17 +22,22 @@ from pydantic import ValidationError
 from deepcov.sim.config import WorldConfig, check_shape
 from deepcov.sim.observations import Builder, get_builder, observation_bounds, paper_index
 from deepcov.sim.world import State, World
-from deepcov.util.settings import ConfigError
+from deepcov.util.settings import ConfigError, unexpected_keyword
 
 RESET_OPTIONS = ("shape", "points", "start_cell")
 
 
-def world_config(config: WorldConfig | dict | None = None, **overrides: Any) -> WorldConfig:
+def world_config(
+    config: WorldConfig | dict | None = None, *, caller: str = "world_config", **overrides: Any
+) -> WorldConfig:
     """A validated ``WorldConfig`` from a config (or its dict) and field overrides.
 
-    ``world_config(shapes=[(8, 8, 2)], kinematics="continuous")``; raises ``ConfigError``
-    (one line) for an unknown field or a bad value.
+    ``world_config(shapes=[(8, 8, 2)], kinematics="continuous")``; raises ``TypeError`` for an
+    override that is not a field (so wrappers that probe keywords, TorchRL's ``GymEnv`` passing
+    ``frameskip``, retry without it; ``caller`` is the name it gives) and ``ConfigError`` (one line) for an unknown key of ``config``
+    or a bad value.
     """
+    unexpected_keyword(caller, overrides, WorldConfig.model_fields)
     if isinstance(config, WorldConfig):
         config = config.model_dump()
     try:
@@ -191,7 +196,7 @@ class CoverageEnv(gymnasium.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode {render_mode!r} is not offered (only 'rgb_array')")
         self.render_mode = render_mode
-        self.world = World(world_config(config, **overrides), device=device)
+        self.world = World(world_config(config, caller=type(self).__name__, **overrides), device=device)
         self.observation = observation
         self._build = get_builder(observation)
         self.observation_space = observation_space(self.world, observation)

@@ -78,7 +78,7 @@ class CoverageVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not offered (none is); use `deepcov render`")
         self.num_envs = int(num_envs)
-        self.world = World(world_config(config, **overrides), device=device)
+        self.world = World(world_config(config, caller=type(self).__name__, **overrides), device=device)
         self._build = get_builder(observation)
         self.single_observation_space = observation_space(self.world, observation)
         self.single_action_space = spaces.Discrete(self.world.config.n_actions)

@@ -29,10 +29,23 @@ class Strict(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
+    def __init__(self, **data: Any):
+        """Keyword construction; an unknown keyword is a TypeError naming it, as Python gives for a function
+        (wrappers that probe keywords retry without one on TypeError); bad values raise ValidationError."""
+        unexpected_keyword(type(self).__name__, data, type(self).model_fields)
+        super().__init__(**data)
+
     @classmethod
     def from_data(cls, data: Any):
         """Validate plain data (dicts, lists, numbers, strings); ConfigError for data JSON cannot hold."""
         return cls.model_validate_json(as_json(data))
+
+
+def unexpected_keyword(name: str, given: dict, known) -> None:
+    """TypeError, worded as Python's, for the first keyword of ``given`` that ``known`` lacks."""
+    for key in given:
+        if key not in known:
+            raise TypeError(f"{name}() got an unexpected keyword argument {key!r}")
 
 
 def as_json(data: Any) -> str:
