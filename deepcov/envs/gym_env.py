@@ -34,8 +34,8 @@ def world_config(
 
     ``world_config(shapes=[(8, 8, 2)], kinematics="continuous")``; raises ``TypeError`` for an
     override that is not a field (so wrappers that probe keywords, TorchRL's ``GymEnv`` passing
-    ``frameskip``, retry without it; ``caller`` is the name it gives) and ``ConfigError`` (one line) for an unknown key of ``config``
-    or a bad value.
+    ``frameskip``, retry without it; ``caller`` is the name it gives) and ``ConfigError`` (one line)
+    for an unknown key of ``config`` or a bad value.
     """
     unexpected_keyword(caller, overrides, WorldConfig.model_fields)
     if isinstance(config, WorldConfig):

@@ -40,8 +40,8 @@ from tqdm import tqdm
 from deepcov.eval.scoring import Validation
 from deepcov.learners.tabular.policy import TabularPolicy, sparse_table
 from deepcov.runs.checkpoints import (
-    save_checkpoint,
     checkpoint_header,
+    save_checkpoint,
 )
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import MetricsLogger

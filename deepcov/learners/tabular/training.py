@@ -17,8 +17,8 @@ from deepcov.learners.tabular.qlearning import Hooks, Trainer
 from deepcov.learners.tabular.settings import check_run
 from deepcov.runs.checkpoints import (
     CheckpointError,
-    save_checkpoint,
     load_resume_checkpoint,
+    save_checkpoint,
 )
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import VALIDATION_KEYS, MetricsLogger
