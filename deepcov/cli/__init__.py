@@ -67,6 +67,10 @@ def main(argv: list[str] | None = None) -> int:
             from deepcov.cli.parser import build_parser  # the commands import torch: inside the deferral
 
             args = build_parser().parse_args(argv)
+        if args.no_size_limit:
+            from deepcov.util.limits import lift
+
+            lift(True)
         return int(args.run(args) or 0)
     except WorkFailed as err:
         if _interrupted(err):

@@ -14,6 +14,11 @@ COMMANDS = (configs, inspect, bench, train, evaluate, compare, stats, curve, fam
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="deepcov", description="Camera coverage planning with ray tracing and RL.")
     parser.add_argument("--version", action="version", version=f"deepcov {__version__}")
+    parser.add_argument(
+        "--no-size-limit",
+        action="store_true",
+        help="run requests that would need more memory than this machine has (they are refused by default)",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for module in COMMANDS:
         module.add_parser(sub)

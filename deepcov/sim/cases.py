@@ -29,6 +29,7 @@ from deepcov.sim.config import WorldConfig, check_shape
 from deepcov.sim.objects import check_points
 from deepcov.sim.world import World, coverable_points
 from deepcov.util import jsonio
+from deepcov.util.limits import check_memory
 
 CASE_CHUNK = 4096  # cases handled at once: bounds the memory of checks and episodes on any number of cases
 
@@ -241,4 +242,5 @@ def draw_cases(world_config: WorldConfig, n: int, seed: int) -> Cases:
     """
     if n < 1:
         raise ValueError(f"need at least one case (got {n})")
+    check_memory(n * 16 * (world_config.n_points + 2), f"{n} cases")
     return validation_set(World(world_config.random_objects(), seed=0), n, seed)

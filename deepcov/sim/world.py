@@ -18,6 +18,7 @@ import torch
 
 from deepcov.sim import geometry, objects
 from deepcov.sim.config import WorldConfig
+from deepcov.util.limits import check_memory
 
 # world.md §4: move 0 stays, move m = 1..8 heads (m - 1) * 45 degrees; grid offsets in cells.
 MOVE_OFFSETS = ((0, 0), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
@@ -63,6 +64,13 @@ def warn_uncoverable(given, cover: torch.Tensor, stacklevel: int = 3) -> None:
 
 # The State fields that describe the object (the rest describe the agent and the episode).
 OBJECT_FIELDS = frozenset({"shape", "points", "normals", "offsets", "free", "targets", "object_id"})
+
+
+def bytes_per_env(config: WorldConfig) -> int:
+    """About the peak memory of one environment's reset and step, bytes (measured: 32 kB each at batch 65 536
+    with the paper's settings in float32; the bell's arc-length samples dominate)."""
+    itemsize = 8 if config.dtype == "float64" else 4
+    return 4 * itemsize * (config.n_samples + config.n_cells * config.n_points)
 
 
 @dataclass(frozen=True)
@@ -310,6 +318,7 @@ class World:
         return state.scatter(idx, self._fresh(idx.numel(), shapes, start_cell), skip=same)
 
     def _fresh(self, n: int, shapes: torch.Tensor | None, start_cell: torch.Tensor | None) -> State:
+        check_memory(n * bytes_per_env(self.config), f"a batch of {n} environments", self.device)
         kw = dict(device=self.device)
         if shapes is not None:
             shapes = self.as_objects(shapes)

@@ -8,7 +8,9 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from deepcov.runs.config import RunConfig
+from deepcov.sim.world import bytes_per_env
 from deepcov.util import seeding
+from deepcov.util.limits import check_memory
 from deepcov.util.settings import Strict
 
 
@@ -184,7 +186,9 @@ class DQNSettings(Strict):
 
 def check_run(config: RunConfig) -> None:
     """ValueError (one line) for settings this world cannot run: demonstrations need the oracle's grid, and bells
-    or fixed objects."""
+    or fixed objects; SizeLimitError for more environments than this machine's memory holds."""
+    n = config.settings.env.num_envs
+    check_memory(n * bytes_per_env(config.world), f"settings.env.num_envs={n}", config.settings.env.device)
     if config.settings.loss.aux_collision_weight > 0 and config.world.kinematics != "grid":
         raise ValueError("loss.aux_collision_weight needs world.kinematics grid (its labels are the grid's moves)")
     if not config.settings.expert.objects:
