@@ -25,6 +25,7 @@ from pathlib import Path
 
 import torch
 
+from deepcov.sim import schema
 from deepcov.sim.config import WorldConfig, check_shape
 from deepcov.sim.objects import check_points
 from deepcov.sim.world import World, coverable_points
@@ -75,59 +76,26 @@ def write_cases(cases: Cases, path: str | Path) -> None:
     Path(path).write_text(jsonio.dumps(cases.records()) + "\n")
 
 
-def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
 def parse_cases(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:
-    """The objects and start cells of a cases file, well-formed but not yet checked against a world.
+    """The objects and start cells of a cases file, well-formed (``deepcov.sim.schema``) but not yet checked
+    against a world.
 
     Returns float64 shapes [n, 3] or points [n, P, 2] (one kind per file), and start cells long [n].
-    Raises ValueError (one line) for an unreadable or malformed file.
+    Raises ValueError (one line, naming the file and the case) for an unreadable or malformed file.
     """
-    path = Path(path)
+    data = schema.read_json(path, "cases file")
     try:
-        data = jsonio.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"cases file {path} does not exist") from None
-    except (UnicodeDecodeError, ValueError) as err:
-        raise ValueError(f"cases file {path} is not valid JSON ({str(err).splitlines()[0]})") from None
-    if not isinstance(data, list) or not data:
-        raise ValueError(f"cases file {path} must hold a non-empty JSON list of cases")
-    shapes, cells = [], []
-    kinds = {"bell": {"a", "b", "c", "start_cell"}, "points": {"points", "start_cell"}}
-    first = None
-    for i, case in enumerate(data):
-        kind = next((k for k, keys in kinds.items() if isinstance(case, dict) and set(case) == keys), None)
-        if kind is None:
-            raise ValueError(
-                f"cases file {path}: case {i} must be an object with exactly a, b, c, start_cell or points, start_cell"
-            )
-        first = first or kind
-        if kind != first:
-            raise ValueError(f"cases file {path}: case {i} mixes points and (a, b, c) cases: use one kind per file")
-        cell = case["start_cell"]
-        if not isinstance(cell, int) or isinstance(cell, bool):
-            raise ValueError(f"cases file {path}: case {i}: start_cell must be an integer")
-        cells.append(cell)
-        if kind == "points":
-            pts = case["points"]
-            ok = isinstance(pts, list) and all(
-                isinstance(p, list) and len(p) == 2 and all(_number(v) for v in p) for p in pts
-            )
-            if not ok or (shapes and len(pts) != len(shapes[0])):
-                raise ValueError(f"cases file {path}: case {i}: points must be [x, y] numbers, as many in every case")
-            shapes.append([[float(x), float(y)] for x, y in pts])
-            continue
-        values = [case[k] for k in ("a", "b", "c")]
-        if not all(_number(v) for v in values):
-            raise ValueError(f"cases file {path}: case {i}: a, b, c must be numbers")
-        try:
-            check_shape(*map(float, values))
-        except ValueError as err:
-            raise ValueError(f"cases file {path}: case {i}: {err}") from None
-        shapes.append([float(v) for v in values])
-    return torch.tensor(shapes, dtype=torch.float64), torch.tensor(cells, dtype=torch.long)
+        cases = schema.parse_case_list(data)
+        for i, case in enumerate(cases):
+            if isinstance(case, schema.BellCase):
+                try:
+                    check_shape(case.a, case.b, case.c)
+                except ValueError as err:
+                    raise ValueError(f"case {i}: {err}") from None
+    except ValueError as err:
+        raise ValueError(f"cases file {path}: {err}") from None
+    objects = [case.points if isinstance(case, schema.PointsCase) else (case.a, case.b, case.c) for case in cases]
+    return torch.tensor(objects, dtype=torch.float64), torch.tensor([c.start_cell for c in cases], dtype=torch.long)
 
 
 def read_cases(path: str | Path, world: World, uncoverable: str = "refuse") -> Cases:

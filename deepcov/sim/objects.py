@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import torch
 
-from deepcov.sim import geometry
+from deepcov.sim import geometry, schema
 
 TOL = 1e-9  # metres: touching segments count as crossing, closer points as coinciding
 MARGIN = 0.1  # metres: outlines drawn by the families stay this far inside the workspace
@@ -186,28 +186,13 @@ def check_points(points, n_points: int = 11, workspace: float = 20.0, cells: tor
 
 
 def load_points(path) -> list[list[float]]:
-    """The points of a JSON file ``{"points": [[x, y], ...]}`` (checked by ``check_points`` against a world
-    later); ValueError (one line) for a missing or malformed file."""
-    import json
-    from pathlib import Path
-
-    path = Path(path)
+    """The points of a JSON file ``{"points": [[x, y], ...]}`` (``deepcov.sim.schema.PointsFile``; checked by
+    ``check_points`` against a world later); ValueError (one line) for a missing or malformed file."""
+    data = schema.read_json(path, "points file")
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"points file {path} does not exist") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ValueError(f"points file {path} is not valid JSON ({str(err).splitlines()[0]})") from None
-    if not isinstance(data, dict) or set(data) != {"points"}:
-        raise ValueError(f'points file {path} must hold one JSON object {{"points": [[x, y], ...]}}')
-    pts = data["points"]
-    number = (int, float)
-    if not isinstance(pts, list) or not all(
-        isinstance(p, list) and len(p) == 2 and all(isinstance(v, number) and not isinstance(v, bool) for v in p)
-        for p in pts
-    ):
-        raise ValueError(f"points file {path}: points must be a list of [x, y] numbers")
-    return [[float(x), float(y)] for x, y in pts]
+        return schema.parse_points(data)
+    except ValueError as err:
+        raise ValueError(f"points file {path}: {err}") from None
 
 
 def read_points(path, config) -> list[list[float]]:

@@ -18,7 +18,17 @@ class ConfigError(ValueError):
     """A config file or override that cannot be used (one-line message)."""
 
 
-class Strict(BaseModel):
+class _Keywords(type(BaseModel)):
+    """Keyword construction, ``WorldConfig(frameskip=4)``: an unknown keyword is a TypeError naming it, as
+    Python gives for a function (wrappers that probe keywords retry without one on TypeError). Validation of
+    data (``from_data``, nested models) does not pass here: there an unknown key stays a one-line error."""
+
+    def __call__(cls, *args, **kwargs):
+        unexpected_keyword(cls.__name__, kwargs, cls.model_fields)
+        return super().__call__(*args, **kwargs)
+
+
+class Strict(BaseModel, metaclass=_Keywords):
     """Base of every settings group: unknown keys are errors, values are immutable, types are strict.
 
     Strict types: a bool is not an integer and a string is not a number (YAML's ``true`` and
@@ -28,12 +38,6 @@ class Strict(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
-
-    def __init__(self, **data: Any):
-        """Keyword construction; an unknown keyword is a TypeError naming it, as Python gives for a function
-        (wrappers that probe keywords retry without one on TypeError); bad values raise ValidationError."""
-        unexpected_keyword(type(self).__name__, data, type(self).model_fields)
-        super().__init__(**data)
 
     @classmethod
     def from_data(cls, data: Any):
