@@ -25,6 +25,7 @@ from __future__ import annotations
 from deepcov.cli.errors import UsageError
 from deepcov.cli.options import add_scoring_options
 from deepcov.util import jsonio
+from deepcov.util.files import save_figure
 
 TARGETS = (1.15, 1.05)  # deepcov.experiments.curve's defaults, not imported: --help stays light
 MIN_SUCCESS = 0.99
@@ -113,6 +114,6 @@ def _draw(result: dict, labels: dict, args) -> None:
     what = "validation" if args.history else "held-out"
     fig = quality_figure(curves, args.targets, what)
     try:
-        fig.savefig(args.out, dpi=120)
+        save_figure(fig, args.out, dpi=120)
     except (OSError, ValueError) as err:
         raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None

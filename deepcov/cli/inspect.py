@@ -21,6 +21,7 @@ from deepcov.cli.errors import UsageError
 from deepcov.sim.config import WorldConfig, check_shape
 from deepcov.sim.world import World
 from deepcov.util import jsonio
+from deepcov.util.files import save_figure
 
 
 def add_parser(subparsers) -> None:
@@ -143,7 +144,7 @@ def run(args) -> int:
 
         fig = draw.scene_figure(world, world.fixed_inputs[0], cell, camera)
         try:
-            fig.savefig(args.out, dpi=130)
+            save_figure(fig, args.out, dpi=130)
         except (OSError, ValueError) as err:
             raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     if args.json:

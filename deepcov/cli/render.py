@@ -22,6 +22,7 @@ instead of ``--a --b --c``.
 from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
+from deepcov.util.files import save_figure
 
 MIN_DPI, MAX_DPI = 10, 1200  # above it, a figure of a few inches is an image too large to allocate
 
@@ -138,7 +139,7 @@ def run(args) -> int:
             return _gif(args, world, shape, label, policy)
         fig = render.render_episode(world, shape, args.start_cell, label, policy)
     try:
-        fig.savefig(args.out, dpi=args.dpi)
+        save_figure(fig, args.out, dpi=args.dpi)
     except (OSError, ValueError) as err:
         raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     print(f"wrote {args.out}")

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from deepcov.util import seeding
+from deepcov.util.files import save_figure
 
 
 def moving_mean(values: np.ndarray, window: int) -> np.ndarray:
@@ -121,7 +122,7 @@ def plot_training(
     ax.set_ylabel("discounted episodic reward")
     ax.set_title(f"tabular Q-learning: {what}", fontsize=9)
     ax.legend(loc="lower right", fontsize=8)
-    fig.savefig(out_dir / names[0], dpi=120)
+    save_figure(fig, out_dir / names[0], dpi=120)
     plt.close(fig)
     written.append(out_dir / names[0])
     fig, ax = plt.subplots(figsize=(6.4, 3.8), layout="constrained")
@@ -132,7 +133,7 @@ def plot_training(
     ax.set_ylabel("coverage time (steps per episode)")
     ax.set_title(f"tabular Q-learning: {what}", fontsize=9)
     ax.legend(loc="upper right", fontsize=8)
-    fig.savefig(out_dir / names[1], dpi=120)
+    save_figure(fig, out_dir / names[1], dpi=120)
     plt.close(fig)
     written.append(out_dir / names[1])
     return written
@@ -173,6 +174,6 @@ def plot_dqn_history(history: list[dict], out_dir: str | Path, title: str = "") 
         ax.grid(alpha=0.3)
     top.set_title(f"DQN validation{': ' + title if title else ''}", fontsize=9)
     path = Path(out_dir) / "learning_curve.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path

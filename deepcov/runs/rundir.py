@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import errno
 import fcntl
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from deepcov.runs.checkpoints import temp_prefix
 from deepcov.runs.config import RunConfig, dump_config
+from deepcov.util import files
 
 FINAL = "checkpoint.pt"
 
@@ -82,9 +81,7 @@ class RunDir:
         self.acquire()
         self.remove_stale_temporaries()
         if not resume:
-            tmp = self.config_path.with_name(temp_prefix(self.config_path) + "tmp")
-            tmp.write_text(dump_config(config))
-            os.replace(tmp, self.config_path)
+            files.write_text(self.config_path, dump_config(config))
         return True
 
     def acquire(self) -> None:

@@ -29,7 +29,7 @@ from deepcov.sim import schema
 from deepcov.sim.config import WorldConfig, check_shape
 from deepcov.sim.objects import check_points
 from deepcov.sim.world import World, coverable_points
-from deepcov.util import jsonio
+from deepcov.util import files, jsonio
 from deepcov.util.limits import check_memory
 
 CASE_CHUNK = 4096  # cases handled at once: bounds the memory of checks and episodes on any number of cases
@@ -73,7 +73,7 @@ class Cases:
 
 def write_cases(cases: Cases, path: str | Path) -> None:
     """Write ``cases`` as a cases file (read back by ``read_cases``)."""
-    Path(path).write_text(jsonio.dumps(cases.records()) + "\n")
+    files.write_text(path, jsonio.dumps(cases.records()) + "\n")
 
 
 def parse_cases(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:

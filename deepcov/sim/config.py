@@ -11,11 +11,11 @@ from typing import Annotated, Literal
 from pydantic import BeforeValidator, Field, model_validator
 
 from deepcov.sim.objects import FAMILIES, check_points
+from deepcov.sim.schema import Points
 from deepcov.util.settings import Strict, as_tuple
 
 Shape = Annotated[tuple[float, float, float], BeforeValidator(as_tuple)]
 Pair = Annotated[tuple[float, float], BeforeValidator(as_tuple)]
-Points = list[Pair]
 FLOAT32_MAX = 3.4028234663852886e38
 
 

@@ -20,6 +20,7 @@ from matplotlib.lines import Line2D
 from deepcov.sim import draw
 from deepcov.sim.episodes import Episode, to_numpy
 from deepcov.sim.world import State, World
+from deepcov.util.files import atomic_path
 
 COVERED_COLOUR = "tab:green"
 
@@ -119,5 +120,6 @@ def save_gif(world: World, episode: Episode, path: str | Path, title: str = "", 
         )
         return []
 
-    FuncAnimation(fig, frame, frames=steps + 1, blit=False).save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
+    with atomic_path(path) as tmp:
+        FuncAnimation(fig, frame, frames=steps + 1, blit=False).save(str(tmp), writer=PillowWriter(fps=fps), dpi=dpi)
     return steps + 1

@@ -293,7 +293,7 @@ def test_a_read_only_directory_is_one_line(tmp_path, capsys):
 
 def test_a_full_disk_is_one_line_and_keeps_the_last_checkpoint(tmp_path, capsys, monkeypatch):
     """ENOSPC at the second periodic checkpoint (/dev/full stands for a full disk): the first one survives."""
-    import deepcov.runs.rundir as runs
+    import deepcov.runs.checkpoints as runs
 
     cfg = write(tmp_path / "c.yaml", TINY_TAB)
     run = tmp_path / "run"

@@ -30,6 +30,7 @@ import yaml
 
 from deepcov.learners import load_run_config
 from deepcov.runs.config import RunConfig
+from deepcov.util import files
 from deepcov.util.settings import ConfigError
 
 PLAN_FILE = "sweep.json"
@@ -205,11 +206,9 @@ def build_summary(specs: list[dict], records: dict[str, dict]) -> dict:
 
 
 def write_json(path: Path, data: dict) -> None:
-    """Strict JSON (no NaN), written to a temporary file and renamed into place."""
+    """Strict JSON (no NaN), whole or not at all (``deepcov.util.files``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    files.write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
 
 def read_summary(sweep_dir: str | Path) -> dict:
