@@ -32,7 +32,7 @@ def _distinct(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     seen: dict[tuple[float, float], int] = {}
     for k, p in enumerate(points):
         if p in seen:
-            raise ValueError(f"points {seen[p]} and {k} coincide at ({p[0]:g}, {p[1]:g})")
+            raise ValueError(f"points {seen[p]} and {k} coincide")
         seen[p] = k
     return points
 
