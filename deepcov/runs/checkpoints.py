@@ -134,8 +134,10 @@ def load_checkpoint(path: str | Path) -> dict:
         raise CheckpointError(f"{path} does not exist")
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
-    except OSError:
-        raise  # unreadable (permissions, I/O): the command's one-line OS error
+    except OSError as err:
+        if err.filename is not None:
+            raise  # unreadable (permissions, I/O): the command's one-line OS error
+        raise CheckpointError(f"{path} cannot be read ({err.strerror or err}: truncated or corrupt)") from None
     except pickle.UnpicklingError as err:  # what weights_only refuses: anything but tensors and plain data
         found = re.search(r"GLOBAL (\S+)", str(err))
         if found:
