@@ -76,7 +76,8 @@ RENAMED = {"tabular": {"val_size": "val_cases", "eval_every": "val_every"}}
 
 def _renamed(data: dict, source: str, warn: bool) -> dict:
     """``data`` with a learner's renamed settings under their new names; ConfigError when both are given."""
-    renames = RENAMED.get(data.get("learner"), {})
+    learner = data.get("learner")
+    renames = RENAMED.get(learner, {}) if isinstance(learner, str) else {}
     settings = data.get("settings")
     if not isinstance(settings, dict) or not set(renames) & set(settings):
         return data

@@ -70,6 +70,9 @@ class Trial:
         }
 
 
+MAX_TRIALS = 10_000  # trials of one sweep: each is planned (its config validated) before any runs
+
+
 def parse_grid(texts: list[str]) -> dict[str, list]:
     """``["KEY=V1,V2", ...]`` -> ``{KEY: [V1, V2]}``; values are YAML, so ``[[8,8,2]],[[10,10,2.5]]`` is two lists."""
     grid: dict[str, list] = {}
@@ -107,6 +110,9 @@ def plan(config_path: str | Path, grid: dict[str, list], seeds: int) -> list[Tri
     """Every (grid point x seed) trial, each config validated; SweepError (one line) on the first bad one."""
     if seeds < 1:
         raise SweepError(f"--seeds {seeds}: need at least one seed")
+    n = seeds * math.prod(len(v) for v in grid.values())
+    if n > MAX_TRIALS:
+        raise SweepError(f"--seeds and --grid make {n} trials; a sweep runs at most {MAX_TRIALS}")
     base = load_run_config(config_path)  # a bad file fails here, before any grid point
     keys = list(grid)
     trials = []
