@@ -60,6 +60,7 @@ nav:
       - Training and metrics: metrics.md
       - Sweeps: sweeps.md
       - Command line: cli.md
+      - Reliability: reliability.md
       - Python API: api.md
   - Results: results.md
   - Notebooks: notebooks.md
