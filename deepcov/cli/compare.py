@@ -66,11 +66,10 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    from deepcov.cli import world3d
     from deepcov.eval.scoring import evaluation_world
     from deepcov.experiments import compare
     from deepcov.util.devices import resolve_device
-
-    from deepcov.cli import world3d
 
     if world3d.is_3d_cases(args.cases):
         if args.tabular or args.dqn or args.sweep:

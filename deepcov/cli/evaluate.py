@@ -64,14 +64,13 @@ def run(args) -> int:
 
     import torch
 
+    from deepcov.cli import world3d
     from deepcov.eval.scoring import Validation, evaluation_world
     from deepcov.learners import checkpoint_config, policy_for_checkpoint
     from deepcov.runs import shipped
     from deepcov.runs.checkpoints import load_checkpoint
     from deepcov.sim.cases import all_start_cases, check_cases, read_cases
     from deepcov.util.devices import resolve_device
-
-    from deepcov.cli import world3d
 
     if world3d.is_3d_cases(args.cases):
         return world3d.evaluate(args)

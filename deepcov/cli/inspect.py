@@ -21,6 +21,7 @@ from deepcov.cli.errors import UsageError
 from deepcov.sim.config import WorldConfig, check_shape
 from deepcov.sim.world import World
 from deepcov.util import jsonio
+from deepcov.util.files import save_figure
 
 
 def add_parser(subparsers) -> None:
@@ -35,12 +36,18 @@ def add_parser(subparsers) -> None:
     p.add_argument("--b", type=float, help="centre b (m)")
     p.add_argument("--c", type=float, help="width c (m), positive")
     p.add_argument(
-        "--points", metavar="FILE",
+        "--points",
+        metavar="FILE",
         help='instead of --a --b --c: JSON file {"points": [[x, y], ...]}; with --mesh: the number of targets N',
     )
-    p.add_argument("--mesh", metavar="FILE", help="a 3D mesh (OBJ, STL, PLY): its targets, free cells and one pose's view")
     p.add_argument(
-        "--pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PAN", "TILT", "ZOOM"),
+        "--mesh", metavar="FILE", help="a 3D mesh (OBJ, STL, PLY): its targets, free cells and one pose's view"
+    )
+    p.add_argument(
+        "--pose",
+        nargs=6,
+        type=float,
+        metavar=("X", "Y", "Z", "PAN", "TILT", "ZOOM"),
         help="with --mesh: a camera at X Y Z (m), PAN and TILT (degrees), ZOOM (level index)",
     )
     p.add_argument("--seed", type=int, default=0, help="with --mesh: seed of the sampled targets (default 0)")
@@ -158,7 +165,7 @@ def run(args) -> int:
 
         fig = draw.scene_figure(world, world.fixed_inputs[0], cell, camera)
         try:
-            fig.savefig(args.out, dpi=130)
+            save_figure(fig, args.out, dpi=130)
         except (OSError, ValueError) as err:
             raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     if args.json:

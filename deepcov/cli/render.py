@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
 from deepcov.cli.options import add_search_option
+from deepcov.util.files import save_figure
 
 MIN_DPI, MAX_DPI = 10, 1200  # above it, a figure of a few inches is an image too large to allocate
 
@@ -115,9 +116,9 @@ def run(args) -> int:
     if not MIN_DPI <= args.dpi <= MAX_DPI:
         raise UsageError(f"--dpi {args.dpi} is outside {MIN_DPI}..{MAX_DPI}")
     if args.families3d:
-        from deepcov.figures.render3d import families_figure, save_figure
+        from deepcov.figures.render3d import families_figure
 
-        save_figure(families_figure(seed=args.seed), args.out)
+        save_figure(families_figure(seed=args.seed), args.out, dpi=args.dpi)
         print(f"wrote {args.out}")
         return 0
     if args.policy is not None:
@@ -168,7 +169,7 @@ def run(args) -> int:
             return _gif(args, world, shape, label, policy)
         fig = render.render_episode(world, shape, args.start_cell, label, policy)
     try:
-        fig.savefig(args.out, dpi=args.dpi)
+        save_figure(fig, args.out, dpi=args.dpi)
     except (OSError, ValueError) as err:
         raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     print(f"wrote {args.out}")

@@ -65,7 +65,8 @@ def evaluate(args) -> int:
     s = out["summary"]
     print(
         f"{s['episodes']} episodes of {args.policy}: success rate {s['success_rate']:.3f}, mean covered "
-        f"{s['mean_fraction_covered']:.3f}, mean steps (successful) {_num(s['mean_steps'])}, {s['seconds_per_case']:.2f} s per case"
+        f"{s['mean_fraction_covered']:.3f}, mean steps (successful) {_num(s['mean_steps'])}, "
+        f"{s['seconds_per_case']:.2f} s per case"
     )
     return 0
 
@@ -147,7 +148,8 @@ def inspect(args) -> int:
         return 0
     cover = sum(out["coverable"])
     print(f"{args.mesh}: {out['triangles']} triangles, {out['free_cells']} of {config.n_cells} cells free")
-    print(f"{n or config.n_points} targets (seed {args.seed}): {cover} coverable, {len(out['points']) - cover} seen from no pose")
+    uncoverable = len(out["points"]) - cover
+    print(f"{n or config.n_points} targets (seed {args.seed}): {cover} coverable, {uncoverable} seen from no pose")
     if visible is not None:
         print(f"from the pose: {sum(out['in_view'])} in view, {int(visible.sum())} visible (not occluded)")
     return 0

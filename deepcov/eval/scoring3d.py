@@ -68,7 +68,13 @@ def run_episodes(built: Built, policy) -> list[dict]:
     fraction = world.fraction_covered(state).cpu()
     success &= built.coverable
     return [
-        {"steps": int(s), "success": bool(ok), "fraction_covered": float(f), "collisions": int(c), "seconds": thinking / n}
+        {
+            "steps": int(s),
+            "success": bool(ok),
+            "fraction_covered": float(f),
+            "collisions": int(c),
+            "seconds": thinking / n,
+        }
         for s, ok, f, c in zip(steps.tolist(), success.tolist(), fraction.tolist(), collisions.tolist(), strict=True)
     ]
 
@@ -84,8 +90,13 @@ def bounds(built: Built, time_limit: float = 10.0) -> list[dict]:
         cover = min_views(world, int(start.scene[0]), time_limit)
         bound = step_bound(world, start, cover, geometry)
         out.append(
-            {"bound": bound, "views": len(cover.views), "views_lower": cover.lower, "gap": cover.gap,
-             "seconds": time.perf_counter() - tic}
+            {
+                "bound": bound,
+                "views": len(cover.views),
+                "views_lower": cover.lower,
+                "gap": cover.gap,
+                "seconds": time.perf_counter() - tic,
+            }
         )
     return out
 
@@ -102,5 +113,3 @@ def summarize(results: list[dict]) -> dict:
         "collisions": sum(r["collisions"] for r in results) / n if n else None,
         "seconds_per_case": sum(r["seconds"] for r in results) / n if n else None,
     }
-
-

@@ -31,6 +31,7 @@ from deepcov.sim3d.config import World3DConfig
 from deepcov.sim3d.families import FAMILIES, family_mesh
 from deepcov.sim3d.scene import Scene
 from deepcov.sim3d.world import Pose, World3D
+from deepcov.util import files
 
 MISSED_COLOUR = "tab:red"
 TIME_CMAP = "plasma"
@@ -265,7 +266,7 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 100) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     if not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=dpi)
+    files.save_figure(fig, path, dpi=dpi)  # whole or not at all
     return path
 
 
@@ -301,7 +302,8 @@ def save_gif(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     frames = [Image.fromarray(f) for f in episode_frames(world, episode, title, size_px)]
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+    with files.atomic_path(Path(path)) as tmp:  # whole or not at all
+        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return len(frames)
 
 

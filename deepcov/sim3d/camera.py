@@ -66,9 +66,7 @@ def orientation_frames(config: World3DConfig, pans_deg, tilts_deg, dtype=torch.f
     forward = torch.stack([tau.cos() * psi.cos(), tau.cos() * psi.sin(), tau.sin()], dim=-1)
     right = torch.stack([psi.sin(), -psi.cos(), torch.zeros_like(psi)], dim=-1)
     up = torch.linalg.cross(right, forward, dim=-1)
-    return Orientations(
-        *(x.to(dtype=dtype, device=device) for x in (forward, right, up, t[:, 2], t[:, 3]))
-    )
+    return Orientations(*(x.to(dtype=dtype, device=device) for x in (forward, right, up, t[:, 2], t[:, 3])))
 
 
 def in_view(
@@ -87,6 +85,9 @@ def in_view(
     rise = torch.einsum("cnk,ok->con", d, frames.up).abs()
     limit = depth * frames.tan_half[None, :, None]
     return (
-        (depth > 0) & (side <= limit) & (rise <= limit) & (dist[:, None] <= frames.reach[None, :, None])
+        (depth > 0)
+        & (side <= limit)
+        & (rise <= limit)
+        & (dist[:, None] <= frames.reach[None, :, None])
         & (facing & (dist > 0))[:, None]
     )

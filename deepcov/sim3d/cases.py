@@ -67,7 +67,9 @@ def is_3d(data) -> bool:
     """Whether parsed cases-file data is 3D cases (its entries name a mesh or a family)."""
     if isinstance(data, dict) and "cases" in data:
         data = data["cases"]
-    return isinstance(data, list) and bool(data) and isinstance(data[0], dict) and bool({"mesh", "family"} & set(data[0]))
+    return (
+        isinstance(data, list) and bool(data) and isinstance(data[0], dict) and bool({"mesh", "family"} & set(data[0]))
+    )
 
 
 def is_3d_file(path: str | Path) -> bool:
@@ -81,7 +83,7 @@ def is_3d_file(path: str | Path) -> bool:
 def parse_cases(data, where: str = "cases") -> list[Case3D]:
     """Validated entries of a 3D cases list; ValueError in one line naming the first bad entry."""
     if not isinstance(data, list) or not data:
-        raise ValueError(f"{where}: a 3D cases file is a non-empty JSON list of {{\"family\" or \"mesh\", ...}}")
+        raise ValueError(f'{where}: a 3D cases file is a non-empty JSON list of {{"family" or "mesh", ...}}')
     out = []
     for i, entry in enumerate(data):
         try:
@@ -101,7 +103,7 @@ def read_cases(path: str | Path) -> tuple[World3DConfig, list[Case3D]]:
     if isinstance(data, dict):
         unknown = sorted(set(data) - {"world", "cases"})
         if unknown or "cases" not in data:
-            raise ValueError(f"{path}: a 3D cases object holds \"cases\" and optionally \"world\" (not {unknown})")
+            raise ValueError(f'{path}: a 3D cases object holds "cases" and optionally "world" (not {unknown})')
         try:
             config = World3DConfig.from_data(data.get("world", {}))
         except ValidationError as err:
@@ -139,9 +141,7 @@ class Built:
         return len(self.names)
 
 
-def build_cases(
-    cases: list[Case3D], config: World3DConfig, uncoverable: str = "refuse", device=None
-) -> Built:
+def build_cases(cases: list[Case3D], config: World3DConfig, uncoverable: str = "refuse", device=None) -> Built:
     """One world and the start states of ``cases`` (module docstring)."""
     scenes: dict[tuple, int] = {}
     built: list[Scene] = []
@@ -160,7 +160,10 @@ def build_cases(
     world = World3D(config, built, device)
     starts = [_start(world, case, scene, i) for i, (case, scene) in enumerate(zip(cases, index, strict=True))]
     start = State3D(
-        *(torch.cat([getattr(s, f) for s in starts]) for f in ("scene", "cell", "pan", "tilt", "zoom", "covered", "steps"))
+        *(
+            torch.cat([getattr(s, f) for s in starts])
+            for f in ("scene", "cell", "pan", "tilt", "zoom", "covered", "steps")
+        )
     )
     coverable = torch.tensor([_reaches_all(world, s) for s in starts])
     if uncoverable == "refuse" and not bool(coverable.all()):

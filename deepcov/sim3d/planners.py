@@ -154,9 +154,7 @@ def _ortools_tour(cost: np.ndarray) -> list[int]:
     matrix[:n, :n] = np.rint(cost).astype(np.int64)
     manager = pywrapcp.RoutingIndexManager(n + 1, 1, [0], [n])
     routing = pywrapcp.RoutingModel(manager)
-    transit = routing.RegisterTransitCallback(
-        lambda i, j: int(matrix[manager.IndexToNode(i), manager.IndexToNode(j)])
-    )
+    transit = routing.RegisterTransitCallback(lambda i, j: int(matrix[manager.IndexToNode(i), manager.IndexToNode(j)]))
     routing.SetArcCostEvaluatorOfAllVehicles(transit)
     params = pywrapcp.DefaultRoutingSearchParameters()
     params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC

@@ -64,8 +64,12 @@ class Scene:
 
 
 def visibility_table(
-    config: World3DConfig, triangles: torch.Tensor, points: torch.Tensor, normals: torch.Tensor,
-    cameras: torch.Tensor | None = None, grow: float = 0.0,
+    config: World3DConfig,
+    triangles: torch.Tensor,
+    points: torch.Tensor,
+    normals: torch.Tensor,
+    cameras: torch.Tensor | None = None,
+    grow: float = 0.0,
 ) -> torch.Tensor:
     """visible [C, O, N] for cameras [C, 3] (the lattice's centres by default), targets [N, 3] with normals.
 

@@ -160,8 +160,13 @@ class World3D:
             start = Pose(cell, pan, torch.full_like(cell, level), torch.zeros_like(cell))
         width = self.visible.shape[-1]
         return State3D(
-            scene, start.cell, start.pan, start.tilt, start.zoom,
-            torch.zeros(b, width, dtype=torch.uint8, device=self.device), torch.zeros_like(scene),
+            scene,
+            start.cell,
+            start.pan,
+            start.tilt,
+            start.zoom,
+            torch.zeros(b, width, dtype=torch.uint8, device=self.device),
+            torch.zeros_like(scene),
         )
 
     def move(self, state: State3D, action: torch.Tensor) -> tuple[State3D, torch.Tensor, torch.Tensor]:
@@ -194,7 +199,9 @@ class World3D:
         reward = -c.w1 - c.w2 * collided.float() + c.w3 * new.float()
         terminated = (covered == self.targets_packed[state.scene]).all(-1)
         truncated = ~terminated & (steps >= c.max_steps)
-        return Step3D(moved.replace(covered=covered, steps=steps), reward, terminated, truncated, collided, blocked, new)
+        return Step3D(
+            moved.replace(covered=covered, steps=steps), reward, terminated, truncated, collided, blocked, new
+        )
 
     def covered_mask(self, state: State3D) -> torch.Tensor:
         """bool [B, N]: the targets seen so far."""

@@ -18,7 +18,17 @@ class ConfigError(ValueError):
     """A config file or override that cannot be used (one-line message)."""
 
 
-class Strict(BaseModel):
+class _Keywords(type(BaseModel)):
+    """Keyword construction, ``WorldConfig(frameskip=4)``: an unknown keyword is a TypeError naming it, as
+    Python gives for a function (wrappers that probe keywords retry without one on TypeError). Validation of
+    data (``from_data``, nested models) does not pass here: there an unknown key stays a one-line error."""
+
+    def __call__(cls, *args, **kwargs):
+        unexpected_keyword(cls.__name__, kwargs, cls.model_fields)
+        return super().__call__(*args, **kwargs)
+
+
+class Strict(BaseModel, metaclass=_Keywords):
     """Base of every settings group: unknown keys are errors, values are immutable, types are strict.
 
     Strict types: a bool is not an integer and a string is not a number (YAML's ``true`` and
@@ -33,6 +43,13 @@ class Strict(BaseModel):
     def from_data(cls, data: Any):
         """Validate plain data (dicts, lists, numbers, strings); ConfigError for data JSON cannot hold."""
         return cls.model_validate_json(as_json(data))
+
+
+def unexpected_keyword(name: str, given: dict, known) -> None:
+    """TypeError, worded as Python's, for the first keyword of ``given`` that ``known`` lacks."""
+    for key in given:
+        if key not in known:
+            raise TypeError(f"{name}() got an unexpected keyword argument {key!r}")
 
 
 def as_json(data: Any) -> str:

@@ -46,7 +46,14 @@ def _brute_force(world, start, limit):
             return depth
         s = out.state
         frontier = set(
-            zip(s.cell.tolist(), s.pan.tolist(), s.tilt.tolist(), s.zoom.tolist(), map(tuple, s.covered.tolist()))
+            zip(
+                s.cell.tolist(),
+                s.pan.tolist(),
+                s.tilt.tolist(),
+                s.zoom.tolist(),
+                map(tuple, s.covered.tolist()),
+                strict=True,
+            )
         )
     return None
 
@@ -102,18 +109,20 @@ def test_the_cover_sees_every_target_and_the_solver_proves_it(built):
     assert bound >= len(cover.views)
 
 
+def _length(cost, order):
+    """The cost of the open path 0 -> order[0] -> order[1] -> ..."""
+    return cost[0, order[0]] + sum(cost[a, b] for a, b in zip(order, order[1:], strict=False))
+
+
 def test_held_karp_finds_the_best_open_path():
     rng = np.random.default_rng(0)
     for k in (2, 3, 5, 6):
         cost = rng.integers(1, 9, size=(k + 1, k + 1)).astype(float)
         order = _held_karp(cost)
 
-        def length(o):
-            return cost[0, o[0]] + sum(cost[a, b] for a, b in zip(o, o[1:]))
-
-        best = min(itertools.permutations(range(1, k + 1)), key=length)
+        best = min(itertools.permutations(range(1, k + 1)), key=lambda o, c=cost: _length(c, o))
         assert sorted(order) == list(range(1, k + 1))
-        assert length(order) == length(best)
+        assert _length(cost, order) == _length(cost, best)
 
 
 def test_ortools_tours_visit_every_view_and_come_near_the_exact_tour():
@@ -121,10 +130,6 @@ def test_ortools_tours_visit_every_view_and_come_near_the_exact_tour():
     points = rng.uniform(0, 10, size=(10, 2))
     cost = np.ceil(np.linalg.norm(points[:, None] - points[None], axis=-1)) + 1
     exact, heuristic = _held_karp(cost), _ortools_tour(cost)
-
-    def length(o):
-        return cost[0, o[0]] + sum(cost[a, b] for a, b in zip(o, o[1:]))
-
     assert sorted(heuristic) == list(range(1, 10))
-    assert length(heuristic) <= 1.1 * length(exact)
+    assert _length(cost, heuristic) <= 1.1 * _length(cost, exact)
     assert open_tour(cost[:1, :1]) == []

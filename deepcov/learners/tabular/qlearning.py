@@ -40,8 +40,8 @@ from tqdm import tqdm
 from deepcov.eval.scoring import Validation
 from deepcov.learners.tabular.policy import TabularPolicy, sparse_table
 from deepcov.runs.checkpoints import (
-    atomic_save,
     checkpoint_header,
+    save_checkpoint,
 )
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import MetricsLogger
@@ -351,7 +351,7 @@ class Hooks:
             clock = time.perf_counter()
             t.log.write(self.logger, now)
             self.logger.flush()  # what the checkpoint says was logged is on disk
-            atomic_save(t.checkpoint(), self.run.periodic_checkpoint(now))
+            save_checkpoint(t.checkpoint(), self.run.periodic_checkpoint(now), t.env_steps)
             t.timing["checkpoint_s"] += time.perf_counter() - clock
 
     def interval(self, t: Trainer) -> dict:
