@@ -1,7 +1,13 @@
-"""The lower bound on steps (world3d.md §8): every step takes one view, so no episode is shorter than the
-fewest views that see every target (a set cover, solved as an integer program by HiGHS through SciPy,
-time-limited, its gap reported), nor than the steps from the start to the nearest pose that sees the
-target farthest from it.
+"""The lower bound on steps (world3d.md §8).
+
+Every step takes one view, and after t steps the camera is at most t steps from its start. So the views
+an episode of T steps takes form a cover of the targets in which at most T - t + 1 views lie t or more
+steps from the start, for every t. The bound is the smallest T for which such a cover exists: an integer
+program over the candidate views (one per distinct set of targets seen, the nearest to the start), solved
+by HiGHS through SciPy, time-limited, its proven bound used (so it stays a lower bound when the solver
+stops early). It is at least the fewest views that see every target (``min_views``, the plain set cover,
+which the cover-then-tour planner also uses) and at least the steps to the nearest view of the target
+farthest from the start.
 """
 
 from __future__ import annotations
@@ -29,12 +35,15 @@ class Cover:
         return (len(self.views) - self.lower) / max(len(self.views), 1)
 
 
-def candidate_views(world: World3D, scene: int) -> tuple[np.ndarray, np.ndarray]:
-    """(poses [V], sees [V, N] bool): the free poses that see some target, one pose per distinct set seen."""
+def candidate_views(world: World3D, scene: int, order: torch.Tensor | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(poses [V], sees [V, N] bool): the free poses that see some target, one pose per distinct set seen
+    (the first in ``order``, a permutation of the poses, when given)."""
     o = world.config.n_orientations
     table = world.visible[scene] & world.targets_packed[scene]  # [C * O, W]
     useful = (count(table) > 0) & world.free[scene].repeat_interleave(o)
     poses = useful.nonzero().flatten()
+    if order is not None:
+        poses = order[useful[order]]
     rows, first = np.unique(table[poses].cpu().numpy(), axis=0, return_index=True)
     keep = np.sort(first)
     sees = unpack(torch.as_tensor(table[poses][keep]), world.n_points).cpu().numpy()
@@ -78,13 +87,37 @@ def _solve(world: World3D, scene: int, time_limit: float) -> Cover:
     return Cover(views, lower, lower == len(views), time.perf_counter() - start)
 
 
-def step_bound(world: World3D, state: State3D, cover: Cover, geometry) -> int:
-    """A lower bound on the steps to see every target from ``state`` (batch 1, at its start)."""
+def step_bound(world: World3D, state: State3D, cover: Cover, geometry, time_limit: float = 10.0) -> int:
+    """A lower bound on the steps to see every target from ``state`` (batch 1, at its start): the module
+    docstring's integer program, never below the plain cover's proven bound."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import csr_matrix, hstack, vstack
+
     scene = int(state.scene[0])
-    o = world.config.n_orientations
     orient = int(world.orientation(state.pan, state.tilt, state.zoom)[0])
     steps = geometry.steps_from(scene, int(state.cell[0]), orient).clamp(min=1)  # [C * O]
-    steps = torch.where(world.free[scene].repeat_interleave(o), steps, 1 << 30)
-    sees = unpack(world.visible[scene], world.n_points) & world.targets[scene]  # [C * O, N]
-    nearest = torch.where(sees, steps[:, None], 1 << 30).amin(0)[world.targets[scene]]
-    return max(cover.lower, int(nearest.max()) if nearest.numel() else 0)
+    poses, sees = candidate_views(world, scene, order=torch.argsort(steps, stable=True))
+    reach = steps[torch.as_tensor(poses, device=steps.device)].cpu().numpy()
+    usable = reach < (1 << 19)  # views in another component of free cells are never reached
+    poses, sees, reach = poses[usable], sees[usable], reach[usable]
+    targets = world.targets[scene].cpu().numpy()
+    if not targets.any():
+        return 0
+    n = len(poses)
+    cover_rows = csr_matrix(sees[:, targets].T.astype(np.float64))  # [targets, views]
+    levels = np.arange(1, int(reach.max()) + 1)
+    late = csr_matrix((reach[None, :] >= levels[:, None]).astype(np.float64))  # [t, views]
+    a = vstack([hstack([cover_rows, csr_matrix((cover_rows.shape[0], 1))]), hstack([late, -np.ones((len(levels), 1))])])
+    lower = np.concatenate([np.ones(cover_rows.shape[0]), np.full(len(levels), -np.inf)])
+    upper = np.concatenate([np.full(cover_rows.shape[0], np.inf), -(levels - 1.0)])
+    cost = np.zeros(n + 1)
+    cost[-1] = 1.0  # minimise T
+    result = milp(
+        cost,
+        constraints=LinearConstraint(a.tocsr(), lower, upper),
+        integrality=np.ones(n + 1),
+        bounds=Bounds(np.zeros(n + 1), np.concatenate([np.ones(n), [np.inf]])),
+        options={"time_limit": time_limit, "disp": False},
+    )
+    proven = result.fun if result.status == 0 else getattr(result, "mip_dual_bound", None)
+    return max(cover.lower, int(np.ceil((proven or 0) - 1e-6)))
