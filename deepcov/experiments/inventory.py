@@ -8,7 +8,7 @@ Each can be named instead of given as a path (``deepcov.runs.shipped``): ``deepc
 - checkpoints: name, learner, file size, and how long it trained (a DQN's ``frames``, a tabular
   learner's ``episode``s); read with ``torch.load(weights_only=True, mmap=True)``, so listing them
   loads no weights;
-- cases files: name, number of cases and kind of object (``bell``: (a, b, c); ``points``).
+- cases files: name, number of cases and kind of object (``bell``: (a, b, c); ``points``; ``mesh``: 3D).
 """
 
 from __future__ import annotations
@@ -68,10 +68,16 @@ def checkpoints() -> list[dict]:
 
 
 def cases_files() -> list[dict]:
-    """``{"name", "cases", "objects"}`` of every shipped cases file (objects: ``bell`` or ``points``)."""
+    """``{"name", "cases", "objects"}`` of every shipped cases file (objects: ``bell``, ``points`` or ``mesh``)."""
+    from deepcov.sim3d.cases import is_3d
+
     out = []
     for name in shipped.case_names():
         data = jsonio.loads((shipped.CASES_DIR / f"{name}.json").read_text())
+        if is_3d(data):  # 3D cases: a list, or {"world": ..., "cases": [...]}
+            cases = data["cases"] if isinstance(data, dict) else data
+            out.append({"name": name, "cases": len(cases), "objects": "mesh"})
+            continue
         if not isinstance(data, list):  # an object file (``objects/step``: {"points": ...}), not cases
             continue
         kind = "points" if data and "points" in data[0] else "bell"
