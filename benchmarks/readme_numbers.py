@@ -18,7 +18,9 @@ Each section runs the commands the README shows (``deepcov evaluate/compare/insp
 - ``dqn`` (about 2 minutes): ``deepcov compare --cases heldout --dqn dqn ...`` on the shipped DQN (and any
   run checkpoints the README names that exist under the repository) beside the baselines;
 - ``speed`` (about 10 minutes, needs a quiet machine): ``deepcov bench`` eager and compiled, and
-  ``benchmarks/tabular_speed.py``.
+  ``benchmarks/tabular_speed.py``;
+- ``world3d`` (about 30 minutes on 2 cores): the 3D planners on the small cases beside the exact optimum and
+  on the 210 held-out meshes beside the bound (README "Coverage in 3D"), and ``deepcov bench --world 3d``.
 
 Default: single, random, scenarios, compare. Training runs go under ``--runs`` (default
 ``runs/readme_numbers``; existing ones are reused, so a second pass only evaluates).
@@ -37,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SECTIONS = ("single", "seeds", "random", "scenarios", "compare", "dqn", "speed")
+SECTIONS = ("single", "seeds", "random", "scenarios", "compare", "dqn", "speed", "world3d")
 DEFAULT = ("single", "random", "scenarios", "compare")
 SCENARIOS = ((10.0, 10.0, 2.5), (5.0, 6.0, 1.4), (14.0, 15.0, 1.0))  # the paper's Fig. 6 objects
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
@@ -188,6 +190,17 @@ def speed(runs: Path) -> None:
     for flags in ([], ["--compile"]):
         print(deepcov("bench", *flags))
     print(script("benchmarks/tabular_speed.py", "--cases", "single,single_batched,exact,random,random_sequential"))
+
+
+def world3d(runs: Path) -> None:
+    for title, args in (
+        ("small cases, beside the exact optimum", ["--cases", "world3d/small", "--exact"]),
+        ("210 held-out meshes, 30 per family", ["--cases", "world3d/heldout"]),
+    ):
+        print(f"\n## deepcov compare {' '.join(args)} ({title})\n")
+        print("\n".join(deepcov("compare", *args).splitlines()[1:-1]))
+    print("\n## deepcov bench --world 3d --threads 1\n")
+    print(deepcov("bench", "--world", "3d", "--threads", "1"))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,6 +17,7 @@ reach every target is kept and marked, and scored as a failure.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -158,6 +159,7 @@ def build_cases(cases: list[Case3D], config: World3DConfig, uncoverable: str = "
             scenes[key] = len(built) - 1
         index.append(scenes[key])
     world = World3D(config, built, device)
+    _report_uncoverable(built, cases, index)
     starts = [_start(world, case, scene, i) for i, (case, scene) in enumerate(zip(cases, index, strict=True))]
     start = State3D(
         *(
@@ -173,6 +175,19 @@ def build_cases(cases: list[Case3D], config: World3DConfig, uncoverable: str = "
             "(give another start, or score such cases as failures with --uncoverable score)"
         )
     return Built(world, start, coverable, [c.name for c in cases])
+
+
+def _report_uncoverable(scenes: list[Scene], cases: list[Case3D], index: list[int]) -> None:
+    """The one warning for meshes with points no pose sees (they are left out of the targets, world3d.md §3)."""
+    missing = {i: int((~scenes[k].coverable).sum()) for i, k in enumerate(index)}
+    missing = {i: n for i, n in missing.items() if n}
+    if missing:
+        shown = ", ".join(f"{cases[i].name} ({n})" for i, n in list(missing.items())[:3])
+        more = f" and {len(missing) - 3} more" if len(missing) > 3 else ""
+        warnings.warn(
+            f"{len(missing)} of {len(cases)} cases have points no pose sees, left out of their targets: {shown}{more}",
+            stacklevel=3,
+        )
 
 
 def _start(world: World3D, case: Case3D, scene: int, i: int) -> State3D:
