@@ -10,6 +10,7 @@ validation to TensorBoard's HParams dashboard. The learner writes the metrics vo
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from pydantic import BaseModel
@@ -31,6 +32,7 @@ def run_training(
     device: str | None = None,
     time_limit_s: float | None = None,
     frames: int | None = None,
+    on_checkpoint: Callable[[Path, int], None] | None = None,
 ) -> dict:
     """Train ``config``'s learner into ``run_dir`` and return its summary.
 
@@ -38,6 +40,8 @@ def run_training(
     is not trained again: its summary comes from its final checkpoint); device: torch device
     (default: the learner's); time_limit_s: wall-clock seconds of this session; frames:
     environment steps of the whole run. The learner also stops where its config's schedule ends.
+    on_checkpoint: called as ``on_checkpoint(path, step)`` after every periodic checkpoint is in place
+    (``RunDir.checkpointed``; a sweep's trial hands each to Ray Tune).
 
     Returns ``{"learner", "steps" (environment steps), "wall_s", "checkpoint" (checkpoint.pt),
     "validation": {"success_rate", "mean_steps", "ratio_to_optimal", "collisions"}}``, the
@@ -51,6 +55,7 @@ def run_training(
     if frames is not None and frames < 1:
         raise ValueError(f"frames {frames} must be at least 1")
     run = RunDir(run_dir)
+    run.on_checkpoint = on_checkpoint
     learner = get_learner(config.learner)
     if device is not None:
         device = str(resolve_device(device, "--device"))

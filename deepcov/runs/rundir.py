@@ -16,6 +16,7 @@ import errno
 import fcntl
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +38,9 @@ class RunDir:
             raise ValueError("the run directory name is empty")
         self.root = Path(root)
         self._lock = None  # the open lock file while this process holds the directory
+        # Called as on_checkpoint(path, step) after every periodic checkpoint is in place (a sweep's trial
+        # hands it to Ray Tune there); None: nothing more to do.
+        self.on_checkpoint: Callable[[Path, int], None] | None = None
 
     @property
     def lock_path(self) -> Path:
@@ -56,6 +60,11 @@ class RunDir:
 
     def periodic_checkpoint(self, step: int) -> Path:
         return self.checkpoint_dir / f"step_{step:09d}.pt"
+
+    def checkpointed(self, path: Path, step: int) -> None:
+        """A learner's periodic checkpoint ``path`` (after ``step`` episodes or frames) is written: tell the caller."""
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(Path(path), step)
 
     def latest_checkpoint(self) -> Path | None:
         """The newest periodic checkpoint, or None."""

@@ -21,7 +21,6 @@ import json
 import math
 import os
 import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -122,9 +121,9 @@ def plan(config_path: str | Path, grid: dict[str, list], seeds: int) -> list[Tri
     return trials
 
 
-def plan_record(config_path: str | Path, trials: list[Trial]) -> dict:
-    """What ``sweep.json`` stores: the config file and every trial's resolved config."""
-    return {"config": str(config_path), "trials": [t.spec() for t in trials]}
+def plan_record(config_path: str | Path, trials: list[Trial], storage: str | None = None) -> dict:
+    """What ``sweep.json`` stores: the config file, every trial's resolved config and the ``--storage`` URI."""
+    return {"config": str(config_path), "storage": storage, "trials": [t.spec() for t in trials]}
 
 
 def check_same_plan(stored: dict, trials: list[Trial], sweep_dir: Path) -> None:
@@ -134,28 +133,33 @@ def check_same_plan(stored: dict, trials: list[Trial], sweep_dir: Path) -> None:
         raise SweepError(f"--resume: {sweep_dir} was started with another config, grid or number of seeds")
 
 
-def ray_environment(address: str | None = None) -> None:
+def ray_environment() -> None:
     """Settings Ray reads from the environment when it is first imported (call before ``import ray``).
 
     Tune's newer console output ignores verbose=0 and prints to stdout, which ``--json`` keeps for the
-    summary (the sweep's own progress bar replaces it); a driver joining a cluster uses token
-    authentication where a token exists, as ``ray start`` does on the head.
+    summary (the sweep's own progress bar replaces it). The authentication mode is not guessed here: a
+    driver joining a cluster asks the cluster (``deepcov.experiments.sweep.tune.match_authentication``).
     """
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # read when a Tuner runs
-    # The authentication mode is read when Ray is imported; a caller that imported it has chosen.
-    if address is not None and "RAY_AUTH_MODE" not in os.environ and "ray" not in sys.modules:
-        token_file = Path(os.environ.get("RAY_AUTH_TOKEN_PATH") or Path.home() / ".ray" / "auth_token")
-        if os.environ.get("RAY_AUTH_TOKEN") or token_file.is_file():
-            os.environ["RAY_AUTH_MODE"] = "token"
 
 
 # ------------------------------------------------------------------------------ outcomes and summary
-def trial_record(spec: dict, result: dict | None = None, error: str | None = None) -> dict:
+def trial_record(
+    spec: dict,
+    result: dict | None = None,
+    error: str | None = None,
+    *,
+    node_id: str | None = None,
+    retries: int = 0,
+    wall_s: float | None = None,
+) -> dict:
     """One entry of summary.json's ``trials``.
 
     A finished trial: ``result`` is what it reported (the training function's return value, its
     checkpoint relative to the sweep directory). A failed one: ``error`` is one line, and
-    ``checkpoint`` and ``validation`` are null.
+    ``checkpoint`` and ``validation`` are null. node_id: the Ray node the trial ended on; retries: how
+    often Tune restarted it after a failure (a lost node, a killed worker); wall_s: its wall-clock
+    seconds in Tune over every attempt.
     """
     record = {
         "name": spec["name"],
@@ -164,6 +168,9 @@ def trial_record(spec: dict, result: dict | None = None, error: str | None = Non
         "run_dir": spec["run_dir"],
         "checkpoint": None,
         "validation": None,
+        "node_id": node_id,
+        "retries": int(retries),
+        "wall_s": None if wall_s is None else _finite(wall_s),
     }
     if error is not None:
         record["error"] = error
@@ -252,3 +259,11 @@ def format_table(summary: dict) -> str:
         if "error" in t:
             lines.append(f"trial {t['name']} failed: {t['error']}")
     return "\n".join(lines)
+
+
+def count_line(summary: dict, planned: int) -> str:
+    """``4 of 4 trials ended (1 failed; 2 retried after a lost node or worker)``."""
+    trials = summary["trials"]
+    failed = sum("error" in t for t in trials)
+    retried = sum(bool(t.get("retries")) for t in trials)
+    return f"{len(trials)} of {planned} trials ended ({failed} failed; {retried} retried after a lost node or worker)"

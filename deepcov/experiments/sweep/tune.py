@@ -2,23 +2,36 @@
 
 Every trial is one Tune trial of the function trainable ``train_trial``, which runs
 ``deepcov.experiments.training.run_training`` — the function ``deepcov train`` runs — on the trial's
-resolved config into ``DIR/trials/<name>`` and reports its result with ``tune.report``.
-Tune's experiment state lives in ``DIR/tune``; ``Tuner.restore`` continues it (``--resume``):
-finished and failed trials are kept, unfinished ones run again, and a trial whose run directory
-already holds its run continues from that run's latest checkpoint.
+resolved config into ``DIR/trials/<name>``. Every periodic checkpoint the learner writes (every
+``checkpoint_every`` episodes of the tabular learner, ``checkpoint_every_frames`` frames of the DQN) is
+reported to Tune as a Tune checkpoint (the checkpoint file and ``config.yaml``), and the end of the run
+as its result with the run directory (periodic checkpoints aside) as the trial's last checkpoint.
+
+Failures: a trial whose worker or node is lost is restarted by Tune up to ``max_failures`` times
+(``FailureConfig``), from its last Tune checkpoint (``tune.get_checkpoint()``): the run directory
+continues exactly as ``deepcov train --resume`` continues it, so the finished run is the one an
+uninterrupted trial makes, apart from its TensorBoard log. Tune's experiment state lives in
+``DIR/tune`` (or ``--storage``); ``Tuner.restore`` continues it (``--resume``, also after the driver
+was killed): finished and failed trials are kept, unfinished ones continue from their checkpoints.
 
 Ray: without an address a local Ray instance is started on this machine (all its cores); with
-one, the driver joins that cluster. Results come back to the driver through Ray; run directories
-are written where the trial runs, so on a cluster DIR must be a path every node shares.
+one, the driver joins that cluster with the cluster's own authentication mode
+(``match_authentication``). Results come back to the driver through Ray; run directories are written
+where the trial runs: on a cluster, DIR is a path every node shares, or ``--storage`` names storage
+that every node reaches (the trials' checkpoints go there, and the driver copies each finished run
+directory from there into DIR at the end).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
+import shutil
 import socket
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -43,11 +56,13 @@ except ImportError:  # Ray is optional: import_tune() says how to install it
 
 INSTALL_HINT = 'deepcov sweep needs Ray Tune, rliable and pandas<3: pip install "deepcov[sweep]"'
 CONNECT_TIMEOUT_S = 5.0
+MAX_FAILURES = 3  # restarts of a trial after a lost node or worker (--max-failures)
+FINAL_SKIP = ("checkpoints", ".lock")  # what a run directory's final Tune checkpoint leaves out
 
 
-def import_tune(address: str | None = None):
+def import_tune():
     """(ray, tune), or SweepError with the install command when Ray Tune is not installed."""
-    ray_environment(address)
+    ray_environment()
     try:
         import ray
         from ray import tune
@@ -62,7 +77,14 @@ def import_tune(address: str | None = None):
 
 # ------------------------------------------------------------------------------ the trainable
 def train_trial(params: dict) -> None:
-    """Tune function trainable: one trial's training run; reports the run's result once, at the end."""
+    """Tune function trainable: one trial's training run.
+
+    Reports each periodic checkpoint to Tune as it is written, and the run's result at the end with the
+    run directory as the last checkpoint. Restarted after a failure (or in a resumed sweep), it continues
+    from the run directory's latest checkpoint, which it first takes from the trial's last Tune checkpoint
+    where the run directory lacks it (a node that does not share the disk of the one that failed).
+    """
+    import ray
     from ray import tune
 
     from deepcov.experiments.training import run_training  # the entry point of ``deepcov train``
@@ -73,18 +95,48 @@ def train_trial(params: dict) -> None:
     spec, sweep_dir = params["trial"], Path(params["sweep_dir"])
     config = validate_run_config(spec["config"], f"trial {spec['name']}")
     run = RunDir(sweep_dir / spec["run_dir"])
-    resume = run.config_path.is_file()  # an interrupted trial, run again: continue its run
+    node_id = ray.get_runtime_context().get_node_id()
+    restored = tune.get_checkpoint()
+    if restored is not None:
+        with restored.as_directory() as folder:
+            _restore_run_dir(Path(folder), run)
+    resume = run.config_path.is_file()  # an interrupted or restarted trial: continue its run
     if resume:
         stored = validate_run_config(read_mapping(run.config_path), str(run.config_path))
         if stored != config:
             raise SweepError(f"run directory {run.root} holds another run (its config.yaml differs)")
-    result = run_training(config, run.root, resume=resume, time_limit_s=params.get("time_limit_s"))
+
+    def report_checkpoint(path: Path, step: int) -> None:
+        with tempfile.TemporaryDirectory(prefix="deepcov-trial-") as folder:
+            (Path(folder) / "checkpoints").mkdir()
+            shutil.copy2(run.config_path, Path(folder) / run.config_path.name)
+            shutil.copy2(path, Path(folder) / "checkpoints" / path.name)
+            tune.report({"step": step, "node_id": node_id}, checkpoint=tune.Checkpoint.from_directory(folder))
+
+    result = run_training(
+        config, run.root, resume=resume, time_limit_s=params.get("time_limit_s"), on_checkpoint=report_checkpoint
+    )
     checkpoint = Path(result["checkpoint"])
     try:
         checkpoint = checkpoint.resolve().relative_to(sweep_dir.resolve())
     except ValueError:
         pass  # outside the sweep directory: keep it as it is
-    tune.report({**result, "checkpoint": str(checkpoint)})
+    with tempfile.TemporaryDirectory(prefix="deepcov-trial-") as folder:
+        shutil.copytree(run.root, folder, dirs_exist_ok=True, ignore=lambda d, names: FINAL_SKIP)
+        tune.report(
+            {**result, "checkpoint": str(checkpoint), "node_id": node_id},
+            checkpoint=tune.Checkpoint.from_directory(folder),
+        )
+
+
+def _restore_run_dir(folder: Path, run) -> None:
+    """Put a Tune checkpoint's files (config.yaml, checkpoints/step_N.pt or a whole finished run) into the run
+    directory where it lacks them; files already there (a shared disk) are kept."""
+    for path in sorted(folder.rglob("*")):
+        target = run.root / path.relative_to(folder)
+        if path.is_file() and not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, target)
 
 
 # ------------------------------------------------------------------------------ Ray
@@ -105,6 +157,98 @@ def _check_reachable(address: str) -> None:
         raise SweepError(f"--address {address}: no Ray cluster answers there ({err.strerror or err})") from None
 
 
+AUTH_HOW = (
+    "set RAY_AUTH_MODE=token and the cluster's token (RAY_AUTH_TOKEN, RAY_AUTH_TOKEN_PATH or ~/.ray/auth_token) "
+    "for a cluster started with token authentication, RAY_AUTH_MODE=disabled (or nothing) for one without"
+)
+
+
+def _token_available() -> bool:
+    """Whether this machine holds a Ray token (where Ray looks for one: the variable, the path, the file)."""
+    if os.environ.get("RAY_AUTH_TOKEN"):
+        return True
+    return Path(os.environ.get("RAY_AUTH_TOKEN_PATH") or Path.home() / ".ray" / "auth_token").is_file()
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Ray's C++ client logs a failed authentication to file descriptor 2: keep it off the terminal."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def _set_auth_mode(mode: str | None) -> None:
+    """RAY_AUTH_MODE for this process (None: unset), and Ray's cached config and token refreshed to it."""
+    from ray._raylet import AuthenticationTokenLoader, Config
+
+    if mode is None:
+        os.environ.pop("RAY_AUTH_MODE", None)
+    else:
+        os.environ["RAY_AUTH_MODE"] = mode
+    Config.initialize("")  # Ray reads the mode once; as ray.init does when it turns token mode on
+    AuthenticationTokenLoader.instance().reset_cache()
+
+
+def cluster_uses_tokens(gcs_address: str) -> bool | None:
+    """Ask the cluster at ``gcs_address`` (``host:port``) whether it uses token authentication.
+
+    A client without a token is refused by a cluster with token authentication and answered by one without;
+    a client with a token is answered by both, so the question is asked without one. None where the
+    cluster did not answer at all (ray.init then says why).
+    """
+    from ray._raylet import GcsClient
+    from ray.exceptions import AuthenticationError
+
+    before = os.environ.get("RAY_AUTH_MODE")
+    _set_auth_mode("disabled")
+    try:
+        with _quiet_stderr():
+            GcsClient(address=gcs_address).get_all_node_info(timeout=CONNECT_TIMEOUT_S)
+        return False
+    except AuthenticationError:
+        return True
+    except Exception:  # noqa: BLE001  (no answer, or an answer of another kind: leave it to ray.init)
+        return None
+    finally:
+        _set_auth_mode(before)
+
+
+def match_authentication(address: str) -> None:
+    """Set this driver's authentication mode to the cluster's at ``address``; SweepError (one line) where
+    the mode set here (RAY_AUTH_MODE) differs from the cluster's, or the cluster needs a token and none is here.
+
+    A token in ``~/.ray/auth_token`` alone does not turn token mode on (an earlier local ``ray.init`` or
+    ``ray start`` leaves one behind): the cluster says which mode it uses.
+    """
+    from ray._private.services import canonicalize_bootstrap_address
+
+    if address.startswith("ray://"):
+        return  # Ray Client: its own connection, its own errors
+    gcs = canonicalize_bootstrap_address(address)
+    tokens = None if gcs is None else cluster_uses_tokens(gcs)
+    if tokens is None:
+        return
+    mode = (os.environ.get("RAY_AUTH_MODE") or "").lower() or None
+    if tokens and mode == "disabled":
+        raise SweepError(
+            f"--address {address}: the cluster uses token authentication but RAY_AUTH_MODE=disabled here; {AUTH_HOW}"
+        )
+    if not tokens and mode == "token":
+        raise SweepError(
+            f"--address {address}: the cluster uses no token authentication but RAY_AUTH_MODE=token here; {AUTH_HOW}"
+        )
+    if tokens and not _token_available():
+        raise SweepError(f"--address {address}: the cluster uses token authentication and no token is here; {AUTH_HOW}")
+    _set_auth_mode("token" if tokens else "disabled")
+
+
 def start_ray(ray, address: str | None) -> bool:
     """Join the cluster at ``address`` or start a local instance; True when this call started Ray."""
     if address is not None:
@@ -115,13 +259,14 @@ def start_ray(ray, address: str | None) -> bool:
     if address is None:
         ray.init(address="local", num_cpus=os.cpu_count(), **options)  # a new instance, even beside `ray start`
         return True
+    from ray.exceptions import AuthenticationError
+
+    match_authentication(address)
     try:
         ray.init(address=address, **options)
-    except (ConnectionError, RuntimeError, ValueError) as err:
-        raise SweepError(
-            f"--address {address}: cannot join the Ray cluster ({str(err).splitlines()[0]}; a cluster with token "
-            "authentication needs its token in ~/.ray/auth_token or RAY_AUTH_TOKEN)"
-        ) from None
+    except (ConnectionError, RuntimeError, ValueError, AuthenticationError) as err:
+        first = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+        raise SweepError(f"--address {address}: cannot join the Ray cluster ({first}; {AUTH_HOW})") from None
     return True
 
 
@@ -140,6 +285,13 @@ def _error_line(error) -> str:
 
 
 # ------------------------------------------------------------------------------ the sweep
+def experiment_path(sweep_dir: Path, storage: str | None) -> str:
+    """Where Tune keeps the sweep's experiment state: ``DIR/tune``, or ``STORAGE/<DIR's name>``."""
+    if storage is None:
+        return str(sweep_dir / TUNE_DIR)
+    return f"{storage.rstrip('/')}/{sweep_dir.name}"
+
+
 def run_sweep(
     config_path: str | Path,
     trials: list[Trial],
@@ -149,6 +301,8 @@ def run_sweep(
     cpus_per_trial: float = 1,
     time_limit_s: float | None = None,
     resume: bool = False,
+    max_failures: int = MAX_FAILURES,
+    storage: str | None = None,
     progress: bool = True,
     callbacks: Sequence = (),
 ) -> tuple[dict, bool]:
@@ -156,39 +310,44 @@ def run_sweep(
 
     finished is False when the sweep was interrupted (Ctrl-C) before every trial ended; the
     summary then holds the trials that ended, and ``resume=True`` continues the rest.
+    max_failures: how often Tune restarts a trial after a failure (a lost node or worker, an error in
+    training) before it counts as failed; storage: a URI (a shared path, ``s3://...``: any filesystem
+    pyarrow takes) for Tune's experiment state and the trials' checkpoints, for clusters whose nodes share
+    no disk (None: ``DIR/tune``). A resumed sweep keeps the storage it started with.
     callbacks: extra ``ray.tune.Callback`` objects (picklable: Tune stores them with the experiment, and
     a resumed sweep gets back the ones it started with).
     """
-    ray, tune = import_tune(address)
+    ray, tune = import_tune()
     sweep_dir = Path(sweep_dir).resolve()
-    tune_dir = sweep_dir / TUNE_DIR
     plan_path = sweep_dir / PLAN_FILE
-    if resume:
-        if not plan_path.is_file() or not tune_dir.is_dir():
-            raise SweepError(f"--resume: {sweep_dir} holds no sweep to resume")
-        check_same_plan(json.loads(plan_path.read_text()), trials, sweep_dir)
-    elif plan_path.exists() or tune_dir.exists():
-        raise SweepError(f"{sweep_dir} holds a sweep already (--resume continues it; or choose another --out)")
     if cpus_per_trial <= 0:
         raise SweepError(f"--cpus-per-trial {cpus_per_trial} must be positive")
+    if max_failures < 0:
+        raise SweepError(f"--max-failures {max_failures} must be at least 0")
+    if resume:
+        if not plan_path.is_file():
+            raise SweepError(f"--resume: {sweep_dir} holds no sweep to resume")
+        stored = json.loads(plan_path.read_text())
+        check_same_plan(stored, trials, sweep_dir)
+        if storage is not None and storage != stored.get("storage"):
+            raise SweepError(f"--resume: {sweep_dir} was started with --storage {stored.get('storage')}, not {storage}")
+        storage = stored.get("storage")
+    elif plan_path.exists() or (sweep_dir / TUNE_DIR).exists():
+        raise SweepError(f"{sweep_dir} holds a sweep already (--resume continues it; or choose another --out)")
+    path = experiment_path(sweep_dir, storage)
 
     specs = [t.spec() for t in trials]
     started = start_ray(ray, address)
     try:
+        if resume and not tune.Tuner.can_restore(path):
+            raise SweepError(f"--resume: {sweep_dir} holds no sweep to resume (no Tune experiment at {path})")
         if not resume:
-            write_json(plan_path, plan_record(config_path, trials))
+            write_json(plan_path, plan_record(config_path, trials, storage))
         recorder = SweepProgress(specs, sweep_dir, progress)
         trainable = tune.with_resources(train_trial, {"cpu": cpus_per_trial})
-        run_config = tune.RunConfig(
-            storage_path=str(sweep_dir),
-            name=TUNE_DIR,
-            verbose=0,
-            callbacks=[recorder, *callbacks],
-            failure_config=tune.FailureConfig(max_failures=0),
-        )
         if resume:
             tuner = tune.Tuner.restore(
-                str(tune_dir), trainable=trainable, resume_unfinished=True, resume_errored=False, restart_errored=False
+                path, trainable=trainable, resume_unfinished=True, resume_errored=False, restart_errored=False
             )
         else:
             params = {
@@ -204,7 +363,14 @@ def run_sweep(
                     trial_dirname_creator=_trial_name,
                     reuse_actors=True,  # one worker process runs trial after trial: torch is imported once
                 ),
-                run_config=run_config,
+                run_config=tune.RunConfig(
+                    storage_path=str(sweep_dir) if storage is None else storage,
+                    name=TUNE_DIR if storage is None else sweep_dir.name,
+                    verbose=0,
+                    callbacks=[recorder, *callbacks],
+                    failure_config=tune.FailureConfig(max_failures=max_failures),
+                    checkpoint_config=tune.CheckpointConfig(num_to_keep=1),  # the latest: where a restart continues
+                ),
             )
         # A failed trial's traceback goes to DIR/tune/<trial>/error.txt; its one-line error to the summary.
         tune_logger = logging.getLogger("ray.tune")
@@ -214,21 +380,46 @@ def run_sweep(
             results = tuner.fit()
         finally:
             tune_logger.setLevel(level)
-        records = {}
+        # The callback that ran (a resumed sweep's is Tune's stored copy) wrote every trial that ended.
+        records = _previous_records(sweep_dir, specs)
         for result in results:
-            if not result.config:
-                continue  # never started (an interrupted sweep)
-            spec = result.config["trial"]
-            if result.error is not None:
-                records[spec["name"]] = trial_record(spec, error=_error_line(result.error))
+            name = result.config["trial"]["name"] if result.config else Path(result.path).name
+            spec = next((s for s in specs if s["name"] == name), None)
+            if spec is None or name in records:
+                continue
+            if result.error is not None:  # e.g. a trial cancelled before it started: Tune gives no config
+                records[name] = trial_record(spec, error=_error_line(result.error))
             elif result.metrics and "validation" in result.metrics:
-                records[spec["name"]] = trial_record(spec, result.metrics)
+                records[name] = _finished_record(spec, result.metrics, 0)
+        if storage is not None:
+            _fetch_run_dirs(results, sweep_dir, specs)
     finally:
         if started:
             ray.shutdown()
     summary = build_summary(specs, records)
     write_json(sweep_dir / SUMMARY_FILE, summary)
     return summary, len(records) == len(specs)
+
+
+def _finished_record(spec: dict, metrics: dict, retries: int) -> dict:
+    return trial_record(
+        spec, metrics, node_id=metrics.get("node_id"), retries=retries, wall_s=metrics.get("time_total_s")
+    )
+
+
+def _fetch_run_dirs(results, sweep_dir: Path, specs: list[dict]) -> None:
+    """With ``--storage``: every finished trial's run directory (its last Tune checkpoint) into DIR/trials,
+    where the trial ran on a node whose disk the driver does not share."""
+    by_name = {s["name"]: s for s in specs}
+    for result in results:
+        if not result.config or result.error is not None or result.checkpoint is None:
+            continue
+        spec = by_name.get(result.config["trial"]["name"])
+        root = sweep_dir / spec["run_dir"] if spec else None
+        if root is None or (root / "checkpoint.pt").is_file():
+            continue
+        with result.checkpoint.as_directory() as folder:
+            shutil.copytree(folder, root, dirs_exist_ok=True)
 
 
 def _trial_name(trial) -> str:
@@ -257,6 +448,7 @@ class SweepProgress(_Callback):
     def setup(self, **info):
         from tqdm import tqdm
 
+        self.records = _previous_records(self.sweep_dir, self.specs)  # a resumed sweep: what the last run wrote
         self.bar = tqdm(
             total=len(self.specs),
             initial=len(self.records),
@@ -270,10 +462,15 @@ class SweepProgress(_Callback):
     def _postfix(self):
         if self.bar is not None:
             failed = sum("error" in r for r in self.records.values())
-            self.bar.set_postfix_str(f"running {len(self.running)}, failed {failed}")
+            retried = sum(bool(r.get("retries")) for r in self.records.values())
+            self.bar.set_postfix_str(f"running {len(self.running)}, failed {failed}, retried {retried}")
 
     def on_trial_start(self, iteration, trials, trial, **info):
         self.running.add(_trial_name(trial))
+        self._postfix()
+
+    def on_trial_recover(self, iteration, trials, trial, **info):
+        self.running.discard(_trial_name(trial))  # Tune starts it again (on_trial_start)
         self._postfix()
 
     def _ended(self, trial, record):
@@ -287,11 +484,13 @@ class SweepProgress(_Callback):
 
     def on_trial_complete(self, iteration, trials, trial, **info):
         if trial.last_result and "validation" in trial.last_result:
-            self._ended(trial, trial_record(trial.config["trial"], trial.last_result))
+            self._ended(trial, _finished_record(trial.config["trial"], trial.last_result, trial.num_failures))
 
     def on_trial_error(self, iteration, trials, trial, **info):
         error = trial.get_pickled_error() or trial.get_error() or "the trial failed"
-        self._ended(trial, trial_record(trial.config["trial"], error=_error_line(error)))
+        retries = max(trial.num_failures - 1, 0)  # the last failure is the one that ended it
+        node = (trial.last_result or {}).get("node_id")
+        self._ended(trial, trial_record(trial.config["trial"], error=_error_line(error), node_id=node, retries=retries))
 
     def on_experiment_end(self, trials, **info):
         if self.bar is not None:

@@ -232,6 +232,8 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
             if s.buffer.checkpoint_buffer:
                 data["buffer"] = buffer.state_dict()
             atomic_save(data, run.periodic_checkpoint(frames))
+            logger.flush()  # what the checkpoint says was logged is on disk
+            run.checkpointed(run.periodic_checkpoint(frames), frames)
         stats.t_last = time.perf_counter()
     if not history or history[-1]["frames"] != frames:
         validate()  # the budget ended between two validations

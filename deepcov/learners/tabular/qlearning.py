@@ -351,8 +351,10 @@ class Hooks:
             clock = time.perf_counter()
             t.log.write(self.logger, now)
             self.logger.flush()  # what the checkpoint says was logged is on disk
-            atomic_save(t.checkpoint(), self.run.periodic_checkpoint(now))
+            path = self.run.periodic_checkpoint(now)
+            atomic_save(t.checkpoint(), path)
             t.timing["checkpoint_s"] += time.perf_counter() - clock
+            self.run.checkpointed(path, now)
 
     def interval(self, t: Trainer) -> dict:
         """The rate since the last interval and a greedy validation; returns its summary."""
