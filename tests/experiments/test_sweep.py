@@ -26,7 +26,7 @@ from deepcov.experiments.sweep import plan as sweep
 pytestmark = pytest.mark.xdist_group("test_sweep")
 
 TINY = tiny(TINY_TABULAR, drop=("world.n_points",))  # the shipped DQN's world, objects aside: compare takes both
-TRIAL_KEYS = ["name", "seed", "overrides", "run_dir", "checkpoint", "validation"]
+TRIAL_KEYS = ["name", "seed", "overrides", "run_dir", "checkpoint", "validation", "node_id", "retries", "wall_s"]
 GROUP_KEYS = ["overrides", "n", "seeds", "success_rate", "ratio_to_optimal"]
 STAT_KEYS = ["mean", "iqm", "ci"]
 
@@ -189,6 +189,7 @@ def test_summary_schema_and_groups_on_known_numbers():
     table = sweep.format_table(summary)
     assert "| settings.alpha=0.1 | 3 | 0,1,2 | 0.500 [" in table
     assert "trial b0 failed: RuntimeError: boom" in table
+    assert sweep.count_line(summary, 5) == "4 of 5 trials ended (1 failed; 0 retried after a lost node or worker)"
 
 
 # ------------------------------------------------------------------------------ on Ray
@@ -235,6 +236,7 @@ def test_sweep_end_to_end(swept):
         assert (out / t["checkpoint"]).is_file() and (run / "checkpoints").is_dir()
         assert yaml.safe_load((run / "config.yaml").read_text())["seed"] == t["seed"]
         assert 0 <= t["validation"]["success_rate"] <= 1
+        assert t["retries"] == 0 and isinstance(t["node_id"], str) and t["wall_s"] > 0
     assert "holds another run" in failed["error"] and failed["validation"] is None
     first, second = summary["groups"]
     assert list(first) == GROUP_KEYS and first["n"] == 2 and first["seeds"] == [1, 2] and second["n"] == 1

@@ -26,8 +26,8 @@ from deepcov.experiments.sweep import plan as sweep
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("test_sweep_cluster")]
 
 ROOT = Path(deepcov.__file__).resolve().parents[1]  # this checkout: the cluster's workers import it
-# Long enough that both nodes are training when the first periodic checkpoints appear (about 4 s a trial).
-LONG = tiny(TINY_TABULAR, settings={"episodes": 2000, "checkpoint_every": 100, "val_every": 1000})
+# Long enough that both nodes are training when the first periodic checkpoints appear (about 3 s a trial).
+LONG = tiny(TINY_TABULAR, settings={"episodes": 1200, "checkpoint_every": 100, "val_every": 600})
 
 
 @pytest.fixture(scope="module")
