@@ -6,6 +6,7 @@ driver's token mode on. The cluster is started once for the module (about 15 s h
 are ``deepcov sweep`` processes, as a user runs them; the trials are tiny tabular runs of a few seconds.
 """
 
+import contextlib
 import json
 import os
 import shutil
@@ -46,8 +47,18 @@ def cluster():
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     try:
-        c = Cluster(initialize_head=True, head_node_args=dict(num_cpus=1, include_dashboard=False, temp_dir=temp))
-        worker = c.add_node(num_cpus=1)
+        for attempt in range(2):  # on busy shared cores a node's agents may miss Ray's start-up deadline once
+            try:
+                c = Cluster(
+                    initialize_head=True, head_node_args=dict(num_cpus=1, include_dashboard=False, temp_dir=temp)
+                )
+                worker = c.add_node(num_cpus=1)
+                break
+            except Exception:
+                if attempt:
+                    raise
+                with contextlib.suppress(Exception):
+                    c.shutdown()
     finally:
         for k, v in saved.items():
             if v is None:
