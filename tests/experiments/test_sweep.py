@@ -375,3 +375,34 @@ def test_resume_skips_finished_trials(ray_session, tmp_path, capsys):
     assert resumed["trials"][0] == summary["trials"][0]
     assert first.stat().st_mtime_ns == stamp  # not trained again
     assert resumed["groups"][0]["n"] == 2 and resumed["groups"][0]["seeds"] == [1, 2]
+
+
+def test_a_trial_restarted_on_a_node_without_its_disk_continues_from_its_tune_checkpoint(tmp_path):
+    """What a restarted trial does with ``tune.get_checkpoint()`` where the run directory is not there."""
+    import shutil
+
+    import torch
+
+    from deepcov.experiments.sweep.tune import _restore_run_dir
+    from deepcov.experiments.training import run_training
+    from deepcov.learners import validate_run_config
+    from deepcov.learners.tabular.training import dense_table
+    from deepcov.runs.checkpoints import load_checkpoint
+    from deepcov.runs.rundir import RunDir
+
+    config = validate_run_config(TINY)
+    reported = []
+    run_training(config, tmp_path / "a", on_checkpoint=lambda path, step: reported.append((path, step)))
+    assert [s for _, s in reported] == [50, 100]  # every periodic checkpoint, as it is written
+    path, _ = reported[0]
+    tune_checkpoint = tmp_path / "tune_checkpoint"  # what train_trial hands to tune.report
+    (tune_checkpoint / "checkpoints").mkdir(parents=True)
+    shutil.copy2(tmp_path / "a" / "config.yaml", tune_checkpoint / "config.yaml")
+    shutil.copy2(path, tune_checkpoint / "checkpoints" / path.name)
+    other = RunDir(tmp_path / "b")  # another node: nothing of the run is there
+    _restore_run_dir(tune_checkpoint, other)
+    assert other.latest_checkpoint().name == path.name
+    run_training(config, other.root, resume=True)
+    first, second = (load_checkpoint(tmp_path / d / "checkpoint.pt") for d in ("a", "b"))
+    assert torch.equal(dense_table(first["table"]), dense_table(second["table"]))
+    assert first["validation"] == second["validation"]
