@@ -83,8 +83,25 @@ def train_trial(params: dict) -> None:
     run directory as the last checkpoint. Restarted after a failure (or in a resumed sweep), it continues
     from the run directory's latest checkpoint, which it first takes from the trial's last Tune checkpoint
     where the run directory lacks it (a node that does not share the disk of the one that failed).
+    A ValueError of the trial's own (a config or run directory that cannot take the run) is reported as the
+    trial's ``error`` and not restarted; anything else (a lost worker or node, another exception) fails the
+    attempt, and Tune restarts it up to ``max_failures`` times.
     """
     import ray
+    from ray import tune
+
+    from deepcov.runs.rundir import RunDirBusy
+
+    node_id = ray.get_runtime_context().get_node_id()
+    try:
+        _train_trial(params, node_id)
+    except RunDirBusy:
+        raise  # the process of a lost attempt still holds the run directory: worth a restart
+    except ValueError as err:  # the trial's own fault (its config, its run directory): a restart ends alike
+        tune.report({"error": _error_line(err), "node_id": node_id})
+
+
+def _train_trial(params: dict, node_id: str) -> None:
     from ray import tune
 
     from deepcov.experiments.training import run_training  # the entry point of ``deepcov train``
@@ -95,7 +112,6 @@ def train_trial(params: dict) -> None:
     spec, sweep_dir = params["trial"], Path(params["sweep_dir"])
     config = validate_run_config(spec["config"], f"trial {spec['name']}")
     run = RunDir(sweep_dir / spec["run_dir"])
-    node_id = ray.get_runtime_context().get_node_id()
     restored = tune.get_checkpoint()
     if restored is not None:
         with restored.as_directory() as folder:
@@ -389,6 +405,8 @@ def run_sweep(
                 continue
             if result.error is not None:  # e.g. a trial cancelled before it started: Tune gives no config
                 records[name] = trial_record(spec, error=_error_line(result.error))
+            elif result.metrics and "error" in result.metrics:
+                records[name] = trial_record(spec, error=result.metrics["error"], node_id=result.metrics.get("node_id"))
             elif result.metrics and "validation" in result.metrics:
                 records[name] = _finished_record(spec, result.metrics, 0)
         if storage is not None:
@@ -412,7 +430,7 @@ def _fetch_run_dirs(results, sweep_dir: Path, specs: list[dict]) -> None:
     where the trial ran on a node whose disk the driver does not share."""
     by_name = {s["name"]: s for s in specs}
     for result in results:
-        if not result.config or result.error is not None or result.checkpoint is None:
+        if not result.config or result.error is not None or result.checkpoint is None or "error" in result.metrics:
             continue
         spec = by_name.get(result.config["trial"]["name"])
         root = sweep_dir / spec["run_dir"] if spec else None
@@ -483,7 +501,15 @@ class SweepProgress(_Callback):
         write_json(self.sweep_dir / SUMMARY_FILE, build_summary(self.specs, self.records))
 
     def on_trial_complete(self, iteration, trials, trial, **info):
-        if trial.last_result and "validation" in trial.last_result:
+        if trial.last_result and "error" in trial.last_result:  # the trial's own error, reported (train_trial)
+            record = trial_record(
+                trial.config["trial"],
+                error=trial.last_result["error"],
+                node_id=trial.last_result.get("node_id"),
+                retries=trial.num_failures,
+            )
+            self._ended(trial, record)
+        elif trial.last_result and "validation" in trial.last_result:
             self._ended(trial, _finished_record(trial.config["trial"], trial.last_result, trial.num_failures))
 
     def on_trial_error(self, iteration, trials, trial, **info):
