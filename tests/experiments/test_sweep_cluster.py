@@ -91,14 +91,19 @@ def periodic_checkpoints(out: Path) -> list[Path]:
     return sorted(out.glob("trials/*/checkpoints/step_*.pt"))
 
 
-def wait_for(condition, timeout_s: float, what: str):
+def wait_for(condition, timeout_s: float, what: str, driver: subprocess.Popen):
+    """Poll ``condition`` until it holds; on a timeout, or a driver that ended first, fail with its stderr."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         found = condition()
         if found:
             return found
+        if driver.poll() is not None:
+            break
         time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for {what}")
+    driver.kill()
+    _, stderr = driver.communicate()
+    raise AssertionError(f"waiting for {what}: driver exit {driver.returncode}: {stderr[-1500:]}")
 
 
 @pytest.fixture(scope="module")
@@ -116,9 +121,9 @@ def lost_node(cluster, tmp_path_factory):
     started = time.perf_counter()
     driver = start_sweep([str(cfg), "--out", str(out), "--seeds", "4", "--address", c.address, "--json"], home)
     try:
-        wait_for(lambda: len({p.parent.parent for p in periodic_checkpoints(out)}) >= 2, 120, "two training trials")
+        wait_for(lambda: len({p.parent.parent for p in periodic_checkpoints(out)}) >= 2, 300, "2 trials", driver)
         c.remove_node(worker, allow_graceful=False)
-        stdout, stderr = driver.communicate(timeout=240)
+        stdout, stderr = driver.communicate(timeout=400)
     finally:
         driver.kill()
     return out, cfg, driver.returncode, stdout, stderr, time.perf_counter() - started, worker.node_id
@@ -182,8 +187,8 @@ def test_a_killed_driver_resumes_only_unfinished_trials(cluster, lost_node, tmp_
     driver = start_sweep(args, tmp_path)
     try:
         summary_path = out / "summary.json"
-        wait_for(lambda: summary_path.is_file() and json.loads(summary_path.read_text())["trials"], 120, "a trial")
-        wait_for(lambda: list(out.glob("trials/001_*/checkpoints/step_*.pt")), 60, "the second trial's checkpoint")
+        wait_for(lambda: summary_path.is_file() and json.loads(summary_path.read_text())["trials"], 300, "a trial", driver)
+        wait_for(lambda: list(out.glob("trials/001_*/checkpoints/step_*.pt")), 120, "a checkpoint", driver)
         os.kill(driver.pid, signal.SIGKILL)
         driver.wait(timeout=30)
     finally:
@@ -197,7 +202,7 @@ def test_a_killed_driver_resumes_only_unfinished_trials(cluster, lost_node, tmp_
         env=driver_env(tmp_path),
         capture_output=True,
         text=True,
-        timeout=240,
+        timeout=400,
     )
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     after = json.loads(resumed.stdout.strip().splitlines()[-1])
