@@ -187,7 +187,8 @@ def test_a_killed_driver_resumes_only_unfinished_trials(cluster, lost_node, tmp_
     driver = start_sweep(args, tmp_path)
     try:
         summary_path = out / "summary.json"
-        wait_for(lambda: summary_path.is_file() and json.loads(summary_path.read_text())["trials"], 300, "a trial", driver)
+        ended = lambda: summary_path.is_file() and json.loads(summary_path.read_text())["trials"]  # noqa: E731
+        wait_for(ended, 300, "a trial", driver)
         wait_for(lambda: list(out.glob("trials/001_*/checkpoints/step_*.pt")), 120, "a checkpoint", driver)
         os.kill(driver.pid, signal.SIGKILL)
         driver.wait(timeout=30)
