@@ -26,7 +26,7 @@ from deepcov.experiments.sweep import plan as sweep
 pytestmark = pytest.mark.xdist_group("test_sweep")
 
 TINY = tiny(TINY_TABULAR, drop=("world.n_points",))  # the shipped DQN's world, objects aside: compare takes both
-TRIAL_KEYS = ["name", "seed", "overrides", "run_dir", "checkpoint", "validation"]
+TRIAL_KEYS = ["name", "seed", "overrides", "run_dir", "checkpoint", "validation", "node_id", "retries", "wall_s"]
 GROUP_KEYS = ["overrides", "n", "seeds", "success_rate", "ratio_to_optimal"]
 STAT_KEYS = ["mean", "iqm", "ci"]
 
@@ -189,6 +189,7 @@ def test_summary_schema_and_groups_on_known_numbers():
     table = sweep.format_table(summary)
     assert "| settings.alpha=0.1 | 3 | 0,1,2 | 0.500 [" in table
     assert "trial b0 failed: RuntimeError: boom" in table
+    assert sweep.count_line(summary, 5) == "4 of 5 trials ended (1 failed; 0 retried after a lost node or worker)"
 
 
 # ------------------------------------------------------------------------------ on Ray
@@ -235,6 +236,7 @@ def test_sweep_end_to_end(swept):
         assert (out / t["checkpoint"]).is_file() and (run / "checkpoints").is_dir()
         assert yaml.safe_load((run / "config.yaml").read_text())["seed"] == t["seed"]
         assert 0 <= t["validation"]["success_rate"] <= 1
+        assert t["retries"] == 0 and isinstance(t["node_id"], str) and t["wall_s"] > 0
     assert "holds another run" in failed["error"] and failed["validation"] is None
     first, second = summary["groups"]
     assert list(first) == GROUP_KEYS and first["n"] == 2 and first["seeds"] == [1, 2] and second["n"] == 1
@@ -373,3 +375,34 @@ def test_resume_skips_finished_trials(ray_session, tmp_path, capsys):
     assert resumed["trials"][0] == summary["trials"][0]
     assert first.stat().st_mtime_ns == stamp  # not trained again
     assert resumed["groups"][0]["n"] == 2 and resumed["groups"][0]["seeds"] == [1, 2]
+
+
+def test_a_trial_restarted_on_a_node_without_its_disk_continues_from_its_tune_checkpoint(tmp_path):
+    """What a restarted trial does with ``tune.get_checkpoint()`` where the run directory is not there."""
+    import shutil
+
+    import torch
+
+    from deepcov.experiments.sweep.tune import _restore_run_dir
+    from deepcov.experiments.training import run_training
+    from deepcov.learners import validate_run_config
+    from deepcov.learners.tabular.training import dense_table
+    from deepcov.runs.checkpoints import load_checkpoint
+    from deepcov.runs.rundir import RunDir
+
+    config = validate_run_config(TINY)
+    reported = []
+    run_training(config, tmp_path / "a", on_checkpoint=lambda path, step: reported.append((path, step)))
+    assert [s for _, s in reported] == [50, 100]  # every periodic checkpoint, as it is written
+    path, _ = reported[0]
+    tune_checkpoint = tmp_path / "tune_checkpoint"  # what train_trial hands to tune.report
+    (tune_checkpoint / "checkpoints").mkdir(parents=True)
+    shutil.copy2(tmp_path / "a" / "config.yaml", tune_checkpoint / "config.yaml")
+    shutil.copy2(path, tune_checkpoint / "checkpoints" / path.name)
+    other = RunDir(tmp_path / "b")  # another node: nothing of the run is there
+    _restore_run_dir(tune_checkpoint, other)
+    assert other.latest_checkpoint().name == path.name
+    run_training(config, other.root, resume=True)
+    first, second = (load_checkpoint(tmp_path / d / "checkpoint.pt") for d in ("a", "b"))
+    assert torch.equal(dense_table(first["table"]), dense_table(second["table"]))
+    assert first["validation"] == second["validation"]
