@@ -1,0 +1,208 @@
+"""K agents in one batched coverage world: shared coverage, simultaneous moves (team.md).
+
+``TeamWorld(world, k)`` wraps a ``World`` and uses its geometry and tables (cell centres, the
+grid kinematics' move table, the fixed objects' visibility table, the ray tracer); it adds
+only what K agents change: K positions and cameras, one coverage mask shared by the team,
+and agent-agent collisions. The single-agent ``World`` is untouched, and K = 1 gives its
+states and rewards bit for bit (tests/sim/test_team.py).
+
+Rules (team.md): every agent takes one action (move * n_cameras + camera, world.md §4) per
+step, at the same time. A move off the grid or into the object is not made, as for one
+agent. Then agent-agent collisions are resolved simultaneously: a move is refused when its
+destination is the destination of another agent (moving or staying) or when two agents
+would swap cells; a refused agent stays where it was, and other moves into its cell are
+then refused too, until nothing changes (at most K rounds). A refused move is a collision
+and costs w2, as a move into the object does; the camera still turns. Every agent's view
+is evaluated after the moves; what any of them sees is covered for the team.
+
+The team's reward of a step is ``-w1 - w2 * (agents that collided) + w3 * (points newly
+covered by the team)``; the episode terminates when every target is covered and is
+truncated after ``max_steps`` steps. Grid kinematics only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import torch
+
+from deepcov.sim.world import N_MOVES, State, World
+
+
+@dataclass(frozen=True)
+class TeamState:
+    """A team's episodes; every field is [B, ...].
+
+    object: the world's ``State`` of agent 0 (the object's fields, and ``covered``/``n_new``/``t``
+    are the team's); cell [B, K] long, camera [B, K] long (-1 after reset); covered [B, P] the
+    team's coverage; n_new [B]; t [B].
+    """
+
+    object: State
+    cell: torch.Tensor  # [B, K] long
+    camera: torch.Tensor  # [B, K] long
+    covered: torch.Tensor  # [B, P] bool, shared
+    n_new: torch.Tensor  # [B] long
+    t: torch.Tensor  # [B] long
+
+    @property
+    def batch_size(self) -> int:
+        return self.cell.shape[0]
+
+    @property
+    def n_agents(self) -> int:
+        return self.cell.shape[1]
+
+    def replace(self, **changes) -> TeamState:
+        return dataclasses.replace(self, **changes)
+
+    def agent(self, world: World, k: int) -> State:
+        """Agent k's view as a single-agent ``State``: its cell, position and camera, the team's coverage
+        (so the single-agent observation builders and policies read it)."""
+        cell = self.cell[:, k]
+        return self.object.replace(
+            cell=cell,
+            position=world.cell_centres.index_select(0, cell),
+            camera=self.camera[:, k],
+            covered=self.covered,
+            n_new=self.n_new,
+            t=self.t,
+        )
+
+
+@dataclass(frozen=True)
+class TeamStep:
+    """The outcome of one team step; fields are [B] unless noted."""
+
+    state: TeamState
+    reward: torch.Tensor  # float, the team's reward
+    terminated: torch.Tensor  # bool
+    truncated: torch.Tensor  # bool
+    collided: torch.Tensor  # [B, K] bool: the agent's move was not made (object or another agent)
+    bumped: torch.Tensor  # [B, K] bool: refused because of another agent
+    blocked: torch.Tensor  # [B, K] bool: the move would have left the grid
+    seen: torch.Tensor  # [B, K, P] bool: what each agent's view covered
+
+    @property
+    def done(self) -> torch.Tensor:
+        return self.terminated | self.truncated
+
+
+def resolve_moves(cell: torch.Tensor, dest: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Agent-agent collisions, resolved simultaneously (team.md).
+
+    cell, dest [B, K] long: where each agent is and where its move would end (after the grid and the
+    object). Returns the final cells [B, K] and bumped [B, K] bool (moves refused because of another
+    agent). A move is refused when another agent ends in its destination or when two agents would
+    swap; refused agents stay, which may refuse further moves (at most K rounds).
+    """
+    k = cell.shape[1]
+    bumped = torch.zeros_like(cell, dtype=torch.bool)
+    if k == 1:
+        return dest, bumped
+    other = ~torch.eye(k, dtype=torch.bool, device=cell.device)
+    for _ in range(k):  # each round fixes at least one agent while conflicts remain
+        same = dest[:, :, None] == dest[:, None, :]
+        swap = (dest[:, :, None] == cell[:, None, :]) & (cell[:, :, None] == dest[:, None, :])
+        refused = (dest != cell) & ((same | swap) & other).any(-1)
+        bumped |= refused
+        dest = torch.where(refused, cell, dest)
+    return dest, bumped
+
+
+class TeamWorld:
+    """K agents in ``world`` (grid kinematics): batched reset and step over ``TeamState``.
+
+    world: the single-agent world whose geometry, tables and generator are used; n_agents: K >= 1.
+    """
+
+    def __init__(self, world: World, n_agents: int):
+        if world.config.kinematics != "grid":
+            raise ValueError("a team needs grid kinematics (kinematics: grid)")
+        if n_agents < 1:
+            raise ValueError(f"n_agents must be at least 1 (got {n_agents})")
+        self.world = world
+        self.config = world.config
+        self.n_agents = n_agents
+        self.device = world.device
+
+    def reset(
+        self,
+        *,
+        batch_size: int | None = None,
+        shapes: torch.Tensor | None = None,
+        start_cells: torch.Tensor | None = None,
+    ) -> TeamState:
+        """New episodes. shapes as ``World.reset``; start_cells [B, K] distinct free cells, or drawn: agent 0
+        by the world's rule (world.md §4), each further agent uniformly among the free cells not taken."""
+        k = self.n_agents
+        given = None
+        if start_cells is not None:
+            given = torch.as_tensor(start_cells, dtype=torch.long, device=self.device).reshape(-1, k)
+            batch_size = given.shape[0]
+        base = self.world.reset(batch_size=batch_size, shapes=shapes, start_cell=None if given is None else given[:, 0])
+        n = base.batch_size
+        if given is not None:
+            if not bool(base.free.gather(1, given).all()):
+                raise ValueError("a start cell collides with the object")
+            if k > 1 and bool((given[:, :, None] == given[:, None, :]).sum((1, 2)).gt(k).any()):
+                raise ValueError("two agents start in the same cell")
+            cells = given
+        else:
+            cells = [base.cell]
+            taken = torch.zeros_like(base.free)
+            taken.scatter_(1, base.cell[:, None], True)
+            for _ in range(1, k):
+                u = torch.rand(base.free.shape, generator=self.world.generator, dtype=self.world.dtype, device=self.device)
+                free = base.free & ~taken
+                if not bool(free.any(-1).all()):
+                    raise ValueError(f"an object leaves fewer than {k} free cells")
+                nxt = u.masked_fill_(~free, -1.0).argmax(-1)
+                taken.scatter_(1, nxt[:, None], True)
+                cells.append(nxt)
+            cells = torch.stack(cells, 1)
+        return TeamState(
+            object=base,
+            cell=cells,
+            camera=torch.full((n, k), -1, dtype=torch.long, device=self.device),
+            covered=base.covered,
+            n_new=base.n_new,
+            t=base.t,
+        )
+
+    def seen(self, state: TeamState, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
+        """What each agent covers from cells ``cell`` [B, K] with cameras ``camera`` [B, K] -> bool [B, K, P]."""
+        w, c = self.world, self.config
+        b, k = cell.shape
+        if w.fixed:
+            rows = (state.object.object_id[:, None] * c.n_cells + cell) * c.n_cameras + camera
+            return w.fixed_table_flat.index_select(0, rows.reshape(-1)).reshape(b, k, -1)
+        points = state.object.points.repeat_interleave(k, 0)
+        pos = w.cell_centres.index_select(0, cell.reshape(-1))
+        return w.trace(points, pos, camera.reshape(-1)).reshape(b, k, -1)
+
+    def step(self, state: TeamState, action: torch.Tensor) -> TeamStep:
+        """Apply actions [B, K] (move * n_cameras + camera) of every agent at once (team.md)."""
+        w, c = self.world, self.config
+        action = action.to(device=self.device, dtype=torch.long).reshape(state.cell.shape)
+        move, camera = action // c.n_cameras, action % c.n_cameras
+        cell_move = state.cell * N_MOVES + move
+        blocked = w.move_blocked.view(-1)[cell_move]
+        dest = w.move_dest.view(-1)[cell_move]
+        hit = ~state.object.free.gather(1, dest)  # world.md §3: into the object
+        dest = torch.where(hit, state.cell, dest)
+        cell, bumped = resolve_moves(state.cell, dest)
+        collided = hit | bumped
+        seen = self.seen(state, cell, camera)  # [B, K, P]
+        view = seen.any(1)
+        newly = view & ~state.covered
+        covered = state.covered | view
+        n_new = newly.view(torch.uint8).sum(-1)
+        n_collided = collided.sum(-1).to(w.dtype)
+        reward = c.w3 * n_new.to(w.dtype) - c.w2 * n_collided - c.w1
+        t = state.t + 1
+        terminated = (covered >= state.object.targets).view(torch.uint8).amin(-1).bool()
+        truncated = (t >= c.max_steps) & ~terminated
+        new = state.replace(cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
+        return TeamStep(new, reward, terminated, truncated, collided, bumped, blocked, seen)
