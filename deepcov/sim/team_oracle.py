@@ -21,6 +21,7 @@ Grid kinematics; the targets are the coverable points (world.md §7).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -67,8 +68,9 @@ def _down_closure(reach: torch.Tensor, p: int) -> torch.Tensor:
     return d
 
 
+@functools.lru_cache(maxsize=4)
 def _submask_pairs(p: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Every (m, s) with s a subset of m, as two long tensors [3**p]."""
+    """Every (m, s) with s a subset of m, and m \\ s, as three long tensors [3**p]."""
     masks = torch.arange(1 << p)
     ms, ss = [masks], [torch.zeros_like(masks)]
     # enumerate submasks by the standard s = (s - 1) & m walk, for all m at once
@@ -79,13 +81,14 @@ def _submask_pairs(p: int) -> tuple[torch.Tensor, torch.Tensor]:
         ss.append(s[alive])
         s = torch.where(alive, (s - 1) & masks, s)
         alive = alive & (s > 0)
-    return torch.cat(ms), torch.cat(ss)
+    m, s = torch.cat(ms), torch.cat(ss)
+    return m, s, m & ~s
 
 
 def _convolve(f: torch.Tensor, d: torch.Tensor, pairs) -> torch.Tensor:
-    m, s = pairs
+    m, s, rest = pairs
     out = torch.zeros_like(f, dtype=torch.uint8)
-    return out.scatter_reduce_(0, m, (f[s] & d[m & ~s]).to(torch.uint8), "amax").bool()
+    return out.scatter_reduce_(0, m, (f[s] & d[rest]).view(torch.uint8), "amax").bool()
 
 
 def _feasible(downs: list[torch.Tensor], target: int, pairs) -> list[torch.Tensor]:
@@ -98,7 +101,7 @@ def _feasible(downs: list[torch.Tensor], target: int, pairs) -> list[torch.Tenso
 
 def _split(fs, downs, target: int, pairs, gen: torch.Generator | None) -> list[int] | None:
     """Parts of ``target`` [K] (agent j covers part j), backwards through F."""
-    m_all, s_all = pairs
+    m_all, s_all, _ = pairs
     parts = []
     m = target
     for j in range(len(fs) - 1, 0, -1):
@@ -127,17 +130,14 @@ def _path(obj: _Object, reach: list[torch.Tensor], part: int, gen: torch.Generat
     cell, mask = (int(v) for v in cand[pick])
     actions = []
     for t in range(t, 0, -1):
-        options = []
         prev_cells = (obj.next == cell).any(1).nonzero().squeeze(1)  # cells some move brings to ``cell``
-        for k in range(cams):
-            bits = int(obj.bits[cell, k])
-            if bits & ~mask:
-                continue
-            ok = reach[t - 1][prev_cells] & ((masks | bits) == mask)[None]  # [n, M]
-            for c_prev, m_prev in ok.nonzero().tolist():
-                options.append((int(prev_cells[c_prev]), m_prev, k))
-        pick = 0 if gen is None else int(torch.randint(len(options), (1,), generator=gen))
-        c_prev, m_prev, k = options[pick]
+        bits = obj.bits[cell]  # [cams]
+        fits = (masks[None] | bits[:, None]) == mask  # [cams, M]: looking with camera k from m gives ``mask``
+        ok = reach[t - 1][prev_cells][None] & fits[:, None, :]  # [cams, n, M]
+        options = ok.nonzero()  # (camera, previous cell's row, previous mask)
+        pick = 0 if gen is None else int(torch.randint(options.shape[0], (1,), generator=gen))
+        k, row, m_prev = (int(v) for v in options[pick])
+        c_prev = int(prev_cells[row])
         move = 0 if c_prev == cell else int((obj.next[c_prev] == cell).nonzero()[0, 0])
         actions.append(move * cams + k)
         cell, mask = c_prev, m_prev
@@ -162,34 +162,27 @@ def lower_bound(world: World, shape, starts) -> int:
 
 
 def _relaxed(world: World, obj: _Object, starts: list[int]):
-    p, horizon = obj.p, world.config.max_steps
+    """Stage 1: the least T at which the agents' reachable masks OR to the targets (-1 beyond max_steps),
+    with each agent's R[0..T] (lists of bool [C, M]), their down-closures and F_1..F_K at T."""
+    p, horizon, k = obj.p, world.config.max_steps, len(starts)
     pairs = _submask_pairs(p)
-    target = obj.target
-    reaches = [[] for _ in starts]
+    cells, m = obj.free.shape[0], 1 << p
+    after = torch.arange(m) | obj.bits[..., None]  # [C, cams, M]
+    r = torch.zeros(k, cells, m, dtype=torch.bool)
+    r[torch.arange(k), torch.tensor(starts), 0] = True
+    history = [r]
     for t in range(horizon + 1):
-        for j, s in enumerate(starts):  # extend each agent's search by one step
-            if reaches[j]:
-                reaches[j] = _forward_more(obj, reaches[j])
-            else:
-                r = torch.zeros(obj.free.shape[0], 1 << p, dtype=torch.bool)
-                r[s, 0] = True
-                reaches[j] = [r]
-        downs = [_down_closure(r[t].any(0), p) for r in reaches]
-        fs = _feasible(downs, target, pairs)
-        if bool(fs[-1][target]):
-            return t, reaches, downs, fs, pairs
-    return -1, reaches, None, None, pairs
-
-
-def _forward_more(obj: _Object, reach: list[torch.Tensor]) -> list[torch.Tensor]:
-    """``reach`` (R[0..t], each bool [C, M]) extended by R[t + 1]: one forward step of the search."""
-    cells, m = obj.free.shape[0], 1 << obj.p
-    after = torch.arange(m) | obj.bits[..., None]
-    pre = ((obj.adjacency @ reach[-1].float()) > 0).to(torch.uint8)
-    nxt = torch.zeros(cells, m, dtype=torch.uint8)
-    for k in range(after.shape[1]):
-        nxt.scatter_reduce_(1, after[:, k], pre, "amax")
-    return reach + [nxt.bool()]
+        if t:  # one forward step of every agent's search at once
+            pre = ((obj.adjacency @ history[-1].float()) > 0).to(torch.uint8)  # [K, C, M]
+            nxt = torch.zeros(k, cells, m, dtype=torch.uint8)
+            for cam in range(after.shape[1]):
+                nxt.scatter_reduce_(2, after[None, :, cam].expand(k, -1, -1), pre, "amax")
+            history.append(nxt.bool())
+        downs = [_down_closure(history[t][j].any(0), p) for j in range(k)]
+        fs = _feasible(downs, obj.target, pairs)
+        if bool(fs[-1][obj.target]):
+            return t, [[h[j] for h in history] for j in range(k)], downs, fs, pairs
+    return -1, None, None, None, pairs
 
 
 def joint_optimum(world: World, shape, starts, tries: int = 16, seed: int = 0, search: bool = True) -> JointPlan:

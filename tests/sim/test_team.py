@@ -23,9 +23,9 @@ TINY3 = WorldConfig(
 )  # fmt: skip
 # Crowded cases of TINY3 where the first witnesses collide (found by a scan): the joint search decides.
 CROWDED = [
-    ((3.786019802093506, 4.657098770141602, 1.141593337059021), [7, 6, 0]),
+    pytest.param((3.786019802093506, 4.657098770141602, 1.141593337059021), [7, 6, 0], marks=pytest.mark.slow),
     ((4.5103349685668945, 4.999229431152344, 1.1434776782989502), [4, 2]),
-    ((2.547659397125244, 3.1821115016937256, 0.43543535470962524), [8, 6, 5]),
+    pytest.param((2.547659397125244, 3.1821115016937256, 0.43543535470962524), [8, 6, 5], marks=pytest.mark.slow),
 ]
 
 
@@ -102,7 +102,12 @@ def _check(world, shape, starts, **kw):
     return plan
 
 
-@pytest.mark.parametrize(("config", "k"), [(TINY2, 2), (TINY3, 2), (TINY3, 3)])
+SLOW = pytest.mark.slow
+
+
+@pytest.mark.parametrize(
+    ("config", "k"), [pytest.param(TINY2, 2, marks=SLOW), (TINY3, 2), pytest.param(TINY3, 3, marks=SLOW)]
+)
 def test_joint_optimum_matches_brute_force(config, k):
     world = World(config, seed=k)
     gen = torch.Generator().manual_seed(k)

@@ -1,0 +1,74 @@
+"""The value of a team: the joint optimum of K = 1..4 agents against the single-agent optimum on held-out bells.
+
+On the first ``--cases`` cases of the shipped ``deepcov/cases/heldout.json`` (default 64): agent 0 starts at the
+case's ``start_cell``; agents 1..K-1 start at cells drawn by ``team_starts``: a permutation, seeded with
+``--seed`` + the case's index, of the free cells that the case's start reaches (so no start is walled in a
+pocket), first cells first, so the K-agent starts are the (K-1)-agent starts and one more. Prints a markdown
+table (mean fewest steps, mean and minimum ratio single / joint, how often the witness stage sufficed, seconds
+per case) and writes ``--out`` as JSON.
+
+    python benchmarks/team_value.py [--cases 64] [--agents 1 2 3 4] [--seed 31] [--out docs/team_value.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from deepcov.sim.cases import read_cases
+from deepcov.sim.team_oracle import joint_optimum
+from deepcov.sim.world import World
+
+HELDOUT = Path(__file__).resolve().parents[1] / "deepcov" / "cases" / "heldout.json"
+
+
+def team_starts(world: World, shape, start: int, k: int, seed: int) -> list[int]:
+    """``start`` and k - 1 more distinct cells, drawn uniformly (seeded) among the free cells ``start`` reaches."""
+    free = world.objects(world.as_objects(shape))["free"]
+    reach = world.reachable_cells(free, torch.tensor([start]))[0].clone()
+    reach[start] = False
+    cells = reach.nonzero().squeeze(1)
+    order = torch.randperm(cells.numel(), generator=torch.Generator().manual_seed(seed))
+    return [start] + cells[order[: k - 1]].tolist()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=64)
+    parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3, 4])
+    parser.add_argument("--seed", type=int, default=31)
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    world = World()
+    cases = read_cases(HELDOUT, world)[: args.cases]
+    rows, per_k = [], {k: [] for k in args.agents}
+    for i in range(len(cases)):
+        shape, start = cases.objects[i], int(cases.start_cells[i])
+        for k in args.agents:
+            starts = team_starts(world, shape, start, k, args.seed + i)
+            t0 = time.perf_counter()
+            plan = joint_optimum(world, shape, starts)
+            per_k[k].append(dict(case=i, starts=starts, steps=plan.steps, method=plan.method, seconds=time.perf_counter() - t0))
+    single = torch.tensor([r["steps"] for r in per_k[1]], dtype=torch.float64) if 1 in per_k else None
+    print(f"| K | mean fewest steps | single / joint (mean) | (min) | witness enough | s per case |  ({len(cases)} cases)")
+    print("|---|---|---|---|---|---|")
+    for k, runs in per_k.items():
+        steps = torch.tensor([r["steps"] for r in runs], dtype=torch.float64)
+        ratio = single / steps if single is not None else torch.full_like(steps, float("nan"))
+        witness = sum(r["method"] == "witness" for r in runs) / len(runs)
+        secs = sum(r["seconds"] for r in runs) / len(runs)
+        row = dict(agents=k, mean_steps=steps.mean().item(), ratio_mean=ratio.mean().item(), ratio_min=ratio.min().item(),
+                   witness=witness, seconds=secs)  # fmt: skip
+        rows.append(row)
+        print(f"| {k} | {row['mean_steps']:.2f} | {row['ratio_mean']:.2f}x | {row['ratio_min']:.2f}x | {witness:.0%} | {secs:.2f} |")
+    if args.out:
+        Path(args.out).write_text(json.dumps(dict(cases=len(cases), seed=args.seed, table=rows, runs=per_k), indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
