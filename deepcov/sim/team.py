@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import torch
 
+from deepcov.sim.observations import plain, plain_bounds, plain_size
+from deepcov.sim.policies import GreedyPolicy
 from deepcov.sim.world import N_MOVES, State, World
 
 
@@ -206,3 +208,74 @@ class TeamWorld:
         truncated = (t >= c.max_steps) & ~terminated
         new = state.replace(cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
         return TeamStep(new, reward, terminated, truncated, collided, bumped, blocked, seen)
+
+
+def observation_size(world: World, n_agents: int) -> int:
+    """Length of ``observe``'s per-agent vector: the ``plain`` observation and 2 (K - 1) others' positions."""
+    return plain_size(world.config) + 2 * (n_agents - 1)
+
+
+def observe(world: World, state: TeamState) -> torch.Tensor:
+    """Each agent's observation [B, K, D]: its ``plain`` observation (own position and camera, the team's
+    coverage, the object) and the other agents' positions / workspace, in agent order (itself left out)."""
+    k = state.n_agents
+    pos = world.cell_centres.index_select(0, state.cell.reshape(-1)).reshape(-1, k, 2) / world.config.workspace
+    out = []
+    for j in range(k):
+        others = torch.cat([pos[:, i] for i in range(k) if i != j], -1) if k > 1 else pos[:, :0].flatten(1)
+        out.append(torch.cat([plain(world, state.agent(world, j)), others.to(world.dtype)], -1))
+    return torch.stack(out, 1)
+
+
+def observation_bounds(world: World, n_agents: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(low, high) [D] of ``observe``."""
+    low, high = plain_bounds(world)
+    extra = 2 * (n_agents - 1)
+    return torch.cat([low, low.new_zeros(extra)]), torch.cat([high, high.new_ones(extra)])
+
+
+class TeamGreedy:
+    """Each agent greedy on the shared coverage (``deepcov.sim.policies.GreedyPolicy``), in agent order: agent j
+    acts as if the points its predecessors' chosen views cover this step were covered already. It ignores the
+    other agents' positions, so its moves may collide (and are then refused, team.md).
+    Call ``policy(team, state) -> [B, K]`` actions."""
+
+    def __init__(self, chunk: int = 1024):
+        self.greedy = GreedyPolicy(chunk)
+
+    def __call__(self, team: TeamWorld, state: TeamState) -> torch.Tensor:
+        w, c = team.world, team.config
+        covered, actions = state.covered, []
+        for j in range(state.n_agents):
+            agent = state.agent(w, j).replace(covered=covered)
+            action = self.greedy(w, agent)
+            actions.append(action)
+            move, camera = action // c.n_cameras, action % c.n_cameras
+            dest = w.move_dest.view(-1)[agent.cell * N_MOVES + move]
+            dest = torch.where(agent.free.gather(1, dest[:, None]).squeeze(1), dest, agent.cell)
+            covered = covered | team.seen(state, dest[:, None], camera[:, None])[:, 0]
+        return torch.stack(actions, 1)
+
+
+def run_team(team: TeamWorld, state: TeamState, policy) -> dict[str, torch.Tensor]:
+    """Run ``policy(team, state) -> [B, K]`` until every episode ends; returns "steps" [B] (steps taken),
+    "success" [B], "return" [B] (the team's), "collisions" [B] and "cells" [T + 1, B, K], "cameras" [T, B, K]."""
+    b = state.batch_size
+    done = torch.zeros(b, dtype=torch.bool, device=team.device)
+    steps = torch.zeros(b, dtype=torch.long, device=team.device)
+    success = torch.zeros_like(done)
+    ret = torch.zeros(b, dtype=team.world.dtype, device=team.device)
+    hits = torch.zeros(b, dtype=torch.long, device=team.device)
+    cells, cams = [state.cell], []
+    while not bool(done.all()):
+        out = team.step(state, policy(team, state))
+        live = ~done
+        ret = ret + torch.where(live, out.reward, 0)
+        hits = hits + torch.where(live, out.collided.sum(-1), 0)
+        steps = steps + live.long()
+        success = success | (live & out.terminated)
+        done = done | out.done
+        state = out.state
+        cells.append(state.cell)
+        cams.append(state.camera)
+    return dict(steps=steps, success=success, collisions=hits, cells=torch.stack(cells), cameras=torch.stack(cams), **{"return": ret})
