@@ -173,6 +173,18 @@ class TeamWorld:
             t=base.t,
         )
 
+    def reset_where(self, state: TeamState, mask: torch.Tensor, **given) -> TeamState:
+        """``state`` with the entries under ``mask`` [B] re-drawn (``given``: ``reset``'s shapes and start_cells
+        for those entries)."""
+        idx = mask.reshape(-1).nonzero().squeeze(1)
+        if idx.numel() == 0:
+            return state
+        fresh = self.reset(batch_size=idx.numel(), **given)
+        return TeamState(
+            object=state.object.scatter(idx, fresh.object),
+            **{f: getattr(state, f).index_copy(0, idx, getattr(fresh, f)) for f in ("cell", "camera", "covered", "n_new", "t")},
+        )
+
     def seen(self, state: TeamState, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
         """What each agent covers from cells ``cell`` [B, K] with cameras ``camera`` [B, K] -> bool [B, K, P]."""
         w, c = self.world, self.config
