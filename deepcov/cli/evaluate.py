@@ -16,6 +16,9 @@ mean ratio to the oracle's fewest steps, collisions per episode; docs/metrics.md
 for example ``beam:8``) instead of acting greedily; the summary then also holds ``search``, ``ms_per_case`` and
 ``ms_per_decision`` (planning time per case and per step of the plans, every case planned in one batch) and the
 oracle's ``oracle_ms_per_case``.
+
+A team cases file (entries with ``"start_cells": [k1, ..., kK]``) goes with ``--policy greedy``: the greedy team
+beside the joint optimum (``deepcov.cli.team``).
 """
 
 from __future__ import annotations
@@ -36,7 +39,9 @@ def add_parser(subparsers) -> None:
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--checkpoint", help="checkpoint file, or a shipped checkpoint's name (e.g. tabular_single, dqn)")
     who.add_argument(
-        "--policy", choices=["greedy", "cover-then-tour", "random"], help="with 3D cases: a classical planner"
+        "--policy",
+        choices=["greedy", "cover-then-tour", "random"],
+        help="with 3D cases: a classical planner; with a team cases file (start_cells): greedy, the greedy team",
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--cases", help="cases file, or a shipped cases name (heldout, bell_8_8_2, families/star, ...)")
@@ -74,6 +79,11 @@ def run(args) -> int:
 
     if world3d.is_3d_cases(args.cases):
         return world3d.evaluate(args)
+    from deepcov.cli import team
+
+    if args.cases is not None and team.is_team_cases(shipped.resolve_cases(args.cases)):
+        args.cases = shipped.resolve_cases(args.cases)
+        return team.evaluate(args)
     if args.policy is not None:
         raise UsageError("--policy scores the 3D planners: give it a 3D cases file (2D cases take --checkpoint)")
     one = "--shape" if args.shape is not None else "--points" if args.points is not None else None

@@ -6,6 +6,7 @@
   heuristic (``deepcov.sim.policies.GreedyPolicy``). ``--out FILE.gif``: the episode animated instead,
   one frame per step (``deepcov.sim.frames.save_gif``). ``--search SPEC`` (with ``--checkpoint``): the episode of
   search at decision time over the checkpoint's Q-values instead (``deepcov.eval.search``, e.g. ``beam:8``).
+- ``--greedy --start-cells K1 K2 ...``: the greedy team's episode, each agent in its own colour (``deepcov.cli.team``).
 - ``--sensor --out FILE.png [--a A --b B --c C]``: the sensor model as in Fig. 1 and 4 (FOV at every
   camera rotation; a view where the object blocks rays), ``deepcov.sim.draw.sensor_figure``; the
   object defaults to (8, 8, 2).
@@ -59,6 +60,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--c", type=float, help="width c (m)")
     p.add_argument("--points", metavar="FILE", help='instead of --a --b --c: JSON file {"points": [[x, y], ...]}')
     p.add_argument("--start-cell", type=int, help="start cell i + 10 j of the episode")
+    p.add_argument(
+        "--start-cells", type=int, nargs="+", metavar="K", help="with --greedy: a team's start cells (team.md)"
+    )
     p.add_argument("--seed", type=int, default=0, help="with --families: seed of the drawn objects (default 0)")
     p.add_argument(
         "--out", required=True, help="image file to write (episode.png; episode.gif: animated, one frame per step)"
@@ -150,6 +154,10 @@ def run(args) -> int:
         fig = draw.sensor_figure(evaluation_world(WorldConfig(dtype="float64")), shape)
     else:
         shape = _shape(args)
+        if args.start_cells is not None:
+            from deepcov.cli import team
+
+            return team.render(args, shape)
         if args.start_cell is None:
             raise UsageError("--start-cell K is needed to draw an episode")
         if args.checkpoint:

@@ -248,8 +248,9 @@ def observation_bounds(world: World, n_agents: int) -> tuple[torch.Tensor, torch
 
 class TeamGreedy:
     """Each agent greedy on the shared coverage (``deepcov.sim.policies.GreedyPolicy``), in agent order: agent j
-    acts as if the points its predecessors' chosen views cover this step were covered already. It ignores the
-    other agents' positions, so its moves may collide (and are then refused, team.md).
+    acts as if the points its predecessors' chosen views cover this step were covered already, and stays (keeping
+    its camera) where its move would end in a cell a teammate holds or has chosen. A teammate refused by another
+    rule can still make a move collide (refused, team.md).
     Call ``policy(team, state) -> [B, K]`` actions."""
 
     def __init__(self, chunk: int = 1024):
@@ -257,14 +258,19 @@ class TeamGreedy:
 
     def __call__(self, team: TeamWorld, state: TeamState) -> torch.Tensor:
         w, c = team.world, team.config
-        covered, actions = state.covered, []
+        covered, actions, taken = state.covered, [], state.cell.clone()  # taken: cells others hold or will
         for j in range(state.n_agents):
             agent = state.agent(w, j).replace(covered=covered)
             action = self.greedy(w, agent)
-            actions.append(action)
             move, camera = action // c.n_cameras, action % c.n_cameras
             dest = w.move_dest.view(-1)[agent.cell * N_MOVES + move]
             dest = torch.where(agent.free.gather(1, dest[:, None]).squeeze(1), dest, agent.cell)
+            others = torch.cat([taken[:, :j], taken[:, j + 1 :]], 1)
+            clash = (dest[:, None] == others).any(1) & (dest != agent.cell)
+            dest = torch.where(clash, agent.cell, dest)  # stay (camera kept) rather than collide with a teammate
+            action = torch.where(clash, camera, action)
+            taken[:, j] = dest
+            actions.append(action)
             covered = covered | team.seen(state, dest[:, None], camera[:, None])[:, 0]
         return torch.stack(actions, 1)
 
@@ -291,3 +297,48 @@ def run_team(team: TeamWorld, state: TeamState, policy) -> dict[str, torch.Tenso
         cells.append(state.cell)
         cams.append(state.camera)
     return dict(steps=steps, success=success, collisions=hits, cells=torch.stack(cells), cameras=torch.stack(cams), **{"return": ret})
+
+
+def read_team_cases(path, world: World) -> tuple[torch.Tensor, torch.Tensor]:
+    """A team cases file: a JSON list of ``{"a", "b", "c", "start_cells": [k1, ..., kK]}`` (or ``"points"``
+    instead of a, b, c), every entry with the same K. Returns the objects (float64 [n, 3] or [n, P, 2]) and
+    start cells long [n, K]. Raises ValueError (one line, naming the file and the case) for a malformed
+    entry, a start out of range, colliding or shared, or points the team's starts cannot all cover."""
+    from deepcov.sim.cases import check_cases
+    from deepcov.sim.schema import read_json
+
+    data = read_json(path, "cases file")
+    if not isinstance(data, list) or not data:
+        raise ValueError(f"cases file {path}: expected a non-empty JSON list")
+    starts, singles = [], []
+    for i, case in enumerate(data):
+        cells = case.get("start_cells") if isinstance(case, dict) else None
+        if not isinstance(cells, list) or not cells or not all(isinstance(c, int) for c in cells):
+            raise ValueError(f"cases file {path}: case {i}: start_cells must be a list of cell indices")
+        if len(set(cells)) != len(cells):
+            raise ValueError(f"cases file {path}: case {i}: two agents start in the same cell")
+        starts.append(cells)
+        singles.append({**{k: v for k, v in case.items() if k != "start_cells"}, "start_cell": cells[0]})
+    if len({len(s) for s in starts}) != 1:
+        raise ValueError(f"cases file {path}: every case needs the same number of agents")
+    starts = torch.tensor(starts, dtype=torch.long)
+    objects = torch.tensor(
+        [c["points"] if "points" in c else [c["a"], c["b"], c["c"]] for c in singles], dtype=torch.float64
+    )
+    reach = None
+    for j in range(starts.shape[1]):  # each start: in range and free (check_cases' one-line errors)
+        try:
+            check_cases(world, objects, starts[:, j], uncoverable="score")
+        except ValueError as err:
+            raise ValueError(f"cases file {path}: {err}") from None
+    obj = world.objects(world.as_objects(objects))
+    for j in range(starts.shape[1]):
+        r = world.reachable_cells(obj["free"], starts[:, j].to(world.device))
+        reach = r if reach is None else reach | r
+    from deepcov.sim.world import coverable_points
+
+    ok = coverable_points(world.visibility_table(obj["points"]), reach).all(-1)
+    if not bool(ok.all()):
+        i = int((~ok).nonzero()[0])
+        raise ValueError(f"cases file {path}: case {i}: the team's starts cannot cover every point")
+    return objects, starts
