@@ -54,6 +54,7 @@ nav:
   - Reference:
       - The world: world.md
       - The 3D world: world3d.md
+      - Several cameras: team.md
       - Objects and cases: objects.md
       - Observations: observations.md
       - Tabular Q-learning: tabular.md
