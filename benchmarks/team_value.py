@@ -53,21 +53,25 @@ def main() -> None:
             starts = team_starts(world, shape, start, k, args.seed + i)
             t0 = time.perf_counter()
             plan = joint_optimum(world, shape, starts)
-            per_k[k].append(dict(case=i, starts=starts, steps=plan.steps, method=plan.method, seconds=time.perf_counter() - t0))
+            seconds = time.perf_counter() - t0
+            per_k[k].append(dict(case=i, starts=starts, steps=plan.steps, method=plan.method, seconds=seconds))
     single = torch.tensor([r["steps"] for r in per_k[1]], dtype=torch.float64) if 1 in per_k else None
-    print(f"| K | mean fewest steps | single / joint (mean) | (min) | witness enough | s per case |  ({len(cases)} cases)")
+    print(f"{len(cases)} held-out cases\n")
+    print("| K | mean fewest steps | single / joint (mean) | (min) | witness enough | s per case |")
     print("|---|---|---|---|---|---|")
     for k, runs in per_k.items():
         steps = torch.tensor([r["steps"] for r in runs], dtype=torch.float64)
         ratio = single / steps if single is not None else torch.full_like(steps, float("nan"))
         witness = sum(r["method"] == "witness" for r in runs) / len(runs)
         secs = sum(r["seconds"] for r in runs) / len(runs)
-        row = dict(agents=k, mean_steps=steps.mean().item(), ratio_mean=ratio.mean().item(), ratio_min=ratio.min().item(),
-                   witness=witness, seconds=secs)  # fmt: skip
+        row = dict(agents=k, mean_steps=steps.mean().item(), ratio_mean=ratio.mean().item())
+        row.update(ratio_min=ratio.min().item(), witness=witness, seconds=secs)
         rows.append(row)
-        print(f"| {k} | {row['mean_steps']:.2f} | {row['ratio_mean']:.2f}x | {row['ratio_min']:.2f}x | {witness:.0%} | {secs:.2f} |")
+        cols = f"{row['mean_steps']:.2f} | {row['ratio_mean']:.2f}x | {row['ratio_min']:.2f}x | {witness:.0%}"
+        print(f"| {k} | {cols} | {secs:.2f} |")
     if args.out:
-        Path(args.out).write_text(json.dumps(dict(cases=len(cases), seed=args.seed, table=rows, runs=per_k), indent=1) + "\n")
+        out = dict(cases=len(cases), seed=args.seed, table=rows, runs=per_k)
+        Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
 
 
 if __name__ == "__main__":

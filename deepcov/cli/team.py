@@ -29,8 +29,6 @@ def is_team_cases(path: str | None) -> bool:
 
 
 def evaluate(args) -> int:
-    import torch
-
     from deepcov.sim.config import WorldConfig
     from deepcov.sim.team import TeamGreedy, TeamWorld, read_team_cases, run_team
     from deepcov.sim.team_oracle import joint_optimum

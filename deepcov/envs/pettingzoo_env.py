@@ -40,11 +40,11 @@ class CoverageParallelEnv(ParallelEnv):
         self._act_space = spaces.Discrete(self.world.config.n_actions)
         self.state_ = None
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019 (PettingZoo asks for the same space object every time)
+    @functools.cache  # noqa: B019 (PettingZoo asks for the same space object every time)
     def observation_space(self, agent: str) -> spaces.Box:
         return self._obs_space
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
+    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Discrete:
         return self._act_space
 

@@ -156,7 +156,8 @@ class TeamWorld:
             taken = torch.zeros_like(base.free)
             taken.scatter_(1, base.cell[:, None], True)
             for _ in range(1, k):
-                u = torch.rand(base.free.shape, generator=self.world.generator, dtype=self.world.dtype, device=self.device)
+                gen, dt = self.world.generator, self.world.dtype
+                u = torch.rand(base.free.shape, generator=gen, dtype=dt, device=self.device)
                 free = base.free & ~taken
                 if not bool(free.any(-1).all()):
                     raise ValueError(f"an object leaves fewer than {k} free cells")
@@ -182,7 +183,10 @@ class TeamWorld:
         fresh = self.reset(batch_size=idx.numel(), **given)
         return TeamState(
             object=state.object.scatter(idx, fresh.object),
-            **{f: getattr(state, f).index_copy(0, idx, getattr(fresh, f)) for f in ("cell", "camera", "covered", "n_new", "t")},
+            **{
+                f: getattr(state, f).index_copy(0, idx, getattr(fresh, f))
+                for f in ("cell", "camera", "covered", "n_new", "t")
+            },
         )
 
     def seen(self, state: TeamState, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
@@ -296,7 +300,8 @@ def run_team(team: TeamWorld, state: TeamState, policy) -> dict[str, torch.Tenso
         state = out.state
         cells.append(state.cell)
         cams.append(state.camera)
-    return dict(steps=steps, success=success, collisions=hits, cells=torch.stack(cells), cameras=torch.stack(cams), **{"return": ret})
+    out = dict(steps=steps, success=success, collisions=hits, cells=torch.stack(cells), cameras=torch.stack(cams))
+    return {**out, "return": ret}
 
 
 def read_team_cases(path, world: World) -> tuple[torch.Tensor, torch.Tensor]:

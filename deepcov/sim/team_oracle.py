@@ -123,13 +123,13 @@ def _path(obj: _Object, reach: list[torch.Tensor], part: int, gen: torch.Generat
     """Actions [T] of one agent that end (at time T = len(reach) - 1) with a mask containing ``part``."""
     cams = obj.bits.shape[1]
     masks = torch.arange(1 << obj.p)
-    t = len(reach) - 1
-    end = reach[t] & ((masks & part) == part)[None]
+    horizon = len(reach) - 1
+    end = reach[horizon] & ((masks & part) == part)[None]
     cand = end.nonzero()
     pick = 0 if gen is None else int(torch.randint(cand.shape[0], (1,), generator=gen))
     cell, mask = (int(v) for v in cand[pick])
     actions = []
-    for t in range(t, 0, -1):
+    for t in range(horizon, 0, -1):
         prev_cells = (obj.next == cell).any(1).nonzero().squeeze(1)  # cells some move brings to ``cell``
         bits = obj.bits[cell]  # [cams]
         fits = (masks[None] | bits[:, None]) == mask  # [cams, M]: looking with camera k from m gives ``mask``
@@ -225,7 +225,7 @@ def joint_search(team: TeamWorld, shape, starts, chunk: int = 1 << 16) -> tuple[
     (9 * n_cameras)**K per state: meant for small teams and as the fallback of ``joint_optimum``.
     """
     team = TeamWorld(fixed_world(team.world, shape), team.n_agents)  # views by table lookup
-    w, c = team.world, team.config
+    c = team.config
     k, a = team.n_agents, c.n_actions
     starts = torch.as_tensor(starts, dtype=torch.long).reshape(1, k)
     root = team.reset(start_cells=starts)

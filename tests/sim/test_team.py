@@ -137,6 +137,7 @@ def test_one_agent_optimum_is_the_oracle():
     assert joint_optimum(world, (8.0, 8.0, 2.0), [45]).steps == int(best[45])
 
 
+@pytest.mark.slow
 def test_more_agents_never_take_longer():
     world = World()
     steps = [joint_optimum(world, (8.0, 8.0, 2.0), [0, 9, 45, 99][:k]).steps for k in (1, 2, 3, 4)]
