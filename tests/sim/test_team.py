@@ -143,3 +143,13 @@ def test_more_agents_never_take_longer():
     steps = [joint_optimum(world, (8.0, 8.0, 2.0), [0, 9, 45, 99][:k]).steps for k in (1, 2, 3, 4)]
     assert steps == sorted(steps, reverse=True)
     assert steps == [6, 3, 2, 2]
+
+
+def test_greedy_team_of_one_is_the_greedy_policy():
+    from deepcov.sim.policies import GreedyPolicy
+    from deepcov.sim.team import TeamGreedy
+
+    world = World(seed=5)
+    team = TeamWorld(world, 1)
+    state = team.reset(batch_size=16)
+    assert torch.equal(TeamGreedy()(team, state)[:, 0], GreedyPolicy()(world, state.agent(world, 0)))
