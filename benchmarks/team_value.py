@@ -82,8 +82,12 @@ def main() -> None:
         cols = f"{row['mean_steps']:.2f} | {row['ratio_mean']:.2f}x | {row['ratio_min']:.2f}x | {witness:.0%}"
         print(f"| {k} | {cols} | {secs:.2f} | {row['greedy_success']:.1%}, {row['greedy_ratio']:.2f}x |")
     if args.out:
-        out = dict(cases=len(cases), seed=args.seed, table=rows, runs=per_k)
-        Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+        lines = [f'{{"cases": {len(cases)}, "seed": {args.seed}, "table": {json.dumps(rows)}, "runs": {{']
+        for j, (k, runs) in enumerate(per_k.items()):  # one line per case: a short, diffable file
+            lines.append(f' "{k}": [')
+            lines += ["  " + json.dumps(r) + ("," if i < len(runs) - 1 else "") for i, r in enumerate(runs)]
+            lines.append(" ]" + ("," if j < len(per_k) - 1 else ""))
+        Path(args.out).write_text("\n".join([*lines, "}}"]) + "\n")
 
 
 if __name__ == "__main__":
