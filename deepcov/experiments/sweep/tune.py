@@ -494,7 +494,10 @@ class SweepProgress(_Callback):
     def _ended(self, trial, record):
         name = _trial_name(trial)
         self.running.discard(name)
-        if name not in self.records and self.bar is not None:
+        earlier = self.records.get(name)
+        if earlier is not None and "error" not in earlier:
+            return  # finished in an earlier run of a resumed sweep: Tune reports it again, its record stands
+        if earlier is None and self.bar is not None:
             self.bar.update()
         self.records[name] = record
         self._postfix()
