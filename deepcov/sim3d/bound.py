@@ -12,6 +12,7 @@ farthest from the start.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,15 +51,16 @@ def candidate_views(world: World3D, scene: int, order: torch.Tensor | None = Non
     return poses[keep].cpu().numpy(), sees & world.targets[scene].cpu().numpy()
 
 
-_CACHE: dict[tuple[int, int, float], Cover] = {}
+# per world (weakly: a world's covers go with it), per (scene, time limit)
+_CACHE: weakref.WeakKeyDictionary[World3D, dict[tuple[int, float], Cover]] = weakref.WeakKeyDictionary()
 
 
 def min_views(world: World3D, scene: int, time_limit: float = 10.0) -> Cover:
     """The fewest views that see every coverable target of ``scene`` (cached per world and scene)."""
-    key = (id(world), scene, time_limit)
-    if key not in _CACHE:
-        _CACHE[key] = _solve(world, scene, time_limit)
-    return _CACHE[key]
+    covers = _CACHE.setdefault(world, {})
+    if (scene, time_limit) not in covers:
+        covers[(scene, time_limit)] = _solve(world, scene, time_limit)
+    return covers[(scene, time_limit)]
 
 
 def _solve(world: World3D, scene: int, time_limit: float) -> Cover:
