@@ -40,7 +40,7 @@ def candidate_views(world: World3D, scene: int, order: torch.Tensor | None = Non
     """(poses [V], sees [V, N] bool): the free poses that see some target, one pose per distinct set seen
     (the first in ``order``, a permutation of the poses, when given)."""
     o = world.config.n_orientations
-    table = world.visible[scene] & world.targets_packed[scene]  # [C * O, W]
+    table = world.visible[scene]  # [C * O, W]
     useful = (count(table) > 0) & world.free[scene].repeat_interleave(o)
     poses = useful.nonzero().flatten()
     if order is not None:
@@ -48,7 +48,7 @@ def candidate_views(world: World3D, scene: int, order: torch.Tensor | None = Non
     rows, first = np.unique(table[poses].cpu().numpy(), axis=0, return_index=True)
     keep = np.sort(first)
     sees = unpack(torch.as_tensor(table[poses][keep]), world.n_points).cpu().numpy()
-    return poses[keep].cpu().numpy(), sees & world.targets[scene].cpu().numpy()
+    return poses[keep].cpu().numpy(), sees
 
 
 # per world (weakly: a world's covers go with it), per (scene, time limit)

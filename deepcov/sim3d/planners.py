@@ -97,7 +97,7 @@ class GreedyNBV:
 def nearest_useful_pose(world: World3D, geometry: Geometry, state: State3D, row: int) -> int:
     """The pose nearest row's pose that sees a target not yet seen (ties to the one seeing most)."""
     scene = int(state.scene[row])
-    useful = count(world.visible[scene] & world.targets_packed[scene] & ~state.covered[row])  # [C * O]
+    useful = count(world.visible[scene] & ~state.covered[row])  # [C * O]
     useful = useful * world.free[scene].repeat_interleave(world.config.n_orientations)
     steps = geometry.steps_from(scene, int(state.cell[row]), int(orientation_of(world, state)[row]))
     score = torch.where(useful > 0, steps.clamp(min=1), distances.FAR) * (world.n_points + 1) - useful
@@ -219,7 +219,7 @@ class CoverThenTour:
     def substitute(self, world: World3D, scene: int, here: int, order: list[int]) -> list[int]:
         """Replace each view by the pose nearest its neighbours in the tour that still sees the targets no
         other view of the tour sees, until no replacement shortens the tour."""
-        sees = unpack(world.visible[scene], world.n_points) & world.targets[scene]  # [P, N]
+        sees = unpack(world.visible[scene], world.n_points)  # [P, N]
         usable = world.free[scene].repeat_interleave(world.config.n_orientations)
         o = world.config.n_orientations
         order = list(order)
@@ -246,7 +246,7 @@ class CoverThenTour:
         """Views chosen one after another: the pose seeing most new targets per step to reach it."""
         scene = int(start.scene[0])
         o = world.config.n_orientations
-        sees = world.visible[scene] & world.targets_packed[scene]  # [P, W]
+        sees = world.visible[scene]  # [P, W]
         usable = world.free[scene].repeat_interleave(o)
         covered = start.covered[0].clone()
         here = here_pose(world, start)
@@ -269,7 +269,7 @@ class CoverThenTour:
         pending = list(order)
         while pending and not bool((state.covered == goal).all()) and len(actions) < world.config.max_steps:
             view = pending[0]
-            sees = world.visible[state.scene[0], view] & goal[0]
+            sees = world.visible[state.scene[0], view]
             if not bool((sees & ~state.covered[0]).any()):
                 pending.pop(0)
                 continue

@@ -106,9 +106,10 @@ class World3D:
         targets = torch.zeros(len(scenes), self.n_points, dtype=torch.bool, device=self.device)
         for m, s in enumerate(scenes):
             n = s.points.shape[0]
-            visible[m, :, : (n + 7) // 8] = pack(s.visible.to(self.device).reshape(c * o, n))
             targets[m, :n] = s.coverable.to(self.device)
-        self.visible = visible
+            # only targets are ever counted: masked once here, not at every step
+            visible[m, :, : (n + 7) // 8] = pack(s.visible.to(self.device).reshape(c * o, n) & targets[m, :n])
+        self.visible = visible  # [M, C * O, W] uint8: the targets each pose sees
         self.targets = targets  # [M, N] the coverable points: the episode's targets (world3d.md §3)
         self.targets_packed = pack(targets)
         self.free = torch.stack([s.free.to(self.device) for s in scenes])  # [M, C]
@@ -184,7 +185,7 @@ class World3D:
     def seen(self, state: State3D) -> torch.Tensor:
         """uint8 [B, W]: the targets the current pose sees, packed."""
         pose = self.pose_index(state.cell, state.pan, state.tilt, state.zoom)
-        return self.visible[state.scene, pose] & self.targets_packed[state.scene]
+        return self.visible[state.scene, pose]
 
     def step(self, state: State3D, action: torch.Tensor) -> Step3D:
         """One step of every environment (world3d.md §7); ``state`` is not modified."""
