@@ -65,7 +65,11 @@ import sys, jupytext
 from nbclient import NotebookClient
 
 nb = jupytext.read(sys.argv[1])
-NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": sys.argv[2]}}).execute()
+# startup_timeout: on a loaded 2-core CI machine, four kernels starting beside the test workers can take
+# longer than nbclient's default minute to answer
+client = NotebookClient(nb, timeout=600, startup_timeout=600, kernel_name="python3",
+                        resources={"metadata": {"path": sys.argv[2]}})
+client.execute()
 assert all(c.execution_count for c in nb.cells if c.cell_type == "code"), "a code cell did not run"
 """
 
