@@ -32,6 +32,7 @@ from deepcov.learners.base import TrainResult
 from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
 from deepcov.runs.config import RunConfig, check_keys
 from deepcov.sim.config import WorldConfig
+from deepcov.sim3d.config import World3DConfig
 from deepcov.util.settings import ConfigError, Strict, apply_overrides, one_line, read_mapping
 
 
@@ -116,18 +117,24 @@ def validate_run_config(data: dict, source: str = "config", warn: bool = True) -
     except ConfigError as err:
         raise ConfigError(f"{source}: settings: {err}") from None
     typed = {**data, "settings": settings}
-    if "world" in data:
-        try:
-            typed["world"] = WorldConfig.from_data(data["world"])
-        except ValidationError as err:
-            dot = "." if err.errors()[0]["loc"] else ": "
-            raise ConfigError(f"{source}: world{dot}{one_line(err)}") from None
-        except ConfigError as err:
-            raise ConfigError(f"{source}: world: {err}") from None
+    for key, model in (("world", WorldConfig), ("world3d", World3DConfig)):
+        if data.get(key) is not None:
+            typed[key] = _typed_world(model, data[key], f"{source}: {key}")
     try:
         return RunConfig.model_validate(typed)
     except ValidationError as err:
         raise ConfigError(f"{source}: {one_line(err)}") from None
+
+
+def _typed_world(model, data, where: str):
+    """A world's config from plain data; ConfigError (one line) naming the key under ``where``."""
+    try:
+        return model.from_data(data)
+    except ValidationError as err:
+        dot = "." if err.errors()[0]["loc"] else ": "
+        raise ConfigError(f"{where}{dot}{one_line(err)}") from None
+    except ConfigError as err:
+        raise ConfigError(f"{where}: {err}") from None
 
 
 def load_run_config(path: str | Path, overrides: list[str] = ()) -> RunConfig:

@@ -10,6 +10,7 @@ import yaml
 from pydantic import BaseModel, SerializeAsAny, field_validator
 
 from deepcov.sim.config import WorldConfig
+from deepcov.sim3d.config import World3DConfig
 from deepcov.util.settings import ConfigError, Strict
 
 
@@ -24,6 +25,8 @@ class RunConfig(Strict):
     learner: str
     seed: int = 0
     world: WorldConfig = WorldConfig()
+    # a 3D learner's world (docs/world3d.md); None for the 2D learners, which read ``world``
+    world3d: World3DConfig | None = None
     settings: SerializeAsAny[Strict]
 
     @field_validator("settings", mode="before")
