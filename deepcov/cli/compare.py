@@ -58,6 +58,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints: files or shipped names (default dqn)")
     p.add_argument("--sweep", metavar="DIR", help="a deepcov sweep directory: its checkpoints aggregated per group")
     p.add_argument(
+        "--checkpoint",
+        nargs="+",
+        metavar="CKPT",
+        help="3D cases: learned 3D checkpoints (files or shipped names, e.g. dqn3d), one row each",
+    )
+    p.add_argument(
         "--exact", action="store_true", help="3D cases: add the exact optimum (small cases only, at most 20 targets)"
     )
     add_scoring_options(p)
@@ -73,8 +79,10 @@ def run(args) -> int:
 
     if world3d.is_3d_cases(args.cases):
         if args.tabular or args.dqn or args.sweep:
-            raise UsageError("3D cases compare the 3D planners: leave out --tabular, --dqn and --sweep")
+            raise UsageError("3D cases: name 3D checkpoints with --checkpoint; leave out --tabular, --dqn and --sweep")
         return world3d.compare(args)
+    if args.checkpoint:
+        raise UsageError("--checkpoint names 3D checkpoints for 3D cases; 2D checkpoints go with --tabular or --dqn")
     device = resolve_device(args.device)
     if args.sweep is not None:
         if args.tabular or args.dqn or args.search:

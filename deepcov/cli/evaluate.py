@@ -72,6 +72,7 @@ def run(args) -> int:
     from deepcov.cli import world3d
     from deepcov.eval.scoring import Validation, evaluation_world
     from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.learners.registry import learner_world
     from deepcov.runs import shipped
     from deepcov.runs.checkpoints import load_checkpoint
     from deepcov.sim.cases import all_start_cases, check_cases, read_cases
@@ -96,6 +97,8 @@ def run(args) -> int:
         raise UsageError("--all-starts and --start-cell go with --shape or --points, not --cases")
     device = resolve_device(args.device)
     data = load_checkpoint(shipped.resolve_checkpoint(args.checkpoint))
+    if isinstance(data.get("learner"), str) and learner_world(data["learner"]) == "3d":
+        raise UsageError(f"{args.checkpoint} is a 3D checkpoint: give it a 3D cases file with --cases")
     world = evaluation_world(checkpoint_config(data).world, device)
     if args.points is not None:
         from deepcov.sim.objects import read_points

@@ -7,9 +7,11 @@ with ``--json`` one object ``{"workspace": [[x0, y0, z0], [x1, y1, z1]], "points
 frustum and range and facing the camera; visible: in view and not occluded). X Y Z in metres; PAN degrees
 counter-clockwise from +x about z, TILT degrees up from the horizontal (any angles); ZOOM a level index.
 
-``evaluate --policy NAME --cases FILE [--json]``: per-case ``results`` (``case``, ``success``, ``steps``,
-``fraction_covered``, ``collisions``, ``seconds``, ``bound``, ``ratio_to_bound``) and a ``summary``.
-``compare --cases FILE [--json]``: one row per policy and the bound (``deepcov.experiments.compare3d``).
+``evaluate (--policy NAME | --checkpoint CKPT) --cases FILE [--json]``: per-case ``results`` (``case``,
+``success``, ``steps``, ``fraction_covered``, ``collisions``, ``seconds``, ``bound``, ``ratio_to_bound``) and a
+``summary``.
+``compare --cases FILE [--checkpoint CKPT ...] [--json]``: one row per learned checkpoint (named as given),
+per planner and random, and the bound (``deepcov.experiments.compare3d``).
 ``render --policy NAME --cases FILE [--case I] --out FILE.png|gif``: one episode drawn.
 """
 
@@ -45,15 +47,39 @@ def is_3d_cases(name) -> bool:
         return False
 
 
+def learned_policies(names, world) -> dict:
+    """name as given -> the greedy policy of that checkpoint (a file or a shipped name) in the 3D ``world``;
+    CheckpointError (one line) for a missing, corrupt or 2D one."""
+    from deepcov.learners import policy_for_checkpoint
+    from deepcov.runs import shipped
+    from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
+
+    out = {}
+    for name in names or ():
+        path = shipped.resolve_checkpoint(name)
+        try:
+            out[name] = policy_for_checkpoint(load_checkpoint(path), world)
+        except CheckpointError as err:
+            raise CheckpointError(f"{name}: {err}") from None
+    return out
+
+
 def evaluate(args) -> int:
     from deepcov.eval.scoring3d import make_policy
     from deepcov.experiments.compare3d import evaluate as run
 
-    if args.policy is None:
-        raise UsageError("3D cases: name a planner with --policy (greedy, cover-then-tour, random)")
+    if (args.policy is None) == (args.checkpoint is None):
+        raise UsageError(
+            "3D cases: name a planner with --policy (greedy, cover-then-tour, random) or a 3D checkpoint with "
+            "--checkpoint"
+        )
     built = load_cases(args)
-    out = run(built, make_policy(args.policy))
-    out["summary"].update(policy=args.policy, cases=str(args.cases))
+    if args.checkpoint is not None:
+        name, policy = next(iter(learned_policies([args.checkpoint], built.world).items()))
+    else:
+        name, policy = args.policy, make_policy(args.policy)
+    out = run(built, policy)
+    out["summary"].update(policy=name, cases=str(args.cases))
     if args.json:
         print(jsonio.dumps(out))
         return 0
@@ -64,7 +90,7 @@ def evaluate(args) -> int:
         )
     s = out["summary"]
     print(
-        f"{s['episodes']} episodes of {args.policy}: success rate {s['success_rate']:.3f}, mean covered "
+        f"{s['episodes']} episodes of {name}: success rate {s['success_rate']:.3f}, mean covered "
         f"{s['mean_fraction_covered']:.3f}, mean steps (successful) {_num(s['mean_steps'])}, "
         f"{s['seconds_per_case']:.2f} s per case"
     )
@@ -75,7 +101,7 @@ def compare(args) -> int:
     from deepcov.experiments.compare3d import compare as run
 
     built = load_cases(args)
-    rows = run(built, {}, seed=args.seed, exact=args.exact)
+    rows = run(built, learned_policies(args.checkpoint, built.world), seed=args.seed, exact=args.exact)
     if args.json:
         print(jsonio.dumps({"rows": rows}))
         return 0

@@ -45,6 +45,7 @@ class LearnerParts(NamedTuple):
     train: Callable[..., TrainResult]
     policy_from_checkpoint: Callable
     check_run: Callable[[RunConfig], None] = _runs_anywhere
+    world: str = "2d"  # the world its policies act in: "2d" (sim.World) or "3d" (sim3d.World3D)
 
 
 def _tabular() -> LearnerParts:
@@ -59,7 +60,13 @@ def _dqn() -> LearnerParts:
     return LearnerParts(dqn.DQNSettings, dqn.train, dqn.policy_from_checkpoint, dqn.check_run)
 
 
-LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "dqn": _dqn}
+def _dqn3d() -> LearnerParts:
+    from deepcov.learners import dqn3d
+
+    return LearnerParts(dqn3d.DQN3DSettings, dqn3d.train, dqn3d.policy_from_checkpoint, dqn3d.check_run, "3d")
+
+
+LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "dqn": _dqn, "dqn3d": _dqn3d}
 
 
 def get_learner(name: str) -> LearnerParts:
@@ -67,6 +74,11 @@ def get_learner(name: str) -> LearnerParts:
     if name not in LEARNERS:
         raise ValueError(f"unknown learner {name!r} (known: {', '.join(sorted(LEARNERS))})")
     return LEARNERS[name]()
+
+
+def learner_world(name: str) -> str | None:
+    """The world ("2d" or "3d") learner ``name``'s policies act in; None for a name the table does not hold."""
+    return get_learner(name).world if name in LEARNERS else None
 
 
 # ----------------------------------------------------------------- run configs

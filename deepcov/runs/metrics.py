@@ -72,6 +72,11 @@ class MetricsLogger:
         for key, tag in zip(VALIDATION_KEYS, VALIDATION, strict=True):
             self.writer.add_scalar(tag, _number(summary.get(key)), step)
 
+    def scalars(self, step: int, group: str, values: dict) -> None:
+        """``group/<key>`` for every entry of ``values`` (None as NaN), e.g. the 3D DQN's validation."""
+        for key, value in values.items():
+            self.writer.add_scalar(f"{group}/{key}", _number(value), step)
+
     def figure(self, tag: str, figure, step: int) -> None:
         self.writer.add_figure(tag, figure, global_step=step)
 

@@ -30,6 +30,7 @@ from deepcov.sim3d.config import World3DConfig
 from deepcov.sim3d.families import FAMILIES, family_mesh
 from deepcov.sim3d.mesh import MeshError, load_mesh
 from deepcov.sim3d.scene import Scene, make_scene
+from deepcov.sim3d.scene_cache import cached_scene
 from deepcov.sim3d.world import Pose, State3D, World3D, unpack
 from deepcov.util import jsonio
 from deepcov.util.settings import Strict, one_line
@@ -142,20 +143,23 @@ class Built:
         return len(self.names)
 
 
-def build_cases(cases: list[Case3D], config: World3DConfig, uncoverable: str = "refuse", device=None) -> Built:
-    """One world and the start states of ``cases`` (module docstring)."""
+def build_cases(
+    cases: list[Case3D], config: World3DConfig, uncoverable: str = "refuse", device=None, cache: bool = False
+) -> Built:
+    """One world and the start states of ``cases`` (module docstring); ``cache``: family scenes come from and go
+    to the disk cache (``scene_cache``)."""
     scenes: dict[tuple, int] = {}
     built: list[Scene] = []
     index = []
     for i, case in enumerate(cases):
         key = (case.mesh, case.family, case.seed, case.points)
         if key not in scenes:
-            try:
-                mesh = load_mesh(case.mesh, config) if case.mesh else family_mesh(case.family, case.seed, config)
-            except MeshError as err:
-                raise ValueError(f"case {i}: {err}") from None
-            n = case.points or config.n_points
-            built.append(make_scene(mesh, config.model_copy(update={"n_points": n}), case.seed, device))
+            scene_config = config.model_copy(update={"n_points": case.points or config.n_points})
+            if cache and case.family:
+                trace = _tracer(case, i, scene_config, device)
+                built.append(cached_scene(case.family, case.seed, scene_config, trace, device))
+            else:
+                built.append(_tracer(case, i, scene_config, device)())
             scenes[key] = len(built) - 1
         index.append(scenes[key])
     world = World3D(config, built, device)
@@ -175,6 +179,19 @@ def build_cases(cases: list[Case3D], config: World3DConfig, uncoverable: str = "
             "(give another start, or score such cases as failures with --uncoverable score)"
         )
     return Built(world, start, coverable, [c.name for c in cases])
+
+
+def _tracer(case: Case3D, i: int, config: World3DConfig, device):
+    """What makes case i's scene (its mesh read or made, then traced): ValueError (one line) for a bad mesh."""
+
+    def trace() -> Scene:
+        try:
+            mesh = load_mesh(case.mesh, config) if case.mesh else family_mesh(case.family, case.seed, config)
+        except MeshError as err:
+            raise ValueError(f"case {i}: {err}") from None
+        return make_scene(mesh, config, case.seed, device)
+
+    return trace
 
 
 def _report_uncoverable(scenes: list[Scene], cases: list[Case3D], index: list[int]) -> None:

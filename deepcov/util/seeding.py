@@ -14,7 +14,8 @@ The fixed case sets have seeds of their own, apart from every training seed (con
 ``val_seed`` default), ``HELDOUT`` (``deepcov compare --shapes`` and ``deepcov cases``, the shipped
 family cases) and ``HELDOUT_BELLS`` (the shipped ``deepcov/cases/heldout.json``); in 3D, ``HELDOUT_3D``
 (the shipped ``deepcov/cases/world3d/heldout.json``: mesh seeds and starts) and ``SMALL_3D`` (the small
-cases on which the planners meet the exact optimum, ``world3d/small.json``).
+cases on which the planners meet the exact optimum, ``world3d/small.json``) ``DQN3D_VALIDATION``
+(the 3D DQN's validation meshes) and ``TRAIN_3D`` (its training meshes: one library for every run seed).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ HELDOUT = 2_024
 HELDOUT_BELLS = 20_261_214
 HELDOUT_3D = 3_000_029
 SMALL_3D = 3_000_031
+DQN3D_VALIDATION = 3_000_047
+TRAIN_3D = 3_000_053
 
 
 def stream_seed(seed: int, stream: str) -> int:
