@@ -2,9 +2,10 @@
 # Train: deepcov train configs/dqn3d.yaml --run-dir runs/dqn3d
 # The 3D DQN (docs/world3d.md §10): one Q-network over per-action look-ahead features, trained on 16 meshes of
 # each of the seven families (one fixed library, traced once per machine into the scene cache), a new mesh and
-# start every episode, validated on 64 meshes of their own seed against greedy next-best-view. At most 25
-# minutes of wall clock on one core, the meshes' tracing included (about 4 minutes on a first run; seconds
-# once cached). Rewards only: no demonstrator.
+# start every episode, validated on 64 meshes of their own seed against greedy next-best-view. Greedy
+# next-best-view is its demonstrator: 512 of its episodes (a fifth of their actions random) label 18 000 states,
+# 1 000 steps of DQfD's large-margin pretraining on them come before the first frame, and the margin loss stays
+# beside the TD loss (weight 1). At most 25 minutes of wall clock on one core, everything included.
 learner: dqn3d
 seed: 0
 settings:
@@ -17,8 +18,8 @@ settings:
     total_frames: 3000000
     time_limit_s: 1500
     frames_per_batch: 128
-    init_random_frames: 5000
-    eps_init: 1.0
+    init_random_frames: 0
+    eps_init: 0.2
     eps_end: 0.02
     eps_frames: 100000
   buffer:
@@ -42,3 +43,12 @@ settings:
     val_cases: 64
     checkpoint_every_frames: 100000
     log_every_frames: 10000
+  expert:
+    planner: greedy
+    episodes: 512
+    eps: 0.2
+    horizon: 100
+    pretrain_steps: 1000
+    weight: 1.0
+    margin: 0.1
+    batch_size: 256

@@ -170,6 +170,8 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         ratio = summary["ratio_to_greedy"]
         bar.set_postfix(success=f"{summary['success_rate']:.3f}", greedy="-" if ratio is None else f"{ratio:.3f}")
 
+    if demos is not None and not resume:
+        validate()  # the pretrained network, before the first frame
     state = world.reset(_draw_scenes(world, s.env.num_envs))
     returns = torch.zeros(s.env.num_envs, device=device)
     stats = _Stats()

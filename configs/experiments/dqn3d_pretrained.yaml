@@ -1,8 +1,8 @@
-# The 3D DQN with greedy next-best-view as its demonstrator: configs/dqn3d.yaml plus 512 greedy episodes on the
+# The 3D DQN pretrained on greedy next-best-view, then rewards only: configs/experiments/dqn3d_rewards.yaml plus 512 greedy episodes on the
 # training meshes (a fifth of their actions random), 1 000 steps of DQfD's large-margin pretraining on them before
 # the first frame, then the rewards alone (no margin loss while learning, so that the TD loss can leave greedy's
 # choices behind), with little exploration from the start.
-# Train: deepcov train configs/experiments/dqn3d_greedy_demo.yaml --run-dir runs/dqn3d_greedy_demo
+# Train: deepcov train configs/experiments/dqn3d_pretrained.yaml --run-dir runs/dqn3d_pretrained
 learner: dqn3d
 seed: 0
 settings:
