@@ -1,6 +1,6 @@
 # Makes: deepcov/checkpoints/dqn3d.pt (python benchmarks/make_checkpoints.py --only dqn3d)
 # Train: deepcov train configs/dqn3d.yaml --run-dir runs/dqn3d
-# The 3D DQN (docs/world3d.md §10): one Q-network over per-action look-ahead features, trained on 16 meshes of
+# The 3D DQN (docs/world3d.md §12): one Q-network over per-action look-ahead features, trained on 16 meshes of
 # each of the seven families (one fixed library, traced once per machine into the scene cache), a new mesh and
 # start every episode, validated on 64 meshes of their own seed against greedy next-best-view. Greedy
 # next-best-view is its demonstrator: 512 of its episodes (a fifth of their actions random) label 18 000 states,

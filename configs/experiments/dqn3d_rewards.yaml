@@ -1,6 +1,6 @@
 # The 3D DQN on the rewards alone (no demonstrator): configs/dqn3d.yaml without its expert group, with full
 # exploration at the start. Learns to see many targets per step and never to collide, but not the end game
-# (docs/world3d.md §10).
+# (docs/world3d.md §12).
 # Train: deepcov train configs/experiments/dqn3d_rewards.yaml --run-dir runs/dqn3d_rewards
 learner: dqn3d
 seed: 0

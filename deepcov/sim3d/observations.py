@@ -1,4 +1,4 @@
-"""The 3D learner's observation (world3d.md §10): per-action look-ahead features read from the visibility
+"""The 3D learner's observation (world3d.md §12): per-action look-ahead features read from the visibility
 tables, so that nothing in it depends on one mesh, its size or its number of targets.
 
 For every state and each of the A actions, the pose the action leads to is formed exactly as ``World3D.move``

@@ -1,4 +1,4 @@
-"""Double DQN on the batched 3D world, read top to bottom (world3d.md §10).
+"""Double DQN on the batched 3D world, read top to bottom (world3d.md §12).
 
 training meshes -> World3D and its look-ahead tables -> ActionInNet Q-network (one head shared by the 126
 actions, reading each action's look-ahead features) -> TorchRL's QValueActor, EGreedyModule, DQNLoss (double
