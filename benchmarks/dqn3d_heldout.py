@@ -6,8 +6,10 @@ once and kept in ``--planners`` (JSON, per case), then every checkpoint given is
 per checkpoint its success rate, mean fraction covered, mean steps, ratio to the best planner (mean over the
 cases it solved of steps / the fewer of greedy's and cover-then-tour's steps there) and to the bound, and
 seconds per case; per family as well. Seeds of one config are aggregated as a mean with its 95 % interval
-over the seeds, bootstrapped as ``deepcov stats`` does (``--group NAME=CKPT,CKPT,...``). With ``--lofo FAMILY=CKPT``, the checkpoint trained without
-FAMILY is scored on that family's cases only (leave one family out).
+over the seeds, bootstrapped as ``deepcov stats`` does (``--group NAME=CKPT,CKPT,...``). With ``--lofo
+FAMILY=CKPT``, the checkpoint trained without FAMILY is scored on that family's cases only (leave one family
+out). ``--per-family K --points N`` scores the first K cases of each family with N targets per mesh instead
+(more than training used).
 
     python benchmarks/dqn3d_heldout.py --group dqn3d=runs/a/checkpoint.pt,runs/b/checkpoint.pt \
         [--lofo arch=runs/lofo_arch/checkpoint.pt ...] [--planners docs/dqn3d_planners.json] [--out docs/dqn3d.json]
@@ -57,8 +59,9 @@ def row(results: list[dict], planners: dict, pick: list[int]) -> dict:
     ]
     bound = [planners["bound"][i]["bound"] for i in pick]
     out = scoring3d.summarize(results)
-    out["ratio_to_best_planner"] = _mean(r["steps"] / b for r, b in zip(results, best, strict=True) if r["success"] and b)
-    out["ratio_to_bound"] = _mean(r["steps"] / x for r, x in zip(results, bound, strict=True) if r["success"] and x)
+    solved = [(r["steps"], b, x) for r, b, x in zip(results, best, bound, strict=True) if r["success"]]
+    out["ratio_to_best_planner"] = _mean(steps / b for steps, b, _ in solved if b)
+    out["ratio_to_bound"] = _mean(steps / x for steps, _, x in solved if x)
     return out
 
 
@@ -84,10 +87,16 @@ def main() -> None:
     p.add_argument("--planners", type=Path, default=ROOT / "docs" / "dqn3d_planners.json")
     p.add_argument("--out", type=Path, default=ROOT / "docs" / "dqn3d.json")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--per-family", type=int, help="only the first K cases of each family")
+    p.add_argument("--points", type=int, help="targets per mesh instead of the cases' (e.g. 512: more than training)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
     config, cases = read_cases(shipped.resolve_cases(args.cases))
+    if args.per_family:
+        cases = [c for c in cases if sum(d.family == c.family for d in cases[: cases.index(c)]) < args.per_family]
+    if args.points:
+        cases = [c.model_copy(update={"points": args.points}) for c in cases]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         built = build_cases(cases, config, "score", cache=True)
