@@ -53,13 +53,21 @@ def _tabular() -> LearnerParts:
     return LearnerParts(tabular.TabularSettings, tabular.train, tabular.policy_from_checkpoint, tabular.check_run)
 
 
+def _tabular3d() -> LearnerParts:
+    from deepcov.learners import tabular3d
+
+    return LearnerParts(
+        tabular3d.Tabular3DSettings, tabular3d.train, tabular3d.policy_from_checkpoint, tabular3d.check_run
+    )
+
+
 def _dqn() -> LearnerParts:
     from deepcov.learners import dqn
 
     return LearnerParts(dqn.DQNSettings, dqn.train, dqn.policy_from_checkpoint, dqn.check_run)
 
 
-LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "dqn": _dqn}
+LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "tabular3d": _tabular3d, "dqn": _dqn}
 
 
 def get_learner(name: str) -> LearnerParts:
