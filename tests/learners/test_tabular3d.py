@@ -12,9 +12,10 @@ from deepcov.experiments.training import run_training
 from deepcov.learners import policy_for_checkpoint, validate_run_config
 from deepcov.learners.tabular3d import case as case3d
 from deepcov.learners.tabular3d.policy import dense_values, table_from_rows
-from deepcov.learners.tabular3d.qlearning import SparseQ, Trainer
+from deepcov.learners.tabular3d.qlearning import SparseQ
 from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
 from deepcov.sim3d.oracle import fewest_steps
+from deepcov.sim3d.planners import GreedyNBV
 from deepcov.sim3d.world import pack
 from deepcov.util.settings import ConfigError
 
@@ -105,15 +106,9 @@ def test_policy_falls_back_to_greedy_off_its_case(trained):
     config, root, _ = trained
     other = case3d.load_case(run_config(family="tower", family_seed=0))
     policy = policy_for_checkpoint(root / "run" / "checkpoint.pt", other.world)
-    greedy = run_episodes(other, case3d_greedy())[0]
+    greedy = run_episodes(other, GreedyNBV())[0]
     assert run_episodes(other, policy)[0] == {**greedy, "seconds": pytest.approx(greedy["seconds"], abs=1.0)}
     assert policy.fallbacks == policy.decisions > 0
-
-
-def case3d_greedy():
-    from deepcov.sim3d.planners import GreedyNBV
-
-    return GreedyNBV()
 
 
 def test_resume_ends_as_the_uninterrupted_run(trained, tmp_path):
