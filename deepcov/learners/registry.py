@@ -54,6 +54,14 @@ def _tabular() -> LearnerParts:
     return LearnerParts(tabular.TabularSettings, tabular.train, tabular.policy_from_checkpoint, tabular.check_run)
 
 
+def _tabular3d() -> LearnerParts:
+    from deepcov.learners import tabular3d
+
+    return LearnerParts(
+        tabular3d.Tabular3DSettings, tabular3d.train, tabular3d.policy_from_checkpoint, tabular3d.check_run, "3d"
+    )
+
+
 def _dqn() -> LearnerParts:
     from deepcov.learners import dqn
 
@@ -66,7 +74,12 @@ def _dqn3d() -> LearnerParts:
     return LearnerParts(dqn3d.DQN3DSettings, dqn3d.train, dqn3d.policy_from_checkpoint, dqn3d.check_run, "3d")
 
 
-LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "dqn": _dqn, "dqn3d": _dqn3d}
+LEARNERS: dict[str, Callable[[], LearnerParts]] = {
+    "tabular": _tabular,
+    "tabular3d": _tabular3d,
+    "dqn": _dqn,
+    "dqn3d": _dqn3d,
+}
 
 
 def get_learner(name: str) -> LearnerParts:

@@ -5,8 +5,8 @@ it from random starts on the training meshes, with a fraction ``eps`` of random 
 path), and labels every state it reaches with the planner's action there; with greedy next-best-view the label
 is every action that ties for its most new targets (the planner's own choice among them is arbitrary). A planner
 of whole episodes (cover-then-tour) is followed along its own plan from each start (``eps`` does not apply), every
-state labelled with the plan's action (about 2 s an episode). The network is then pretrained to rank the labelled actions first (``margin_loss``) and, with a weight, keeps that
-loss beside the TD loss.
+state labelled with the plan's action (about 2 s an episode). The network is then pretrained to rank the
+labelled actions first (``margin_loss``) and, with a weight, keeps that loss beside the TD loss.
 """
 
 from __future__ import annotations
