@@ -101,17 +101,14 @@ def test_the_wheel_carries_its_weights_and_runs_from_another_directory(tmp_path)
     (wheel,) = wheels.glob("deepcov-*.whl")
     assert wheel.stat().st_size < 25 * 2**20, f"the wheel is {wheel.stat().st_size / 2**20:.1f} MB"
     env = tmp_path / "env"
-    venv.create(env, with_pip=False)  # no ensurepip: this environment's pip installs into it (--python)
+    venv.create(env, with_pip=True)
     python = env / "bin" / "python"
     site = subprocess.run(
         [str(python), "-c", "import site; print(site.getsitepackages()[0])"], capture_output=True, text=True, check=True
     ).stdout.strip()
     here = next(p for p in map(Path, sys.path) if (p / "torch").is_dir())  # this environment's dependencies
     (Path(site) / "deps.pth").write_text(str(here) + "\n")  # a path in a .pth: its own .pth files are not run
-    subprocess.run(
-        [sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps", "--no-index", str(wheel)],
-        check=True,
-    )
+    subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-index", str(wheel)], check=True)
     work = tmp_path / "elsewhere"
     work.mkdir()
     run_env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
