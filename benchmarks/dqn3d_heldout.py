@@ -136,6 +136,56 @@ def main() -> None:
         out["lofo"][family] = {**row(scoring3d.run_episodes(sub, policy), planners, idx), "checkpoint": path}
         print("lofo", family, out["lofo"][family], flush=True)
     args.out.write_text(json.dumps(out, indent=1) + "\n")
+    print(markdown(out))
+
+
+def _f(value, spec=".3f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _ci(stats: dict, spec=".3f") -> str:
+    if stats["mean"] is None:
+        return "-"
+    lo, hi = stats["ci"]
+    return f"{stats['mean']:{spec}} [{lo:{spec}}, {hi:{spec}}]"
+
+
+def markdown(out: dict) -> str:
+    """The tables the docs show: every policy on all cases, the learner per family, leave one family out."""
+    head = "| policy | success | mean fraction seen | mean steps | / best planner | / bound | s per case |"
+    lines = [head, "|---|---|---|---|---|---|---|"]
+    for name, g in out["groups"].items():
+        seconds = sum(s["seconds_per_case"] for s in g["seeds"]) / len(g["seeds"])
+        lines.append(
+            f"| {name} ({len(g['seeds'])} seeds, 95 % interval) | {_ci(g['success_rate'])} | "
+            f"{_ci(g['mean_fraction_covered'])} | {_ci(g['mean_steps'], '.2f')} | "
+            f"{_ci(g['ratio_to_best_planner'])} | {_ci(g['ratio_to_bound'])} | {seconds:.3f} |"
+        )
+    for name, r in out["planners"].items():
+        if name == "bound":
+            lines.append(f"| lower bound | - | - | {_f(r['mean_steps'], '.2f')} | - | 1.000 | - |")
+            continue
+        lines.append(
+            f"| {name} | {_f(r['success_rate'])} | {_f(r['mean_fraction_covered'])} | {_f(r['mean_steps'], '.2f')} | "
+            f"{_f(r['ratio_to_best_planner'])} | {_f(r['ratio_to_bound'])} | {_f(r['seconds_per_case'])} |"
+        )
+    for name, g in out["groups"].items():
+        ms = {b: sum(s["ms_per_decision"][b] for s in g["seeds"]) / len(g["seeds"]) for b in ("1", "256")}
+        lines += ["", f"{name}: {ms['1']:.1f} ms per decision at batch 1, {ms['256']:.1f} ms at batch 256", ""]
+        lines += ["| family | success | mean fraction seen | / best planner | / bound |", "|---|---|---|---|---|"]
+        for family in g["seeds"][0]["per_family"]:
+            per = [s["per_family"][family] for s in g["seeds"]]
+            cells = [aggregate([p[k] for p in per]) for k in KEYS]
+            lines.append(f"| {family} | {_ci(cells[0])} | {_ci(cells[1])} | {_ci(cells[3])} | {_ci(cells[4])} |")
+    if out["lofo"]:
+        lines += ["", "| left out (and scored on) | success | mean fraction seen | mean steps | / best planner |"]
+        lines.append("|---|---|---|---|---|")
+        for family, r in out["lofo"].items():
+            lines.append(
+                f"| {family} | {_f(r['success_rate'])} | {_f(r['mean_fraction_covered'])} | "
+                f"{_f(r['mean_steps'], '.2f')} | {_f(r['ratio_to_best_planner'])} |"
+            )
+    return "\n".join(lines)
 
 
 KEYS = ("success_rate", "mean_fraction_covered", "mean_steps", "ratio_to_best_planner", "ratio_to_bound")

@@ -118,8 +118,12 @@ def summary_line(result: dict) -> str:
     def num(value, fmt):
         return "-" if value is None else format(value, fmt)
 
+    # the 3D DQN has no optimum to validate against: its reference is greedy next-best-view
+    reference, ratio = (
+        ("greedy", v["ratio_to_greedy"]) if "ratio_to_greedy" in v else ("optimum", v["ratio_to_optimal"])
+    )
     return (
         f"{result['learner']}: {result['steps']} env steps in {result['wall_s']:.1f} s; validation success "
-        f"{num(v['success_rate'], '.3f')}, mean steps {num(v['mean_steps'], '.2f')}, ratio to optimum "
-        f"{num(v['ratio_to_optimal'], '.3f')}; checkpoint {result['checkpoint']}"
+        f"{num(v['success_rate'], '.3f')}, mean steps {num(v['mean_steps'], '.2f')}, ratio to {reference} "
+        f"{num(ratio, '.3f')}; checkpoint {result['checkpoint']}"
     )
