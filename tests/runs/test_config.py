@@ -227,8 +227,12 @@ def test_check_shape_one_line_errors():
 
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
 def test_shipped_configs_load(path):
+    from deepcov.learners.registry import LEARNERS
+
     config = load_run_config(path)
-    assert config.learner in ("tabular", "dqn")
+    assert config.learner in LEARNERS
+    # a 3D learner reads world3d (None: the documented default world); the 2D ones leave it out
+    assert (config.world3d is None) or config.learner.endswith("3d")
 
 
 @pytest.mark.parametrize(
