@@ -21,21 +21,11 @@ from pathlib import Path
 import torch
 
 from deepcov.sim.cases import read_cases
-from deepcov.sim.team import TeamGreedy, TeamWorld, run_team
+from deepcov.sim.team import TeamGreedy, TeamWorld, run_team, team_starts
 from deepcov.sim.team_oracle import joint_optimum
 from deepcov.sim.world import World
 
 HELDOUT = Path(__file__).resolve().parents[1] / "deepcov" / "cases" / "heldout.json"
-
-
-def team_starts(world: World, shape, start: int, k: int, seed: int) -> list[int]:
-    """``start`` and k - 1 more distinct cells, drawn uniformly (seeded) among the free cells ``start`` reaches."""
-    free = world.objects(world.as_objects(shape))["free"]
-    reach = world.reachable_cells(free, torch.tensor([start]))[0].clone()
-    reach[start] = False
-    cells = reach.nonzero().squeeze(1)
-    order = torch.randperm(cells.numel(), generator=torch.Generator().manual_seed(seed))
-    return [start] + cells[order[: k - 1]].tolist()
 
 
 def main() -> None:

@@ -17,6 +17,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from deepcov.sim.observations import get_builder
 from deepcov.sim.team import TeamState, TeamWorld, observation_size, observe
 from deepcov.sim.world import World
 
@@ -24,18 +25,23 @@ from deepcov.sim.world import World
 class CoverageTeamTorchRLEnv(EnvBase):
     """N team episodes of K agents stepped together (team.md).
 
-    ``reset(TensorDict(shape=[N, 3], start_cells=[N, K]))`` fixes the objects and starts.
+    ``reset(TensorDict(shape=[N, 3], start_cells=[N, K]))`` fixes the objects and starts. ``observation``: the
+    single-agent observation builder each agent's vector starts with (``deepcov.sim.observations``; ``plain`` by
+    default, the team learner's ``after``).
     """
 
     batch_locked = True
 
-    def __init__(self, world: World, n_agents: int = 2, num_envs: int = 1):
+    def __init__(self, world: World, n_agents: int = 2, num_envs: int = 1, observation: str = "plain"):
         super().__init__(device=world.device, batch_size=torch.Size([num_envs]))
         self.world, self.team = world, TeamWorld(world, n_agents)
         self.n_agents = n_agents
+        self.observation_kind = observation
+        self.build = get_builder(observation)
         self.state: TeamState | None = None
         self.group_map = {"agents": [f"agent_{i}" for i in range(n_agents)]}
-        n, k, d, dt, dev = num_envs, n_agents, observation_size(world, n_agents), world.dtype, self.device
+        d = observation_size(world, n_agents, observation)
+        n, k, dt, dev = num_envs, n_agents, world.dtype, self.device
         self.observation_spec = Composite(
             agents=Composite(observation=Unbounded(shape=(n, k, d), dtype=dt, device=dev), shape=(n, k), device=dev),
             state=Unbounded(shape=(n, k * d), dtype=dt, device=dev),
@@ -59,7 +65,7 @@ class CoverageTeamTorchRLEnv(EnvBase):
         self.done_spec = Composite(done=flag, terminated=flag.clone(), truncated=flag.clone(), shape=(n,), device=dev)
 
     def _observation(self) -> TensorDict:
-        obs = observe(self.world, self.state)
+        obs = observe(self.world, self.state, self.build)
         return TensorDict(
             agents=TensorDict(observation=obs, batch_size=(*self.batch_size, self.n_agents), device=self.device),
             state=obs.flatten(1),

@@ -45,6 +45,7 @@ class LearnerParts(NamedTuple):
     train: Callable[..., TrainResult]
     policy_from_checkpoint: Callable
     check_run: Callable[[RunConfig], None] = _runs_anywhere
+    teams: bool = False  # trains K agents (world.agents); the others train one
 
 
 def _tabular() -> LearnerParts:
@@ -59,7 +60,13 @@ def _dqn() -> LearnerParts:
     return LearnerParts(dqn.DQNSettings, dqn.train, dqn.policy_from_checkpoint, dqn.check_run)
 
 
-LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "dqn": _dqn}
+def _team() -> LearnerParts:
+    from deepcov.learners import team
+
+    return LearnerParts(team.TeamSettings, team.train, team.policy_from_checkpoint, team.check_run, teams=True)
+
+
+LEARNERS: dict[str, Callable[[], LearnerParts]] = {"tabular": _tabular, "dqn": _dqn, "team": _team}
 
 
 def get_learner(name: str) -> LearnerParts:
@@ -121,9 +128,12 @@ def validate_run_config(data: dict, source: str = "config", warn: bool = True) -
         if data.get(key) is not None:
             typed[key] = _typed_world(model, data[key], f"{source}: {key}")
     try:
-        return RunConfig.model_validate(typed)
+        config = RunConfig.model_validate(typed)
     except ValidationError as err:
         raise ConfigError(f"{source}: {one_line(err)}") from None
+    if config.world.agents > 1 and not get_learner(name).teams:
+        raise ConfigError(f"{source}: world.agents: learner {name} trains one agent (learner team trains K)")
+    return config
 
 
 def _typed_world(model, data, where: str):

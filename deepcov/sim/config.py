@@ -56,6 +56,9 @@ class WorldConfig(Strict):
     w2: float = Field(100.0, description="collision penalty (§7)")
     w3: float = Field(2.0, description="reward per newly covered point (§7)")
     max_steps: int = Field(100, ge=1, description="truncation horizon (§7)")
+    agents: int = Field(
+        1, ge=1, le=8, description="cameras sharing the coverage (team.md; grid kinematics when above 1)"
+    )
     shapes: list[Shape] | None = Field(
         None, description="fixed objects (a, b, c), one drawn per episode; null = random objects"
     )
@@ -110,6 +113,8 @@ class WorldConfig(Strict):
                     check_points(pts, self.n_points, self.workspace)
                 except ValueError as err:
                     raise ValueError(f"points[{i}]: {err}") from None
+        if self.agents > 1 and self.kinematics != "grid":
+            raise ValueError(f"agents: {self.agents} agents need kinematics: grid (team.md)")
         unknown = sorted(set(self.families) - set(FAMILIES))
         if unknown:
             raise ValueError(f"families: unknown family {unknown[0]!r} (known: {', '.join(FAMILIES)})")

@@ -116,10 +116,12 @@ def resolve_moves(cell: torch.Tensor, dest: torch.Tensor) -> tuple[torch.Tensor,
 class TeamWorld:
     """K agents in ``world`` (grid kinematics): batched reset and step over ``TeamState``.
 
-    world: the single-agent world whose geometry, tables and generator are used; n_agents: K >= 1.
+    world: the single-agent world whose geometry, tables and generator are used; n_agents: K >= 1 (default: the
+    world config's ``agents``).
     """
 
-    def __init__(self, world: World, n_agents: int):
+    def __init__(self, world: World, n_agents: int | None = None):
+        n_agents = world.config.agents if n_agents is None else n_agents
         if world.config.kinematics != "grid":
             raise ValueError("a team needs grid kinematics (kinematics: grid)")
         if n_agents < 1:
@@ -226,21 +228,48 @@ class TeamWorld:
         return TeamStep(new, reward, terminated, truncated, collided, bumped, blocked, seen)
 
 
-def observation_size(world: World, n_agents: int) -> int:
-    """Length of ``observe``'s per-agent vector: the ``plain`` observation and 2 (K - 1) others' positions."""
-    return plain_size(world.config) + 2 * (n_agents - 1)
+def observation_size(world: World, n_agents: int, kind: str = "plain") -> int:
+    """Length of ``observe``'s per-agent vector: the single-agent observation ``kind`` and 2 (K - 1) others'
+    positions."""
+    from deepcov.sim.observations import observation_size as single_size
+
+    base = plain_size(world.config) if kind == "plain" else single_size(world, kind)
+    return base + 2 * (n_agents - 1)
 
 
-def observe(world: World, state: TeamState) -> torch.Tensor:
-    """Each agent's observation [B, K, D]: its ``plain`` observation (own position and camera, the team's
-    coverage, the object) and the other agents' positions / workspace, in agent order (itself left out)."""
+def observe(world: World, state: TeamState, builder=plain) -> torch.Tensor:
+    """Each agent's observation [B, K, D]: its single-agent observation (``builder``, a builder of
+    ``deepcov.sim.observations``, ``plain`` by default: own position and camera, the team's coverage, the object;
+    the look-ahead builders add what each of its actions would newly cover for the team) and the other agents'
+    positions / workspace, in agent order (itself left out)."""
     k = state.n_agents
     pos = world.cell_centres.index_select(0, state.cell.reshape(-1)).reshape(-1, k, 2) / world.config.workspace
     out = []
     for j in range(k):
         others = torch.cat([pos[:, i] for i in range(k) if i != j], -1) if k > 1 else pos[:, :0].flatten(1)
-        out.append(torch.cat([plain(world, state.agent(world, j)), others.to(world.dtype)], -1))
+        out.append(torch.cat([builder(world, state.agent(world, j)), others.to(world.dtype)], -1))
     return torch.stack(out, 1)
+
+
+def team_starts(world: World, shape, start: int, k: int, seed: int) -> list[int]:
+    """``start`` and k - 1 more distinct cells, drawn uniformly (seeded) among the free cells ``start`` reaches: a
+    permutation of them, first cells first, so the K-agent starts are the (K-1)-agent starts and one more
+    (benchmarks/team_value.py's held-out team cases, the team learner's validation cases)."""
+    free = world.objects(world.as_objects(shape))["free"]
+    reach = world.reachable_cells(free, torch.tensor([start], device=free.device))[0].clone()
+    reach[start] = False
+    cells = reach.nonzero().squeeze(1).cpu()
+    order = torch.randperm(cells.numel(), generator=torch.Generator().manual_seed(seed))
+    return [start] + cells[order[: k - 1]].tolist()
+
+
+def team_cases(world: World, objects: torch.Tensor, start_cells: torch.Tensor, k: int, seed: int) -> torch.Tensor:
+    """Start cells long [n, K] of single-agent cases (objects [n, ...], start cells [n]): case i's start and
+    ``team_starts`` seeded with ``seed + i``."""
+    return torch.tensor(
+        [team_starts(world, objects[i], int(start_cells[i]), k, seed + i) for i in range(len(start_cells))],
+        dtype=torch.long,
+    )
 
 
 def observation_bounds(world: World, n_agents: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -281,13 +310,15 @@ class TeamGreedy:
 
 def run_team(team: TeamWorld, state: TeamState, policy) -> dict[str, torch.Tensor]:
     """Run ``policy(team, state) -> [B, K]`` until every episode ends; returns "steps" [B] (steps taken),
-    "success" [B], "return" [B] (the team's), "collisions" [B] and "cells" [T + 1, B, K], "cameras" [T, B, K]."""
+    "success" [B], "return" [B] (the team's), "collisions" [B], "covered" [B] (targets covered when it ended) and
+    "cells" [T + 1, B, K], "cameras" [T, B, K]."""
     b = state.batch_size
     done = torch.zeros(b, dtype=torch.bool, device=team.device)
     steps = torch.zeros(b, dtype=torch.long, device=team.device)
     success = torch.zeros_like(done)
     ret = torch.zeros(b, dtype=team.world.dtype, device=team.device)
     hits = torch.zeros(b, dtype=torch.long, device=team.device)
+    covered = (state.covered & state.object.targets).sum(-1)
     cells, cams = [state.cell], []
     while not bool(done.all()):
         out = team.step(state, policy(team, state))
@@ -296,11 +327,14 @@ def run_team(team: TeamWorld, state: TeamState, policy) -> dict[str, torch.Tenso
         hits = hits + torch.where(live, out.collided.sum(-1), 0)
         steps = steps + live.long()
         success = success | (live & out.terminated)
+        ended = live & out.done
+        covered = torch.where(ended, (out.state.covered & out.state.object.targets).sum(-1), covered)
         done = done | out.done
         state = out.state
         cells.append(state.cell)
         cams.append(state.camera)
-    out = dict(steps=steps, success=success, collisions=hits, cells=torch.stack(cells), cameras=torch.stack(cams))
+    out = dict(steps=steps, success=success, collisions=hits, covered=covered)
+    out.update(cells=torch.stack(cells), cameras=torch.stack(cams))
     return {**out, "return": ret}
 
 

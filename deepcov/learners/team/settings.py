@@ -1,0 +1,141 @@
+"""Every hyper-parameter of the team learner, grouped as the DQN's are (``TeamSettings``), and the checks of
+settings this world cannot run (``check_run``)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from deepcov.runs.config import RunConfig
+from deepcov.sim.world import bytes_per_env
+from deepcov.util import seeding
+from deepcov.util.limits import check_memory
+from deepcov.util.settings import Strict
+
+
+class EnvSettings(Strict):
+    """The batched TorchRL team env (``deepcov.envs.torchrl_team``) and where everything runs."""
+
+    observation: Literal["plain", "rich", "after"] = Field(
+        "after",
+        description="each agent's single-agent observation builder (deepcov.sim.observations), on the team's "
+        "coverage; the other agents' positions follow it",
+    )
+    num_envs: int = Field(64, ge=1, description="team episodes stepped together")
+    device: str = Field("cpu", description="torch device of env, networks and buffer (cpu, cuda)")
+    threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
+
+
+class CollectorSettings(Strict):
+    """How many frames (team steps of all envs), in which batches, with which exploration."""
+
+    total_frames: int = Field(1_000_000, ge=1, description="team steps of the whole run (all envs together)")
+    time_limit_s: float | None = Field(None, gt=0, description="stop after this wall time in one session")
+    frames_per_batch: int = Field(256, ge=1, description="frames per collector batch (a multiple of env.num_envs)")
+    init_random_frames: int = Field(5_000, ge=0, description="uniformly random frames before learning starts")
+    eps_init: float = Field(1.0, ge=0, le=1, description="initial ε of ε-greedy (each agent's action on its own)")
+    eps_end: float = Field(0.02, ge=0, le=1, description="final ε")
+    eps_frames: int = Field(100_000, ge=1, description="frames over which ε is annealed linearly")
+
+    @model_validator(mode="after")
+    def _eps_order(self):
+        if self.eps_end > self.eps_init:
+            raise ValueError(f"eps_end {self.eps_end} is above eps_init {self.eps_init}")
+        return self
+
+
+class BufferSettings(Strict):
+    """The replay buffer (uniform sampling; observations stored compactly and exactly)."""
+
+    buffer_size: int = Field(100_000, ge=1, description="replay capacity in team transitions")
+    batch_size: int = Field(256, ge=1, description="team transitions per gradient step")
+
+
+class OptimSettings(Strict):
+    """Adam."""
+
+    lr: float = Field(5e-4, gt=0, description="Adam learning rate")
+    updates_per_batch: int = Field(4, ge=1, description="gradient steps per collector batch")
+    max_grad_norm: float = Field(10.0, gt=0, description="gradient-norm clip")
+
+
+class LossSettings(Strict):
+    """Value decomposition (TorchRL's QMixerLoss) or independent DQNs, their returns and target networks."""
+
+    mixer: Literal["vdn", "qmix", "independent"] = Field(
+        "vdn",
+        description="vdn: Q_team = sum of the agents' Q (VDNMixer); qmix: a monotonic mixing network on the "
+        "state (QMixer); both trained by QMixerLoss on the team's reward. independent: each agent its own TD "
+        "loss (DQNLoss) on the shared reward, no mixer (the baseline)",
+    )
+    mixing_embed_dim: int = Field(32, ge=1, description="qmix: width of the mixing network")
+    gamma: float = Field(0.97, gt=0, le=1, description="discount")
+    n_steps: int = Field(3, ge=1, le=20, description="multi-step return length (1 = one-step TD)")
+    loss_function: Literal["l2", "smooth_l1"] = Field("smooth_l1", description="TD loss")
+    reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
+    tau: float = Field(0.01, gt=0, le=1, description="SoftUpdate rate of the target networks per gradient step")
+
+
+class ModelSettings(Strict):
+    """The agents' Q-network, one set of parameters shared by every agent."""
+
+    network: Literal["action_in", "mlp"] = Field(
+        "action_in",
+        description="action_in: the 2D DQN's network (deepcov.learners.dqn.builders.ActionInNet) on each agent's "
+        "look-ahead observation, the others' positions joining its state-wide features; mlp: TorchRL's "
+        "MultiAgentMLP (share_params, not centralised)",
+    )
+    hidden: list[int] = Field([256, 256], min_length=1, description="hidden widths")
+    head: int = Field(32, ge=1, description="action_in: width of the per-action head")
+    init_from: str | None = Field(
+        None,
+        description="action_in: start from a single-agent DQN checkpoint (a file or shipped name, e.g. dqn) of the "
+        "same observation and network; the others' positions start with zero weights (null: random weights)",
+    )
+
+
+class LoggerSettings(Strict):
+    """Scalar logs, validations against the joint optimum and checkpoints."""
+
+    log_every_frames: int = Field(10_000, ge=1, description="frames between scalar logs")
+    val_every_frames: int = Field(50_000, ge=1, description="frames between greedy validations")
+    val_cases: int = Field(128, ge=1, description="validation cases (object, K start cells)")
+    val_seed: int = Field(seeding.DQN_VALIDATION, description="seed of the validation cases (held-out uses another)")
+    checkpoint_every_frames: int = Field(100_000, ge=1, description="frames between periodic checkpoints")
+    keep_best: bool = Field(
+        True, description="the final checkpoint's model is the best-validated one (model_last: the last weights)"
+    )
+
+
+class TeamSettings(Strict):
+    """Every hyper-parameter of the team learner, grouped as TorchRL's own configs are."""
+
+    env: EnvSettings = EnvSettings()
+    collector: CollectorSettings = CollectorSettings()
+    buffer: BufferSettings = BufferSettings()
+    optim: OptimSettings = OptimSettings()
+    loss: LossSettings = LossSettings()
+    model: ModelSettings = ModelSettings()
+    logger: LoggerSettings = LoggerSettings()
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        per_batch, n = self.collector.frames_per_batch, self.env.num_envs
+        if per_batch % n:
+            raise ValueError(f"collector.frames_per_batch {per_batch} is not a multiple of env.num_envs {n}")
+        if self.model.network == "action_in" and self.env.observation == "plain":
+            raise ValueError("model.network action_in needs per-action features: use env.observation rich or after")
+        if self.model.init_from is not None and self.model.network != "action_in":
+            raise ValueError("model.init_from starts an action_in network from a DQN's")
+        return self
+
+
+def check_run(config: RunConfig) -> None:
+    """ValueError (one line) for settings this world cannot run; SizeLimitError for more environments than this
+    machine's memory holds."""
+    s: TeamSettings = config.settings
+    n, k = s.env.num_envs, config.world.agents
+    check_memory(n * k * bytes_per_env(config.world), f"settings.env.num_envs={n}", s.env.device)
+    if config.world.kinematics != "grid":
+        raise ValueError("the team learner needs world.kinematics grid (team.md)")
