@@ -19,6 +19,9 @@ no successful episode; ``checkpoint`` is null for the baselines; docs/metrics.md
 per group (``deepcov.experiments.sweep.compare``): ``{"rows": [{"learner", "group", "n", "success_rate",
 "success_rate_ci", "mean_ratio_to_optimal", "mean_ratio_to_optimal_ci", "collisions"}, ...],
 "failed": [{"name", "error"}, ...]}``.
+
+A team cases file (entries with ``"start_cells"``) compares team checkpoints (``--team PATH ...``), the greedy
+team and a random team beside the joint optimum instead (``deepcov.cli.team.compare``).
 """
 
 from __future__ import annotations
@@ -56,6 +59,12 @@ def add_parser(subparsers) -> None:
         help="tabular checkpoints: files or shipped names (default tabular_random)",
     )
     p.add_argument("--dqn", nargs="+", metavar="PATH", help="DQN checkpoints: files or shipped names (default dqn)")
+    p.add_argument(
+        "--team",
+        nargs="+",
+        metavar="PATH",
+        help="with a team cases file (start_cells): team checkpoints (default team2)",
+    )
     p.add_argument("--sweep", metavar="DIR", help="a deepcov sweep directory: its checkpoints aggregated per group")
     p.add_argument(
         "--exact", action="store_true", help="3D cases: add the exact optimum (small cases only, at most 20 targets)"
@@ -75,6 +84,14 @@ def run(args) -> int:
         if args.tabular or args.dqn or args.sweep:
             raise UsageError("3D cases compare the 3D planners: leave out --tabular, --dqn and --sweep")
         return world3d.compare(args)
+    from deepcov.cli import team
+    from deepcov.runs import shipped
+
+    if args.cases is not None and team.is_team_cases(shipped.resolve_cases(args.cases)):
+        args.cases = shipped.resolve_cases(args.cases)
+        return team.compare(args)
+    if args.team:
+        raise UsageError("--team compares team checkpoints on a team cases file (entries with start_cells)")
     device = resolve_device(args.device)
     if args.sweep is not None:
         if args.tabular or args.dqn or args.search:

@@ -17,8 +17,8 @@ for example ``beam:8``) instead of acting greedily; the summary then also holds 
 ``ms_per_decision`` (planning time per case and per step of the plans, every case planned in one batch) and the
 oracle's ``oracle_ms_per_case``.
 
-A team cases file (entries with ``"start_cells": [k1, ..., kK]``) goes with ``--policy greedy``: the greedy team
-beside the joint optimum (``deepcov.cli.team``).
+A team cases file (entries with ``"start_cells": [k1, ..., kK]``) goes with ``--policy greedy`` (the greedy
+team) or a team learner's ``--checkpoint``, beside the joint optimum (``deepcov.cli.team``).
 """
 
 from __future__ import annotations
@@ -96,6 +96,8 @@ def run(args) -> int:
         raise UsageError("--all-starts and --start-cell go with --shape or --points, not --cases")
     device = resolve_device(args.device)
     data = load_checkpoint(shipped.resolve_checkpoint(args.checkpoint))
+    if checkpoint_config(data).world.agents > 1:
+        raise UsageError(f"--checkpoint {args.checkpoint}: a team's checkpoint plays a team cases file (start_cells)")
     world = evaluation_world(checkpoint_config(data).world, device)
     if args.points is not None:
         from deepcov.sim.objects import read_points

@@ -87,8 +87,19 @@ def make_actor(net: nn.Module, n_actions: int) -> TensorDictSequential:
     )
 
 
-def make_loss(actor, net: nn.Module, *, mixer: str, k: int, n_actions: int, state_dim: int, embed: int, loss_function,
-              gamma: float, device):
+def make_loss(
+    actor,
+    net: nn.Module,
+    *,
+    mixer: str,
+    k: int,
+    n_actions: int,
+    state_dim: int,
+    embed: int,
+    loss_function,
+    gamma: float,
+    device,
+):
     """QMixerLoss with a VDN or QMIX mixer (target networks by ``delay_value``), or for ``independent`` a DQNLoss
     on every agent's own transitions (``independent_batch``); both with their TD(0) estimator (n-step returns
     through ``steps_to_next_obs``)."""
@@ -192,7 +203,9 @@ class TeamValidation:
     def run(self, policy) -> tuple[list[dict], dict]:
         from deepcov.eval.scoring import summarize
 
-        state = self.team.reset(shapes=self.world.as_objects(self.objects), start_cells=self.starts.to(self.world.device))
+        state = self.team.reset(
+            shapes=self.world.as_objects(self.objects), start_cells=self.starts.to(self.world.device)
+        )
         with torch.no_grad():
             out = run_team(self.team, state, policy)
         results = [

@@ -336,7 +336,10 @@ class _Stats:
     def log(self, logger: MetricsLogger, frames: int, eps: float) -> None:
         overall = self.frames / max(self.collect_s + self.train_s, 1e-9)
         logger.sps(
-            frames, overall, collect=self.frames / max(self.collect_s, 1e-9), learn=self.frames / max(self.train_s, 1e-9)
+            frames,
+            overall,
+            collect=self.frames / max(self.collect_s, 1e-9),
+            learn=self.frames / max(self.train_s, 1e-9),
         )
         logger.epsilon(frames, eps)
         returns, lengths = torch.cat(self.returns), torch.cat(self.lengths)
