@@ -31,9 +31,9 @@ def is_team_cases(path: str | None) -> bool:
     return isinstance(data, list) and bool(data) and isinstance(data[0], dict) and "start_cells" in data[0]
 
 
-def team_policy(path: str, world_or_none=None, agents: int | None = None, option: str = "--checkpoint"):
-    """A team checkpoint's greedy team and its world (random objects), and its label; UsageError (one line) for a
-    checkpoint that is not a team learner's or whose ``world.agents`` is not ``agents``."""
+def team_policy(path: str, agents: int | None = None, option: str = "--checkpoint", device="cpu"):
+    """A team checkpoint's greedy team, its world (random objects) and its label; UsageError (one line) for a
+    checkpoint that is not a team learner's or whose ``world.agents`` is not ``agents`` (when given)."""
     from deepcov.eval.scoring import evaluation_world
     from deepcov.learners import checkpoint_config, policy_for_checkpoint
     from deepcov.runs import shipped
@@ -46,7 +46,7 @@ def team_policy(path: str, world_or_none=None, agents: int | None = None, option
     k = config.world.agents
     if agents is not None and k != agents:
         raise UsageError(f"{option} {path}: trained for {k} agents, the cases give {agents} start cells")
-    world = world_or_none or evaluation_world(config.world)
+    world = evaluation_world(config.world, device)
     return policy_for_checkpoint(data, world), world, f"team of {k} ({config.settings.loss.mixer}, {path})"
 
 
@@ -70,11 +70,16 @@ def evaluate(args) -> int:
         raise UsageError("a team cases file is scored with --policy greedy or a team --checkpoint")
     if args.search is not None:
         raise UsageError("--search does not go with a team cases file")
-    world = evaluation_world(WorldConfig(), device=resolve_device(args.device))
-    objects, starts = _read(args, world)
+    device = resolve_device(args.device)
+    world = evaluation_world(WorldConfig(), device=device)
     policy, label = TeamGreedy(), "greedy team"
-    if args.checkpoint is not None:
-        policy, world, label = team_policy(args.checkpoint, world, starts.shape[1])
+    if args.checkpoint is not None:  # the cases are read in the checkpoint's world
+        policy, world, label = team_policy(args.checkpoint, device=device)
+    objects, starts = _read(args, world)
+    if args.checkpoint is not None and policy.n_agents != starts.shape[1]:
+        raise UsageError(
+            f"--checkpoint {args.checkpoint}: a team of {policy.n_agents}, the cases give {starts.shape[1]}"
+        )
     team = TeamWorld(world, starts.shape[1])
     state = team.reset(shapes=world.as_objects(objects), start_cells=starts.to(world.device))
     run = run_team(team, state, policy)
@@ -139,7 +144,7 @@ def render(args, shape) -> int:
     starts = list(args.start_cells)
     policy, label = TeamGreedy(), f"greedy team of {len(starts)}"
     if args.checkpoint:
-        policy, world, label = team_policy(args.checkpoint, None, len(starts))
+        policy, world, label = team_policy(args.checkpoint, len(starts))
     free = world.objects(world.as_objects(torch.as_tensor(shape, dtype=torch.float64)))["free"][0]
     if len(set(starts)) != len(starts) or not all(0 <= s < free.numel() and bool(free[s]) for s in starts):
         raise UsageError(f"--start-cells {starts}: give distinct free cells")
@@ -173,13 +178,18 @@ def compare(args) -> int:
     if args.tabular or args.dqn or args.sweep or args.search:
         raise UsageError("a team cases file compares team checkpoints: give them with --team")
     device = resolve_device(args.device)
-    world = evaluation_world(WorldConfig(), device=device)
+    paths = list(args.team or [])
+    if not paths and shipped.checkpoint("team2").is_file():
+        paths = ["team2"]
+    entrants = [(f"team ({p})", p, *team_policy(p, None, "--team", device)[:2]) for p in paths]
+    world = entrants[0][3] if entrants else evaluation_world(WorldConfig(), device=device)  # the cases' world
     objects, starts = _read(args, world)
     k = starts.shape[1]
-    paths = list(args.team or [])
-    if not paths and k == 2 and shipped.checkpoint("team2").is_file():
-        paths = ["team2"]
-    entrants = [(f"team ({p})", p, *team_policy(p, None, k, "--team")[:2]) for p in paths]
+    if not args.team and entrants and entrants[0][2].n_agents != k:
+        entrants = []  # the shipped team2 plays teams of two only
+    for name, _, policy, w in entrants:
+        if policy.n_agents != k or w.config.random_objects() != world.config.random_objects():
+            raise UsageError(f"--team {name}: not a team of {k} in the world of the first checkpoint")
     gen = torch.Generator(device=device).manual_seed(args.seed)
 
     def random_team(team, state):
