@@ -18,7 +18,9 @@ commands the README shows), copied into the shipped ``deepcov/checkpoints/`` ato
   plain and points observations with the oracle as a demonstrator; a frame budget of 2.72 M each, repeatable
   on one CPU, 30-95 minutes on one core depending on the machine; docs/dqn.md). Only when
   named in ``--only``;
-- ``dqn_objects.pt``: ``configs/dqn_objects.yaml`` (the ten shape families, 30 minutes). Only when named.
+- ``dqn_objects.pt``: ``configs/dqn_objects.yaml`` (the ten shape families, 30 minutes). Only when named;
+- ``team2.pt``: ``configs/team2.yaml`` (two cameras, VDN, started from the shipped ``dqn.pt``; 30 minutes, docs/team.md
+  §6). Only when named.
 
 Run directories go under ``--runs`` (default ``runs/make_checkpoints``); an existing one is replaced.
 """
@@ -41,6 +43,7 @@ CHECKPOINTS = {  # shipped file -> its config
     "dqn_plain": "configs/dqn_plain_expert.yaml",
     "dqn_points": "configs/dqn_points_expert.yaml",
     "dqn_objects": "configs/dqn_objects.yaml",
+    "team2": "configs/team2.yaml",
 }
 DEFAULT = ("tabular_single", "tabular_random")  # the DQNs take up to 30 minutes each: only when asked for
 

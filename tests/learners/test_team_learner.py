@@ -104,7 +104,8 @@ def test_checkpoint_round_trip_and_resume(trained, tmp_path):
     run.final_checkpoint.unlink()
     team.train(longer, RunDir(run.root), resume=True)
     again = load_checkpoint(run.final_checkpoint)
-    assert again["frames"] == 3072 and [h["frames"] for h in again["history"]] == [2048, 3072]
+    # from step 1024 (whose history is empty: the 2048 validation came after it), validated at its end
+    assert again["frames"] == 3072 and [h["frames"] for h in again["history"]] == [3072]
 
 
 @pytest.mark.slow
@@ -172,6 +173,32 @@ def test_cli_evaluates_and_compares_a_team_checkpoint(trained, tmp_path, capsys)
     objects, starts = _cases(world, 2, 6)
     cases = tmp_path / "team.json"
     cases.write_text(json.dumps([dict(a=8.0, b=8.0, c=2.0, start_cells=s) for s in starts.tolist()]))
-    # the cases' world has 11 points, the checkpoint's 5: refused, as any other world
-    assert main(["evaluate", "--checkpoint", str(trained.final_checkpoint), "--cases", str(cases), "--json"]) == 2
-    capsys.readouterr()
+    ckpt = str(trained.final_checkpoint)
+    assert main(["evaluate", "--checkpoint", ckpt, "--cases", str(cases), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["results"]) == 6 and out["summary"]["agents"] == 2 and out["summary"]["policy"].startswith("team")
+    for r in out["results"]:
+        assert r["optimal_steps"] >= 1 and (not r["success"] or r["steps"] >= r["optimal_steps"])
+    assert main(["compare", "--cases", str(cases), "--team", ckpt, "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["learner"] for r in rows][1:] == ["greedy team", "random team", "joint optimum"]
+    assert rows[0]["checkpoint"] == ckpt and rows[-1]["ratio_to_optimal"] == 1.0
+    out = tmp_path / "team.png"
+    assert (
+        main(
+            ["render", "--checkpoint", ckpt, "--a", "8", "--b", "8", "--c", "2"]
+            + ["--start-cells"]
+            + [str(c) for c in starts[0].tolist()]
+            + ["--out", str(out)]
+        )
+        == 0
+    )
+    assert out.stat().st_size > 0
+    # a team checkpoint on single-agent cases, or on a team of another size: one-line errors
+    assert main(["evaluate", "--checkpoint", ckpt, "--shape", "8", "8", "2", "--start-cell", "3"]) == 2
+    assert "team cases file" in capsys.readouterr().err
+    three = tmp_path / "three.json"
+    cells = world.fixed_objects["free"][0].nonzero().squeeze(1)[-3:].tolist()
+    three.write_text(json.dumps([dict(a=8.0, b=8.0, c=2.0, start_cells=cells)]))
+    assert main(["evaluate", "--checkpoint", ckpt, "--cases", str(three)]) == 2
+    assert "a team of 2" in capsys.readouterr().err

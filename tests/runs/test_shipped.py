@@ -48,7 +48,7 @@ def test_every_live_config_says_what_it_makes_as_make_checkpoints_does():
         assert header.get("Makes", "").startswith(f"deepcov/checkpoints/{name}.pt "), stem
         assert f"--only {name})" in header["Makes"], stem
         assert header.get("Train", "").startswith(f"deepcov train configs/{stem}.yaml --run-dir runs/{name}"), stem
-        assert yaml.safe_load((ROOT / "configs" / f"{stem}.yaml").read_text())["learner"] in ("tabular", "dqn")
+        assert yaml.safe_load((ROOT / "configs" / f"{stem}.yaml").read_text())["learner"] in ("tabular", "dqn", "team")
 
 
 def test_names_resolve_to_the_shipped_files_from_any_directory(tmp_path, monkeypatch):
