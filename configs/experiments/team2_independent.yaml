@@ -1,10 +1,8 @@
 # An experiment beside configs/team2.yaml: the same run with independent DQNs (the baseline of docs/team.md §6).
 # Train: deepcov train configs/experiments/team2_independent.yaml --run-dir runs/team2_independent
-# Two cameras sharing the coverage (docs/team.md §6): VDN (QMixerLoss with TorchRL's VDNMixer) over one Q-network
-# shared by both agents, each reading its own look-ahead observation (after) on the team's coverage and the other
-# agent's position. The network starts as the shipped single-agent DQN (model.init_from: dqn, itself 30 minutes
-# of training), the other's position with zero weights; then 30 minutes of team training on both cores, validated
-# every 25k frames on 128 cases against the joint optimum (deepcov.sim.team_oracle).
+# Independent DQNs: each agent its own TD loss (TorchRL's DQNLoss) on the team's reward, no mixer, one Q-network
+# shared by both agents; everything else as configs/team2.yaml (the warm start from the shipped dqn.pt included).
+# docs/team.md §6 compares the two at the same frames: add --frames N to stop where the team2 run stopped.
 learner: team
 seed: 0
 world:

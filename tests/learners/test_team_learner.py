@@ -202,3 +202,19 @@ def test_cli_evaluates_and_compares_a_team_checkpoint(trained, tmp_path, capsys)
     three.write_text(json.dumps([dict(a=8.0, b=8.0, c=2.0, start_cells=cells)]))
     assert main(["evaluate", "--checkpoint", ckpt, "--cases", str(three)]) == 2
     assert "a team of 2" in capsys.readouterr().err
+
+
+def test_shipped_team2_loads_weights_only_and_matches_its_config():
+    from pathlib import Path
+
+    from deepcov.learners import checkpoint_config
+    from deepcov.runs import shipped
+
+    data = torch.load(shipped.checkpoint("team2"), map_location="cpu", weights_only=True)
+    stored = checkpoint_config(data)
+    root = Path(__file__).resolve().parents[2]
+    assert stored.model_dump() == load_run_config(root / "configs" / "team2.yaml").model_dump()
+    world = World(stored.world.random_objects(), seed=0)
+    t = TeamWorld(world)  # K from world.agents
+    actions = policy_for_checkpoint(data, world)(t, t.reset(batch_size=4))
+    assert t.n_agents == 2 and actions.shape == (4, 2)
