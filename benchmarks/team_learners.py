@@ -9,7 +9,7 @@ case; so do the greedy team (``TeamGreedy``) and a random team. Prints a markdow
 case with a 95 % bootstrap interval, collisions per episode) and writes ``--out`` as JSON.
 
     python benchmarks/team_learners.py [--agents 2] [--cases 256] [--checkpoints team2 runs/x/checkpoint.pt ...]
-        [--write-cases deepcov/cases/team_heldout2.json] [--out docs/team_learners.json]
+        [--write-cases deepcov/cases/team_heldout2.json] [--optima docs/team_value.json] [--out docs/team_learners.json]
 
 ``--write-cases`` writes the team cases file (``"start_cells"``), so that ``deepcov evaluate --checkpoint team2
 --cases team_heldout2 --json`` and ``deepcov compare --cases team_heldout2`` score the same cases.
@@ -78,6 +78,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=31)
     parser.add_argument("--checkpoints", nargs="*", default=[])
     parser.add_argument("--write-cases", default=None)
+    parser.add_argument(
+        "--optima", default=None, help="benchmarks/team_value.py's --out (docs/team_value.json): its joint optima"
+    )
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -91,9 +94,15 @@ def main() -> None:
         ]
         Path(args.write_cases).write_text("[\n" + ",\n".join(json.dumps(r) for r in rows) + "\n]\n")
     t0 = time.perf_counter()
-    optimum = torch.tensor(
-        [joint_optimum(world, cases.objects[i], starts[i].tolist()).steps for i in range(len(starts))]
-    )
+    known = {}
+    if args.optima:  # the same cases and starts, solved by team_value.py
+        stored = json.loads(Path(args.optima).read_text())["runs"].get(str(args.agents), [])
+        known = {r["case"]: r["steps"] for r in stored if r["starts"] == starts[r["case"]].tolist()}
+
+    def solve(i: int) -> int:
+        return known[i] if i in known else joint_optimum(world, cases.objects[i], starts[i].tolist()).steps
+
+    optimum = torch.tensor([solve(i) for i in range(len(starts))])
     print(f"{len(starts)} held-out cases, {args.agents} agents; joint optimum in {time.perf_counter() - t0:.0f} s\n")
     entrants = []
     for path in args.checkpoints:
