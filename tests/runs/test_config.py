@@ -228,7 +228,7 @@ def test_check_shape_one_line_errors():
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
 def test_shipped_configs_load(path):
     config = load_run_config(path)
-    assert config.learner in ("tabular", "dqn")
+    assert config.learner in ("tabular", "dqn", "team")
 
 
 @pytest.mark.parametrize(
