@@ -5,7 +5,8 @@
   a wheel, a plain ``pip install .`` and an editable install all carry the live configs);
 - cases: ``deepcov/cases/<name>.json`` (``heldout``: the 256 held-out bell cases of the DQN tables;
   ``families/<family>``: 100 held-out cases of each shape family; ``bell_8_8_2``: every start of the
-  paper's object; ``objects/step``: a points object).
+  paper's object; ``objects/step``: a points object; ``team_heldout2``: the held-out bells with two start cells
+  each, docs/team.md §6).
 
 Each can be named instead of given as a path: ``resolve_checkpoint("dqn")`` (``deepcov evaluate
 --checkpoint dqn``, ``deepcov.load_policy("dqn")``), ``resolve_config("paper_single")`` (``deepcov train
