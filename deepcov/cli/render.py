@@ -61,7 +61,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--points", metavar="FILE", help='instead of --a --b --c: JSON file {"points": [[x, y], ...]}')
     p.add_argument("--start-cell", type=int, help="start cell i + 10 j of the episode")
     p.add_argument(
-        "--start-cells", type=int, nargs="+", metavar="K", help="with --greedy: a team's start cells (team.md)"
+        "--start-cells", type=int, nargs="+", metavar="K", help="with --greedy or a team --checkpoint: its start cells"
     )
     p.add_argument("--seed", type=int, default=0, help="with --families: seed of the drawn objects (default 0)")
     p.add_argument(
