@@ -22,11 +22,11 @@ def test_evaluate_team_greedy_reports_the_joint_optimum(capsys, tmp_path):
     assert out["summary"]["agents"] == 2
 
 
-def test_evaluate_team_refuses_bad_starts_and_a_checkpoint(capsys, tmp_path):
+def test_evaluate_team_refuses_bad_starts_and_a_single_agent_checkpoint(capsys, tmp_path):
     same = _cases(tmp_path, [{"a": 8, "b": 8, "c": 2, "start_cells": [0, 0]}])
     one_line_error(capsys, ["evaluate", "--policy", "greedy", "--cases", same], "same cell")
     ok = _cases(tmp_path, [{"a": 8, "b": 8, "c": 2, "start_cells": [0, 9]}])
-    one_line_error(capsys, ["evaluate", "--checkpoint", "dqn", "--cases", ok], "--policy greedy")
+    one_line_error(capsys, ["evaluate", "--checkpoint", "dqn", "--cases", ok], "needs a team learner's checkpoint")
 
 
 @pytest.mark.slow
