@@ -22,7 +22,9 @@ commands the README shows), copied into the shipped ``deepcov/checkpoints/`` ato
 - ``dqn3d.pt``: ``configs/dqn3d.yaml`` (the 3D DQN, greedy next-best-view as its demonstrator, 25 minutes on one
   core, the meshes' tracing included; docs/world3d.md §12). Only when named;
 - ``tabular3d_small.pt``: ``configs/tabular3d_small.yaml`` (the 3D tabular reference on one small 3D case,
-  about 40 s on one core). Only when named.
+  about 40 s on one core). Only when named;
+- ``team2.pt``: ``configs/team2.yaml`` (two cameras, VDN, started from the shipped ``dqn.pt``; 30 minutes, docs/team.md
+  §6). Only when named.
 
 Run directories go under ``--runs`` (default ``runs/make_checkpoints``); an existing one is replaced.
 """
@@ -47,6 +49,7 @@ CHECKPOINTS = {  # shipped file -> its config
     "dqn_objects": "configs/dqn_objects.yaml",
     "dqn3d": "configs/dqn3d.yaml",
     "tabular3d_small": "configs/tabular3d_small.yaml",
+    "team2": "configs/team2.yaml",
 }
 DEFAULT = ("tabular_single", "tabular_random")  # the DQNs take up to 30 minutes each: only when asked for
 

@@ -17,8 +17,8 @@ for example ``beam:8``) instead of acting greedily; the summary then also holds 
 ``ms_per_decision`` (planning time per case and per step of the plans, every case planned in one batch) and the
 oracle's ``oracle_ms_per_case``.
 
-A team cases file (entries with ``"start_cells": [k1, ..., kK]``) goes with ``--policy greedy``: the greedy team
-beside the joint optimum (``deepcov.cli.team``).
+A team cases file (entries with ``"start_cells": [k1, ..., kK]``) goes with ``--policy greedy`` (the greedy
+team) or a team learner's ``--checkpoint``, beside the joint optimum (``deepcov.cli.team``).
 """
 
 from __future__ import annotations
@@ -99,6 +99,8 @@ def run(args) -> int:
     data = load_checkpoint(shipped.resolve_checkpoint(args.checkpoint))
     if isinstance(data.get("learner"), str) and learner_world(data["learner"]) == "3d":
         raise UsageError(f"{args.checkpoint} is a 3D checkpoint: give it a 3D cases file with --cases")
+    if checkpoint_config(data).world.agents > 1:
+        raise UsageError(f"--checkpoint {args.checkpoint}: a team's checkpoint plays a team cases file (start_cells)")
     world = evaluation_world(checkpoint_config(data).world, device)
     if args.points is not None:
         from deepcov.sim.objects import read_points

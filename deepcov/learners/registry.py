@@ -46,6 +46,7 @@ class LearnerParts(NamedTuple):
     policy_from_checkpoint: Callable
     check_run: Callable[[RunConfig], None] = _runs_anywhere
     world: str = "2d"  # the world its policies act in: "2d" (sim.World) or "3d" (sim3d.World3D)
+    teams: bool = False  # trains K agents (world.agents); the others train one
 
 
 def _tabular() -> LearnerParts:
@@ -74,11 +75,18 @@ def _dqn3d() -> LearnerParts:
     return LearnerParts(dqn3d.DQN3DSettings, dqn3d.train, dqn3d.policy_from_checkpoint, dqn3d.check_run, "3d")
 
 
+def _team() -> LearnerParts:
+    from deepcov.learners import team
+
+    return LearnerParts(team.TeamSettings, team.train, team.policy_from_checkpoint, team.check_run, teams=True)
+
+
 LEARNERS: dict[str, Callable[[], LearnerParts]] = {
     "tabular": _tabular,
     "tabular3d": _tabular3d,
     "dqn": _dqn,
     "dqn3d": _dqn3d,
+    "team": _team,
 }
 
 
@@ -146,9 +154,12 @@ def validate_run_config(data: dict, source: str = "config", warn: bool = True) -
         if data.get(key) is not None:
             typed[key] = _typed_world(model, data[key], f"{source}: {key}")
     try:
-        return RunConfig.model_validate(typed)
+        config = RunConfig.model_validate(typed)
     except ValidationError as err:
         raise ConfigError(f"{source}: {one_line(err)}") from None
+    if config.world.agents > 1 and not get_learner(name).teams:
+        raise ConfigError(f"{source}: world.agents: learner {name} trains one agent (learner team trains K)")
+    return config
 
 
 def _typed_world(model, data, where: str):

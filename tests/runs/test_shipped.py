@@ -53,6 +53,7 @@ def test_every_live_config_says_what_it_makes_as_make_checkpoints_does():
             "tabular3d",
             "dqn",
             "dqn3d",
+            "team",
         )
 
 
