@@ -1,9 +1,9 @@
 """The notebooks: jupytext percent scripts (``notebooks/*.py``) are the source; the paired ``.ipynb``
 are stored executed, with their outputs, and in sync with the scripts; every script executes cleanly.
 
-Each notebook is executed top to bottom in a fresh kernel (nbclient) from its jupytext source, the four at
-once in their own processes; any cell error fails the test. Notebooks 02 and 03 read the shipped checkpoints;
-04 starts two small training runs.
+Each notebook is executed top to bottom in a fresh kernel (nbclient) from its jupytext source, all at once in
+their own processes; any cell error fails the test. Notebooks 02 and 03 read the shipped checkpoints, 05 the
+shipped 3D DQN and the 3D held-out cases; 04 starts two small training runs.
 Rebuild a stored notebook after editing its script (or the checkpoints):
 ``jupytext --set-formats ipynb,py:percent --execute notebooks/NAME.py``.
 """
@@ -30,7 +30,7 @@ def _sources(nb) -> list[tuple[str, str]]:
 
 
 def test_every_notebook_has_its_jupytext_source():
-    assert NAMES == ["01_world", "02_tabular_q_values", "03_dqn_q_values", "04_learning_curves"]
+    assert NAMES == ["01_world", "02_tabular_q_values", "03_dqn_q_values", "04_learning_curves", "05_dqn3d_q_values"]
     assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == NAMES
 
 
@@ -59,6 +59,14 @@ def test_q_value_notebooks_have_a_parameter_cell_and_controls(name):
     assert any("explorer_figure(" in c.source for c in nb.cells)  # and their static figure
 
 
+def test_3d_notebook_has_a_parameter_cell_and_controls():
+    nb = jupytext.read(NOTEBOOKS / "05_dqn3d_q_values.py")
+    first_code = next(c for c in nb.cells if c.cell_type == "code")
+    assert "parameters" in first_code.metadata.get("tags", []) and "checkpoints/dqn3d.pt" in first_code.source
+    assert any("explorer3d(episodes)" in c.source for c in nb.cells)  # the ipywidgets controls
+    assert any("episode_figure(" in c.source for c in nb.cells)  # and a static figure of the episode
+
+
 # Run in a child process: the notebook's own kernel, plus a check that every code cell ran.
 EXECUTE = """
 import sys, jupytext
@@ -77,7 +85,7 @@ assert all(c.execution_count for c in nb.cells if c.cell_type == "code"), "a cod
 @pytest.fixture(scope="module")
 def executed(tmp_path_factory):
     """Every notebook executed from its jupytext source, all at once, each in its own process: on two cores
-    the four take about half as long as one after another. name -> (exit status, output)."""
+    they take about half as long as one after another. name -> (exit status, output)."""
     logs = tmp_path_factory.mktemp("notebooks")
     running = {}
     for name in NAMES:
