@@ -83,6 +83,14 @@ print(
     f"reward_scale {scale}; {len(built)} cases: {', '.join(built.names)}"
 )
 
+kept = data.get("validation")  # a final checkpoint's validation (of the network it keeps)
+if kept:
+    ratio = kept["ratio_to_greedy"]
+    print(
+        f"validation: success {kept['success_rate']:.3f}, "
+        f"steps / greedy's {'-' if ratio is None else f'{ratio:.3f}'}, collisions {kept['collisions']:.3f}"
+    )
+
 
 def q_values(state):
     # the network's action values [B, 126], in reward units
@@ -209,7 +217,7 @@ print(", ".join(f"{k} {v:.1f} %" for k, v in changes.items()))
 
 # %%
 def spearman(x, y):
-    return float(pd.Series(x).rank().corr(pd.Series(y).rank()))
+    return float(pd.Series(np.asarray(x, float)).rank().corr(pd.Series(np.asarray(y, float)).rank()))
 
 
 q_all = q_values(states)
@@ -225,8 +233,8 @@ for ax, i in zip(axes, picks.tolist()):
     ax.scatter((g + jitter)[hit], qq[hit], s=14, marker="x", color="tab:red")
     for a, marker in ((int(dqn_all[i]), "*"), (int(greedy_all[i]), "o")):
         ax.scatter(
-            g[a],
-            qq[a],
+            float(g[a]),
+            float(qq[a]),
             s=160,
             marker=marker,
             facecolors="none" if marker == "o" else "gold",
@@ -384,11 +392,11 @@ import ipywidgets as w
 
 def explorer3d(episodes):
     pick = w.Dropdown(options=list(episodes), description="policy")
-    step = w.IntSlider(0, 0, episodes[pick.value].steps, description="step", continuous_update=False)
-    play = w.Play(0, 0, step.max, interval=600)
+    step = w.IntSlider(value=0, min=0, max=episodes[pick.value].steps, description="step", continuous_update=False)
+    play = w.Play(value=0, min=0, max=step.max, interval=600)
     w.jslink((play, "value"), (step, "value"))
-    elev = w.IntSlider(draw.VIEW[0], -10, 90, description="elevation", continuous_update=False)
-    azim = w.IntSlider(draw.VIEW[1], -180, 180, description="azimuth", continuous_update=False)
+    elev = w.IntSlider(value=int(draw.VIEW[0]), min=-10, max=90, description="elevation", continuous_update=False)
+    azim = w.IntSlider(value=int(draw.VIEW[1]), min=-180, max=180, description="azimuth", continuous_update=False)
     out = w.Output()
 
     def redraw(*_):
