@@ -36,7 +36,7 @@
 DQN3D = "checkpoints/dqn3d.pt"  # a 3D DQN checkpoint (deepcov train configs/dqn3d.yaml)
 CASES = "world3d/heldout"  # a 3D cases file, or the name of a shipped one
 N_CASES = 7  # the first cases of it (the held-out file cycles through the 7 families)
-CASE = 6  # the case whose episode is drawn (an index into those)
+CASE = 3  # the case whose episode is drawn (an index into those)
 
 # %%
 import os
@@ -127,20 +127,22 @@ def rollout(start, act):
 
 
 states, case_of, _ = rollout(built.start, policy)
+glob_index, act_index = layout(c)["glob"], layout(c)["act"]  # where the features lie in an observation
 print(f"the DQN's episodes visit {states.batch_size} states over the {len(built)} cases")
 
 # %% [markdown]
 # ## 1. What the network looks at
 #
-# The observation of one state of the drawn case's episode (a few steps in, so that some targets are seen):
-# the three state-wide features, then the features of the actions it values most (all counts over the targets
-# still unseen, R; `gain_abs` over 16; `to_useful` over 8 moves), beside greedy next-best-view's score of each
-# action (`new targets`: how many unseen targets its pose sees) and the network's $Q$.
+# The observation of one state of the drawn case's episode (the first from step 3 on where some action sees a
+# new target): the three state-wide features, then the features of the actions it values most (all counts over
+# the targets still unseen, R; `gain_abs` over 16; `to_useful` over 8 moves), beside greedy next-best-view's
+# score of each action (`new targets`: how many unseen targets its pose sees) and the network's $Q$.
 
 # %%
-glob_index, act_index = layout(c)["glob"], layout(c)["act"]
-on_case = (case_of == CASE).nonzero().squeeze(1)
-one = states.index(on_case[min(3, len(on_case) - 1)][None])
+obs_all = look(states)  # every state's observation [N, 3 + 126 * 11]
+on_case = (case_of == CASE).nonzero().squeeze(1)  # the drawn case's states, in the order of its steps
+sees = obs_all[:, glob_index[STATE_FEATURES.index("best_gain")]] > 0  # some action sees a new target
+one = states.index(on_case[(states.steps[on_case] >= 3) & sees[on_case]][:1])
 obs = look(one)[0]
 moved, gain, collided = try_actions(world, one)
 q = q_values(one)[0]
@@ -176,29 +178,32 @@ bx.set_xlabel("actions, by Q (best first)")
 plt.show()
 
 # %% [markdown]
-# Which features its choices depend on, over every state of its episodes on the seven cases: each action feature
-# in turn is replaced by its mean over the 126 actions of the state (so it no longer tells the actions apart),
-# each state feature by its mean over the states; the bar is the share of states whose greedy action changes.
+# Which features its choices depend on, over every state of its episodes on the seven cases (permutation
+# importance): each action feature in turn is shuffled among the 126 actions of every state (so it no longer
+# tells the actions apart, but keeps its values), each state feature among the states; the bar is the share of
+# states whose greedy action changes.
 
 
 # %%
 @torch.no_grad()
-def choice_changes(obs_all):
+def choice_changes(obs_all, seed=0):
+    generator = torch.Generator().manual_seed(seed)
     chosen = policy.net(obs_all).argmax(-1)
+    n = obs_all.shape[0]
     out = {}
     for k, name in enumerate(ACTION_FEATURES):
         x = obs_all.clone()
         cols = act_index[:, k]
-        x[:, cols] = x[:, cols].mean(1, keepdim=True)
+        shuffle = torch.rand(n, c.n_actions, generator=generator).argsort(-1)  # one permutation per state
+        x[:, cols] = x[:, cols].gather(1, shuffle)
         out[name] = float((policy.net(x).argmax(-1) != chosen).double().mean())
     for k, name in enumerate(STATE_FEATURES):
         x = obs_all.clone()
-        x[:, glob_index[k]] = x[:, glob_index[k]].mean()
+        x[:, glob_index[k]] = x[torch.randperm(n, generator=generator), glob_index[k]]
         out[f"state: {name}"] = float((policy.net(x).argmax(-1) != chosen).double().mean())
     return pd.Series(out)
 
 
-obs_all = look(states)
 changes = 100 * choice_changes(obs_all)
 fig, ax = plt.subplots(figsize=(9, 3.6), layout="constrained")
 ax.bar(changes.index, changes.to_numpy(), color=["tab:blue"] * len(ACTION_FEATURES) + ["tab:gray"] * 3)
@@ -217,14 +222,18 @@ print(", ".join(f"{k} {v:.1f} %" for k, v in changes.items()))
 
 # %%
 def spearman(x, y):
-    return float(pd.Series(np.asarray(x, float)).rank().corr(pd.Series(np.asarray(y, float)).rank()))
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if len(x) < 2 or x.std() == 0 or y.std() == 0:
+        return float("nan")  # no ranking to compare (every action of the state sees as much)
+    return float(pd.Series(x).rank().corr(pd.Series(y).rank()))
 
 
 q_all = q_values(states)
 _, gain_all, collided_all = try_actions(world, states)
 greedy_all = GreedyNBV()(world, states)
 dqn_all = q_all.argmax(-1)
-picks = on_case[torch.linspace(0, len(on_case) - 2, 4).round().long()]
+ranked_states = on_case[sees[on_case]]  # the drawn case's states where some action sees something new
+picks = ranked_states[torch.linspace(0, len(ranked_states) - 1, 4).round().long()]
 fig, axes = plt.subplots(1, 4, figsize=(15, 3.8), layout="constrained")
 for ax, i in zip(axes, picks.tolist()):
     g, qq, hit = gain_all[i].double(), q_all[i], collided_all[i]
@@ -283,6 +292,7 @@ def agreement(m):
 
 blind = best_gain == 0
 summary = pd.DataFrame({"some action sees new targets": agreement(~blind), "no action does": agreement(blind)}).T
+summary["states"] = summary["states"].astype(int)
 display(summary.round(3))
 
 # %% [markdown]
@@ -345,6 +355,7 @@ ax.set_ylabel("fraction of the targets seen")
 ax.set_title(built.names[CASE], fontsize=10)
 ax.legend()
 plt.show()
+print(f"{built.names[CASE]}: " + ", ".join(f"{name} {ep.steps} steps" for name, ep in episodes.items()))
 
 # %% [markdown]
 # ## 4. The DQN's episode in 3D
@@ -379,6 +390,29 @@ fig = plt.figure(figsize=(16, 4.2), layout="constrained")
 for k, t in enumerate(np.linspace(1, ep.steps, 4).round().astype(int)):
     moment(fig.add_subplot(1, 4, k + 1, projection="3d"), ep, int(t))
 print(f"executed in {time.perf_counter() - tic:.0f} s")
+
+# %% [markdown]
+# What the numbers say (for `checkpoints/dqn3d.pt`: 467 584 frames, `configs/dqn3d.yaml` seed 0, validation
+# success 0.953 at 0.966 × greedy's steps; the seven cases above):
+#
+# - **What it looks at.** In the arch state of section 1 its best five actions are the five `+x` moves that see
+#   6 to 13 new targets, in the order of their gain, as greedy's would be; its first and greedy's choice both
+#   see 13 (they tie and differ only in the tilt). Below them it orders the actions that see nothing by what lies
+#   beyond: `to_useful` and `near_4` sort the rest of the table. Shuffled, the features that change its choice most
+#   are whether the move stays in its cell (65.5 % of the states), the new targets in absolute terms
+#   (`gain_abs`, 53.7 %), the state's best gain (43.8 %) and whether the move is blocked (41.4 %); `collided`
+#   hardly (1.5 %), because nearly every action of these states is 0 there.
+# - **Its Q-values against greedy's gain.** Where some action sees something new (135 of the 203 states) its
+#   choice is an action of greedy's largest gain in 97.0 % of the states, giving up 0.037 targets a step on
+#   average, though it is greedy's own action in only 45.9 % (gains tie often, and greedy takes the lowest
+#   index). Over all 126 actions the rank correlation of $Q$ and the gain is modest (0.44 on average): past
+#   the few best, its values follow what the cells beyond the action still see, not the view itself. Where no
+#   action sees anything (68 states) its move ends as near a useful cell as any in 97.1 % of them. The biggest
+#   disagreement: on the block at step 13 it takes a view of nothing (greedy's sees 2) to a cell within two moves
+#   of which one pose sees 91 % of the targets left (`near_2` 0.909, against 0.091 after greedy's).
+# - **Its episodes.** Both cover all seven cases; the DQN in 0.945 × greedy's steps (better on block,
+#   courtyard, arch and blob, worse on tower, ring and house). On the arch: DQN 22 steps, cover-then-tour 25,
+#   greedy 32; the DQN pulls ahead at step 10, while greedy stalls twice between views (near 60 % and 71 %).
 
 # %% [markdown]
 # ## Explore: step through the episodes
