@@ -88,15 +88,16 @@ def summarize(results: list[dict], optimum=None) -> dict:
     }
 
 
-def better(a: dict, b: dict | None) -> bool:
+def better(a: dict, b: dict | None, ratio: str = "ratio_to_optimal") -> bool:
     """Summary ``a`` beats ``b`` (best-checkpoint selection): higher success rate first, then a lower
-    ratio to the optimum (an unknown ratio is the worst). Anything beats None."""
+    ``ratio`` (to the optimum; the 3D DQN's is to greedy next-best-view; an unknown ratio is the worst).
+    Anything beats None."""
     if b is None:
         return True
 
     def key(s):
-        ratio = s["ratio_to_optimal"]
-        return (s["success_rate"] or 0.0, -(ratio if ratio is not None else float("inf")))
+        r = s[ratio]
+        return (s["success_rate"] or 0.0, -(r if r is not None else float("inf")))
 
     return key(a) > key(b)
 

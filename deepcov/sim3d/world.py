@@ -73,6 +73,9 @@ class State3D:
         return State3D(*(getattr(self, f.name)[idx] for f in dataclasses.fields(self)))
 
 
+STATE_FIELDS = tuple(f.name for f in dataclasses.fields(State3D))  # in State3D's order
+
+
 @dataclass(frozen=True)
 class Step3D:
     """The outcome of one step; every field is [B]."""

@@ -145,3 +145,21 @@ def test_the_shipped_config_reads_and_names_its_world():
         from deepcov.learners.registry import validate_run_config
 
         validate_run_config({**tiny_config(), "world3d": {"cell": -1}})
+
+
+def test_greedy_demonstrations_label_greedys_own_action_among_its_ties():
+    import warnings
+
+    import torch
+
+    from deepcov.learners.dqn3d.expert import Demonstrations3D
+    from deepcov.sim3d.cases import build_cases, draw_cases
+    from deepcov.sim3d.planners import GreedyNBV
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        world = build_cases(draw_cases(2, 7), tiny_3d(), "score").world
+    demos = Demonstrations3D(world, GreedyNBV(), 4, 0.0, 10, torch.Generator().manual_seed(0))
+    assert len(demos) > 4
+    chosen = GreedyNBV()(world, demos.states)
+    assert demos.labels[torch.arange(len(demos)), chosen].all()  # eps 0: every state is on greedy's path

@@ -14,9 +14,7 @@ from __future__ import annotations
 import torch
 
 from deepcov.learners.dqn.expert import margin_loss
-from deepcov.sim3d.world import State3D, World3D
-
-FIELDS = ("scene", "cell", "pan", "tilt", "zoom", "covered", "steps")
+from deepcov.sim3d.world import STATE_FIELDS, State3D, World3D
 
 
 class Demonstrations3D:
@@ -50,12 +48,12 @@ class Demonstrations3D:
             explore = torch.rand(idx.numel(), generator=gen).to(world.device) < eps
             random = torch.randint(world.config.n_actions, (idx.numel(),), generator=gen).to(world.device)
             out = world.step(now, torch.where(explore, random, action))
-            merged = {f: getattr(state, f).clone() for f in FIELDS}
-            for f in FIELDS:
+            merged = {f: getattr(state, f).clone() for f in STATE_FIELDS}
+            for f in STATE_FIELDS:
                 merged[f][idx] = getattr(out.state, f)
             state = state.replace(**merged)
             live[idx] = ~out.done
-        self.states = State3D(*(torch.cat([getattr(r, f) for r in rows]) for f in FIELDS))
+        self.states = State3D(*(torch.cat([getattr(r, f) for r in rows]) for f in STATE_FIELDS))
         self.labels = torch.cat(labels)
 
     def __len__(self) -> int:
@@ -79,6 +77,6 @@ def _planned(world: World3D, planner, start: State3D, horizon: int) -> tuple[Sta
             rows.append(state)
             actions.append(action)
             state = world.step(state, torch.tensor([action], device=world.device)).state
-    states = State3D(*(torch.cat([getattr(r, f) for r in rows]) for f in FIELDS))
+    states = State3D(*(torch.cat([getattr(r, f) for r in rows]) for f in STATE_FIELDS))
     labels = torch.nn.functional.one_hot(torch.tensor(actions, device=world.device), world.config.n_actions).bool()
     return states, labels

@@ -25,6 +25,7 @@ from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, SoftUpdate
 from tqdm import tqdm
 
+from deepcov.eval.scoring import better
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn.builders import ActionInNet
 from deepcov.learners.dqn3d.settings import FAMILIES_3D, DQN3DSettings, check_run
@@ -39,10 +40,10 @@ from deepcov.runs.checkpoints import (
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
+from deepcov.sim3d.world import STATE_FIELDS
 from deepcov.util.interrupt import deferred_interrupt
 from deepcov.util.seeding import stream_seed
 
-STATE_FIELDS = ("scene", "cell", "pan", "tilt", "zoom", "covered", "steps")
 SUMMARY_KEYS = ("success_rate", "mean_fraction_covered", "mean_steps", "ratio_to_greedy", "collisions")
 
 
@@ -164,7 +165,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         summary = summarize(run_episodes(val, val_greedy), greedy_steps)
         net.train()
         history.append(dict(frames=frames, wall_s=time.perf_counter() - t_start, **summary))
-        if _better(summary, best and best["summary"]):
+        if better(summary, best and best["summary"], ratio="ratio_to_greedy"):
             best = dict(summary=history[-1], model={k: v.clone() for k, v in net.state_dict().items()})
         logger.scalars(frames, "validation", summary)
         ratio = summary["ratio_to_greedy"]
@@ -295,18 +296,6 @@ def summarize(results: list[dict], reference: list[int | None]) -> dict:
     ratios = [r["steps"] / g for r, g in zip(results, reference, strict=True) if r["success"] and g]
     out["ratio_to_greedy"] = sum(ratios) / len(ratios) if ratios else None
     return {k: out[k] for k in SUMMARY_KEYS}
-
-
-def _better(a: dict, b: dict | None) -> bool:
-    """Higher success first, then a lower ratio to greedy (unknown is worst)."""
-    if b is None:
-        return True
-
-    def key(s):
-        ratio = s["ratio_to_greedy"]
-        return (s["success_rate"] or 0.0, -(ratio if ratio is not None else float("inf")))
-
-    return key(a) > key(b)
 
 
 # ----------------------------------------------------------------- helpers
