@@ -231,9 +231,8 @@ def test_oracle_demonstrations_teach_the_optimal_actions(tmp_path):
 def test_pretraining_ranks_the_oracles_actions_first():
     """DQfD's pretraining on the large-margin loss alone: the greedy action becomes an optimal one on most of the
     demonstrated states (an untrained network picks one on few), and the margin loss falls."""
-    from deepcov.learners.dqn.expert import Demonstrations, margin_loss
+    from deepcov.learners.dqn.expert import Demonstrations, margin_loss, pretrain
     from deepcov.learners.dqn.settings import ExpertSettings
-    from deepcov.learners.dqn.training import _pretrain
 
     torch.manual_seed(0)
     demos = Demonstrations(World(WorldConfig(), seed=3), "plain", 4, torch.Generator().manual_seed(0))
@@ -247,7 +246,7 @@ def test_pretraining_ranks_the_oracles_actions_first():
         hit = optimal.gather(1, q.argmax(1, keepdim=True)).float().mean().item()
         return hit, margin_loss(q, optimal, 0.1).item()
 
-    (hit0, loss0), seconds = scores(), _pretrain(net, demos, ExpertSettings(pretrain_steps=300, batch_size=64), 1e-3, 0)
+    (hit0, loss0), seconds = scores(), pretrain(net, demos, ExpertSettings(pretrain_steps=300, batch_size=64), 1e-3, 0)
     hit, loss = scores()
     assert seconds > 0 and hit0 < 0.5 < 0.8 < hit and loss < 0.5 * loss0
 

@@ -10,7 +10,10 @@ Grid kinematics only (the oracle is exact there).
 
 from __future__ import annotations
 
+import time
+
 import torch
+from tqdm import tqdm
 
 from deepcov.sim.observations import get_builder
 from deepcov.sim.oracle import seen_bits, solve
@@ -162,6 +165,14 @@ class Demonstrations:
             self._obs, self._optimal = [torch.cat(self._obs)], [torch.cat(self._optimal)]
         return self._obs[0], self._optimal[0]
 
+    def loss(self, net, batch_size: int, margin: float, gen: torch.Generator | None = None) -> torch.Tensor:
+        """The large-margin loss on ``batch_size`` labelled states drawn uniformly (by ``gen``, a CPU generator,
+        or by the default generator of the states' device)."""
+        obs, optimal = self.states()
+        device = gen.device if gen is not None else obs.device
+        pick = torch.randint(0, len(obs), (batch_size,), generator=gen, device=device).to(obs.device)
+        return margin_loss(net(obs[pick]), optimal[pick], margin)
+
     def state_dict(self, states: bool = True) -> dict:
         """What a resumed run cannot rebuild from the seed: the generators and, with ``states``, the learners'
         labelled states (without them a resumed run keeps the oracle's states only; they can take 100 MB)."""
@@ -190,3 +201,21 @@ def margin_loss(q: torch.Tensor, optimal: torch.Tensor, margin: float) -> torch.
     below the best optimal one; it ranks, and leaves the values' level to the TD loss."""
     best_optimal = q.masked_fill(~optimal, float("-inf")).amax(-1)
     return ((q + margin * (~optimal).to(q.dtype)).amax(-1) - best_optimal).mean()
+
+
+def pretrain(net, demos: Demonstrations, e, lr: float, seed: int) -> float:
+    """``e.pretrain_steps`` Adam steps (their own) on ``demos``' large-margin loss alone (``e``: the ``expert``
+    settings), before the first frame, as DQfD's pretraining phase: the first greedy policy already ranks the
+    oracle's actions first. Its own generator draws the states, so the run's random stream is the one without it.
+    Returns the seconds it took."""
+    if not e.pretrain_steps:
+        return 0.0
+    t0 = time.perf_counter()
+    gen = torch.Generator().manual_seed(seed)
+    optim = torch.optim.Adam(net.parameters(), lr=lr)
+    for _ in tqdm(range(e.pretrain_steps), unit="step", dynamic_ncols=True, desc="pretraining on the oracle"):
+        loss = e.weight * demos.loss(net, e.batch_size, e.margin, gen)
+        optim.zero_grad()
+        loss.backward()
+        optim.step()
+    return time.perf_counter() - t0

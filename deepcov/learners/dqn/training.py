@@ -36,7 +36,7 @@ from deepcov.eval.scoring import Validation, better, reference_world
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn import builders as U
 from deepcov.learners.dqn import resume as R
-from deepcov.learners.dqn.expert import Demonstrations, margin_loss
+from deepcov.learners.dqn.expert import Demonstrations, pretrain
 from deepcov.learners.dqn.settings import DQNSettings, ExpertSettings
 from deepcov.runs.checkpoints import (
     CheckpointError,
@@ -84,7 +84,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     net = _network(world, s).to(device)
     demos, demos_s = _demonstrations(config, device)
     if demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
-        demos_s += _pretrain(net, demos, s.expert, s.optim.lr, stream_seed(config.seed, "pretraining"))
+        demos_s += pretrain(net, demos, s.expert, s.optim.lr, stream_seed(config.seed, "pretraining"))
     actor = U.make_actor(net, env)
     egreedy = EGreedyModule(
         env.action_spec_unbatched, s.collector.eps_init, s.collector.eps_end, s.collector.eps_frames, device=device
@@ -193,7 +193,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                     total = total + s.loss.aux_collision_weight * collision_loss
                     stats.collision_losses.append(collision_loss.detach())
                 if demos is not None:
-                    expert_loss = _expert_loss(net, demos, s.expert)
+                    expert_loss = demos.loss(net, s.expert.batch_size, s.expert.margin)
                     total = total + s.expert.weight * expert_loss
                     stats.expert_losses.append(expert_loss.detach())
                 optim.zero_grad()
@@ -299,32 +299,6 @@ def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, f
         )
     demos.demonstrate(e.episodes_per_object, e.eps, e.horizon)
     return demos, time.perf_counter() - t0
-
-
-def _expert_loss(net, demos: Demonstrations, e: ExpertSettings, gen: torch.Generator | None = None):
-    """The large-margin loss on ``e.batch_size`` labelled states drawn uniformly (by ``gen``, a CPU generator,
-    or by the default generator of the states' device)."""
-    obs, optimal = demos.states()
-    device = gen.device if gen is not None else obs.device
-    pick = torch.randint(0, len(obs), (e.batch_size,), generator=gen, device=device).to(obs.device)
-    return margin_loss(net(obs[pick]), optimal[pick], e.margin)
-
-
-def _pretrain(net, demos: Demonstrations, e: ExpertSettings, lr: float, seed: int) -> float:
-    """``e.pretrain_steps`` Adam steps (their own) on the large-margin loss alone, before the first frame, as DQfD's
-    pretraining phase: the first greedy policy already ranks the oracle's actions first. Its own generator draws
-    the states, so the run's random stream is the one without it. Returns the seconds it took."""
-    if not e.pretrain_steps:
-        return 0.0
-    t0 = time.perf_counter()
-    gen = torch.Generator().manual_seed(seed)
-    optim = torch.optim.Adam(net.parameters(), lr=lr)
-    for _ in tqdm(range(e.pretrain_steps), unit="step", dynamic_ncols=True, desc="pretraining on the oracle"):
-        loss = e.weight * _expert_loss(net, demos, e, gen)
-        optim.zero_grad()
-        loss.backward()
-        optim.step()
-    return time.perf_counter() - t0
 
 
 def episode_figure(world: World, policy, validation: Validation, frames: int):

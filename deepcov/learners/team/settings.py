@@ -7,6 +7,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
+from deepcov.learners.dqn.settings import ExpertSettings
 from deepcov.runs.config import RunConfig
 from deepcov.sim.world import bytes_per_env
 from deepcov.util import seeding
@@ -118,6 +119,11 @@ class TeamSettings(Strict):
     loss: LossSettings = LossSettings()
     model: ModelSettings = ModelSettings()
     logger: LoggerSettings = LoggerSettings()
+    expert: ExpertSettings = Field(
+        ExpertSettings(),
+        description="the joint optimum as a demonstrator (two agents; deepcov.learners.team.expert): the 2D DQN's "
+        "expert settings, its margin on the team's summed Q",
+    )
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -139,3 +145,10 @@ def check_run(config: RunConfig) -> None:
     check_memory(n * k * bytes_per_env(config.world), f"settings.env.num_envs={n}", s.env.device)
     if config.world.kinematics != "grid":
         raise ValueError("the team learner needs world.kinematics grid (team.md)")
+    if s.expert.objects:
+        from deepcov.learners.team.expert import MAX_AGENTS
+
+        if k != MAX_AGENTS:
+            raise ValueError(f"expert.objects demonstrates teams of {MAX_AGENTS} agents, not world.agents={k}")
+        if not config.world.fixed and not config.world.bells_only:
+            raise ValueError("expert.objects needs bells or fixed objects (world.objects mixes other families)")

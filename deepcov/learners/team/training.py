@@ -30,7 +30,10 @@ from tqdm import tqdm
 from deepcov.envs.torchrl_team import CoverageTeamTorchRLEnv
 from deepcov.eval.scoring import better
 from deepcov.learners.base import TrainResult
+from deepcov.learners.dqn.expert import pretrain
+from deepcov.learners.dqn.settings import ExpertSettings
 from deepcov.learners.team import builders as U
+from deepcov.learners.team.expert import TeamDemonstrations
 from deepcov.learners.team.settings import TeamSettings
 from deepcov.runs.checkpoints import (
     CheckpointError,
@@ -88,6 +91,9 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     net = _network(world, s, k).to(device)
     if s.model.init_from is not None and not resume:
         U.init_from_dqn(net, s.model.init_from)
+    demos, demos_s = _demonstrations(config, device)
+    if demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
+        demos_s += pretrain(net, demos, s.expert, s.optim.lr, stream_seed(config.seed, "pretraining"))
     actor = U.make_actor(net, world.config.n_actions)
     egreedy = EGreedyModule(
         env.full_action_spec_unbatched,
@@ -120,7 +126,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
 
     frames, history, best = 0, [], None
     if resume:
-        frames, history, best = _restore(run, config, net, loss, optim, egreedy, world)
+        frames, history, best = _restore(run, config, net, loss, optim, egreedy, world, demos)
     logger = MetricsLogger(run.root, purge_step=frames + 1 if resume else None)
     if not resume:
         logger.hyperparameters(config)
@@ -139,10 +145,11 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     learn_after = s.collector.init_random_frames if not resume else per_batch
     next_log, next_val = _after(frames, s.logger.log_every_frames), _after(frames, s.logger.val_every_frames)
     next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
+    next_dagger = _after(frames, s.expert.dagger_every_frames or 1)
     bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc=f"team ({s.loss.mixer}, K={k})")
     cleanup.callback(bar.close)
     stats = _Stats(s.env.num_envs, device)
-    t_start = time.perf_counter()
+    t_start = time.perf_counter() - demos_s  # the joint optimum's demonstrations count against the time limit
 
     def out_of_time() -> bool:
         limit = s.collector.time_limit_s
@@ -192,12 +199,20 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                     sample["state"] = sample["agents", "observation"].flatten(-2)
                     sample["next", "state"] = sample["next", "agents", "observation"].flatten(-2)
                 out = loss(sample)
+                total = out["loss"]
+                if demos is not None:
+                    expert_loss = demos.loss(net, s.expert.batch_size, s.expert.margin)
+                    total = total + s.expert.weight * expert_loss
+                    stats.expert_losses.append(expert_loss.detach())
                 optim.zero_grad()
-                out["loss"].backward()
+                total.backward()
                 torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
                 optim.step()
                 target.step()
                 stats.losses.append(out["loss"].detach())
+        if demos is not None and s.expert.dagger_every_frames and frames >= next_dagger:
+            next_dagger = _after(frames, s.expert.dagger_every_frames)
+            demos.play_learner(net, s.expert.episodes_per_object, s.expert.eps, s.expert.horizon)
         collector.update_policy_weights_()
         stats.timing(n, t_collected - stats.t_last, time.perf_counter() - t_collected)
         bar.update(min(n, bar.total - bar.n))
@@ -209,7 +224,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
             validate()
         if frames >= next_ckpt and frames < end:
             next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
-            data = _checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best)
+            data = _checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best, demos)
             data["wall_s"] = budget.elapsed()
             save_checkpoint(data, run.periodic_checkpoint(frames), frames)
             logger.flush()
@@ -219,7 +234,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         validate()
     bar.close()
     collector.shutdown()
-    final = _checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best)
+    final = _checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best, demos)
     final["wall_s"] = budget.elapsed()
     kept = history[-1]
     if s.logger.keep_best and best is not None:
@@ -260,8 +275,10 @@ def _network(world: World, s: TeamSettings, k: int):
     return U.make_network(world, k, s.env.observation, m.network, m.hidden, m.head)
 
 
-def _checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best) -> dict:
+def _checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best, demos) -> dict:
+    # the learner's labelled states are not kept (up to ~600 MB): a resumed run has the joint optimum's own
     return dict(
+        demonstrations=None if demos is None else demos.state_dict(states=False),
         **checkpoint_header(config),
         model=net.state_dict(),
         loss=loss.state_dict(),
@@ -274,7 +291,7 @@ def _checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, 
     )
 
 
-def _restore(run: RunDir, config: RunConfig, net, loss, optim, egreedy, world) -> tuple[int, list, dict | None]:
+def _restore(run: RunDir, config: RunConfig, net, loss, optim, egreedy, world, demos) -> tuple[int, list, dict | None]:
     path = run.latest_checkpoint()
     if path is None:
         raise ValueError(f"--resume: {run.root} holds no periodic checkpoint")
@@ -285,9 +302,29 @@ def _restore(run: RunDir, config: RunConfig, net, loss, optim, egreedy, world) -
         frames, history, best = int(data["frames"]), list(data["history"]), data.get("best")
         torch.set_rng_state(data["rng"]["torch"])
         world.generator.set_state(data["rng"]["world"])
+        if demos is not None:
+            demos.load_state_dict(data["demonstrations"])
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
         raise CheckpointError(f"its training progress is malformed ({type(err).__name__})") from None
     return frames, history, best
+
+
+def _demonstrations(config: RunConfig, device) -> tuple[TeamDemonstrations | None, float]:
+    """The joint optimum's demonstrations of the ``expert`` settings (or None) and the seconds they took, on a
+    world of their own seeded from the run's seed (a resumed run rebuilds the same ones)."""
+    e: ExpertSettings = config.settings.expert
+    if not e.objects:
+        return None, 0.0
+    t0 = time.perf_counter()
+    world = World(config.world, device, seed=stream_seed(config.seed, "demonstrations"))
+    gen = torch.Generator().manual_seed(stream_seed(config.seed, "pretraining"))
+    observation, k = config.settings.env.observation, config.world.agents
+    with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc="joint-optimum demonstrations") as bar:
+        demos = TeamDemonstrations(
+            world, k, observation, e.objects, gen, progress=bar.update, max_learner_states=e.max_learner_states
+        )
+    demos.demonstrate(e.episodes_per_object, e.eps, e.horizon)
+    return demos, time.perf_counter() - t0
 
 
 def _anneal(egreedy: EGreedyModule, frames: int) -> None:
@@ -314,7 +351,7 @@ class _Stats:
         self._clear()
 
     def _clear(self):
-        self.returns, self.lengths, self.losses = [], [], []
+        self.returns, self.lengths, self.losses, self.expert_losses = [], [], [], []
         self.frames, self.collect_s, self.train_s = 0, 0.0, 0.0
 
     def episodes(self, batch) -> None:
@@ -347,4 +384,6 @@ class _Stats:
             logger.episodes(frames, returns.float().mean().item(), lengths.mean().item())
         if self.losses:
             logger.losses(frames, td_loss=torch.stack(self.losses).mean().item())
+        if self.expert_losses:
+            logger.losses(frames, expert_margin_loss=torch.stack(self.expert_losses).mean().item())
         self._clear()
