@@ -9,7 +9,12 @@ case; so do the greedy team (``TeamGreedy``) and a random team. Prints a markdow
 case with a 95 % bootstrap interval, collisions per episode) and writes ``--out`` as JSON.
 
     python benchmarks/team_learners.py [--agents 2] [--cases 256] [--checkpoints team2 runs/x/checkpoint.pt ...]
-        [--write-cases deepcov/cases/team_heldout2.json] [--optima docs/team_value.json] [--out docs/team_learners.json]
+        [--group NAME=CKPT,CKPT,...] [--write-cases deepcov/cases/team_heldout2.json] [--optima docs/team_value.json]
+        [--out docs/team_learners.json]
+
+``--group`` scores training seeds together: each checkpoint as above, then one row of their mean over the seeds
+with a 95 % bootstrap interval over the seeds (``deepcov stats``' ``aggregate``), with each run's frames and wall
+time.
 
 ``--write-cases`` writes the team cases file (``"start_cells"``), so that ``deepcov evaluate --checkpoint team2
 --cases team_heldout2 --json`` and ``deepcov compare --cases team_heldout2`` score the same cases.
@@ -26,6 +31,7 @@ from pathlib import Path
 import torch
 
 from deepcov.eval.scoring import evaluation_world
+from deepcov.experiments.stats import aggregate
 from deepcov.learners import checkpoint_config, policy_for_checkpoint
 from deepcov.runs import shipped
 from deepcov.runs.checkpoints import load_checkpoint
@@ -77,6 +83,7 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=256)
     parser.add_argument("--seed", type=int, default=31)
     parser.add_argument("--checkpoints", nargs="*", default=[])
+    parser.add_argument("--group", action="append", default=[], metavar="NAME=CKPT,CKPT")
     parser.add_argument("--write-cases", default=None)
     parser.add_argument(
         "--optima", default=None, help="benchmarks/team_value.py's --out (docs/team_value.json): its joint optima"
@@ -104,15 +111,17 @@ def main() -> None:
 
     optimum = torch.tensor([solve(i) for i in range(len(starts))])
     print(f"{len(starts)} held-out cases, {args.agents} agents; joint optimum in {time.perf_counter() - t0:.0f} s\n")
-    entrants = []
-    for path in args.checkpoints:
+
+    def entrant(path: str):
         data = load_checkpoint(shipped.resolve_checkpoint(path))
         config = checkpoint_config(data)
         if config.world.agents != args.agents:
             raise SystemExit(f"{path}: a team of {config.world.agents}, not {args.agents}")
         w = evaluation_world(config.world)
         label = f"{config.settings.loss.mixer} ({path}, {data['frames']} frames)"
-        entrants.append((label, policy_for_checkpoint(data, w), w))
+        return label, policy_for_checkpoint(data, w), w, dict(frames=data["frames"], wall_s=data.get("wall_s"))
+
+    entrants = [entrant(path)[:3] for path in args.checkpoints]
     gen = torch.Generator().manual_seed(0)
 
     def random_team(team, state):
@@ -132,11 +141,38 @@ def main() -> None:
         succ = f"{row['success_rate']:.1%} ({lo:.1%}-{hi:.1%})"
         print(f"| {label} | {succ} | {steps} | {ratio} | {row['collisions']:.2f} |")
     print(f"| joint optimum | 100.0 % | {optimum.double().mean().item():.2f} | 1.000x | 0.00 |")
+    groups = {}
+    for spec in args.group:
+        name, _, paths = spec.partition("=")
+        seeds = []
+        for path in paths.split(","):
+            label, policy, w, run = entrant(path)
+            row = dict(policy=label, **run, **score(w, policy, cases.objects, starts, optimum))
+            seeds.append({k: v for k, v in row.items() if k not in ("steps", "success")})
+        groups[name] = dict(seeds=seeds, **{k: aggregate([r[k] for r in seeds]) for k in GROUP_KEYS})
+        print(f"\n{name}, {len(seeds)} seeds: " + _group_line(groups[name]))
+        for r in seeds:
+            print(f"  {r['policy']}: success {r['success_rate']:.1%}, {r['ratio_to_optimal']:.3f}x, {r['wall_s']} s")
     if args.out:
         summary = [{k: v for k, v in r.items() if k not in ("steps", "success")} for r in rows]
         out = dict(cases=len(starts), agents=args.agents, seed=args.seed, optimum=optimum.tolist(), rows=summary)
+        out["groups"] = groups
         out["per_case"] = {r["policy"]: dict(steps=r["steps"], success=r["success"]) for r in rows}
         Path(args.out).write_text(json.dumps(out) + "\n")
+
+
+GROUP_KEYS = ("success_rate", "mean_steps", "ratio_to_optimal", "collisions")
+
+
+def _group_line(group: dict) -> str:
+    def cell(key, spec):
+        g = group[key]
+        return "-" if g["mean"] is None else f"{g['mean']:{spec}} [{g['ci'][0]:{spec}}, {g['ci'][1]:{spec}}]"
+
+    return (
+        f"success {cell('success_rate', '.3f')}, mean steps {cell('mean_steps', '.2f')}, steps / joint optimum "
+        f"{cell('ratio_to_optimal', '.3f')}, collisions {cell('collisions', '.2f')} (mean [95 % CI] over seeds)"
+    )
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
-# An experiment beside configs/team2.yaml: the same run with independent DQNs (the baseline of docs/team.md §6).
+# An experiment beside configs/experiments/team2_rl.yaml: the same run with independent DQNs (the baseline of docs/team.md §6).
 # Train: deepcov train configs/experiments/team2_independent.yaml --run-dir runs/team2_independent
 # Independent DQNs: each agent its own TD loss (TorchRL's DQNLoss) on the team's reward, no mixer, one Q-network
-# shared by both agents; everything else as configs/team2.yaml (the warm start from the shipped dqn.pt included).
-# docs/team.md §6 compares the two at the same frames: add --frames N to stop where the team2 run stopped.
+# shared by both agents; everything else as configs/experiments/team2_rl.yaml (rewards only, the warm start from
+# the shipped dqn.pt included).
+# docs/team.md §6 compares the two at the same frames: add --frames N to stop where that run stopped.
 learner: team
 seed: 0
 world:

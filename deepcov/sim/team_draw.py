@@ -80,12 +80,14 @@ def _scene(ax, world, episode: TeamEpisode, t: int, title: str) -> None:
     ax.set_title(f"{title}\nstep {t}: {int(covered.sum())}/{covered.size} points covered", fontsize=8)
 
 
-def team_figure(world, episode: TeamEpisode, title: str = "") -> Figure:
+def team_figure(world, episode: TeamEpisode, title: str = "", ax=None) -> Figure:
     """The whole episode: every agent's trajectory (triangle: start, square: end) and its last views, in its
-    own colour; each view that covered a point for the first time drawn lightly."""
-    fig = Figure(figsize=(6.4, 6.4), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
+    own colour; each view that covered a point for the first time drawn lightly. On ``ax`` when given (a panel
+    of a larger figure), else on a figure of its own."""
+    if ax is None:
+        fig = Figure(figsize=(6.4, 6.4), layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
     steps = episode.cameras.shape[0]
     centres = world.cell_centres.cpu().numpy()
     first = np.zeros(episode.seen.shape[-1], bool)
@@ -97,7 +99,7 @@ def team_figure(world, episode: TeamEpisode, title: str = "") -> Figure:
                 draw.draw_fov(ax, world, centres[episode.cells[t + 1, k]], deg, AGENT_COLOURS[k % 8], alpha=0.06)
         first |= episode.seen[t].any(0)
     _scene(ax, world, episode, steps, f"{title} ({'success' if episode.success else 'failure'}, {steps} steps)")
-    return fig
+    return ax.figure
 
 
 def save_team_gif(world, episode: TeamEpisode, path: str | Path, title: str = "", fps: float = 2, dpi: int = 100):

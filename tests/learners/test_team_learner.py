@@ -143,7 +143,7 @@ def test_world_agents_is_for_the_team_learner_and_the_grid():
     assert config(settings={"env": {"observation": "plain"}, "model": {"network": "mlp"}}).world.agents == 2
 
 
-@pytest.mark.parametrize("name", ["team2", "experiments/team2_independent"])
+@pytest.mark.parametrize("name", ["team2", "experiments/team2_independent", "experiments/team2_rl"])
 def test_team_configs_validate(name):
     from pathlib import Path
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import torch
 
-from deepcov.learners.dqn.expert import Demonstrations, OracleTables, margin_loss
+from deepcov.learners.dqn.expert import UNREACHABLE, Demonstrations, OracleTables, margin_loss
 from deepcov.sim.observations import get_builder
 from deepcov.sim.oracle import seen_bits
 from deepcov.sim.team import TeamWorld, observe
@@ -68,7 +68,9 @@ def _joint_chunk(world: World, tables: OracleTables, obj, cell, mask) -> torch.T
     forbidden = forbidden | (d0 == d1) | ((d0 == c1) & (d1 == c0))  # the same cell, or a swap (team.md §1)
     optimal = torch.zeros_like(forbidden)
     open_ = torch.ones(len(obj), dtype=torch.bool, device=cell.device)
-    for t in range(world.config.max_steps):
+    reachable = steps.masked_fill(steps == UNREACHABLE, 0)
+    last = int(reachable.amax()) if reachable.numel() else 0  # no larger t meets more: the rest is out of reach
+    for t in range(last + 1):
         if not bool(open_.any()):
             break
         idx = open_.nonzero().squeeze(1)
@@ -85,7 +87,8 @@ def _joint_chunk(world: World, tables: OracleTables, obj, cell, mask) -> torch.T
 def play(team: TeamWorld, tables: OracleTables, net, observation: str, episodes: int, eps: float, horizon: int, gen):
     """Team episodes on the tables' objects (random starts), every step a joint action drawn uniformly among the
     optimal ones (``net`` None) or the greedy team of ``net`` (obs [B, K, D] -> Q [B, K, A]), each agent's action
-    random with probability ``eps``, for at most ``horizon`` steps. Returns the observations [N, K, D] and optimal
+    random with probability ``eps``, for at most ``horizon`` steps or until no joint action can cover the rest in
+    time. Returns the observations [N, K, D] and optimal
     joint actions bool [N, A, A] of every visited state before the end that has some (``gen``: a CPU generator)."""
     world = team.world
     build, device, a = get_builder(observation), world.device, world.config.n_actions
@@ -94,11 +97,16 @@ def play(team: TeamWorld, tables: OracleTables, net, observation: str, episodes:
     alive = torch.ones(episodes, dtype=torch.bool, device=device)
     xs, ys = [], []
     for _ in range(min(horizon, world.config.max_steps)):
-        optimal = joint_optimal_actions(world, tables, obj, state.cell, seen_bits(state.covered))
+        live = alive.nonzero().squeeze(1)
+        optimal = torch.zeros(episodes, a, a, dtype=torch.bool, device=device)
+        optimal[live] = joint_optimal_actions(
+            world, tables, obj[live], state.cell[live], seen_bits(state.covered[live])
+        )
         obs = observe(world, state, build)
         keep = alive & optimal.flatten(1).any(-1)
         xs.append(obs[keep])
         ys.append(optimal[keep])
+        alive = keep  # a state no joint action can finish from ends its episode here
         if net is None:
             weights = optimal.flatten(1).float() + (~keep).float()[:, None]  # a dead or hopeless state: anything
             pick = torch.multinomial(weights.cpu(), 1, generator=gen).squeeze(1).to(device)
