@@ -93,10 +93,12 @@ class TeamStep3D:
 
 def _as_team_pose(world: World3D, start, b: int, k: int) -> Pose | torch.Tensor:
     """``start`` as long [B, K] tensors on the world's device: a ``Pose`` of [B, K] fields, or cells [B, K]."""
-    if isinstance(start, Pose):
-        fields = (start.cell, start.pan, start.tilt, start.zoom)
-        return Pose(*(torch.as_tensor(v, dtype=torch.long, device=world.device).reshape(b, k) for v in fields))
-    return torch.as_tensor(start, dtype=torch.long, device=world.device).reshape(b, k)
+    fields = (start.cell, start.pan, start.tilt, start.zoom) if isinstance(start, Pose) else (start,)
+    fields = [torch.as_tensor(v, dtype=torch.long, device=world.device) for v in fields]
+    if any(v.numel() != b * k for v in fields):
+        raise ValueError(f"starts must give {k} cameras for each of the {b} episodes")
+    fields = [v.reshape(b, k) for v in fields]
+    return Pose(*fields) if isinstance(start, Pose) else fields[0]
 
 
 class TeamWorld3D:

@@ -102,6 +102,8 @@ def test_bad_teams_and_starts_are_refused(built):
     with pytest.raises(ValueError, match="at least 1"):
         TeamWorld3D(world, 0)
     team = TeamWorld3D(world, 2)
+    with pytest.raises(ValueError, match="2 cameras"):
+        team.reset(torch.tensor([scene]), torch.tensor([[a]]))
     with pytest.raises(ValueError, match="same cell"):
         team.reset(torch.tensor([scene]), torch.tensor([[a, a]]))
     blocked = int((~world.free[scene]).nonzero()[0])
