@@ -23,8 +23,8 @@ commands the README shows), copied into the shipped ``deepcov/checkpoints/`` ato
   core, the meshes' tracing included; docs/world3d.md §12). Only when named;
 - ``tabular3d_small.pt``: ``configs/tabular3d_small.yaml`` (the 3D tabular reference on one small 3D case,
   about 40 s on one core). Only when named;
-- ``team2.pt``: ``configs/team2.yaml`` (two cameras, VDN, started from the shipped ``dqn.pt``; 30 minutes, docs/team.md
-  §6). Only when named.
+- ``team2.pt``: ``configs/team2.yaml`` (two cameras, VDN, started from the shipped ``dqn.pt``, the joint optimum as
+  demonstrator; 30 minutes on one core, docs/team.md §6). Only when named.
 
 Run directories go under ``--runs`` (default ``runs/make_checkpoints``); an existing one is replaced.
 """

@@ -57,7 +57,8 @@ def main() -> None:
             policy, w, label = single_agent(world), world, "one camera (dqn)"
         elif str(k) in given:
             policy, w, label = team_policy(given[str(k)], k)
-            label = f"{k} cameras ({Path(given[str(k)]).stem})"
+            path = Path(given[str(k)])
+            label = f"{k} cameras ({path.parent.name if path.stem == 'checkpoint' else path.stem})"
         else:
             policy, w, label = TeamGreedy(), world, f"{k} cameras (greedy team)"
         with torch.no_grad():
