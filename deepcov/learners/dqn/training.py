@@ -47,6 +47,7 @@ from deepcov.runs.checkpoints import (
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import VALIDATION_KEYS, MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
+from deepcov.runs.train_stats import TrainingStats
 from deepcov.sim.cases import validation_set
 from deepcov.sim.episodes import record_episode
 from deepcov.sim.world import World
@@ -140,7 +141,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     next_dagger = _after(frames, s.expert.dagger_every_frames or 1)
     bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
     cleanup.callback(bar.close)  # also when interrupted: the bar ends before the command's last line
-    stats = _Stats()
+    stats = TrainingStats()
     t_start = time.perf_counter() - demos_s  # the oracle's demonstrations count against the time limit
 
     def out_of_time() -> bool:
@@ -169,7 +170,8 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         n = batch.numel()
         frames += n
         _anneal(egreedy, frames)
-        stats.episodes(batch)
+        done = batch["next", "done"].squeeze(-1)
+        stats.episodes(batch["next", "episode_reward"].squeeze(-1)[done], batch["next", "steps"].squeeze(-1)[done])
         batch = batch.exclude("collector", "action_value")  # the acting policy's Q-values are not replayed
         batch["next", "reward"] = batch["next", "reward"] * s.loss.reward_scale
         if multistep is not None:
@@ -186,16 +188,16 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                 if aux:
                     aux_loss = (U.predict_gain(net, sample["observation"]) - sample["gain"]).pow(2).mean()
                     total = total + s.loss.aux_gain_weight * aux_loss
-                    stats.aux_losses.append(aux_loss.detach())
+                    stats.loss("aux_gain_loss", aux_loss)
                 if aux_collision:
                     logits = U.predict_collision(net, sample["observation"])
                     collision_loss = F.binary_cross_entropy_with_logits(logits, sample["collision"].to(logits.dtype))
                     total = total + s.loss.aux_collision_weight * collision_loss
-                    stats.collision_losses.append(collision_loss.detach())
+                    stats.loss("aux_collision_loss", collision_loss)
                 if demos is not None:
                     expert_loss = demos.loss(net, s.expert.batch_size, s.expert.margin)
                     total = total + s.expert.weight * expert_loss
-                    stats.expert_losses.append(expert_loss.detach())
+                    stats.loss("expert_margin_loss", expert_loss)
                 optim.zero_grad()
                 total.backward()
                 torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
@@ -205,7 +207,8 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                     )
                 optim.step()
                 target.step()
-                stats.update(out["loss"], sample)
+                stats.loss("td_loss", out["loss"])
+                stats.loss("q_values", sample["chosen_action_value"].mean())
         if demos is not None and s.expert.dagger_every_frames and frames >= next_dagger:
             next_dagger = _after(frames, s.expert.dagger_every_frames)
             demos.play_learner(net, s.expert.episodes_per_object, s.expert.eps, s.expert.horizon)
@@ -328,55 +331,3 @@ def _round_up(n: int, k: int) -> int:
 
 def _after(frames: int, every: int) -> int:
     return (frames // every + 1) * every
-
-
-class _Stats:
-    """Running sums between two scalar logs (CleanRL's chart names)."""
-
-    def __init__(self):
-        self.t_last = time.perf_counter()
-        self._clear()
-
-    def _clear(self):
-        self.returns, self.lengths, self.losses, self.qs, self.aux_losses, self.expert_losses = [], [], [], [], [], []
-        self.collision_losses = []
-        self.frames, self.collect_s, self.train_s = 0, 0.0, 0.0
-
-    def episodes(self, batch) -> None:
-        done = batch["next", "done"].squeeze(-1)
-        self.returns.append(batch["next", "episode_reward"].squeeze(-1)[done])
-        self.lengths.append(batch["next", "steps"].squeeze(-1)[done].float())
-
-    def update(self, td_loss: torch.Tensor, sample) -> None:
-        self.losses.append(td_loss.detach())
-        self.qs.append(sample["chosen_action_value"].detach().mean())
-
-    def timing(self, frames: int, collect_s: float, train_s: float) -> None:
-        self.frames += frames
-        self.collect_s += collect_s
-        self.train_s += train_s
-
-    def log(self, logger: MetricsLogger, frames: int, eps: float) -> None:
-        """Write the charts and losses gathered since the last call at ``frames``, and start afresh."""
-        overall = self.frames / max(self.collect_s + self.train_s, 1e-9)
-        # learn: frames per second of the gradient steps (with the buffer writes) alone
-        logger.sps(
-            frames,
-            overall,
-            collect=self.frames / max(self.collect_s, 1e-9),
-            learn=self.frames / max(self.train_s, 1e-9),
-        )
-        logger.epsilon(frames, eps)
-        returns, lengths = torch.cat(self.returns), torch.cat(self.lengths)
-        if returns.numel():
-            logger.episodes(frames, returns.float().mean().item(), lengths.mean().item())
-        if self.losses:
-            td_loss, q_values = torch.stack(self.losses).mean().item(), torch.stack(self.qs).mean().item()
-            logger.losses(frames, td_loss=td_loss, q_values=q_values)
-        if self.aux_losses:
-            logger.losses(frames, aux_gain_loss=torch.stack(self.aux_losses).mean().item())
-        if self.collision_losses:
-            logger.losses(frames, aux_collision_loss=torch.stack(self.collision_losses).mean().item())
-        if self.expert_losses:
-            logger.losses(frames, expert_margin_loss=torch.stack(self.expert_losses).mean().item())
-        self._clear()

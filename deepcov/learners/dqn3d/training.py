@@ -40,6 +40,7 @@ from deepcov.runs.checkpoints import (
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
+from deepcov.runs.train_stats import TrainingStats
 from deepcov.sim3d.world import STATE_FIELDS
 from deepcov.util.interrupt import deferred_interrupt
 from deepcov.util.seeding import stream_seed
@@ -175,7 +176,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         validate()  # the pretrained network, before the first frame
     state = world.reset(_draw_scenes(world, s.env.num_envs))
     returns = torch.zeros(s.env.num_envs, device=device)
-    stats = _Stats()
+    stats = TrainingStats()
     next_log, next_val = _after(frames, s.logger.log_every_frames), _after(frames, s.logger.val_every_frames)
     next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
     steps_per_batch = c.frames_per_batch // s.env.num_envs
@@ -204,13 +205,13 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                 if demos is not None and s.expert.weight > 0:
                     expert_loss = demos.loss(net, look, s.expert.batch_size, s.expert.margin)
                     total = total + s.expert.weight * expert_loss
-                    stats.expert_losses.append(expert_loss.detach())
+                    stats.loss("expert_margin_loss", expert_loss)
                 optim.zero_grad()
                 total.backward()
                 torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
                 optim.step()
                 target.step()
-                stats.losses.append(out_loss["loss"].detach())
+                stats.loss("td_loss", out_loss["loss"])
         stats.timing(c.frames_per_batch, t1 - t0, time.perf_counter() - t1)
         bar.update(min(c.frames_per_batch, bar.total - bar.n))
         if frames >= next_log:
@@ -421,41 +422,3 @@ def _quiet():
 
 def _after(frames: int, every: int) -> int:
     return (frames // every + 1) * every
-
-
-class _Stats:
-    """Running sums between two scalar logs (CleanRL's chart names)."""
-
-    def __init__(self):
-        self._clear()
-
-    def _clear(self):
-        self.returns, self.lengths, self.losses, self.expert_losses = [], [], [], []
-        self.frames, self.collect_s, self.train_s = 0, 0.0, 0.0
-
-    def episodes(self, returns: torch.Tensor, lengths: torch.Tensor) -> None:
-        self.returns.append(returns.float())
-        self.lengths.append(lengths.float())
-
-    def timing(self, frames: int, collect_s: float, train_s: float) -> None:
-        self.frames += frames
-        self.collect_s += collect_s
-        self.train_s += train_s
-
-    def log(self, logger: MetricsLogger, frames: int, eps: float) -> None:
-        overall = self.frames / max(self.collect_s + self.train_s, 1e-9)
-        logger.sps(
-            frames,
-            overall,
-            collect=self.frames / max(self.collect_s, 1e-9),
-            learn=self.frames / max(self.train_s, 1e-9),
-        )
-        logger.epsilon(frames, eps)
-        returns, lengths = torch.cat(self.returns), torch.cat(self.lengths)
-        if returns.numel():
-            logger.episodes(frames, returns.mean().item(), lengths.mean().item())
-        if self.losses:
-            logger.losses(frames, td_loss=torch.stack(self.losses).mean().item())
-        if self.expert_losses:
-            logger.losses(frames, expert_margin_loss=torch.stack(self.expert_losses).mean().item())
-        self._clear()

@@ -46,6 +46,7 @@ from deepcov.runs.checkpoints import (
 from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import VALIDATION_KEYS, MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
+from deepcov.runs.train_stats import TrainingStats
 from deepcov.sim.cases import validation_set
 from deepcov.sim.team import observation_size, team_cases
 from deepcov.sim.world import World
@@ -148,7 +149,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
     next_dagger = _after(frames, s.expert.dagger_every_frames or 1)
     bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc=f"team ({s.loss.mixer}, K={k})")
     cleanup.callback(bar.close)
-    stats = _Stats(s.env.num_envs, device)
+    stats = _TeamStats(s.env.num_envs, device)
     t_start = time.perf_counter() - demos_s  # the joint optimum's demonstrations count against the time limit
 
     def out_of_time() -> bool:
@@ -174,7 +175,7 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
         n = batch.numel()
         frames += n
         _anneal(egreedy, frames)
-        stats.episodes(batch)
+        stats.team_episodes(batch)
         # the team's reward once, at the root (QMixerLoss and MultiStepTransform read it there)
         batch["next", "reward"] = batch["next", "agents", "reward"][..., 0, :] * s.loss.reward_scale
         batch = batch.exclude(
@@ -203,13 +204,13 @@ def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, inter
                 if demos is not None:
                     expert_loss = demos.loss(net, s.expert.batch_size, s.expert.margin)
                     total = total + s.expert.weight * expert_loss
-                    stats.expert_losses.append(expert_loss.detach())
+                    stats.loss("expert_margin_loss", expert_loss)
                 optim.zero_grad()
                 total.backward()
                 torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
                 optim.step()
                 target.step()
-                stats.losses.append(out["loss"].detach())
+                stats.loss("td_loss", out["loss"])
         if demos is not None and s.expert.dagger_every_frames and frames >= next_dagger:
             next_dagger = _after(frames, s.expert.dagger_every_frames)
             demos.play_learner(net, s.expert.episodes_per_object, s.expert.eps, s.expert.horizon)
@@ -342,48 +343,20 @@ def _after(frames: int, every: int) -> int:
     return (frames // every + 1) * every
 
 
-class _Stats:
-    """Running sums between two scalar logs (the metrics vocabulary, ``deepcov.runs.metrics``)."""
+class _TeamStats(TrainingStats):
+    """``TrainingStats`` with each env's running return: the team env reports the reward of a step, not of the
+    episode."""
 
     def __init__(self, num_envs: int, device):
-        self.t_last = time.perf_counter()
+        super().__init__()
         self.running = torch.zeros(num_envs, device=device)  # the return so far of each env's episode
-        self._clear()
 
-    def _clear(self):
-        self.returns, self.lengths, self.losses, self.expert_losses = [], [], [], []
-        self.frames, self.collect_s, self.train_s = 0, 0.0, 0.0
-
-    def episodes(self, batch) -> None:
+    def team_episodes(self, batch) -> None:
         reward = batch["next", "agents", "reward"][..., 0, 0]  # [N, T] the team's, unscaled
         done = batch["next", "done"].squeeze(-1)
         steps = batch["next", "steps"].squeeze(-1)
         for t in range(reward.shape[1]):
             self.running += reward[:, t]
             ended = done[:, t]
-            self.returns.append(self.running[ended].clone())
-            self.lengths.append(steps[:, t][ended].float())
+            self.episodes(self.running[ended].clone(), steps[:, t][ended])
             self.running[ended] = 0.0
-
-    def timing(self, frames: int, collect_s: float, train_s: float) -> None:
-        self.frames += frames
-        self.collect_s += collect_s
-        self.train_s += train_s
-
-    def log(self, logger: MetricsLogger, frames: int, eps: float) -> None:
-        overall = self.frames / max(self.collect_s + self.train_s, 1e-9)
-        logger.sps(
-            frames,
-            overall,
-            collect=self.frames / max(self.collect_s, 1e-9),
-            learn=self.frames / max(self.train_s, 1e-9),
-        )
-        logger.epsilon(frames, eps)
-        returns, lengths = torch.cat(self.returns), torch.cat(self.lengths)
-        if returns.numel():
-            logger.episodes(frames, returns.float().mean().item(), lengths.mean().item())
-        if self.losses:
-            logger.losses(frames, td_loss=torch.stack(self.losses).mean().item())
-        if self.expert_losses:
-            logger.losses(frames, expert_margin_loss=torch.stack(self.expert_losses).mean().item())
-        self._clear()
