@@ -4,7 +4,9 @@ make the TorchRL team env (``deepcov.envs.torchrl_team``, grouped specs) -> the 
 Q-actor on ``("agents", ...)`` -> EGreedyModule (each agent's action explored on its own) -> Collector ->
 MultiStepTransform (n-step returns of the team's reward) -> ReplayBuffer -> QMixerLoss with a VDN or QMIX
 mixer, or a DQNLoss per agent (``loss.mixer: independent``, the baseline) -> SoftUpdate target networks ->
-loop: collect, extend, update, log, validate against the joint optimum, checkpoint. A new random object and
+loop: collect, extend, update, log, validate against the joint optimum, checkpoint. With ``expert`` (two agents),
+the joint optimum's demonstrations (``deepcov.learners.team.expert``) come first, then pretraining on their margin
+loss, which every gradient step then adds, and DAgger plays of the greedy team. A new random object and
 K new starts are drawn every episode (``world.shapes: null``, ``world.agents: K``).
 
 Checkpoints (atomic, ``RunDir``): model, loss module (online and target networks, the mixer), optimizer,
@@ -277,7 +279,7 @@ def _network(world: World, s: TeamSettings, k: int):
 
 
 def _checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best, demos) -> dict:
-    # the learner's labelled states are not kept (up to ~600 MB): a resumed run has the joint optimum's own
+    # the learner's labelled states are not kept (hundreds of MB): a resumed run has the joint optimum's own
     return dict(
         demonstrations=None if demos is None else demos.state_dict(states=False),
         **checkpoint_header(config),
