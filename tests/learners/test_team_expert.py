@@ -124,6 +124,7 @@ def test_pretraining_ranks_the_joint_optimums_actions_first():
     assert before < 0.3 < 0.7 < hit_rate()
 
 
+@pytest.mark.slow
 def test_a_tiny_team_learns_with_the_joint_optimum_and_resumes(tmp_path):
     """A tiny run with the demonstrator logs its margin loss and lets the network play (DAgger); stopped at 2048
     frames and resumed from its periodic checkpoint at 1024, it rebuilds the demonstrations and goes on."""
