@@ -15,7 +15,6 @@ collisions, seconds per case) and writes ``--out`` as JSON (the table and every 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import torch
 
 from deepcov.sim3d.cases import build_cases, read_cases
 from deepcov.sim3d.team import TeamGreedy3D, TeamWorld3D, run_team3d, team_starts
+from deepcov.util import jsonio
 
 HELDOUT = Path(__file__).resolve().parents[1] / "deepcov" / "cases" / "world3d" / "heldout.json"
 
@@ -72,12 +72,8 @@ def main() -> None:
             ]
             for k, res in results.items()
         }
-        lines = [f'{{"cases": {len(built)}, "seed": {args.seed}, "table": {json.dumps(rows)}, "runs": {{']
-        for j, (k, per_case) in enumerate(runs.items()):  # one line per case: a short, diffable file
-            lines.append(f' "{k}": [')
-            lines += ["  " + json.dumps(r) + ("," if i < len(per_case) - 1 else "") for i, r in enumerate(per_case)]
-            lines.append(" ]" + ("," if j < len(runs) - 1 else ""))
-        Path(args.out).write_text("\n".join([*lines, "}}"]) + "\n")
+        header = dict(cases=len(built), seed=args.seed, table=rows)
+        Path(args.out).write_text(jsonio.runs_json(header, runs))
 
 
 if __name__ == "__main__":

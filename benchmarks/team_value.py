@@ -14,7 +14,6 @@ per case; the greedy team's success rate and mean steps / joint optimum on its s
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from deepcov.sim.cases import read_cases
 from deepcov.sim.team import TeamGreedy, TeamWorld, run_team, team_starts
 from deepcov.sim.team_oracle import joint_optimum
 from deepcov.sim.world import World
+from deepcov.util import jsonio
 
 HELDOUT = Path(__file__).resolve().parents[1] / "deepcov" / "cases" / "heldout.json"
 
@@ -72,12 +72,8 @@ def main() -> None:
         cols = f"{row['mean_steps']:.2f} | {row['ratio_mean']:.2f}x | {row['ratio_min']:.2f}x | {witness:.0%}"
         print(f"| {k} | {cols} | {secs:.2f} | {row['greedy_success']:.1%}, {row['greedy_ratio']:.2f}x |")
     if args.out:
-        lines = [f'{{"cases": {len(cases)}, "seed": {args.seed}, "table": {json.dumps(rows)}, "runs": {{']
-        for j, (k, runs) in enumerate(per_k.items()):  # one line per case: a short, diffable file
-            lines.append(f' "{k}": [')
-            lines += ["  " + json.dumps(r) + ("," if i < len(runs) - 1 else "") for i, r in enumerate(runs)]
-            lines.append(" ]" + ("," if j < len(per_k) - 1 else ""))
-        Path(args.out).write_text("\n".join([*lines, "}}"]) + "\n")
+        header = dict(cases=len(cases), seed=args.seed, table=rows)
+        Path(args.out).write_text(jsonio.runs_json(header, {str(k): v for k, v in per_k.items()}))
 
 
 if __name__ == "__main__":

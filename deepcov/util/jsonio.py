@@ -23,6 +23,17 @@ def finite(obj: Any) -> Any:
     return obj
 
 
+def runs_json(header: dict, runs: dict[str, list]) -> str:
+    """JSON text of ``header``'s fields and ``"runs": runs``, every row of every run on a line of its own (a short,
+    diffable file: the benchmarks' per-case records)."""
+    lines = [json.dumps(header)[:-1] + ', "runs": {']
+    for j, (key, rows) in enumerate(runs.items()):
+        lines.append(f" {json.dumps(key)}: [")
+        lines += ["  " + json.dumps(r) + ("," if i < len(rows) - 1 else "") for i, r in enumerate(rows)]
+        lines.append(" ]" + ("," if j < len(runs) - 1 else ""))
+    return "\n".join([*lines, "}}"]) + "\n"
+
+
 def loads(text: str) -> Any:
     """Parse JSON text; ValueError (one line) for invalid text, non-finite numbers or nesting too deep."""
 

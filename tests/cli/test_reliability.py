@@ -381,6 +381,13 @@ def test_json_output_is_strict():
         jsonio.loads('{"a": NaN}')
 
 
+def test_runs_json_puts_each_row_on_its_own_line_and_parses_back():
+    header, runs = {"cases": 2, "table": [{"k": 1}]}, {"1": [{"s": 3}, {"s": 4}], "2": [{"s": 2}]}
+    text = jsonio.runs_json(header, runs)
+    assert jsonio.loads(text) == {**header, "runs": runs}
+    assert '  {"s": 3},' in text.splitlines() and len(text.splitlines()) == 9
+
+
 def test_command_json_parses_strictly(capsys):
     assert main(["inspect", "--a", "3e38", "--b", "8", "--c", "2", "--json"]) == 0
     jsonio.loads(capsys.readouterr().out)
