@@ -132,12 +132,16 @@ class Demonstrations:
         self.oracle_states = 0  # the first states, the oracle's own episodes'
         self.learner_plays = 0  # chunks a learner has played on
 
+    def _label(self, tables: OracleTables, net, episodes: int, eps: float, horizon: int):
+        """Observations and optimal actions of the states of ``episodes`` episodes on ``tables``' objects."""
+        x, q = play(self.world, tables, net, self.observation, episodes, eps, horizon, self.gen)
+        return x, optimal_actions(q)
+
     def _play(self, net, chunk: int, episodes_per_object: int, eps: float, horizon: int) -> int:
         tables = self.tables[chunk]
-        episodes = len(tables.shapes) * episodes_per_object
-        x, q = play(self.world, tables, net, self.observation, episodes, eps, horizon, self.gen)
+        x, optimal = self._label(tables, net, len(tables.shapes) * episodes_per_object, eps, horizon)
         self._obs.append(x)
-        self._optimal.append(optimal_actions(q))
+        self._optimal.append(optimal)
         return len(x)
 
     def demonstrate(self, episodes_per_object: int, eps: float, horizon: int) -> int:

@@ -134,13 +134,8 @@ class TeamDemonstrations(Demonstrations):
         self.team = TeamWorld(world, n_agents)
         super().__init__(world, observation, objects, gen, **kw)
 
-    def _play(self, net, chunk: int, episodes_per_object: int, eps: float, horizon: int) -> int:
-        tables = self.tables[chunk]
-        episodes = len(tables.shapes) * episodes_per_object
-        x, optimal = play(self.team, tables, net, self.observation, episodes, eps, horizon, self.gen)
-        self._obs.append(x)
-        self._optimal.append(optimal)
-        return len(x)
+    def _label(self, tables: OracleTables, net, episodes: int, eps: float, horizon: int):
+        return play(self.team, tables, net, self.observation, episodes, eps, horizon, self.gen)
 
     def loss(self, net, batch_size: int, margin: float, gen: torch.Generator | None = None) -> torch.Tensor:
         """The large-margin loss on ``batch_size`` labelled states drawn uniformly (by ``gen``, a CPU generator):
