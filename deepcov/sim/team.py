@@ -131,6 +131,19 @@ class TeamWorld:
         self.n_agents = n_agents
         self.device = world.device
 
+    # the world interface (sim.interface): per-agent actions [B, K]
+    @property
+    def n_actions(self) -> int:
+        return self.config.n_actions
+
+    @property
+    def action_shape(self) -> tuple[int, ...]:
+        return (self.n_agents,)
+
+    @property
+    def max_steps(self) -> int:
+        return self.config.max_steps
+
     def reset(
         self,
         *,
@@ -226,6 +239,12 @@ class TeamWorld:
         truncated = (t >= c.max_steps) & ~terminated
         new = state.replace(cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
         return TeamStep(new, reward, terminated, truncated, collided, bumped, blocked, seen)
+
+    def fraction_covered(self, state: TeamState) -> torch.Tensor:
+        """[B]: the share of the episode's target points the team has covered."""
+        targets = state.object.targets
+        seen = (state.covered & targets).sum(-1)
+        return seen.to(self.world.dtype) / targets.sum(-1).clamp(min=1).to(self.world.dtype)
 
 
 def observation_size(world: World, n_agents: int, kind: str = "plain") -> int:

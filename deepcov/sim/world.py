@@ -288,6 +288,17 @@ class World:
         chunks = range(0, lx.shape[0], TRACE_CHUNK)
         return torch.cat([self._visible(lx[i : i + TRACE_CHUNK], ly[i : i + TRACE_CHUNK], *args) for i in chunks])
 
+    # ------------------------------------------------------------------ the world interface (sim.interface)
+    @property
+    def n_actions(self) -> int:
+        return self.config.n_actions
+
+    action_shape: tuple[int, ...] = ()
+
+    @property
+    def max_steps(self) -> int:
+        return self.config.max_steps
+
     # ------------------------------------------------------------------ reset
     def reset(
         self,
@@ -443,6 +454,11 @@ class World:
             if torch.equal(grown, reach):
                 return reach.bool()
             reach = grown
+
+    def fraction_covered(self, state: State) -> torch.Tensor:
+        """[B]: the share of the episode's target points covered so far."""
+        seen = (state.covered & state.targets).sum(-1)
+        return seen.to(self.dtype) / state.targets.sum(-1).clamp(min=1).to(self.dtype)
 
     def cell_of(self, position: torch.Tensor) -> torch.Tensor:
         """Index of the cell containing each position [B, 2] -> [B] (boundaries to the upper cell, clamped)."""

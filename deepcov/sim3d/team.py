@@ -115,6 +115,19 @@ class TeamWorld3D:
         self.n_agents = int(n_agents)
         self.device = world.device
 
+    # the world interface (sim.interface): per-agent actions [B, K]
+    @property
+    def n_actions(self) -> int:
+        return self.config.n_actions
+
+    @property
+    def action_shape(self) -> tuple[int, ...]:
+        return (self.n_agents,)
+
+    @property
+    def max_steps(self) -> int:
+        return self.config.max_steps
+
     def reset(self, scene: torch.Tensor, starts: Pose | torch.Tensor | None = None) -> TeamState3D:
         """Fresh episodes on the scenes [B]. ``starts``: a ``Pose`` of [B, K] fields, or cells long [B, K] (each
         camera then at a pan drawn uniformly, the level tilt, zoom 0), K distinct free cells per episode; or

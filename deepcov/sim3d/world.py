@@ -133,6 +133,17 @@ class World3D:
     def n_scenes(self) -> int:
         return len(self.scenes)
 
+    # ------------------------------------------------------------------ the world interface (sim.interface)
+    @property
+    def n_actions(self) -> int:
+        return self.config.n_actions
+
+    action_shape: tuple[int, ...] = ()
+
+    @property
+    def max_steps(self) -> int:
+        return self.config.max_steps
+
     def orientation(self, pan, tilt, zoom) -> torch.Tensor:
         """The orientation index of (pan, tilt, zoom) (camera.py's order)."""
         return (pan * len(self.config.tilts_deg) + tilt) * self.config.n_zooms + zoom
