@@ -1,7 +1,7 @@
 """The package's architecture, as its folders show it: layers import only downwards, and nothing circles.
 
 Layers, bottom to top (``LAYERS``): util < sim, sim3d < envs, runs < eval < figures < learners < experiments
-< cli. A module may import its own layer and those below it; the package's root ``deepcov/__init__``
+< worlds < cli. A module may import its own layer and those below it; the package's root ``deepcov/__init__``
 (version, gymnasium registration, ``load_policy``) stands outside the order. No ``importlib`` by name
 or file path, and nothing in the package imports ``benchmarks`` or ``tests``.
 """
@@ -14,7 +14,17 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "deepcov"
-LAYERS = [["util"], ["sim", "sim3d"], ["envs", "runs"], ["eval"], ["figures"], ["learners"], ["experiments"], ["cli"]]
+LAYERS = [
+    ["util"],
+    ["sim", "sim3d"],
+    ["envs", "runs"],
+    ["eval"],
+    ["figures"],
+    ["learners"],
+    ["experiments"],
+    ["worlds"],
+    ["cli"],
+]
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
 
 

@@ -20,15 +20,16 @@ per group (``deepcov.experiments.sweep.compare``): ``{"rows": [{"learner", "grou
 "success_rate_ci", "mean_ratio_to_optimal", "mean_ratio_to_optimal_ci", "collisions"}, ...],
 "failed": [{"name", "error"}, ...]}``.
 
-A team cases file (entries with ``"start_cells"``) compares team checkpoints (``--team PATH ...``), the greedy
-team and a random team beside the joint optimum instead (``deepcov.cli.team.compare``).
+A 3D cases file compares 3D checkpoints (``--checkpoint``) with the planners and the bound
+(``deepcov.worlds.space``); a team cases file (entries with ``"start_cells"``) team checkpoints (``--team PATH
+...``), the greedy team and a random team beside the joint optimum (``deepcov.worlds.team``). The kind of the
+input decides (``deepcov.worlds``); an option that kind does not act on is refused in one line.
 """
 
 from __future__ import annotations
 
-from deepcov.cli.errors import UsageError
 from deepcov.cli.options import add_scoring_options, add_search_option
-from deepcov.util import jsonio, seeding
+from deepcov.util import seeding
 
 
 def add_parser(subparsers) -> None:
@@ -77,90 +78,10 @@ def add_parser(subparsers) -> None:
     )
     add_scoring_options(p)
     add_search_option(p, many=True)
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, _parser=p)
 
 
 def run(args) -> int:
-    from deepcov.cli import world3d
-    from deepcov.eval.scoring import evaluation_world
-    from deepcov.experiments import compare
-    from deepcov.util.devices import resolve_device
+    from deepcov import worlds
 
-    if world3d.is_3d_cases(args.cases):
-        if args.tabular or args.dqn or args.sweep:
-            raise UsageError("3D cases: name 3D checkpoints with --checkpoint; leave out --tabular, --dqn and --sweep")
-        return world3d.compare(args)
-    from deepcov.cli import team
-    from deepcov.runs import shipped
-
-    if args.cases is not None and team.is_team_cases(shipped.resolve_cases(args.cases)):
-        args.cases = shipped.resolve_cases(args.cases)
-        return team.compare(args)
-    if args.team:
-        raise UsageError("--team compares team checkpoints on a team cases file (entries with start_cells)")
-    if args.checkpoint:
-        raise UsageError("--checkpoint names 3D checkpoints for 3D cases; 2D checkpoints go with --tabular or --dqn")
-    device = resolve_device(args.device)
-    if args.sweep is not None:
-        if args.tabular or args.dqn or args.search:
-            raise UsageError("--sweep compares the sweep's own checkpoints: leave out --tabular, --dqn and --search")
-        return _run_sweep(args)
-    given = {k: getattr(args, k) for k in ("tabular", "dqn")}
-    paths = {k: v or compare.DEFAULT_CHECKPOINTS[k] for k, v in given.items()}  # rows name them as given
-    explicit = {k for k in paths if getattr(args, k)}
-    learned, skipped = compare.load_learned(paths, explicit)
-    world_config = compare.common_world({k: w for k, (_, w, _) in learned.items()})
-    cases, source = _cases(args, world_config, evaluation_world(world_config, device))
-    result = compare.compare(
-        cases,
-        learned,
-        world_config,
-        seed=args.seed,
-        device=device,
-        uncoverable=args.uncoverable,
-        searches=args.search or (),
-    )
-    if args.json:
-        print(jsonio.dumps({"rows": result.rows}))
-        return 0
-    print(f"{len(cases)} cases: {source}" + (f"; skipped (no checkpoint): {', '.join(skipped)}" if skipped else ""))
-    print(compare.format_table(result.rows))
-    solvable = int((result.optimum >= 0).sum())
-    print(
-        f"mean steps: over each learner's successful episodes (optimal: the oracle's fewest steps over the {solvable} "
-        "cases where all points can be covered); ratio to optimal: mean over successful episodes of steps / the "
-        "oracle's fewest steps on the same case; collisions: per episode (docs/metrics.md)"
-    )
-    return 0
-
-
-def _cases(args, world_config, world):
-    """The cases of ``--cases FILE`` (or a shipped cases name) or ``--shapes N --seed S``, checked against
-    ``world``; and how to name them."""
-    from deepcov.runs import shipped
-    from deepcov.sim.cases import draw_cases, read_cases
-
-    if args.cases is not None:
-        return read_cases(shipped.resolve_cases(args.cases), world, args.uncoverable), f"cases file {args.cases}"
-    cases = draw_cases(world_config, args.shapes, args.seed)
-    return cases, f"{args.shapes} random held-out cases (--shapes {args.shapes} --seed {args.seed})"
-
-
-def _run_sweep(args) -> int:
-    from deepcov.eval.scoring import evaluation_world
-    from deepcov.experiments.sweep import compare as compare_sweep
-
-    world_config = compare_sweep.first_world(args.sweep)  # cases are drawn in, and checked against, its world
-    cases, source = _cases(args, world_config, evaluation_world(world_config))
-    rows, failed = compare_sweep.compare_sweep(args.sweep, cases, device=args.device)
-    if args.json:
-        print(jsonio.dumps({"rows": rows, "failed": failed}))
-        return 0
-    print(f"{len(cases)} cases: {source}; sweep {args.sweep}")
-    print(compare_sweep.format_table(rows, failed))
-    print(
-        "per group over its trials (seeds): the mean of each trial's success rate and of its ratio to optimal "
-        "(mean over its successful episodes of steps / the oracle's fewest steps on the same case), with 95 % "
-        "bootstrap intervals of the mean; collisions: per episode, mean over the trials (docs/metrics.md)"
-    )
-    return 0
+    return worlds.run(args, "compare")

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from deepcov.util.errors import UsageError  # defined below the command line: the world kinds raise it too
 
-class UsageError(Exception):
-    """Bad input from the user; the message is printed as one line."""
+__all__ = ["Parser", "UsageError"]
 
 
 class Parser(argparse.ArgumentParser):

@@ -61,7 +61,7 @@ def add_parser(subparsers) -> None:
         default="grid",
         help="kinematics of the world (the oracle is exact for grid only)",
     )
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, _parser=p)
 
 
 def make_world(a: float, b: float, c: float, kinematics: str = "grid") -> World:
@@ -132,9 +132,9 @@ def choose_view(world: World, cell: int | None, camera: int | None) -> tuple[int
 
 def run(args) -> int:
     if args.mesh is not None:
-        from deepcov.cli import world3d
+        from deepcov import worlds
 
-        return world3d.inspect(args)
+        return worlds.run(args, "inspect")
     if args.pose is not None:
         raise UsageError("--pose goes with --mesh")
     bell = [args.a, args.b, args.c]

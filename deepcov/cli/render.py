@@ -6,7 +6,13 @@
   heuristic (``deepcov.sim.policies.GreedyPolicy``). ``--out FILE.gif``: the episode animated instead,
   one frame per step (``deepcov.sim.frames.save_gif``). ``--search SPEC`` (with ``--checkpoint``): the episode of
   search at decision time over the checkpoint's Q-values instead (``deepcov.eval.search``, e.g. ``beam:8``).
-- ``--greedy --start-cells K1 K2 ...``: the greedy team's episode, each agent in its own colour (``deepcov.cli.team``).
+- ``--greedy --start-cells K1 K2 ...``: the greedy team's episode, each agent in its own colour
+  (``deepcov.worlds.team``).
+- ``--policy NAME | --checkpoint CKPT --cases FILE3D [--case I]``: one 3D episode
+  (``deepcov.worlds.space``).
+
+An episode is drawn by the kind of world it is in (``deepcov.worlds``); an option that kind does not act on is
+refused in one line.
 - ``--sensor --out FILE.png [--a A --b B --c C]``: the sensor model as in Fig. 1 and 4 (FOV at every
   camera rotation; a view where the object blocks rays), ``deepcov.sim.draw.sensor_figure``; the
   object defaults to (8, 8, 2).
@@ -69,27 +75,7 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("--dpi", type=int, default=120, help="resolution of the image (default 120)")
     add_search_option(p)
-    p.set_defaults(run=run)
-
-
-def _shape(args, default=None):
-    """The object of the command line: (a, b, c), or the points of ``--points FILE`` ([P, 2] list)."""
-    from deepcov.sim.config import check_shape
-
-    given = [args.a, args.b, args.c]
-    if args.points is not None:
-        if any(v is not None for v in given):
-            raise UsageError("--points goes instead of --a, --b, --c")
-        from deepcov.sim.config import WorldConfig
-        from deepcov.sim.objects import read_points
-
-        return read_points(args.points, WorldConfig())
-    if all(v is None for v in given) and default is not None:
-        return default
-    if any(v is None for v in given):
-        raise UsageError("--a, --b and --c are all needed")
-    check_shape(*given)
-    return tuple(given)
+    p.set_defaults(run=run, _parser=p)
 
 
 def _curves(dirs: list[str]):
@@ -110,12 +96,9 @@ def _curves(dirs: list[str]):
 
 def run(args) -> int:
     from deepcov.eval.scoring import evaluation_world
-    from deepcov.figures import render
-    from deepcov.learners import checkpoint_config, policy_for_checkpoint
-    from deepcov.runs import shipped
-    from deepcov.runs.checkpoints import load_checkpoint
     from deepcov.sim import draw
     from deepcov.sim.config import WorldConfig
+    from deepcov.worlds.plane import shape_of
 
     if not MIN_DPI <= args.dpi <= MAX_DPI:
         raise UsageError(f"--dpi {args.dpi} is outside {MIN_DPI}..{MAX_DPI}")
@@ -125,21 +108,17 @@ def run(args) -> int:
         save_figure(families_figure(seed=args.seed), args.out, dpi=args.dpi)
         print(f"wrote {args.out}")
         return 0
-    if args.policy is not None:
-        from deepcov.cli import world3d
+    if not (args.sensor or args.curves or args.families):  # an episode: drawn by the kind of world it is in
+        from deepcov import worlds
 
-        if args.cases is None:
-            raise UsageError("--policy draws an episode on a 3D cases file: give --cases FILE")
-        return world3d.render(args)
+        return worlds.run(args, "render")
     if args.cases is not None or args.case is not None:
         raise UsageError("--cases and --case go with --policy (3D episodes)")
-    episode = not (args.sensor or args.curves or args.families)
-    if args.search is not None and not args.checkpoint:
+    if args.search is not None:
         raise UsageError("--search goes with --checkpoint")
-    if not episode and args.start_cell is not None:
+    if args.start_cell is not None:
         raise UsageError("--start-cell goes with --checkpoint, --optimal or --greedy")
-    gif = str(args.out).lower().endswith(".gif")
-    if gif and not episode:
+    if str(args.out).lower().endswith(".gif"):
         raise UsageError("--out FILE.gif animates an episode: it goes with --checkpoint, --optimal or --greedy")
     if (args.curves or args.families) and any(v is not None for v in (args.a, args.b, args.c, args.points)):
         raise UsageError("--a, --b, --c and --points do not go with --curves or --families")
@@ -149,48 +128,12 @@ def run(args) -> int:
         from deepcov.figures.families import families_figure
 
         fig = families_figure(WorldConfig(), seed=args.seed)
-    elif args.sensor:
-        shape = _shape(args, default=(8.0, 8.0, 2.0))
-        fig = draw.sensor_figure(evaluation_world(WorldConfig(dtype="float64")), shape)
     else:
-        shape = _shape(args)
-        if args.start_cells is not None:
-            from deepcov.cli import team
-
-            return team.render(args, shape)
-        if args.start_cell is None:
-            raise UsageError("--start-cell K is needed to draw an episode")
-        if args.checkpoint:
-            data = load_checkpoint(shipped.resolve_checkpoint(args.checkpoint))
-            world = evaluation_world(checkpoint_config(data).world)
-            policy, label = policy_for_checkpoint(data, world), f"{data['learner']} ({args.checkpoint})"
-            if args.search is not None:
-                from deepcov.eval.search import Search, q_function
-
-                policy, label = Search(q_function(policy), args.search), f"{label} + search {args.search}"
-        else:
-            from deepcov.sim.policies import GreedyPolicy
-
-            world = evaluation_world(WorldConfig())
-            policy, label = (None, "oracle's optimal plan") if args.optimal else (GreedyPolicy(), "greedy heuristic")
-        if gif:
-            return _gif(args, world, shape, label, policy)
-        fig = render.render_episode(world, shape, args.start_cell, label, policy)
+        shape = shape_of(args, default=(8.0, 8.0, 2.0))
+        fig = draw.sensor_figure(evaluation_world(WorldConfig(dtype="float64")), shape)
     try:
         save_figure(fig, args.out, dpi=args.dpi)
     except (OSError, ValueError) as err:
         raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     print(f"wrote {args.out}")
-    return 0
-
-
-def _gif(args, world, shape, label, policy) -> int:
-    from deepcov.sim import episodes, frames
-
-    episode = episodes.record(world, shape, args.start_cell, policy)
-    try:
-        n = frames.save_gif(world, episode, args.out, title=label, dpi=min(args.dpi, 100))
-    except (OSError, ValueError) as err:
-        raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
-    print(f"wrote {args.out} ({n} frames: the start and {n - 1} steps)")
     return 0

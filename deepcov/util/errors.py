@@ -1,7 +1,11 @@
-"""The errors every layer shares: a failure of the work itself, and finding the error behind an error
-(libraries turn some exceptions into others while handling them)."""
+"""The errors every layer shares: bad input from the user, a failure of the work itself, and finding the error
+behind an error (libraries turn some exceptions into others while handling them)."""
 
 from __future__ import annotations
+
+
+class UsageError(Exception):
+    """Bad input from the user (an option that does not apply, a missing one): one line, exit 2."""
 
 
 class WorkFailed(Exception):

@@ -72,7 +72,7 @@ def test_a_wall_hides_the_cube_face_behind_it(capsys, files):
             ["inspect", "--a", "8", "--b", "8", "--c", "2", "--pose", "0", "0", "1", "0", "0", "0"],
             "--pose goes with --mesh",
         ),
-        (["evaluate", "--policy", "greedy", "--cases", "heldout"], "3D cases file"),
+        (["evaluate", "--policy", "greedy", "--cases", "heldout"], "3D cases file or the greedy team"),
         (["render", "--policy", "greedy", "--out", "x.png"], "--cases"),
     ],
 )
