@@ -3,8 +3,6 @@ finished episodes' returns and lengths, named losses, frames and the seconds spe
 
 from __future__ import annotations
 
-import time
-
 import torch
 
 from deepcov.runs.metrics import MetricsLogger
@@ -12,11 +10,9 @@ from deepcov.runs.metrics import MetricsLogger
 
 class TrainingStats:
     """Gathered between two ``log`` calls: ``episodes`` of the finished episodes, ``loss(name, value)`` of each
-    gradient step's losses (logged as ``losses/<name>``, their mean), ``timing`` of each batch. ``t_last``: when
-    the last batch's work ended (the loops time their collection from it)."""
+    gradient step's losses (logged as ``losses/<name>``, their mean), ``timing`` of each batch."""
 
     def __init__(self):
-        self.t_last = time.perf_counter()
         self._clear()
 
     def _clear(self) -> None:
@@ -37,8 +33,9 @@ class TrainingStats:
         self.collect_s += collect_s
         self.train_s += train_s
 
-    def log(self, logger: MetricsLogger, frames: int, eps: float) -> None:
-        """Write the charts and losses gathered since the last call at ``frames``, and start afresh."""
+    def log(self, logger: MetricsLogger, frames: int, eps: float | None) -> None:
+        """Write the charts and losses gathered since the last call at ``frames`` (``eps``: the exploration
+        rate, None where the learner has none), and start afresh."""
         overall = self.frames / max(self.collect_s + self.train_s, 1e-9)
         # learn: frames per second of the gradient steps (with the buffer writes) alone
         logger.sps(
@@ -47,7 +44,8 @@ class TrainingStats:
             collect=self.frames / max(self.collect_s, 1e-9),
             learn=self.frames / max(self.train_s, 1e-9),
         )
-        logger.epsilon(frames, eps)
+        if eps is not None:
+            logger.epsilon(frames, eps)
         if self.returns:
             returns, lengths = torch.cat(self.returns), torch.cat(self.lengths)
             if returns.numel():

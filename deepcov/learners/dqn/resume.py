@@ -1,6 +1,6 @@
 """Checkpoints of a DQN run and resuming from them, exactly.
 
-A periodic checkpoint holds the learner's modules (``checkpoint_data``) and, for a run resumed from
+A periodic checkpoint holds the learner's modules (``learner_state``) and, for a run resumed from
 it to go on as if never stopped, the run's state (``run_state``): the episodes in flight, the n-step
 window, the target-update counter, the validation world's generator and the expert's labelled states.
 
@@ -14,23 +14,18 @@ from __future__ import annotations
 
 import torch
 
-from deepcov.runs.checkpoints import CheckpointError, checkpoint_header, load_resume_checkpoint, load_state
-from deepcov.runs.config import RunConfig
-from deepcov.runs.rundir import RunDir
+from deepcov.runs.checkpoints import CheckpointError, load_state
 from deepcov.sim.world import World
 
 
-def checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best) -> dict:
+def learner_state(net, loss, optim, egreedy, world) -> dict:
+    """The checkpoint's learner parts (the loop adds the header, frames, history and best weights)."""
     return dict(
-        **checkpoint_header(config),
         model=net.state_dict(),
         loss=loss.state_dict(),
         optimizer=optim.state_dict(),
         egreedy=egreedy.state_dict(),
         rng=dict(torch=torch.get_rng_state(), world=world.generator.get_state()),
-        frames=frames,
-        history=history,
-        best=best,
     )
 
 
@@ -50,24 +45,13 @@ def run_state(env, collector, multistep, target, val_world, demos, with_states: 
     )
 
 
-def load_latest(run: RunDir, config: RunConfig) -> dict:
-    path = run.latest_checkpoint()
-    if path is None:
-        raise ValueError(f"--resume: {run.root} holds no periodic checkpoint")
-    return load_resume_checkpoint(path, config)
-
-
-def restore(data: dict, net, loss, optim, egreedy, buffer) -> tuple[int, list, dict | None]:
-    """Load a periodic checkpoint into the learner's modules; CheckpointError (one line) where a part does not fit."""
+def restore(data: dict, net, loss, optim, egreedy, buffer=None) -> None:
+    """Load a periodic checkpoint into the learner's modules (and ``buffer`` where it holds one); CheckpointError
+    (one line) where a part does not fit."""
     for part, module in (("model", net), ("loss", loss), ("optimizer", optim), ("egreedy", egreedy)):
         load_state(module, data.get(part), part)
-    try:
-        frames, history, best = int(data["frames"]), list(data["history"]), data.get("best")
-    except (KeyError, TypeError, ValueError) as err:
-        raise CheckpointError(f"its training progress is malformed ({type(err).__name__})") from None
-    if "buffer" in data:
+    if buffer is not None and "buffer" in data:
         load_state(buffer, data["buffer"], "replay buffer")
-    return frames, history, best
 
 
 def continue_run(data: dict, world: World, env, collector, multistep, target, val_world, demos) -> None:

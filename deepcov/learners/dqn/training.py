@@ -1,11 +1,11 @@
 """Double DQN on the batched TorchRL coverage env, read top to bottom.
 
-make env -> make Q-network and ε-greedy policy -> Collector -> ReplayBuffer -> DQNLoss
-(double DQN, target network) -> loop: collect, extend, update, log, validate, checkpoint.
-A new random object is drawn every episode (``world.shapes: null``). Builders live in
-``builders``; observation builders in ``deepcov.sim.observations``. The settings are grouped as
-TorchRL's own configs are: ``env``, ``collector``, ``buffer``, ``optim``, ``loss``, ``model``,
-``logger`` (``DQNSettings``).
+make env -> make Q-network and ε-greedy policy -> Collector -> ReplayBuffer -> DQNLoss (double DQN, target
+network); the loop itself (collect, extend, update, log, validate, checkpoint) is the off-policy learners' one,
+``deepcov.learners.offpolicy.loop``, and ``DQNLearner`` its hooks. A new random object is drawn every episode
+(``world.shapes: null``). Builders live in ``builders``; observation builders in ``deepcov.sim.observations``.
+The settings are grouped as TorchRL's own configs are: ``env``, ``collector``, ``buffer``, ``optim``, ``loss``,
+``model``, ``logger`` (``DQNSettings``).
 
 Checkpoints (atomic, ``RunDir``): model, loss module (online and target networks),
 optimizer, ε-greedy state, torch and world RNG states, frame count, validation history,
@@ -20,40 +20,36 @@ before learning again and samples other transitions, so its weights differ (READ
 
 from __future__ import annotations
 
-import contextlib
 import time
 
 import torch
 import torch.nn.functional as F
 from tensordict.nn import TensorDictSequential
-from torchrl.collectors import Collector
 from torchrl.envs import ExplorationType, MultiStepTransform, set_exploration_type
 from torchrl.modules import EGreedyModule
 from torchrl.objectives import HardUpdate, SoftUpdate
 from tqdm import tqdm
 
-from deepcov.eval.scoring import Validation, better, reference_world
+from deepcov.eval.scoring import Validation, reference_world
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn import builders as U
 from deepcov.learners.dqn import resume as R
 from deepcov.learners.dqn.expert import Demonstrations, pretrain
 from deepcov.learners.dqn.settings import DQNSettings, ExpertSettings
-from deepcov.runs.checkpoints import (
-    CheckpointError,
-    expect_learner,
-    load_state,
-    save_checkpoint,
-)
+from deepcov.learners.offpolicy import loop
+from deepcov.learners.offpolicy.loop import Collected, OffPolicyLearner, Warmup
+from deepcov.learners.offpolicy.steps import anneal, collector, gradient_step
+from deepcov.runs.checkpoints import CheckpointError, expect_learner, load_state
 from deepcov.runs.config import RunConfig
-from deepcov.runs.metrics import VALIDATION_KEYS, MetricsLogger
+from deepcov.runs.metrics import VALIDATION_KEYS
 from deepcov.runs.rundir import Budget, RunDir
-from deepcov.runs.train_stats import TrainingStats
 from deepcov.sim.cases import validation_set
 from deepcov.sim.episodes import record_episode
 from deepcov.sim.world import World
 from deepcov.util.devices import resolve_device
-from deepcov.util.interrupt import deferred_interrupt
 from deepcov.util.seeding import stream_seed
+
+_anneal = anneal  # its old name (tests/learners/test_dqn.py)
 
 
 def train(
@@ -64,197 +60,167 @@ def train(
     (KeyboardInterrupt) with the last periodic checkpoint intact."""
     s: DQNSettings = config.settings
     device = resolve_device(device or s.env.device, "--device" if device else "settings.env.device")
-    owned = run.prepare(config, resume)  # run_training has done it already (then a no-op)
-    try:
-        with deferred_interrupt() as interrupt, contextlib.ExitStack() as cleanup:
-            return _train(config, run, resume, device, budget or Budget(), interrupt, cleanup)
-    finally:
-        if owned:
-            run.release()
-
-
-def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, interrupt, cleanup) -> TrainResult:
-    s: DQNSettings = config.settings
-    torch.set_num_threads(s.env.threads)
-    torch.manual_seed(stream_seed(config.seed, "torch"))
-
-    # env and model
-    world = World(config.world, device, seed=stream_seed(config.seed, "world"))
-    aux, aux_collision = s.loss.aux_gain_weight > 0, s.loss.aux_collision_weight > 0
-    env = U.make_env(world, s.env.num_envs, s.env.observation, gain=aux, collision=aux_collision)
-    net = _network(world, s).to(device)
-    demos, demos_s = _demonstrations(config, device)
-    if demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
-        demos_s += pretrain(net, demos, s.expert, s.optim.lr, stream_seed(config.seed, "pretraining"))
-    actor = U.make_actor(net, env)
-    egreedy = EGreedyModule(
-        env.action_spec_unbatched, s.collector.eps_init, s.collector.eps_end, s.collector.eps_frames, device=device
+    return loop.train(
+        config,
+        run,
+        lambda resume: DQNLearner(config, device, resume),
+        threads=s.env.threads,
+        resume=resume,
+        budget=budget,
     )
-    policy = TensorDictSequential(actor, egreedy)
 
-    # loss, target network, optimizer, buffer
-    loss = U.make_loss(actor, env, s.loss.loss_function, s.loss.gamma, s.loss.double_dqn)
-    if s.loss.target_update == "soft":
-        target = SoftUpdate(loss, tau=s.loss.tau)
-    else:
-        target = HardUpdate(loss, value_network_update_interval=s.loss.hard_update_interval)
-    optim = torch.optim.Adam(loss.parameters(), lr=s.optim.lr)
-    buffer = U.make_buffer(world, env, s.buffer.buffer_size, s.buffer.batch_size, device)
 
-    # validation cases, scored against the grid oracle (for continuous kinematics a reference only)
-    val_world = World(config.world, device, seed=0)
-    validation = Validation(
-        val_world, validation_set(reference_world(val_world), s.logger.val_cases, s.logger.val_seed)
-    )
-    greedy = U.GreedyQPolicy(net, s.env.observation)
-    # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
-    multistep = MultiStepTransform(s.loss.n_steps, s.loss.gamma) if s.loss.n_steps > 1 else None
+class DQNLearner(OffPolicyLearner):
+    """The DQN's hooks of the off-policy loop: a Collector on the batched env, n-step transitions, the TD loss
+    with its auxiliary and demonstration losses, validation against the grid oracle."""
 
-    frames, history, best, resumed = 0, [], None, None
-    if resume:
-        resumed = R.load_latest(run, config)
-        frames, history, best = R.restore(resumed, net, loss, optim, egreedy, buffer)
-    # a resumed run drops the events an interrupted one logged after its last checkpoint
-    logger = MetricsLogger(run.root, purge_step=frames + 1 if resume else None)
-    if not resume:
-        logger.hyperparameters(config)
-    end = min(s.collector.total_frames, budget.frames or s.collector.total_frames)  # environment steps of this run
+    name = "dqn"
+    summary_keys = VALIDATION_KEYS
 
-    collector = Collector(
-        env,
-        policy,
-        frames_per_batch=s.collector.frames_per_batch,
-        total_frames=_round_up(max(end - frames, 1), s.collector.frames_per_batch),
-        init_random_frames=_round_up(max(s.collector.init_random_frames - frames, 0), s.collector.frames_per_batch),
-        device=device,
-        storing_device=device,
-        auto_register_policy_transforms=False,
-    )
-    if resumed is not None:
-        R.continue_run(resumed, world, env, collector, multistep, target, val_world, demos)
-    # without its replay buffer, a resumed run learns again once a batch has refilled it
-    learn_after = s.collector.init_random_frames
-    if resumed is not None and "buffer" not in resumed:
-        learn_after = min(len(buffer) + s.collector.frames_per_batch, learn_after)
-    next_log, next_val = _after(frames, s.logger.log_every_frames), _after(frames, s.logger.val_every_frames)
-    next_fig, next_ckpt = _after(frames, s.logger.figure_every_frames), _after(frames, s.logger.checkpoint_every_frames)
-    next_dagger = _after(frames, s.expert.dagger_every_frames or 1)
-    bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn")
-    cleanup.callback(bar.close)  # also when interrupted: the bar ends before the command's last line
-    stats = TrainingStats()
-    t_start = time.perf_counter() - demos_s  # the oracle's demonstrations count against the time limit
-
-    def out_of_time() -> bool:
-        return (
-            budget.spent(frames)
-            or s.collector.time_limit_s is not None
-            and time.perf_counter() - t_start > s.collector.time_limit_s
+    def __init__(self, config: RunConfig, device, resume: bool):
+        self.config = config
+        s: DQNSettings = config.settings
+        self.s = s
+        # env and model
+        self.world = World(config.world, device, seed=stream_seed(config.seed, "world"))
+        self.aux, self.aux_collision = s.loss.aux_gain_weight > 0, s.loss.aux_collision_weight > 0
+        self.env = U.make_env(
+            self.world, s.env.num_envs, s.env.observation, gain=self.aux, collision=self.aux_collision
         )
+        self.net = net = _network(self.world, s).to(device)
+        self.demos, demos_s = _demonstrations(config, device)
+        if self.demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
+            demos_s += pretrain(net, self.demos, s.expert, s.optim.lr, stream_seed(config.seed, "pretraining"))
+        self.setup_s = demos_s  # the oracle's demonstrations count against the time limit
+        actor = U.make_actor(net, self.env)
+        c = s.collector
+        self.egreedy = EGreedyModule(self.env.action_spec_unbatched, c.eps_init, c.eps_end, c.eps_frames, device=device)
+        self.policy = TensorDictSequential(actor, self.egreedy)
 
-    def validate() -> None:
-        nonlocal best
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            summary = validation(greedy)
-        history.append(dict(frames=frames, wall_s=time.perf_counter() - t_start, **summary))
-        if better(summary, best and best["summary"]):
-            best = dict(summary=history[-1], model={k: v.clone() for k, v in net.state_dict().items()})
-        logger.validation(frames, summary)
-        ratio = summary["ratio_to_optimal"]
-        bar.set_postfix(success=f"{summary['success_rate']:.3f}", ratio="-" if ratio is None else f"{ratio:.3f}")
+        # loss, target network, optimizer, buffer
+        self.loss = U.make_loss(actor, self.env, s.loss.loss_function, s.loss.gamma, s.loss.double_dqn)
+        if s.loss.target_update == "soft":
+            self.target = SoftUpdate(self.loss, tau=s.loss.tau)
+        else:
+            self.target = HardUpdate(self.loss, value_network_update_interval=s.loss.hard_update_interval)
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=s.optim.lr)
+        self.buffer = U.make_buffer(self.world, self.env, s.buffer.buffer_size, s.buffer.batch_size, device)
 
-    for batch in collector:
-        interrupt.check()
-        if frames >= end or out_of_time():
-            break
-        t_collected = time.perf_counter()
-        n = batch.numel()
-        frames += n
-        _anneal(egreedy, frames)
+        # validation cases, scored against the grid oracle (for continuous kinematics a reference only)
+        self.val_world = World(config.world, device, seed=0)
+        cases = validation_set(reference_world(self.val_world), s.logger.val_cases, s.logger.val_seed)
+        self.validation = Validation(self.val_world, cases)
+        self.greedy = U.GreedyQPolicy(net, s.env.observation)
+        # n-step returns: rewards summed over n steps, ("next", ...) n steps ahead, gamma ** n bootstrap
+        self.multistep = MultiStepTransform(s.loss.n_steps, s.loss.gamma) if s.loss.n_steps > 1 else None
+        self.resumed = None
+
+    # ------------------------------------------------------------- checkpoints
+    def load_state_dict(self, data: dict) -> None:
+        R.restore(data, self.net, self.loss, self.optim, self.egreedy, self.buffer)
+        self.resumed = data  # the RNG states and episodes in flight wait for the collector (start)
+
+    def state_dict(self) -> dict:
+        return R.learner_state(self.net, self.loss, self.optim, self.egreedy, self.world)
+
+    def periodic_state(self) -> dict:
+        keep = self.s.buffer.checkpoint_buffer
+        state = R.run_state(self.env, self.collector, self.multistep, self.target, self.val_world, self.demos, keep)
+        return dict(run_state=state, buffer=self.buffer.state_dict()) if keep else dict(run_state=state)
+
+    def weights(self) -> dict:
+        return self.net.state_dict()
+
+    # ------------------------------------------------------------- the loop's hooks
+    def start(self, frames: int, end: int) -> None:
+        s = self.s
+        self.collector = collector(self.env, self.policy, s.collector, frames, end, self.world.device)
+        self.batches = iter(self.collector)
+        if self.resumed is not None:  # after the collector, whose first reset draws from the generators
+            R.continue_run(
+                self.resumed,
+                self.world,
+                self.env,
+                self.collector,
+                self.multistep,
+                self.target,
+                self.val_world,
+                self.demos,
+            )
+        # without its replay buffer, a resumed run learns again once a batch has refilled it
+        learn_after = s.collector.init_random_frames
+        if self.resumed is not None and "buffer" not in self.resumed:
+            learn_after = min(len(self.buffer) + s.collector.frames_per_batch, learn_after)
+        self.warmup = Warmup(transitions=max(learn_after, s.buffer.batch_size))
+        self.next_dagger = loop.after(frames, s.expert.dagger_every_frames or 1)
+        self.next_fig = loop.after(frames, s.logger.figure_every_frames)
+
+    def collect(self, frames: int) -> Collected:
+        batch = next(self.batches)
         done = batch["next", "done"].squeeze(-1)
-        stats.episodes(batch["next", "episode_reward"].squeeze(-1)[done], batch["next", "steps"].squeeze(-1)[done])
+        got = Collected(
+            batch.numel(),
+            returns=[batch["next", "episode_reward"].squeeze(-1)[done]],
+            lengths=[batch["next", "steps"].squeeze(-1)[done]],
+        )
         batch = batch.exclude("collector", "action_value")  # the acting policy's Q-values are not replayed
-        batch["next", "reward"] = batch["next", "reward"] * s.loss.reward_scale
-        if multistep is not None:
-            batch = multistep.inv(batch)  # [N, T] -> the T transitions whose n-step window is complete
+        batch["next", "reward"] = batch["next", "reward"] * self.s.loss.reward_scale
+        if self.multistep is not None:
+            batch = self.multistep.inv(batch)  # [N, T] -> the T transitions whose n-step window is complete
         if batch is not None:
             # the auxiliary targets of the state itself are enough
-            buffer.extend(batch.exclude(("next", "gain"), ("next", "collision")).reshape(-1))
-        if len(buffer) >= max(learn_after, s.buffer.batch_size):
-            for _ in range(s.optim.updates_per_batch):
-                interrupt.check()
-                sample = buffer.sample()
-                out = loss(sample)
-                total = out["loss"]
-                if aux:
-                    aux_loss = (U.predict_gain(net, sample["observation"]) - sample["gain"]).pow(2).mean()
-                    total = total + s.loss.aux_gain_weight * aux_loss
-                    stats.loss("aux_gain_loss", aux_loss)
-                if aux_collision:
-                    logits = U.predict_collision(net, sample["observation"])
-                    collision_loss = F.binary_cross_entropy_with_logits(logits, sample["collision"].to(logits.dtype))
-                    total = total + s.loss.aux_collision_weight * collision_loss
-                    stats.loss("aux_collision_loss", collision_loss)
-                if demos is not None:
-                    expert_loss = demos.loss(net, s.expert.batch_size, s.expert.margin)
-                    total = total + s.expert.weight * expert_loss
-                    stats.loss("expert_margin_loss", expert_loss)
-                optim.zero_grad()
-                total.backward()
-                torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
-                for group in optim.param_groups:
-                    group["lr"] = s.optim.lr * (
-                        1 - (1 - s.optim.lr_end_factor) * min(frames / s.collector.total_frames, 1.0)
-                    )
-                optim.step()
-                target.step()
-                stats.loss("td_loss", out["loss"])
-                stats.loss("q_values", sample["chosen_action_value"].mean())
-        if demos is not None and s.expert.dagger_every_frames and frames >= next_dagger:
-            next_dagger = _after(frames, s.expert.dagger_every_frames)
-            demos.play_learner(net, s.expert.episodes_per_object, s.expert.eps, s.expert.horizon)
-        collector.update_policy_weights_()
-        stats.timing(n, t_collected - stats.t_last, time.perf_counter() - t_collected)
-        bar.update(min(n, bar.total - bar.n))  # the last batch may run past total_frames: the bar ends at it
+            got.transitions.append(batch.exclude(("next", "gain"), ("next", "collision")).reshape(-1))
+        return got
 
-        if frames >= next_log:
-            next_log = _after(frames, s.logger.log_every_frames)
-            stats.log(logger, frames, egreedy.eps.item())
-        if frames >= next_val or frames >= end or out_of_time():
-            next_val = _after(frames, s.logger.val_every_frames)
-            validate()
-        if frames >= next_fig:
-            next_fig = _after(frames, s.logger.figure_every_frames)
-            logger.figure("validation/greedy_episode", episode_figure(val_world, greedy, validation, frames), frames)
-        if frames >= next_ckpt and frames < end:
-            next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
-            data = R.checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best)
-            data["wall_s"] = budget.elapsed()  # this session's time so far, set-up included (benchmarks/dqn_speed.py)
-            data["run_state"] = R.run_state(
-                env, collector, multistep, target, val_world, demos, s.buffer.checkpoint_buffer
-            )
-            if s.buffer.checkpoint_buffer:
-                data["buffer"] = buffer.state_dict()
-            save_checkpoint(data, run.periodic_checkpoint(frames), frames)
-            logger.flush()  # what the checkpoint says was logged is on disk
-            run.checkpointed(run.periodic_checkpoint(frames), frames)
-        stats.t_last = time.perf_counter()
-    if not history or history[-1]["frames"] != frames:
-        validate()  # the budget ended between two validations
-    bar.close()
-    collector.shutdown()
-    final = R.checkpoint_data(config, net, loss, optim, egreedy, world, frames, history, best)
-    final["wall_s"] = budget.elapsed()
-    kept = history[-1]
-    if s.logger.keep_best and best is not None:
-        final.update(model=best["model"], model_last=final["model"], selected=best["summary"])
-        kept = best["summary"]
-    final["validation"] = {k: kept[k] for k in VALIDATION_KEYS}
-    save_checkpoint(final, run.final_checkpoint, frames)
-    from deepcov.figures.training import plot_dqn_history, shapes_title
+    def update(self, sample, frames: int) -> dict[str, torch.Tensor]:
+        s, net = self.s, self.net
+        out = self.loss(sample)
+        total, logged = out["loss"], {}
+        if self.aux:
+            aux_loss = (U.predict_gain(net, sample["observation"]) - sample["gain"]).pow(2).mean()
+            total = total + s.loss.aux_gain_weight * aux_loss
+            logged["aux_gain_loss"] = aux_loss
+        if self.aux_collision:
+            logits = U.predict_collision(net, sample["observation"])
+            collision_loss = F.binary_cross_entropy_with_logits(logits, sample["collision"].to(logits.dtype))
+            total = total + s.loss.aux_collision_weight * collision_loss
+            logged["aux_collision_loss"] = collision_loss
+        if self.demos is not None:
+            expert_loss = self.demos.loss(net, s.expert.batch_size, s.expert.margin)
+            total = total + s.expert.weight * expert_loss
+            logged["expert_margin_loss"] = expert_loss
+        lr = s.optim.lr * (1 - (1 - s.optim.lr_end_factor) * min(frames / s.collector.total_frames, 1.0))
+        gradient_step(total, self.optim, self.loss.parameters(), s.optim.max_grad_norm, self.target, lr)
+        return dict(logged, td_loss=out["loss"], q_values=sample["chosen_action_value"].mean())
 
-    plot_dqn_history(history, run.root, f"observation {s.env.observation}, {shapes_title(config.world)}")
-    logger.close()
-    return TrainResult(steps=frames, validation=final["validation"])
+    def on_frames(self, frames: int) -> None:
+        e = self.s.expert
+        anneal(self.egreedy, frames)
+        if self.demos is not None and e.dagger_every_frames and frames >= self.next_dagger:
+            self.next_dagger = loop.after(frames, e.dagger_every_frames)
+            self.demos.play_learner(self.net, e.episodes_per_object, e.eps, e.horizon)
+        self.collector.update_policy_weights_()
+
+    def exploration(self) -> float:
+        return self.egreedy.eps.item()
+
+    def validate(self) -> dict:
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            return self.validation(self.greedy)
+
+    def after_validation(self, frames: int, logger) -> None:
+        if frames >= self.next_fig:
+            self.next_fig = loop.after(frames, self.s.logger.figure_every_frames)
+            figure = episode_figure(self.val_world, self.greedy, self.validation, frames)
+            logger.figure("validation/greedy_episode", figure, frames)
+
+    def stop(self) -> None:
+        self.collector.shutdown()
+
+    def finished(self, history: list[dict], run: RunDir) -> None:
+        from deepcov.figures.training import plot_dqn_history, shapes_title
+
+        plot_dqn_history(history, run.root, f"observation {self.s.env.observation}, {shapes_title(self.config.world)}")
 
 
 def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.GreedyQPolicy:
@@ -314,20 +280,3 @@ def episode_figure(world: World, policy, validation: Validation, frames: int):
     validation.solve(torch.tensor([0]))
     title = f"frames {frames}: {len(episode.cameras)} steps (oracle {int(validation.optimum[0])})"
     return draw.episode_figure(world, episode, title=title)
-
-
-def _anneal(egreedy: EGreedyModule, frames: int) -> None:
-    """epsilon after ``frames`` steps, in closed form: the value ``EGreedyModule.step(frames)`` reaches
-    through ``frames`` tensor updates (2-3 ms per 256-frame batch)."""
-    done = min(frames / egreedy.annealing_num_steps, 1.0)
-    egreedy.eps.fill_(
-        max(egreedy.eps_end.item(), egreedy.eps_init.item() - (egreedy.eps_init - egreedy.eps_end).item() * done)
-    )
-
-
-def _round_up(n: int, k: int) -> int:
-    return -(-n // k) * k
-
-
-def _after(frames: int, every: int) -> int:
-    return (frames // every + 1) * every

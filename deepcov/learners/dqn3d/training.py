@@ -2,14 +2,14 @@
 
 training meshes -> World3D and its look-ahead tables -> ActionInNet Q-network (one head shared by the 126
 actions, reading each action's look-ahead features) -> TorchRL's QValueActor, EGreedyModule, DQNLoss (double
-DQN, target network), SoftUpdate, ReplayBuffer -> loop: step every environment, store, update, log, validate,
-checkpoint.
+DQN, target network), SoftUpdate, ReplayBuffer; the loop (step every environment, store, update, log, validate,
+checkpoint) is the off-policy learners' one (``deepcov.learners.offpolicy.loop``), ``DQN3DLearner`` its hooks.
 
 The replay buffer stores the compact states (pose, the targets seen as bits, steps), not the observations: an
 observation is 5.5 kB, its state 24 bytes, and the features are formed again from the tables when a batch is
-sampled (``Lookahead``). The loop steps ``World3D`` directly (the world is already batched; a TorchRL Collector
-would add a TensorDict round trip per step for nothing). Validation plays the greedy network on meshes of the
-training families drawn from their own seed and scores it against greedy next-best-view on the same cases.
+sampled (``Lookahead``). The learner steps ``World3D`` directly (the world is already batched; a TorchRL
+Collector would add a TensorDict round trip per step for nothing). Validation plays the greedy network on meshes
+of the training families drawn from their own seed and scores it against greedy next-best-view on the same cases.
 """
 
 from __future__ import annotations
@@ -25,24 +25,16 @@ from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, SoftUpdate
 from tqdm import tqdm
 
-from deepcov.eval.scoring import better
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn.builders import ActionInNet
 from deepcov.learners.dqn3d.settings import FAMILIES_3D, DQN3DSettings, check_run
-from deepcov.runs.checkpoints import (
-    CheckpointError,
-    checkpoint_header,
-    expect_learner,
-    load_resume_checkpoint,
-    load_state,
-    save_checkpoint,
-)
+from deepcov.learners.offpolicy import loop
+from deepcov.learners.offpolicy.loop import Collected, OffPolicyLearner, Warmup
+from deepcov.learners.offpolicy.steps import gradient_step
+from deepcov.runs.checkpoints import CheckpointError, expect_learner, load_state
 from deepcov.runs.config import RunConfig
-from deepcov.runs.metrics import MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
-from deepcov.runs.train_stats import TrainingStats
 from deepcov.sim3d.world import STATE_FIELDS
-from deepcov.util.interrupt import deferred_interrupt
 from deepcov.util.seeding import stream_seed
 
 SUMMARY_KEYS = ("success_rate", "mean_fraction_covered", "mean_steps", "ratio_to_greedy", "collisions")
@@ -59,13 +51,14 @@ def train(
     check_run(config)
     s: DQN3DSettings = config.settings
     device = resolve_device(device or s.env.device, "--device" if device else "settings.env.device")
-    owned = run.prepare(config, resume)
-    try:
-        with deferred_interrupt() as interrupt, contextlib.ExitStack() as cleanup:
-            return _train(config, run, resume, device, budget or Budget(), interrupt, cleanup)
-    finally:
-        if owned:
-            run.release()
+    return loop.train(
+        config,
+        run,
+        lambda resume: DQN3DLearner(config, device, resume),
+        threads=s.env.threads,
+        resume=resume,
+        budget=budget,
+    )
 
 
 def world_config(config: RunConfig):
@@ -95,150 +88,133 @@ def validation_cases(config: RunConfig):
     return draw_cases(s.logger.val_cases, s.logger.val_seed, s.scenes.families)
 
 
-def _train(config: RunConfig, run: RunDir, resume, device, budget: Budget, interrupt, cleanup) -> TrainResult:
-    from deepcov.eval.scoring3d import run_episodes
-    from deepcov.sim3d.cases import build_cases
-    from deepcov.sim3d.observations import Lookahead
-    from deepcov.sim3d.planners import GreedyNBV
+class DQN3DLearner(OffPolicyLearner):
+    """The 3D DQN's hooks of the off-policy loop: it steps ``World3D`` itself, replays compact states, and
+    validates against greedy next-best-view."""
 
-    s: DQN3DSettings = config.settings
-    torch.set_num_threads(s.env.threads)
-    torch.manual_seed(stream_seed(config.seed, "torch"))
-    t_start = time.perf_counter()
+    name = "dqn3d"
+    summary_keys = SUMMARY_KEYS
+    ratio_key = "ratio_to_greedy"
 
-    # the meshes (their tables are most of the set-up time) and the validation cases
-    wconf = world_config(config)
-    with _quiet():
-        built = build_cases(training_cases(config), wconf, "score", device, cache=True)
-        val = build_cases(validation_cases(config), wconf, "score", device, cache=True)
-    world = built.world
-    world.seed(stream_seed(config.seed, "world"))
-    look, val_look = Lookahead(world), Lookahead(val.world)
-    greedy_steps = [r["steps"] if r["success"] else None for r in run_episodes(val, GreedyNBV())]
-    demos = _demonstrations(config, world) if s.expert.episodes else None
-    tqdm.write(
-        f"dqn3d: {world.n_scenes} training meshes, {len(val)} validation cases ready in "
-        f"{time.perf_counter() - t_start:.0f} s"
-    )
+    def __init__(self, config: RunConfig, device, resume: bool):
+        from deepcov.eval.scoring3d import run_episodes
+        from deepcov.sim3d.cases import build_cases
+        from deepcov.sim3d.observations import Lookahead
+        from deepcov.sim3d.planners import GreedyNBV
 
-    # network, policy, loss, target network, optimizer, buffer
-    net = build_network(world, s).to(device)
-    spec = Categorical(wconf.n_actions, device=device)
-    actor = QValueActor(net, in_keys=["observation"], spec=spec)
-    c = s.collector
-    egreedy = EGreedyModule(spec, c.eps_init, c.eps_end, c.eps_frames, device=device)
-    policy = TensorDictSequential(actor, egreedy)
-    if demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
-        _pretrain(net, demos, look, s, stream_seed(config.seed, "pretraining"))
-    loss = DQNLoss(
-        actor, loss_function=s.loss.loss_function, delay_value=True, double_dqn=s.loss.double_dqn, action_space=spec
-    )
-    loss.make_value_estimator(gamma=s.loss.gamma)
-    target = SoftUpdate(loss, tau=s.loss.tau)
-    optim = torch.optim.Adam(loss.parameters(), lr=s.optim.lr)
-    buffer = ReplayBuffer(
-        storage=LazyTensorStorage(s.buffer.buffer_size, device=device),
-        sampler=RandomSampler(),
-        batch_size=s.buffer.batch_size,
-    )
-    val_greedy = GreedyQ3D(net, val_look)
+        self.t0 = time.perf_counter()
+        s: DQN3DSettings = config.settings
+        self.s = s
+        # the meshes (their tables are most of the set-up time) and the validation cases
+        wconf = world_config(config)
+        with _quiet():
+            built = build_cases(training_cases(config), wconf, "score", device, cache=True)
+            self.val = build_cases(validation_cases(config), wconf, "score", device, cache=True)
+        self.world = world = built.world
+        world.seed(stream_seed(config.seed, "world"))
+        self.look, val_look = Lookahead(world), Lookahead(self.val.world)
+        self.greedy_steps = [r["steps"] if r["success"] else None for r in run_episodes(self.val, GreedyNBV())]
+        self.demos = demos = _demonstrations(config, world) if s.expert.episodes else None
+        tqdm.write(
+            f"dqn3d: {world.n_scenes} training meshes, {len(self.val)} validation cases ready in "
+            f"{time.perf_counter() - self.t0:.0f} s"
+        )
 
-    frames, history, best = 0, [], None
-    if resume:
-        frames, history, best = _restore(run, config, net, loss, optim, world)
-    logger = MetricsLogger(run.root, purge_step=frames + 1 if resume else None)
-    if not resume:
-        logger.hyperparameters(config)
-    end = min(c.total_frames, budget.frames or c.total_frames)
-    bar = tqdm(total=end, initial=frames, unit="frame", dynamic_ncols=True, desc="dqn3d")
-    cleanup.callback(bar.close)
-    setup_s = time.perf_counter() - t_start
-    t_start = time.perf_counter() - setup_s  # the set-up counts against the time limit
-    if resume and history:
-        t_start -= history[-1]["wall_s"] - setup_s  # the wall time of the sessions before
+        # network, policy, loss, target network, optimizer, buffer
+        self.net = net = build_network(world, s).to(device)
+        spec = Categorical(wconf.n_actions, device=device)
+        actor = QValueActor(net, in_keys=["observation"], spec=spec)
+        c = s.collector
+        self.egreedy = EGreedyModule(spec, c.eps_init, c.eps_end, c.eps_frames, device=device)
+        self.policy = TensorDictSequential(actor, self.egreedy)
+        if demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
+            _pretrain(net, demos, self.look, s, stream_seed(config.seed, "pretraining"))
+        self.validate_first = demos is not None  # the pretrained network, before the first frame
+        self.loss = DQNLoss(
+            actor, loss_function=s.loss.loss_function, delay_value=True, double_dqn=s.loss.double_dqn, action_space=spec
+        )
+        self.loss.make_value_estimator(gamma=s.loss.gamma)
+        self.target = SoftUpdate(self.loss, tau=s.loss.tau)
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=s.optim.lr)
+        self.buffer = ReplayBuffer(
+            storage=LazyTensorStorage(s.buffer.buffer_size, device=device),
+            sampler=RandomSampler(),
+            batch_size=s.buffer.batch_size,
+        )
+        self.val_greedy = GreedyQ3D(net, val_look)
+        self.warmup = Warmup(frames=max(c.init_random_frames, s.buffer.batch_size))
+        self.state = None  # the episodes in flight: drawn at the first batch (a resumed run starts fresh ones)
 
-    def out_of_time() -> bool:
-        return budget.spent(frames) or c.time_limit_s is not None and time.perf_counter() - t_start > c.time_limit_s
+    @property
+    def setup_s(self) -> float:
+        return time.perf_counter() - self.t0  # the meshes, tables and demonstrations count against the time limit
 
-    def validate() -> None:
-        nonlocal best
-        net.eval()
-        summary = summarize(run_episodes(val, val_greedy), greedy_steps)
-        net.train()
-        history.append(dict(frames=frames, wall_s=time.perf_counter() - t_start, **summary))
-        if better(summary, best and best["summary"], ratio="ratio_to_greedy"):
-            best = dict(summary=history[-1], model={k: v.clone() for k, v in net.state_dict().items()})
-        logger.scalars(frames, "validation", summary)
-        ratio = summary["ratio_to_greedy"]
-        bar.set_postfix(success=f"{summary['success_rate']:.3f}", greedy="-" if ratio is None else f"{ratio:.3f}")
+    # ------------------------------------------------------------- checkpoints
+    def state_dict(self) -> dict:
+        rng = dict(torch=torch.get_rng_state(), world=self.world.generator.get_state())
+        return dict(
+            model=self.net.state_dict(), loss=self.loss.state_dict(), optimizer=self.optim.state_dict(), rng=rng
+        )
 
-    if demos is not None and not resume:
-        validate()  # the pretrained network, before the first frame
-    state = world.reset(_draw_scenes(world, s.env.num_envs))
-    returns = torch.zeros(s.env.num_envs, device=device)
-    stats = TrainingStats()
-    next_log, next_val = _after(frames, s.logger.log_every_frames), _after(frames, s.logger.val_every_frames)
-    next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
-    steps_per_batch = c.frames_per_batch // s.env.num_envs
-    while frames < end and not out_of_time():
-        interrupt.check()
-        t0 = time.perf_counter()
-        for _ in range(steps_per_batch):
-            egreedy.eps.fill_(_epsilon(c, frames))
+    def load_state_dict(self, data: dict) -> None:
+        load_state(self.net, data.get("model"), "model")
+        load_state(self.loss, data.get("loss"), "loss")
+        load_state(self.optim, data.get("optimizer"), "optimizer")
+        try:
+            torch.set_rng_state(data["rng"]["torch"])
+            self.world.generator.set_state(data["rng"]["world"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as err:
+            raise CheckpointError(f"its training progress is malformed ({type(err).__name__})") from None
+
+    def weights(self) -> dict:
+        return self.net.state_dict()
+
+    # ------------------------------------------------------------- the loop's hooks
+    def collect(self, frames: int) -> Collected:
+        world, c, n = self.world, self.s.collector, self.s.env.num_envs
+        if self.state is None:
+            self.state = world.reset(_draw_scenes(world, n))
+            self.returns = torch.zeros(n, device=world.device)
+        state, got = self.state, Collected(0)
+        for _ in range(c.frames_per_batch // n):
+            self.egreedy.eps.fill_(_epsilon(c, frames))
             with torch.no_grad():
-                td = TensorDict({"observation": look(state)}, batch_size=[state.batch_size])
-                action = policy(td)["action"] if frames >= c.init_random_frames else _random(world, state)
+                td = TensorDict({"observation": self.look(state)}, batch_size=[state.batch_size])
+                action = self.policy(td)["action"] if frames >= c.init_random_frames else _random(world, state)
             out = world.step(state, action)
-            buffer.extend(_transition(state, action, out))
-            returns += out.reward
+            got.transitions.append(_transition(state, action, out))
+            self.returns += out.reward
             done = out.done
-            stats.episodes(returns[done], out.state.steps[done])
-            returns[done] = 0
+            got.returns.append(self.returns[done])
+            got.lengths.append(out.state.steps[done])
+            self.returns[done] = 0
             state = _reset_done(world, out.state, done)
             frames += state.batch_size
-        t1 = time.perf_counter()
-        if frames >= max(c.init_random_frames, s.buffer.batch_size):
-            for _ in range(s.optim.updates_per_batch):
-                sample = buffer.sample()
-                out_loss = loss(_loss_input(sample, look, s.loss.reward_scale))
-                total = out_loss["loss"]
-                if demos is not None and s.expert.weight > 0:
-                    expert_loss = demos.loss(net, look, s.expert.batch_size, s.expert.margin)
-                    total = total + s.expert.weight * expert_loss
-                    stats.loss("expert_margin_loss", expert_loss)
-                optim.zero_grad()
-                total.backward()
-                torch.nn.utils.clip_grad_norm_(loss.parameters(), s.optim.max_grad_norm)
-                optim.step()
-                target.step()
-                stats.loss("td_loss", out_loss["loss"])
-        stats.timing(c.frames_per_batch, t1 - t0, time.perf_counter() - t1)
-        bar.update(min(c.frames_per_batch, bar.total - bar.n))
-        if frames >= next_log:
-            next_log = _after(frames, s.logger.log_every_frames)
-            stats.log(logger, frames, egreedy.eps.item())
-        if frames >= next_val:
-            next_val = _after(frames, s.logger.val_every_frames)
-            validate()
-        if frames >= next_ckpt and frames < end:
-            next_ckpt = _after(frames, s.logger.checkpoint_every_frames)
-            data = _checkpoint(config, net, loss, optim, world, frames, history, best)
-            save_checkpoint(data, run.periodic_checkpoint(frames), frames)
-            logger.flush()
-            run.checkpointed(run.periodic_checkpoint(frames), frames)
-    if not history or history[-1]["frames"] != frames:
-        validate()
-    bar.close()
-    final = _checkpoint(config, net, loss, optim, world, frames, history, best)
-    final["wall_s"] = time.perf_counter() - t_start
-    kept = history[-1]
-    if s.logger.keep_best and best is not None:
-        final.update(model=best["model"], model_last=final["model"], selected=best["summary"])
-        kept = best["summary"]
-    final["validation"] = {k: kept[k] for k in SUMMARY_KEYS}
-    save_checkpoint(final, run.final_checkpoint, frames)
-    logger.close()
-    return TrainResult(steps=frames, validation=final["validation"])
+            got.frames += state.batch_size
+        self.state = state
+        return got
+
+    def update(self, sample, frames: int) -> dict[str, torch.Tensor]:
+        s = self.s
+        out = self.loss(_loss_input(sample, self.look, s.loss.reward_scale))
+        total, logged = out["loss"], {}
+        if self.demos is not None and s.expert.weight > 0:
+            expert_loss = self.demos.loss(self.net, self.look, s.expert.batch_size, s.expert.margin)
+            total = total + s.expert.weight * expert_loss
+            logged["expert_margin_loss"] = expert_loss
+        gradient_step(total, self.optim, self.loss.parameters(), s.optim.max_grad_norm, self.target)
+        return dict(logged, td_loss=out["loss"])
+
+    def exploration(self) -> float:
+        return self.egreedy.eps.item()
+
+    def validate(self) -> dict:
+        from deepcov.eval.scoring3d import run_episodes
+
+        self.net.eval()
+        summary = summarize(run_episodes(self.val, self.val_greedy), self.greedy_steps)
+        self.net.train()
+        return summary
 
 
 # ----------------------------------------------------------------- policies
@@ -384,32 +360,6 @@ def _epsilon(c, frames: int) -> float:
     return c.eps_init + (c.eps_end - c.eps_init) * done
 
 
-def _checkpoint(config, net, loss, optim, world, frames, history, best) -> dict:
-    return dict(
-        **checkpoint_header(config),
-        model=net.state_dict(),
-        loss=loss.state_dict(),
-        optimizer=optim.state_dict(),
-        rng=dict(torch=torch.get_rng_state(), world=world.generator.get_state()),
-        frames=frames,
-        history=history,
-        best=best,
-    )
-
-
-def _restore(run: RunDir, config, net, loss, optim, world) -> tuple[int, list, dict | None]:
-    path = run.latest_checkpoint()
-    if path is None:
-        raise ValueError(f"--resume: {run.root} holds no periodic checkpoint")
-    data = load_resume_checkpoint(path, config)
-    load_state(net, data["model"], "model")
-    load_state(loss, data["loss"], "loss")
-    load_state(optim, data["optimizer"], "optimizer")
-    torch.set_rng_state(data["rng"]["torch"])
-    world.generator.set_state(data["rng"]["world"])
-    return data["frames"], data["history"], data["best"]
-
-
 @contextlib.contextmanager
 def _quiet():
     """Training meshes with points no pose sees are expected (they leave them out of the targets): no warning."""
@@ -418,7 +368,3 @@ def _quiet():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         yield
-
-
-def _after(frames: int, every: int) -> int:
-    return (frames // every + 1) * every
