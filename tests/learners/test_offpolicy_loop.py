@@ -89,11 +89,11 @@ def config(frames: int):
 def train(frames, run, resume=False, **kw):
     made = []
 
-    def make(resume):
+    def make(config, device, resume):
         made.append(Fitter(**kw))
         return made[-1]
 
-    result = loop.train(config(frames), run, make, threads=1, resume=resume)
+    result = loop.train(config(frames), run, make, resume=resume)
     return result, made[-1]
 
 

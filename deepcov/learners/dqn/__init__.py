@@ -1,7 +1,8 @@
 """Double DQN on the batched TorchRL coverage env, the learner that generalises across objects.
 
 ``settings`` (the grouped hyper-parameters), ``builders`` (env, networks, loss, buffer, greedy policy),
-``training`` (the loop, its checkpoints and resume), ``expert`` (the oracle as a demonstrator),
+``training`` (its hooks of the off-policy loop, ``deepcov.learners.offpolicy``), ``egreedy`` (the ε-greedy
+Collector hooks the team shares), ``resume`` (exact resume), ``expert`` (the oracle as a demonstrator),
 ``replay`` (compact replay storage).
 """
 

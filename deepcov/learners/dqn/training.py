@@ -25,7 +25,7 @@ import time
 import torch
 import torch.nn.functional as F
 from tensordict.nn import TensorDictSequential
-from torchrl.envs import ExplorationType, MultiStepTransform, set_exploration_type
+from torchrl.envs import MultiStepTransform
 from torchrl.modules import EGreedyModule
 from torchrl.objectives import HardUpdate, SoftUpdate
 from tqdm import tqdm
@@ -34,19 +34,18 @@ from deepcov.eval.scoring import Validation, reference_world
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn import builders as U
 from deepcov.learners.dqn import resume as R
+from deepcov.learners.dqn.egreedy import EGreedyCollectorLearner, anneal
 from deepcov.learners.dqn.expert import Demonstrations, pretrain
 from deepcov.learners.dqn.settings import DQNSettings, ExpertSettings
 from deepcov.learners.offpolicy import loop
-from deepcov.learners.offpolicy.loop import Collected, OffPolicyLearner, Warmup
-from deepcov.learners.offpolicy.steps import anneal, collector, gradient_step
+from deepcov.learners.offpolicy.loop import Collected, Warmup
+from deepcov.learners.offpolicy.steps import gradient_step
 from deepcov.runs.checkpoints import CheckpointError, expect_learner, load_state
 from deepcov.runs.config import RunConfig
-from deepcov.runs.metrics import VALIDATION_KEYS
 from deepcov.runs.rundir import Budget, RunDir
 from deepcov.sim.cases import validation_set
 from deepcov.sim.episodes import record_episode
 from deepcov.sim.world import World
-from deepcov.util.devices import resolve_device
 from deepcov.util.seeding import stream_seed
 
 _anneal = anneal  # its old name (tests/learners/test_dqn.py)
@@ -58,24 +57,14 @@ def train(
     """Train the DQN into ``run`` until ``total_frames``, ``time_limit_s`` or the ``budget`` ends;
     ``resume`` continues its last periodic checkpoint. Ctrl-C stops between two steps
     (KeyboardInterrupt) with the last periodic checkpoint intact."""
-    s: DQNSettings = config.settings
-    device = resolve_device(device or s.env.device, "--device" if device else "settings.env.device")
-    return loop.train(
-        config,
-        run,
-        lambda resume: DQNLearner(config, device, resume),
-        threads=s.env.threads,
-        resume=resume,
-        budget=budget,
-    )
+    return loop.train(config, run, DQNLearner, resume=resume, device=device, budget=budget)
 
 
-class DQNLearner(OffPolicyLearner):
+class DQNLearner(EGreedyCollectorLearner):
     """The DQN's hooks of the off-policy loop: a Collector on the batched env, n-step transitions, the TD loss
     with its auxiliary and demonstration losses, validation against the grid oracle."""
 
     name = "dqn"
-    summary_keys = VALIDATION_KEYS
 
     def __init__(self, config: RunConfig, device, resume: bool):
         self.config = config
@@ -128,14 +117,9 @@ class DQNLearner(OffPolicyLearner):
         state = R.run_state(self.env, self.collector, self.multistep, self.target, self.val_world, self.demos, keep)
         return dict(run_state=state, buffer=self.buffer.state_dict()) if keep else dict(run_state=state)
 
-    def weights(self) -> dict:
-        return self.net.state_dict()
-
-    # ------------------------------------------------------------- the loop's hooks
     def start(self, frames: int, end: int) -> None:
+        super().start(frames, end)
         s = self.s
-        self.collector = collector(self.env, self.policy, s.collector, frames, end, self.world.device)
-        self.batches = iter(self.collector)
         if self.resumed is not None:  # after the collector, whose first reset draws from the generators
             R.continue_run(
                 self.resumed,
@@ -152,7 +136,6 @@ class DQNLearner(OffPolicyLearner):
         if self.resumed is not None and "buffer" not in self.resumed:
             learn_after = min(len(self.buffer) + s.collector.frames_per_batch, learn_after)
         self.warmup = Warmup(transitions=max(learn_after, s.buffer.batch_size))
-        self.next_dagger = loop.after(frames, s.expert.dagger_every_frames or 1)
         self.next_fig = loop.after(frames, s.logger.figure_every_frames)
 
     def collect(self, frames: int) -> Collected:
@@ -193,29 +176,11 @@ class DQNLearner(OffPolicyLearner):
         gradient_step(total, self.optim, self.loss.parameters(), s.optim.max_grad_norm, self.target, lr)
         return dict(logged, td_loss=out["loss"], q_values=sample["chosen_action_value"].mean())
 
-    def on_frames(self, frames: int) -> None:
-        e = self.s.expert
-        anneal(self.egreedy, frames)
-        if self.demos is not None and e.dagger_every_frames and frames >= self.next_dagger:
-            self.next_dagger = loop.after(frames, e.dagger_every_frames)
-            self.demos.play_learner(self.net, e.episodes_per_object, e.eps, e.horizon)
-        self.collector.update_policy_weights_()
-
-    def exploration(self) -> float:
-        return self.egreedy.eps.item()
-
-    def validate(self) -> dict:
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            return self.validation(self.greedy)
-
     def after_validation(self, frames: int, logger) -> None:
         if frames >= self.next_fig:
             self.next_fig = loop.after(frames, self.s.logger.figure_every_frames)
             figure = episode_figure(self.val_world, self.greedy, self.validation, frames)
             logger.figure("validation/greedy_episode", figure, frames)
-
-    def stop(self) -> None:
-        self.collector.shutdown()
 
     def finished(self, history: list[dict], run: RunDir) -> None:
         from deepcov.figures.training import plot_dqn_history, shapes_title

@@ -46,19 +46,9 @@ def train(
     """Train the 3D DQN into ``run`` until ``total_frames``, ``time_limit_s`` or the ``budget`` ends; ``resume``
     continues its last periodic checkpoint (its buffer refilled). Ctrl-C stops between two steps
     (KeyboardInterrupt) with the last periodic checkpoint intact."""
-    from deepcov.util.devices import resolve_device
 
     check_run(config)
-    s: DQN3DSettings = config.settings
-    device = resolve_device(device or s.env.device, "--device" if device else "settings.env.device")
-    return loop.train(
-        config,
-        run,
-        lambda resume: DQN3DLearner(config, device, resume),
-        threads=s.env.threads,
-        resume=resume,
-        budget=budget,
-    )
+    return loop.train(config, run, DQN3DLearner, resume=resume, device=device, budget=budget)
 
 
 def world_config(config: RunConfig):

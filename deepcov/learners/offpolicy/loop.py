@@ -29,6 +29,7 @@ from deepcov.runs.config import RunConfig
 from deepcov.runs.metrics import MetricsLogger
 from deepcov.runs.rundir import Budget, RunDir
 from deepcov.runs.train_stats import TrainingStats
+from deepcov.util.devices import resolve_device
 from deepcov.util.interrupt import deferred_interrupt
 from deepcov.util.seeding import stream_seed
 
@@ -144,21 +145,23 @@ class Schedule:
 def train(
     config: RunConfig,
     run: RunDir,
-    make: Callable[[bool], OffPolicyLearner],
+    make: Callable[[RunConfig, str, bool], OffPolicyLearner],
     *,
-    threads: int,
     resume: bool = False,
+    device: str | None = None,
     budget: Budget | None = None,
 ) -> TrainResult:
-    """Train ``make(resume)``'s learner into ``run`` until ``total_frames``, ``time_limit_s`` or the ``budget``
-    ends; ``resume`` continues its last periodic checkpoint. Ctrl-C stops between two steps (KeyboardInterrupt)
-    with the last periodic checkpoint intact."""
+    """Train ``make(config, device, resume)``'s learner into ``run`` until ``total_frames``, ``time_limit_s`` or
+    the ``budget`` ends; ``resume`` continues its last periodic checkpoint. ``device`` (None: ``env.device``).
+    Ctrl-C stops between two steps (KeyboardInterrupt) with the last periodic checkpoint intact."""
+    env = config.settings.env
+    device = resolve_device(device or env.device, "--device" if device else "settings.env.device")
     owned = run.prepare(config, resume)  # run_training has done it already (then a no-op)
     try:
         with deferred_interrupt() as interrupt, contextlib.ExitStack() as cleanup:
-            torch.set_num_threads(threads)
+            torch.set_num_threads(env.threads)
             torch.manual_seed(stream_seed(config.seed, "torch"))
-            learner = make(resume)
+            learner = make(config, device, resume)
             return _loop(config, run, learner, resume, budget or Budget(), interrupt, cleanup)
     finally:
         if owned:

@@ -1,11 +1,10 @@
-"""Pieces the off-policy learners' hooks share: a clipped gradient step with its target update, TorchRL's
-Collector as a batch stream for ``collect``, and ε-greedy annealed in closed form."""
+"""Pieces the off-policy learners' hooks share: a clipped gradient step with its target update, and TorchRL's
+Collector from where a run stands to its end."""
 
 from __future__ import annotations
 
 import torch
 from torchrl.collectors import Collector
-from torchrl.modules import EGreedyModule
 
 
 def gradient_step(total: torch.Tensor, optim, parameters, max_grad_norm: float, target, lr: float | None = None):
@@ -34,15 +33,6 @@ def collector(env, policy, c, frames: int, end: int, device) -> Collector:
         device=device,
         storing_device=device,
         auto_register_policy_transforms=False,
-    )
-
-
-def anneal(egreedy: EGreedyModule, frames: int) -> None:
-    """epsilon after ``frames`` steps, in closed form: the value ``EGreedyModule.step(frames)`` reaches
-    through ``frames`` tensor updates (2-3 ms per 256-frame batch)."""
-    done = min(frames / egreedy.annealing_num_steps, 1.0)
-    egreedy.eps.fill_(
-        max(egreedy.eps_end.item(), egreedy.eps_init.item() - (egreedy.eps_init - egreedy.eps_end).item() * done)
     )
 
 

@@ -23,7 +23,7 @@ import time
 
 import torch
 from tensordict.nn import TensorDictSequential
-from torchrl.envs import ExplorationType, MultiStepTransform, set_exploration_type
+from torchrl.envs import MultiStepTransform
 from torchrl.modules import EGreedyModule
 from torchrl.objectives import SoftUpdate
 from tqdm import tqdm
@@ -31,22 +31,21 @@ from tqdm import tqdm
 from deepcov.envs.torchrl_team import CoverageTeamTorchRLEnv
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn import resume as R
+from deepcov.learners.dqn.egreedy import EGreedyCollectorLearner
 from deepcov.learners.dqn.expert import pretrain
 from deepcov.learners.dqn.settings import ExpertSettings
 from deepcov.learners.offpolicy import loop
-from deepcov.learners.offpolicy.loop import Collected, OffPolicyLearner, Warmup
-from deepcov.learners.offpolicy.steps import anneal, collector, gradient_step
+from deepcov.learners.offpolicy.loop import Collected, Warmup
+from deepcov.learners.offpolicy.steps import gradient_step
 from deepcov.learners.team import builders as U
 from deepcov.learners.team.expert import TeamDemonstrations
 from deepcov.learners.team.settings import TeamSettings
 from deepcov.runs.checkpoints import CheckpointError, expect_learner, load_state
 from deepcov.runs.config import RunConfig
-from deepcov.runs.metrics import VALIDATION_KEYS
 from deepcov.runs.rundir import Budget, RunDir
 from deepcov.sim.cases import validation_set
 from deepcov.sim.team import observation_size, team_cases
 from deepcov.sim.world import World
-from deepcov.util.devices import resolve_device
 from deepcov.util.seeding import stream_seed
 
 
@@ -55,16 +54,7 @@ def train(
 ) -> TrainResult:
     """Train the team into ``run`` until ``total_frames``, ``time_limit_s`` or the ``budget`` ends; ``resume``
     continues its last periodic checkpoint. Ctrl-C stops between two steps with the last checkpoint intact."""
-    s: TeamSettings = config.settings
-    device = resolve_device(device or s.env.device, "--device" if device else "settings.env.device")
-    return loop.train(
-        config,
-        run,
-        lambda resume: TeamLearner(config, device, resume),
-        threads=s.env.threads,
-        resume=resume,
-        budget=budget,
-    )
+    return loop.train(config, run, TeamLearner, resume=resume, device=device, budget=budget)
 
 
 def validation_cases(config: RunConfig, device) -> U.TeamValidation:
@@ -77,11 +67,9 @@ def validation_cases(config: RunConfig, device) -> U.TeamValidation:
     return U.TeamValidation(world, cases.objects, starts)
 
 
-class TeamLearner(OffPolicyLearner):
+class TeamLearner(EGreedyCollectorLearner):
     """The team's hooks of the off-policy loop: a Collector on the team env, the team's reward at the root,
     the mixer's loss (or independent DQNs) with the demonstrations' margin, validation against the joint optimum."""
-
-    summary_keys = VALIDATION_KEYS
 
     def __init__(self, config: RunConfig, device, resume: bool):
         self.config = config
@@ -148,18 +136,12 @@ class TeamLearner(OffPolicyLearner):
             raise CheckpointError(f"its training progress is malformed ({type(err).__name__})") from None
         self.resumed = True
 
-    def weights(self) -> dict:
-        return self.net.state_dict()
-
-    # ------------------------------------------------------------- the loop's hooks
     def start(self, frames: int, end: int) -> None:
+        super().start(frames, end)
         c = self.s.collector
-        self.collector = collector(self.env, self.policy, c, frames, end, self.world.device)
-        self.batches = iter(self.collector)
         # a resumed run refills its buffer for one batch before learning again
         learn_after = c.frames_per_batch if self.resumed else c.init_random_frames
         self.warmup = Warmup(transitions=max(learn_after, self.s.buffer.batch_size))
-        self.next_dagger = loop.after(frames, self.s.expert.dagger_every_frames or 1)
 
     def collect(self, frames: int) -> Collected:
         batch = next(self.batches)
@@ -208,24 +190,6 @@ class TeamLearner(OffPolicyLearner):
             logged["expert_margin_loss"] = expert_loss
         gradient_step(total, self.optim, self.loss.parameters(), s.optim.max_grad_norm, self.target)
         return dict(logged, td_loss=out["loss"])
-
-    def on_frames(self, frames: int) -> None:
-        e = self.s.expert
-        anneal(self.egreedy, frames)
-        if self.demos is not None and e.dagger_every_frames and frames >= self.next_dagger:
-            self.next_dagger = loop.after(frames, e.dagger_every_frames)
-            self.demos.play_learner(self.net, e.episodes_per_object, e.eps, e.horizon)
-        self.collector.update_policy_weights_()
-
-    def exploration(self) -> float:
-        return self.egreedy.eps.item()
-
-    def validate(self) -> dict:
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            return self.validation(self.greedy)
-
-    def stop(self) -> None:
-        self.collector.shutdown()
 
     def finished(self, history: list[dict], run: RunDir) -> None:
         from deepcov.figures.training import plot_dqn_history, shapes_title
