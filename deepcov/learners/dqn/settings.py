@@ -7,6 +7,8 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
+from deepcov.learners.offpolicy import settings as base
+from deepcov.learners.offpolicy.settings import CollectorSettings
 from deepcov.runs.config import RunConfig
 from deepcov.sim.world import bytes_per_env
 from deepcov.util import seeding
@@ -14,52 +16,24 @@ from deepcov.util.limits import check_memory
 from deepcov.util.settings import Strict
 
 
-class EnvSettings(Strict):
+class EnvSettings(base.EnvSettings):
     """The batched TorchRL env and where everything runs."""
 
     observation: Literal["plain", "points", "rich", "rich2", "after", "after_points"] = Field(
         "after", description="observation builder (deepcov.sim.observations); rich2 needs grid kinematics"
     )
-    num_envs: int = Field(64, ge=1, description="environments stepped together by the batched env")
-    device: str = Field("cpu", description="torch device of env, networks and buffer (cpu, cuda)")
-    threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
 
 
-class CollectorSettings(Strict):
-    """How many frames, in which batches, with which exploration."""
-
-    total_frames: int = Field(2_000_000, ge=1, description="environment steps of the whole run")
-    time_limit_s: float | None = Field(
-        None, gt=0, description="stop after this wall time in one session (null: none; runs then depend on the machine)"
-    )
-    frames_per_batch: int = Field(256, ge=1, description="frames per collector batch (a multiple of env.num_envs)")
-    init_random_frames: int = Field(10_000, ge=0, description="uniformly random frames before learning starts")
-    eps_init: float = Field(1.0, ge=0, le=1, description="initial ε of ε-greedy")
-    eps_end: float = Field(0.02, ge=0, le=1, description="final ε")
-    eps_frames: int = Field(500_000, ge=1, description="frames over which ε is annealed linearly")
-
-    @model_validator(mode="after")
-    def _eps_order(self):
-        if self.eps_end > self.eps_init:
-            raise ValueError(f"eps_end {self.eps_end} is above eps_init {self.eps_init}")
-        return self
-
-
-class BufferSettings(Strict):
+class BufferSettings(base.BufferSettings):
     """The replay buffer (uniform sampling)."""
 
-    buffer_size: int = Field(200_000, ge=1, description="replay capacity in transitions")
-    batch_size: int = Field(256, ge=1, description="transitions per gradient step")
     checkpoint_buffer: bool = Field(False, description="store the replay buffer in periodic checkpoints")
 
 
-class OptimSettings(Strict):
+class OptimSettings(base.OptimSettings):
     """Adam and its schedule."""
 
-    lr: float = Field(5e-4, gt=0, description="Adam learning rate")
     lr_end_factor: float = Field(1.0, gt=0, le=1, description="lr decays linearly to lr * this at total_frames")
-    updates_per_batch: int = Field(8, ge=1, description="gradient steps per collector batch")
-    max_grad_norm: float = Field(10.0, gt=0, description="gradient-norm clip")
 
 
 class LossSettings(Strict):

@@ -1,5 +1,6 @@
 """The 3D DQN's settings, grouped as the 2D DQN's are (``env``, ``scenes``, ``collector``, ``buffer``, ``optim``,
-``loss``, ``model``, ``logger``); the collector, buffer and optimizer groups are the 2D DQN's own."""
+``loss``, ``model``, ``logger``); the env group is the off-policy learners' (``deepcov.learners.offpolicy.settings``),
+the collector, buffer and optimizer groups are the 2D DQN's own."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import Literal
 from pydantic import Field, field_validator
 
 from deepcov.learners.dqn.settings import BufferSettings, CollectorSettings, OptimSettings
+from deepcov.learners.offpolicy.settings import EnvSettings
 from deepcov.runs.config import RunConfig
 from deepcov.util import seeding
 from deepcov.util.settings import Strict
@@ -15,10 +17,7 @@ from deepcov.util.settings import Strict
 FAMILIES_3D = ("block", "courtyard", "tower", "arch", "ring", "blob", "house")  # sim3d.families, without its import
 
 
-class Env3DSettings(Strict):
-    num_envs: int = Field(64, ge=1, description="environments stepped together")
-    device: str = Field("cpu", description="torch device of the world, networks and buffer (cpu, cuda)")
-    threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
+Env3DSettings = EnvSettings  # the off-policy learners' own group, as it is
 
 
 class ScenesSettings(Strict):

@@ -203,8 +203,7 @@ def _loop(config, run: RunDir, learner: OffPolicyLearner, resume, budget: Budget
 
     if learner.validate_first and not resume:
         validate()
-    nxt = {k: after(frames, every) for k, every in (("log", sch.log_every), ("val", sch.val_every))}
-    nxt["ckpt"] = after(frames, sch.checkpoint_every)
+    next_log, next_val, next_ckpt = (after(frames, n) for n in (sch.log_every, sch.val_every, sch.checkpoint_every))
     while frames < end and not out_of_time():
         interrupt.check()
         t0 = time.perf_counter()
@@ -223,15 +222,15 @@ def _loop(config, run: RunDir, learner: OffPolicyLearner, resume, budget: Budget
         learner.on_frames(frames)
         stats.timing(got.frames, t1 - t0, time.perf_counter() - t1)
         bar.update(min(got.frames, bar.total - bar.n))  # the last batch may run past the end: the bar ends at it
-        if frames >= nxt["log"]:
-            nxt["log"] = after(frames, sch.log_every)
+        if frames >= next_log:
+            next_log = after(frames, sch.log_every)
             stats.log(logger, frames, learner.exploration())
-        if frames >= nxt["val"] or frames >= end or out_of_time():
-            nxt["val"] = after(frames, sch.val_every)
+        if frames >= next_val or frames >= end or out_of_time():
+            next_val = after(frames, sch.val_every)
             validate()
         learner.after_validation(frames, logger)
-        if frames >= nxt["ckpt"] and frames < end:
-            nxt["ckpt"] = after(frames, sch.checkpoint_every)
+        if frames >= next_ckpt and frames < end:
+            next_ckpt = after(frames, sch.checkpoint_every)
             data = checkpoint()
             data["wall_s"] = budget.elapsed()  # this session's time so far, set-up included (benchmarks/dqn_speed.py)
             data.update(learner.periodic_state())

@@ -8,6 +8,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from deepcov.learners.dqn.settings import ExpertSettings
+from deepcov.learners.offpolicy import settings as base
 from deepcov.runs.config import RunConfig
 from deepcov.sim.world import bytes_per_env
 from deepcov.util import seeding
@@ -15,7 +16,7 @@ from deepcov.util.limits import check_memory
 from deepcov.util.settings import Strict
 
 
-class EnvSettings(Strict):
+class EnvSettings(base.EnvSettings):
     """The batched TorchRL team env (``deepcov.envs.torchrl_team``) and where everything runs."""
 
     observation: Literal["plain", "rich", "after"] = Field(
@@ -23,42 +24,27 @@ class EnvSettings(Strict):
         description="each agent's single-agent observation builder (deepcov.sim.observations), on the team's "
         "coverage; the other agents' positions follow it",
     )
-    num_envs: int = Field(64, ge=1, description="team episodes stepped together")
-    device: str = Field("cpu", description="torch device of env, networks and buffer (cpu, cuda)")
-    threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
 
 
-class CollectorSettings(Strict):
-    """How many frames (team steps of all envs), in which batches, with which exploration."""
+class CollectorSettings(base.CollectorSettings):
+    """How many frames (team steps of all envs), in which batches, with which exploration (each agent's action
+    explored on its own)."""
 
     total_frames: int = Field(1_000_000, ge=1, description="team steps of the whole run (all envs together)")
-    time_limit_s: float | None = Field(None, gt=0, description="stop after this wall time in one session")
-    frames_per_batch: int = Field(256, ge=1, description="frames per collector batch (a multiple of env.num_envs)")
     init_random_frames: int = Field(5_000, ge=0, description="uniformly random frames before learning starts")
-    eps_init: float = Field(1.0, ge=0, le=1, description="initial ε of ε-greedy (each agent's action on its own)")
-    eps_end: float = Field(0.02, ge=0, le=1, description="final ε")
     eps_frames: int = Field(100_000, ge=1, description="frames over which ε is annealed linearly")
 
-    @model_validator(mode="after")
-    def _eps_order(self):
-        if self.eps_end > self.eps_init:
-            raise ValueError(f"eps_end {self.eps_end} is above eps_init {self.eps_init}")
-        return self
 
-
-class BufferSettings(Strict):
+class BufferSettings(base.BufferSettings):
     """The replay buffer (uniform sampling; observations stored compactly and exactly)."""
 
     buffer_size: int = Field(100_000, ge=1, description="replay capacity in team transitions")
-    batch_size: int = Field(256, ge=1, description="team transitions per gradient step")
 
 
-class OptimSettings(Strict):
+class OptimSettings(base.OptimSettings):
     """Adam."""
 
-    lr: float = Field(5e-4, gt=0, description="Adam learning rate")
     updates_per_batch: int = Field(4, ge=1, description="gradient steps per collector batch")
-    max_grad_norm: float = Field(10.0, gt=0, description="gradient-norm clip")
 
 
 class LossSettings(Strict):
