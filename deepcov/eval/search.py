@@ -1,28 +1,41 @@
 """Search at decision time over a learned Q-function, with the batched world as the model.
 
-Any value-based policy (one with ``q_values(world, state) -> [B, A]``: the DQN's ``GreedyQPolicy``, the
-tabular ``TabularPolicy``) can plan instead of acting greedily. ``Search`` is itself a policy
-(``policy(world, state) -> actions [B]``), so ``run_episodes``, ``compare``, ``render`` run it as any other:
+Any value-based policy (one with ``q_values(world, state)``: the DQN's ``GreedyQPolicy``, the tabular
+``TabularPolicy``, the 3D DQN's ``GreedyQ3D``, the team's ``TeamQPolicy``) can plan instead of acting greedily,
+in any world of ``deepcov.sim.interface.CoverageWorld`` (2D, 3D, and their teams). ``Search`` is itself a policy
+(``policy(world, state) -> actions``), so ``run_episodes``, ``compare``, ``render`` run it as any other:
 
 - **greedy**: the Q-function's greedy rollout from the state, always the first candidate (the *incumbent*);
 - **sample** (``sample:N``): N rollouts, the greedy one and N - 1 drawn from softmax(Q / temperature);
 - **beam** (``beam:W``, SGBS-style): W partial plans per case; at each depth every plan's ``expand`` best
   actions by Q are stepped, each child is scored by a greedy rollout (to the episode's end, or ``depth`` steps
-  and then max Q), the W best distinct children are kept (coverage, cell, camera: children reaching the same
-  state are one), and children that cannot beat the incumbent even covering every remaining target in one
-  step are pruned;
-- **mirror**: the same search on the case mirrored about x = W/2 (``mirror_state``; the world has this symmetry,
-  see below), its plans mapped back and re-run on the case itself.
+  and then max Q), the W best distinct children are kept (children reaching the same state are one: every state
+  field but ``n_new``, the last step's count, is compared), and children that cannot beat the incumbent even
+  covering every remaining target at once are pruned (the world's ``return_bound``);
+- **mirror** (2D only): the same search on the case mirrored about x = W/2 (``mirror_state``; the 2D world has
+  this symmetry, see below), its plans mapped back and re-run on the case itself. Other worlds refuse it.
 
-Every candidate is scored on the world's own reward and termination (``World.step``): a plan's score is its
+Every candidate is scored on the world's own reward and termination (``world.step``): a plan's score is its
 return plus ``SUCCESS_BONUS`` when it covers every target, and the best complete plan seen wins; a candidate
 replaces the incumbent only when strictly better, so search never scores below the greedy rollout and a
 budget of one (``beam:1``, ``sample:1``) is the greedy policy. The search only chooses actions: the episode
-is then stepped by whoever runs the policy, with the world's numbers.
+is then stepped by whoever runs the policy, with the world's numbers. It reads the world only through the
+protocol: ``step``'s outcome fields, ``max_steps``, ``n_actions``, ``action_shape``, ``return_bound`` and the
+generic state helpers (``index_state``, ``join_states``, ``state_fingerprints``); the steps of a plan are
+counted from the state it was planned from, not read from the state.
+
+Teams (``action_shape`` (K,)): ``q_values`` gives [B, K, A], each agent's Q. A joint action is ranked by the sum
+of its agents' Q: the team's Q under VDN, and a ranking heuristic under QMIX (the policy exposes no mixer; its
+greedy action, each agent's argmax, is the argmax of the sum either way). The greedy rollout is the team's greedy
+policy; a beam node expands the ``expand`` best joint actions by that sum, found agent by agent (the best E of
+each agent's best E added to the best E partial sums so far: exact for the sum, about K * E^2 candidates, never
+the A^K joint actions). Plans hold joint actions flat (``deepcov.sim.interface.joint_to_flat``), the policy
+returns them as [B, K].
 
 All cases (and their mirrored copies, and every beam and rollout) step in one batch. The plan of a case is
-computed at its first decision and then followed (the world is deterministic): the policy remembers, by a
-fingerprint of each state along the plan, which action the plan takes there. ``timing`` holds the seconds
+computed at its first decision and then followed (the worlds are deterministic): the policy remembers, by a
+fingerprint of each state along the plan (``state_fingerprints``), which action the plan takes there. The
+Q-values of the states one plan call meets are cached by (case, fingerprint). ``timing`` holds the seconds
 spent planning, the cases and the decisions (plan steps) planned.
 
 The symmetry: mirroring x -> W - x maps the grid onto itself (cell (i, j) -> (g - 1 - i, j)), move m's
@@ -37,12 +50,13 @@ cameras, and refuses others.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, fields
 
-import numpy as np
 import torch
 
+from deepcov.sim.interface import flat_to_joint, index_state, join_states, joint_to_flat, state_fingerprints
 from deepcov.sim.world import MOVE_OFFSETS, State, World
 
 SUCCESS_BONUS = 1.0e6  # a plan that covers every target beats any that does not
@@ -115,13 +129,15 @@ class SearchSpec:
 
 
 def q_function(policy):
-    """The ``q_values(world, state) -> [B, A]`` of a value-based policy (a ``deepcov.LoadedPolicy``'s too);
-    ValueError (one line) for a policy without Q-values."""
+    """The ``q_values(world, state)`` of a value-based policy (a ``deepcov.LoadedPolicy``'s too): [B, A] for one
+    agent, [B, K, A] for a team. ValueError (one line) for a policy without Q-values, such as the planners
+    (``--policy greedy``), which cannot be searched."""
     inner = getattr(policy, "policy", policy)
     q = getattr(inner, "q_values", None)
     if q is None:
         raise ValueError(
-            f"search needs a policy with Q-values (a DQN or tabular checkpoint), not {type(inner).__name__}"
+            f"search needs a policy with Q-values (a DQN, tabular or team checkpoint), not {type(inner).__name__}: "
+            "planners (--policy) have none and cannot be searched"
         )
     return q
 
@@ -142,7 +158,10 @@ def mirror_actions(world: World, actions: torch.Tensor) -> torch.Tensor:
 
 
 def check_mirror(world: World) -> None:
-    """ValueError (one line) unless ``world`` has the mirror symmetry ``mirror_state`` uses."""
+    """ValueError (one line) unless ``world`` has the mirror symmetry ``mirror_state`` uses (only the 2D world's
+    single agent offers it)."""
+    if not isinstance(world, World):
+        raise ValueError(f"mirror: only the 2D world (one agent) has the mirror symmetry, not {type(world).__name__}")
     cams = world.camera_deg
     if world.fixed:
         raise ValueError("mirror: the world's fixed objects are table lookups; use a random-object world")
@@ -181,28 +200,77 @@ def mirror_state(world: World, state: State) -> State:
     )
 
 
+# ----------------------------------------------------------------------------- actions of one agent or a team
+class Actions:
+    """A world's actions as the search holds them: flat long indices, one agent's action or a team's joint action
+    (``joint_to_flat``, agent 0 most significant), with what the search does with Q-values of either shape."""
+
+    def __init__(self, world):
+        self.n = int(world.n_actions)
+        shape = tuple(world.action_shape)
+        self.k = shape[0] if shape else 0  # 0: one agent, actions [B]; else K agents, actions [B, K]
+        self.count = self.n ** max(self.k, 1)
+
+    def check(self, q: torch.Tensor) -> None:
+        want = (self.n,) if not self.k else (self.k, self.n)
+        if tuple(q.shape[1:]) != want:
+            shape = "[B, A]" if not self.k else "[B, K, A]"
+            raise ValueError(f"search: q_values gave {list(q.shape)}, this world's actions need {shape} = {list(want)}")
+
+    def to_world(self, flat: torch.Tensor) -> torch.Tensor:
+        """Flat actions [n] -> what ``world.step`` takes ([n], or [n, K] for a team)."""
+        return flat if not self.k else flat_to_joint(flat, self.n, self.k)
+
+    def greedy(self, q: torch.Tensor) -> torch.Tensor:
+        """The greedy flat action [n] (each agent's argmax: the argmax of their sum)."""
+        return q.argmax(-1) if not self.k else joint_to_flat(q.argmax(-1), self.n)
+
+    def max_value(self, q: torch.Tensor) -> torch.Tensor:
+        """max Q [n] (a team's: the sum of the agents' max)."""
+        return q.amax(-1) if not self.k else q.amax(-1).sum(-1)
+
+    def sample(self, q: torch.Tensor, temperature: float, generator: torch.Generator) -> torch.Tensor:
+        """Flat actions [n] drawn from softmax(Q / temperature) (each agent its own)."""
+        p = torch.softmax(q.double() / temperature, -1)
+        if not self.k:
+            return torch.multinomial(p, 1, generator=generator).squeeze(1)
+        a = torch.multinomial(p.reshape(-1, self.n), 1, generator=generator).reshape(-1, self.k)
+        return joint_to_flat(a, self.n)
+
+    def best(self, q: torch.Tensor, e: int) -> torch.Tensor:
+        """The ``e`` best flat actions [n, e'] by Q (a team's by the sum of the agents' Q; e' = min(e, count)),
+        best first, ties to the lowest action."""
+        if not self.k:
+            return torch.sort(q, dim=-1, descending=True, stable=True).indices[:, :e]
+        top = torch.sort(q[:, 0], dim=-1, descending=True, stable=True)
+        value, flat = top.values[:, :e], top.indices[:, :e]
+        n = q.shape[0]
+        for j in range(1, self.k):
+            nxt = torch.sort(q[:, j], dim=-1, descending=True, stable=True)
+            total = (value[:, :, None] + nxt.values[:, None, :e]).reshape(n, -1)
+            joint = (flat[:, :, None] * self.n + nxt.indices[:, None, :e]).reshape(n, -1)
+            order = torch.sort(total, dim=-1, descending=True, stable=True).indices[:, :e]
+            value, flat = total.gather(1, order), joint.gather(1, order)
+        return flat
+
+
 # ----------------------------------------------------------------------------- the search
 class QCache:
     """Q-values of the states one plan call meets, each computed once: rollouts from sibling children pass the
     same states many times (about 7 times on the shipped ``after`` DQN's held-out cases).
 
-    A state is known by its case (an index into the plan call's roots, so the object), cell, camera, n_new,
-    step and coverage: everything an observation reads on grid kinematics (continuous kinematics, where the
-    position is not the cell's centre, is not cached)."""
+    A state is known by its case (an index into the plan call's roots) and its fingerprint (``state_fingerprints``:
+    every field), so a cached value is the Q of that very state, in any world."""
 
-    def __init__(self, q_values, world: World):
+    def __init__(self, q_values, actions: Actions):
         self.q = q_values
-        self.on = world.config.kinematics == "grid"
+        self.actions = actions
         self.index: dict[tuple, int] = {}
         self.store: torch.Tensor | None = None
         self.size = 0
 
-    def __call__(self, world: World, state: State, case: torch.Tensor) -> torch.Tensor:
-        if not self.on:
-            return self.q(world, state)
-        bits = (state.covered.long() << torch.arange(state.covered.shape[1], device=world.device)).sum(-1)
-        cols = torch.stack([case, state.cell, state.camera, state.n_new, state.t, bits], 1).tolist()
-        keys = [tuple(k) for k in cols]
+    def __call__(self, world, state, case: torch.Tensor) -> torch.Tensor:
+        keys = list(zip(case.tolist(), state_fingerprints(state), strict=True))
         pos = [self.index.get(k, -1) for k in keys]
         new: dict[tuple, int] = {}
         for i, (k, p) in enumerate(zip(keys, pos, strict=True)):
@@ -210,7 +278,9 @@ class QCache:
                 new[k] = i
         if new:
             rows = torch.tensor(list(new.values()), dtype=torch.long, device=world.device)
-            values = self.q(world, state.index(rows))
+            values = self.q(world, index_state(state, rows))
+            if self.store is None:
+                self.actions.check(values)
             self._grow(values)
             for j, k in enumerate(new):
                 self.index[k] = self.size - len(new) + j
@@ -220,7 +290,7 @@ class QCache:
     def _grow(self, values: torch.Tensor) -> None:
         need = self.size + values.shape[0]
         if self.store is None or need > self.store.shape[0]:
-            store = values.new_empty((max(2 * need, 1024), values.shape[1]))
+            store = values.new_empty((max(2 * need, 1024), *values.shape[1:]))
             if self.store is not None:
                 store[: self.size] = self.store[: self.size]
             self.store = store
@@ -230,8 +300,9 @@ class QCache:
 
 @dataclass
 class Plans:
-    """The best plan found per state: actions long [B, T] at their step index t (-1 before the state's t and
-    after the plan ends), their score (``score``) [B] float64, and the greedy rollout's score [B]."""
+    """The best plan found per state: flat actions long [B, T] (``Actions``), column i the action i steps after
+    the state planned from (-1 after the plan ends), their score (``score``) [B] float64, and the greedy
+    rollout's score [B]."""
 
     actions: torch.Tensor
     score: torch.Tensor
@@ -239,10 +310,13 @@ class Plans:
 
 
 class Search:
-    """A search policy over ``q_values`` (``q_function``) with ``spec`` (``SearchSpec`` or its text).
+    """A search policy over ``q_values`` (``q_function``) with ``spec`` (``SearchSpec`` or its text), for any
+    ``CoverageWorld``.
 
     ``plan(world, state)`` returns ``Plans``; calling it as a policy plans each state's case at its first
-    decision and follows the plan. ``timing``: ``{"seconds", "cases", "decisions"}`` of the plans made.
+    decision and follows the plan (actions [B], or [B, K] for a team). ``timing``: ``{"seconds", "cases",
+    "decisions"}`` of the plans made; ``check(world)`` refuses (ValueError, one line) a spec the world cannot
+    take (``mirror`` outside the 2D world).
     """
 
     def __init__(self, q_values, spec: SearchSpec | str):
@@ -251,21 +325,29 @@ class Search:
         self.spec.check()
         self.memo: dict[bytes, int] = {}
         self.timing = {"seconds": 0.0, "cases": 0, "decisions": 0}
+        self._q: QCache | None = None
+        self._act: Actions | None = None
+
+    def check(self, world) -> None:
+        """ValueError (one line) when ``world`` cannot take this spec (``mirror`` needs the 2D world)."""
+        if self.spec.mirror:
+            check_mirror(world)
 
     # -------------------------------------------------------------- as a policy
-    def __call__(self, world: World, state: State) -> torch.Tensor:
-        keys = fingerprints(state)
+    def __call__(self, world, state) -> torch.Tensor:
+        keys = state_fingerprints(state)
         missing = [i for i, k in enumerate(keys) if k not in self.memo]
         if missing:
             t0 = time.perf_counter()
             idx = torch.tensor(missing, dtype=torch.long, device=world.device)
-            sub = state.index(idx)
+            sub = index_state(state, idx)
             plans = self.plan(world, sub)
             steps = self._remember(world, sub, plans.actions)
             self.timing["seconds"] += time.perf_counter() - t0
             self.timing["cases"] += len(missing)
             self.timing["decisions"] += steps
-        return torch.tensor([self.memo[k] for k in keys], dtype=torch.long, device=world.device)
+        flat = torch.tensor([self.memo[k] for k in keys], dtype=torch.long, device=world.device)
+        return Actions(world).to_world(flat)
 
     def times(self) -> dict:
         """``timing`` as ``ms_per_case`` and ``ms_per_decision``: planning time per case, per plan step."""
@@ -280,35 +362,40 @@ class Search:
         self.memo.clear()
         self.timing = {"seconds": 0.0, "cases": 0, "decisions": 0}
 
-    def _remember(self, world: World, state: State, actions: torch.Tensor) -> int:
+    def _remember(self, world, state, actions: torch.Tensor) -> int:
         """Walk each plan through the world, remembering its action at every state on the way; the steps walked."""
-        done = torch.zeros(state.batch_size, dtype=torch.bool, device=world.device)
-        steps = 0
-        while not bool(done.all()):
-            active = (~done).nonzero().squeeze(1)
-            sub = state.index(active)
-            a = actions[active, sub.t]
+        act = Actions(world)
+        rows = torch.arange(state.batch_size, device=world.device)
+        cur, steps = state, 0
+        for i in range(actions.shape[1] + 1):
+            if rows.numel() == 0:
+                return steps
+            a = actions[rows, i] if i < actions.shape[1] else torch.full_like(rows, -1)
             if bool((a < 0).any()):
                 raise RuntimeError("a plan ended before its episode did")
-            for k, act in zip(fingerprints(sub), a.tolist(), strict=True):
-                self.memo.setdefault(k, act)  # a state two plans pass keeps the first one's action
-            out = world.step(sub, a)
-            state = state.scatter(active, out.state)
-            done[active] = out.done
-            steps += active.numel()
+            for k, x in zip(state_fingerprints(cur), a.tolist(), strict=True):
+                self.memo.setdefault(k, x)  # a state two plans pass keeps the first one's action
+            out = world.step(cur, act.to_world(a))
+            steps += rows.numel()
+            still = (~out.done).nonzero().squeeze(1)
+            rows, cur = rows[still], index_state(out.state, still)
         return steps
 
     # -------------------------------------------------------------- planning
     @torch.no_grad()
-    def plan(self, world: World, state: State) -> Plans:
+    def plan(self, world, state) -> Plans:
         """The best plan from every state of ``state`` [B] (not finished ones)."""
         s = self.spec
         b = state.batch_size
+        self.check(world)
         roots = state
         if s.mirror:
-            check_mirror(world)
-            roots = _cat([state, mirror_state(world, state)])
-        best, greedy = self._search(world, roots)
+            roots = join_states([state, mirror_state(world, state)])
+        self._act = Actions(world)
+        try:
+            best, greedy = self._search(world, roots)
+        finally:
+            self._q = None
         if not s.mirror:
             return Plans(best.actions, best.score, greedy)
         # The mirrored cases' plans, mapped back and re-run on the cases themselves.
@@ -319,63 +406,60 @@ class Search:
         actions = torch.where(take[:, None], acts, best.actions[:b])
         return Plans(actions, torch.where(take, again, best.score[:b]), greedy[:b])
 
-    def _search(self, world: World, roots: State) -> tuple[Plans, torch.Tensor]:
+    def _search(self, world, roots) -> tuple[Plans, torch.Tensor]:
         s = self.spec
         n = roots.batch_size
         dev = world.device
         cases = torch.arange(n, device=dev)
-        self._q = QCache(self.q, world)
-        _, ret, done, term, acts = self._rollout(world, roots, cases, None)
+        self._q = QCache(self.q, self._act)
+        _, ret, done, term, acts = self._rollout(world, roots, cases, None, 0)
         best = Plans(acts, score(ret, term), score(ret, term))
         greedy = best.score.clone()
         if s.sample > 1:
             gen = torch.Generator(device=dev).manual_seed(s.seed)
             rep = cases.repeat_interleave(s.sample - 1)
-            _, r2, _, t2, a2 = self._rollout(world, roots.index(rep), rep, None, gen)
+            _, r2, _, t2, a2 = self._rollout(world, index_state(roots, rep), rep, None, 0, gen)
             _improve(best, rep, score(r2, t2), a2)
         if s.beam:
             self._beam(world, roots, best)
-        self._q = None
         return best, greedy
 
-    def _beam(self, world: World, roots: State, best: Plans) -> None:
+    def _beam(self, world, roots, best: Plans) -> None:
         """SGBS: expand, score children by greedy rollouts, keep the best distinct ones; improves ``best``."""
         s = self.spec
-        c = world.config
         dev = world.device
         width = s.beam
-        expand = min(s.expand or width, c.n_actions)
-        prune = c.w1 >= 0 and c.w2 >= 0 and c.w3 >= 0
+        expand = min(s.expand or width, self._act.count)
         nodes = roots
         case = torch.arange(roots.batch_size, device=dev)
-        prefix = torch.full((roots.batch_size, c.max_steps), -1, dtype=torch.long, device=dev)
+        prefix = torch.full((roots.batch_size, world.max_steps), -1, dtype=torch.long, device=dev)
         acc = torch.zeros(roots.batch_size, dtype=torch.float64, device=dev)
+        depth = 0  # every node is ``depth`` steps after its root
         while nodes.batch_size:
             q = self._q(world, nodes, case)
-            order = torch.sort(q, dim=-1, descending=True, stable=True).indices[:, :expand]  # ties: lowest action
+            order = self._act.best(q, expand)  # ties: lowest action
             m = nodes.batch_size
-            rep = torch.arange(m, device=dev).repeat_interleave(expand)
-            parent = nodes.index(rep)
+            rep = torch.arange(m, device=dev).repeat_interleave(order.shape[1])
+            parent = index_state(nodes, rep)
             action = order.reshape(-1)
-            out = world.step(parent, action)
+            out = world.step(parent, self._act.to_world(action))
             child, ccase = out.state, case[rep]
             cprefix = prefix[rep].clone()
-            cprefix[torch.arange(rep.numel(), device=dev), parent.t] = action
+            cprefix[:, depth] = action
             cacc = acc[rep] + out.reward.double()
             # Children that end the episode are complete plans.
             fin = out.done.nonzero().squeeze(1)
             if fin.numel():
                 _improve(best, ccase[fin], score(cacc[fin], out.terminated[fin]), cprefix[fin])
             live = (~out.done).nonzero().squeeze(1)
-            if prune and live.numel():
-                left = (child.targets & ~child.covered).index_select(0, live).sum(-1).double()
-                bound = cacc[live] + c.w3 * left - c.w1 + SUCCESS_BONUS
+            if live.numel():
+                bound = cacc[live] + world.return_bound(index_state(child, live)).double() + SUCCESS_BONUS
                 live = live[bound > best.score[ccase[live]] + 1e-6]
             if live.numel() == 0:
                 break
-            child, ccase, cprefix, cacc = child.index(live), ccase[live], cprefix[live], cacc[live]
+            child, ccase, cprefix, cacc = index_state(child, live), ccase[live], cprefix[live], cacc[live]
             # Each child scored by a greedy rollout: a complete plan, or a partial one valued by max Q.
-            end, ret, done, term, acts = self._rollout(world, child, ccase, s.depth)
+            end, ret, done, term, acts = self._rollout(world, child, ccase, s.depth, depth + 1)
             total = cacc + ret.double()
             whole = torch.where(acts >= 0, acts, cprefix)
             if bool(done.any()):
@@ -384,53 +468,56 @@ class Search:
             value = total + SUCCESS_BONUS * term.double()
             if not bool(done.all()):
                 open_ = (~done).nonzero().squeeze(1)
-                value[open_] = total[open_] + self._q(world, end.index(open_), ccase[open_]).amax(-1).double()
+                value[open_] = total[open_] + self._act.max_value(self._q(world, end, ccase[open_])).double()
             keep = _select(child, ccase, value, width)
-            nodes, case, prefix, acc = child.index(keep), ccase[keep], cprefix[keep], cacc[keep]
+            nodes, case, prefix, acc = index_state(child, keep), ccase[keep], cprefix[keep], cacc[keep]
+            depth += 1
 
     def _rollout(
         self,
-        world: World,
-        state: State,
+        world,
+        state,
         case: torch.Tensor,
         limit: int | None,
+        offset: int,
         generator: torch.Generator | None = None,
     ):
-        """Greedy (or, with ``generator``, sampled) rollouts of every state (of roots ``case`` [n]) for ``limit``
-        steps or to the end.
+        """Greedy (or, with ``generator``, sampled) rollouts of every state (of roots ``case`` [n], ``offset``
+        steps after them) for ``limit`` steps or to the end.
 
-        Returns the states reached, return [n] (world dtype), done [n], terminated [n] and the actions long
-        [n, T] at their step index (-1 elsewhere)."""
-        c = world.config
+        Returns the states reached by the rollouts not done (in row order), return [n] (the reward's dtype),
+        done [n], terminated [n] and the flat actions long [n, T] at their step after the root (-1 elsewhere)."""
         n = state.batch_size
         dev = world.device
-        acts = torch.full((n, c.max_steps), -1, dtype=torch.long, device=dev)
-        ret = torch.zeros(n, dtype=world.dtype, device=dev)
+        acts = torch.full((n, world.max_steps), -1, dtype=torch.long, device=dev)
+        ret = None
         done = torch.zeros(n, dtype=torch.bool, device=dev)
         term = torch.zeros_like(done)
         rows = torch.arange(n, device=dev)  # the rows still running; ``cur`` holds their states only
         cur = state
-        for _ in range(c.max_steps if limit is None else limit):
+        for step in range(world.max_steps if limit is None else limit):
             if rows.numel() == 0:
                 break
             q = self._q(world, cur, case[rows])
             if generator is None:
-                a = q.argmax(-1)
+                a = self._act.greedy(q)
             else:
-                p = torch.softmax(q.double() / self.spec.temperature, -1)
-                a = torch.multinomial(p, 1, generator=generator).squeeze(1)
-            out = world.step(cur, a)
-            acts[rows, cur.t] = a
+                a = self._act.sample(q, self.spec.temperature, generator)
+            out = world.step(cur, self._act.to_world(a))
+            acts[rows, offset + step] = a
+            if ret is None:
+                ret = torch.zeros(n, dtype=out.reward.dtype, device=dev)
             ret.index_add_(0, rows, out.reward)
             done[rows] = out.done
             term[rows] = out.terminated
             still = (~out.done).nonzero().squeeze(1)
             if still.numel() < rows.numel():
-                rows, cur = rows[still], out.state.index(still)
+                rows, cur = rows[still], index_state(out.state, still)
             else:
                 cur = out.state
-        # The states reached: only the unfinished rows' are used (``depth``), so the rest keep their start.
-        return (state.scatter(rows, cur) if rows.numel() else state), ret, done, term, acts
+        if ret is None:
+            ret = torch.zeros(n, dtype=torch.float64, device=dev)
+        return cur, ret, done, term, acts
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -450,16 +537,32 @@ def _improve(best: Plans, case: torch.Tensor, value: torch.Tensor, actions: torc
         best.actions[win] = actions[first[win]]
 
 
-def _select(state: State, case: torch.Tensor, value: torch.Tensor, width: int) -> torch.Tensor:
-    """The indices of the ``width`` best children per case by ``value``, children with the same case, cell,
-    camera and coverage counted once (the best of them)."""
+OUTCOME_FIELDS = frozenset({"n_new"})  # state fields that count the last step's outcome, not where an episode is
+
+
+def _without_outcome(state):
+    """``state`` with the ``OUTCOME_FIELDS`` zeroed (nested states too): two children that differ only there
+    have the same future."""
+    changes = {}
+    for f in dataclasses.fields(state):
+        v = getattr(state, f.name)
+        if dataclasses.is_dataclass(v):
+            changes[f.name] = _without_outcome(v)
+        elif f.name in OUTCOME_FIELDS:
+            changes[f.name] = torch.zeros_like(v)
+    return dataclasses.replace(state, **changes) if changes else state
+
+
+def _select(state, case: torch.Tensor, value: torch.Tensor, width: int) -> torch.Tensor:
+    """The indices of the ``width`` best children per case by ``value``, children of a case that reach the same
+    state (but for ``OUTCOME_FIELDS``) counted once (the best of them)."""
     dev = value.device
-    bits = (state.covered.long() << torch.arange(state.covered.shape[1], device=dev)).sum(-1)
-    key = torch.stack([case, state.cell, state.camera, bits], 1)
-    group = torch.unique(key, dim=0, return_inverse=True)[1]
+    ids: dict[tuple, int] = {}
+    keys = zip(case.tolist(), state_fingerprints(_without_outcome(state)), strict=True)
+    group = torch.tensor([ids.setdefault(k, len(ids)) for k in keys], dtype=torch.long, device=dev)
     order = torch.sort(-value, stable=True).indices
     pos = torch.arange(order.numel(), device=dev)
-    first = torch.full((int(group.max()) + 1,), order.numel(), dtype=torch.long, device=dev)
+    first = torch.full((len(ids),), order.numel(), dtype=torch.long, device=dev)
     first = first.scatter_reduce(0, group[order], pos, "amin")
     kept = order[first[group[order]] == pos]  # by value, best first
     kept = kept[torch.sort(case[kept], stable=True).indices]  # by case, then value
@@ -468,47 +571,29 @@ def _select(state: State, case: torch.Tensor, value: torch.Tensor, width: int) -
     return kept[(torch.arange(kept.numel(), device=dev) - start) < width]
 
 
-def _replay(world: World, state: State, actions: torch.Tensor):
-    """Step plans ``actions`` [B, T] (at their step index) from ``state`` until each episode ends or its plan
-    does: return [B] float64, ended [B] (the episode ended within the plan), terminated [B], and the actions
-    taken [B, T]."""
+def _replay(world, state, actions: torch.Tensor):
+    """Step plans ``actions`` [B, T] (one agent's, column i: i steps after ``state``) from ``state`` until each
+    episode ends or its plan does: return [B] float64, ended [B] (the episode ended within the plan),
+    terminated [B], and the actions taken [B, T]."""
     n = state.batch_size
     dev = world.device
     ret = torch.zeros(n, dtype=torch.float64, device=dev)
-    done = torch.zeros(n, dtype=torch.bool, device=dev)
-    term = torch.zeros_like(done)
-    ended = torch.zeros_like(done)
+    term = torch.zeros(n, dtype=torch.bool, device=dev)
+    ended = torch.zeros_like(term)
     taken = torch.full_like(actions, -1)
-    while True:
-        active = (~done).nonzero().squeeze(1)
-        if active.numel():
-            sub = state.index(active)
-            t = sub.t.clamp_max(actions.shape[1] - 1)
-            a = actions[active, t]
-            ok = (a >= 0) & (sub.t < actions.shape[1])
-            done[active[~ok]] = True
-            active, sub, a = active[ok], sub.index(ok.nonzero().squeeze(1)), a[ok]
-        if active.numel() == 0:
-            return ret, ended, term, taken
-        out = world.step(sub, a)
-        taken[active, sub.t] = a
-        state = state.scatter(active, out.state)
-        ret.index_add_(0, active, out.reward.double())
-        done[active] = out.done
-        ended[active] = out.done
-        term[active] = out.terminated
-
-
-def _cat(states: list[State]) -> State:
-    return State(**{f.name: torch.cat([getattr(s, f.name) for s in states]) for f in fields(State)})
-
-
-def fingerprints(state: State) -> list[bytes]:
-    """One key per state [B]: its object's points, cell, camera, step and coverage (all a plan depends on)."""
-    cols = [
-        state.points.flatten(1).double(),
-        torch.stack([state.cell, state.camera, state.t], 1).double(),
-        state.covered.double(),
-    ]
-    arr = np.ascontiguousarray(torch.cat(cols, 1).cpu().numpy())
-    return [row.tobytes() for row in arr]
+    rows, cur = torch.arange(n, device=dev), state
+    for i in range(actions.shape[1]):
+        a = actions[rows, i]
+        ok = (a >= 0).nonzero().squeeze(1)
+        if ok.numel() < rows.numel():
+            rows, cur, a = rows[ok], index_state(cur, ok), a[ok]
+        if rows.numel() == 0:
+            break
+        out = world.step(cur, a)
+        taken[rows, i] = a
+        ret.index_add_(0, rows, out.reward.double())
+        ended[rows] = out.done
+        term[rows] = out.terminated
+        still = (~out.done).nonzero().squeeze(1)
+        rows, cur = rows[still], index_state(out.state, still)
+    return ret, ended, term, taken

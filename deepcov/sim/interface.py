@@ -52,7 +52,9 @@ class CoverageWorld(Protocol):
     - ``n_actions``: actions of one agent (45 in 2D, 126 in 3D); ``action_shape``: () for one agent, (K,) for a team;
     - ``max_steps``: the truncation horizon;
     - ``step(state, action)``: one step of every episode, ``state`` unchanged (a pure function);
-    - ``fraction_covered(state)``: float [B], the share of the episode's targets seen so far.
+    - ``fraction_covered(state)``: float [B], the share of the episode's targets seen so far;
+    - ``return_bound(state)``: float64 [B], an upper bound on the return still to come in each unfinished episode
+      (``return_bound``'s rule below; +inf when the reward weights give none): search at decision time prunes by it.
 
     Starting states come from a world kind's cases (``deepcov.worlds``), since what a case is differs
     (an object and a start cell, a mesh and a pose, K starts).
@@ -73,8 +75,20 @@ class CoverageWorld(Protocol):
 
     def fraction_covered(self, state) -> torch.Tensor: ...
 
+    def return_bound(self, state) -> torch.Tensor: ...
+
 
 S = TypeVar("S")
+
+
+def return_bound(config, left: torch.Tensor) -> torch.Tensor:
+    """The bound every world's ``return_bound`` gives, from its reward weights ``config.w1, w2, w3`` and the
+    targets not yet covered ``left`` [B]: a step's reward is ``w3 * new - w2 * collisions - w1``, so with
+    non-negative weights the rest of an unfinished episode (one step at least) earns at most ``w3 * left - w1``;
+    +inf [B] when a weight is negative. float64 [B]."""
+    if min(config.w1, config.w2, config.w3) < 0:
+        return torch.full(left.shape, torch.inf, dtype=torch.float64, device=left.device)
+    return config.w3 * left.double() - config.w1
 
 
 def _fields(state) -> dict:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import torch
 
+from deepcov.sim.interface import return_bound
 from deepcov.sim.observations import plain, plain_bounds, plain_size
 from deepcov.sim.policies import GreedyPolicy
 from deepcov.sim.world import N_MOVES, State, World
@@ -245,6 +246,10 @@ class TeamWorld:
         targets = state.object.targets
         seen = (state.covered & targets).sum(-1)
         return seen.to(self.world.dtype) / targets.sum(-1).clamp(min=1).to(self.world.dtype)
+
+    def return_bound(self, state: TeamState) -> torch.Tensor:
+        """float64 [B]: at most the team's return still to come (``deepcov.sim.interface.return_bound``)."""
+        return return_bound(self.config, (state.object.targets & ~state.covered).sum(-1))
 
 
 def observation_size(world: World, n_agents: int, kind: str = "plain") -> int:

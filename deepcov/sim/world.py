@@ -18,6 +18,7 @@ import torch
 
 from deepcov.sim import geometry, objects
 from deepcov.sim.config import WorldConfig
+from deepcov.sim.interface import return_bound
 from deepcov.util.limits import check_memory
 
 # world.md §4: move 0 stays, move m = 1..8 heads (m - 1) * 45 degrees; grid offsets in cells.
@@ -459,6 +460,10 @@ class World:
         """[B]: the share of the episode's target points covered so far."""
         seen = (state.covered & state.targets).sum(-1)
         return seen.to(self.dtype) / state.targets.sum(-1).clamp(min=1).to(self.dtype)
+
+    def return_bound(self, state: State) -> torch.Tensor:
+        """float64 [B]: at most the return still to come (``deepcov.sim.interface.return_bound``)."""
+        return return_bound(self.config, (state.targets & ~state.covered).sum(-1))
 
     def cell_of(self, position: torch.Tensor) -> torch.Tensor:
         """Index of the cell containing each position [B, 2] -> [B] (boundaries to the upper cell, clamped)."""

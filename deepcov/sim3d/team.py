@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import torch
 
+from deepcov.sim.interface import return_bound
 from deepcov.sim.team import resolve_moves
 from deepcov.sim3d import distances
 from deepcov.sim3d.planners import GreedyNBV
@@ -227,6 +228,10 @@ class TeamWorld3D:
     def fraction_covered(self, state: TeamState3D) -> torch.Tensor:
         """[B]: the share of the targets the team has seen."""
         return count(state.covered).float() / self.world.targets[state.scene].sum(-1).clamp(min=1).float()
+
+    def return_bound(self, state: TeamState3D) -> torch.Tensor:
+        """float64 [B]: at most the team's return still to come (``deepcov.sim.interface.return_bound``)."""
+        return return_bound(self.config, count(self.world.targets_packed[state.scene] & ~state.covered))
 
 
 def team_starts(world: World3D, start: State3D, k: int, seed: int) -> Pose:

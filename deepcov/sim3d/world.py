@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
+from deepcov.sim.interface import return_bound
 from deepcov.sim3d import camera
 from deepcov.sim3d.config import PAN_CHANGES, TILT_CHANGES, World3DConfig
 from deepcov.sim3d.scene import Scene
@@ -225,3 +226,7 @@ class World3D:
     def fraction_covered(self, state: State3D) -> torch.Tensor:
         """[B]: the share of the targets seen so far."""
         return count(state.covered).float() / self.targets[state.scene].sum(-1).clamp(min=1).float()
+
+    def return_bound(self, state: State3D) -> torch.Tensor:
+        """float64 [B]: at most the return still to come (``deepcov.sim.interface.return_bound``)."""
+        return return_bound(self.config, count(self.targets_packed[state.scene] & ~state.covered))

@@ -168,8 +168,15 @@ class TeamQPolicy:
         self.build = get_builder(observation)
 
     @torch.no_grad()
-    def q_values(self, world: World, state: TeamState) -> torch.Tensor:
-        """Q of every agent and action [B, K, A]."""
+    def q_values(self, world: TeamWorld | World, state: TeamState | State) -> torch.Tensor:
+        """Q of every agent and action [B, K, A] for a ``TeamState`` (``world``: the ``TeamWorld`` it acts in, or
+        its single-agent ``World``); [B, A] for a single-agent ``State`` when K = 1. Search at decision time
+        (``deepcov.eval.search``) ranks joint actions by the sum over agents (VDN's team Q)."""
+        world = world.world if isinstance(world, TeamWorld) else world
+        if isinstance(state, State):
+            if self.n_agents != 1:
+                raise ValueError(f"a team of {self.n_agents} agents acts in a team world (give start_cells)")
+            return self.net(self.build(world, state)[:, None])[:, 0]
         return self.net(observe(world, state, self.build))
 
     @torch.no_grad()
