@@ -1,20 +1,37 @@
 """Search at decision time (``deepcov.eval.search``): budget one is the greedy policy, search never scores
-below greedy, the same seed gives the same plans, the world's mirror symmetry, and the ``--search`` option."""
+below greedy, the same seed gives the same plans, the world's mirror symmetry, and the ``--search`` option; the
+same in the 3D world and for teams (2D and 3D), the joint expansion, and what is refused (planners, mirror
+outside the 2D world)."""
 
 from __future__ import annotations
 
 import pytest
 import torch
 from cli_run import one_line_error, run_json
+from tiny import tiny_3d
 
+from deepcov.eval import scoring3d
 from deepcov.eval.scoring import run_episodes
-from deepcov.eval.search import MIRROR_MOVES, Search, SearchSpec, mirror_actions, mirror_state, q_function
+from deepcov.eval.search import (
+    MIRROR_MOVES,
+    Actions,
+    Search,
+    SearchSpec,
+    mirror_actions,
+    mirror_state,
+    q_function,
+)
 from deepcov.sim import observations
 from deepcov.sim.cases import Cases
 from deepcov.sim.config import WorldConfig
+from deepcov.sim.interface import flat_to_joint
 from deepcov.sim.oracle import case_optimal_steps
-from deepcov.sim.policies import rollout
+from deepcov.sim.policies import GreedyPolicy, rollout
+from deepcov.sim.team import TeamWorld, observation_size, observe, run_team
 from deepcov.sim.world import World
+from deepcov.sim3d.cases import Case3D, build_cases
+from deepcov.sim3d.planners import GreedyNBV
+from deepcov.sim3d.team import TeamWorld3D, run_team3d
 
 
 class LinearQ:
@@ -130,3 +147,146 @@ def test_evaluate_with_search_and_bad_specs(capsys):
         ],
         "--search goes with --checkpoint",
     )
+
+
+# ----------------------------------------------------------------------------- any world: 3D, teams
+def _no_worse(greedy: dict, search: dict) -> bool:
+    """Per case: search succeeds where greedy does, and its return is no lower when both succeed or fail."""
+    g_ok, s_ok = torch.as_tensor(greedy["success"]), torch.as_tensor(search["success"])
+    g_ret, s_ret = torch.as_tensor(greedy["return"]), torch.as_tensor(search["return"])
+    return bool(((s_ok & ~g_ok) | ((s_ok == g_ok) & (s_ret >= g_ret - 1e-6))).all())
+
+
+class NoisyNBV3D:
+    """A 3D Q-function: the targets each action newly sees plus random noise per pose and action (a poor
+    greedy policy, so search has work); per camera of a team, [B, K, A], each camera alone."""
+
+    def __init__(self, world, seed: int = 0, noise: float = 3.0):
+        g = torch.Generator().manual_seed(seed)
+        c = world.config
+        self.noise = noise * torch.rand(c.n_cells * c.n_orientations, c.n_actions, generator=g)
+
+    def single(self, world, state):
+        a = world.config.n_actions
+        b = state.batch_size
+        rep = torch.arange(b).repeat_interleave(a)
+        out = world.step(state.index(rep), torch.arange(a).repeat(b))
+        new = out.new.reshape(b, a).float() - 100.0 * out.collided.reshape(b, a).float()
+        return new + self.noise[world.pose_index(state.cell, state.pan, state.tilt, state.zoom)]
+
+    def q_values(self, world, state):
+        if isinstance(world, TeamWorld3D):
+            return torch.stack([self.single(world.world, state.agent(k)) for k in range(world.n_agents)], 1)
+        return self.single(world, state)
+
+    def __call__(self, world, state):
+        return self.q_values(world, state).argmax(-1)
+
+
+class TeamLinearQ:
+    """A fixed random linear Q-function per agent on the team's plain observation: [B, K, A]."""
+
+    def __init__(self, world: World, k: int, seed: int = 0):
+        g = torch.Generator().manual_seed(seed)
+        self.w = torch.randn(observation_size(world, k), world.config.n_actions, generator=g, dtype=world.dtype)
+
+    def q_values(self, team, state):
+        return observe(team.world, state) @ self.w
+
+    def __call__(self, team, state):
+        return self.q_values(team, state).argmax(-1)
+
+
+@pytest.fixture(scope="module")
+def built3d():
+    cases = [Case3D(family=f, seed=s) for f, s in [("house", 1), ("block", 3)]]
+    return build_cases(cases, tiny_3d(max_steps=16))
+
+
+def _episodes3d(built, policy):
+    rows = scoring3d.run_episodes(built, policy)
+    return [(r["steps"], r["success"], r["collisions"], r["fraction_covered"]) for r in rows]
+
+
+def _play3d(world, state, policy) -> dict:
+    """One episode per state: success and return [B]."""
+    done = torch.zeros(state.batch_size, dtype=torch.bool)
+    ok, ret = torch.zeros_like(done), torch.zeros(state.batch_size, dtype=torch.float64)
+    while not bool(done.all()):
+        out = world.step(state, policy(world, state))
+        ret += torch.where(done, 0.0, out.reward.double())
+        ok |= ~done & out.terminated
+        done |= out.done
+        state = out.state
+    return {"success": ok, "return": ret}
+
+
+def test_search_in_3d_beam_one_is_greedy_and_never_worse(built3d):
+    world, start = built3d.world, built3d.start
+    q = NoisyNBV3D(world)
+    greedy = _episodes3d(built3d, q)
+    assert _episodes3d(built3d, Search(q_function(q), "beam:1")) == greedy
+    search = Search(q.q_values, "beam:2,expand:3")
+    plans = search.plan(world, start)
+    assert bool((plans.score >= plans.greedy_score).all())
+    assert _no_worse(_play3d(world, start, q), _play3d(world, start, search))
+    assert search.times()["ms_per_decision"] > 0
+    with pytest.raises(ValueError, match="mirror: only the 2D world"):
+        Search(q.q_values, "beam:2,mirror").plan(world, start)
+
+
+def test_search_for_a_3d_team(built3d):
+    q = NoisyNBV3D(built3d.world, seed=1)
+    team = TeamWorld3D(built3d.world, 2)
+    team.world.seed(0)
+    state = team.reset(built3d.start.scene)
+    greedy = run_team3d(team, state, q)
+    assert {k: v.tolist() for k, v in run_team3d(team, state, Search(q.q_values, "beam:1")).items()} == {
+        k: v.tolist() for k, v in greedy.items()
+    }
+    search = Search(q.q_values, "beam:2")
+    plans = search.plan(team, state)
+    assert bool((plans.score >= plans.greedy_score).all())
+    assert _no_worse(greedy, run_team3d(team, state, search))
+
+
+@pytest.fixture(scope="module")
+def team_setup():
+    world = World(WorldConfig(max_steps=8, n_points=5), seed=0)
+    team = TeamWorld(world, 2)
+    state = team.reset(batch_size=3)
+    return team, state, TeamLinearQ(world, 2)
+
+
+def test_search_for_a_2d_team(team_setup):
+    team, state, q = team_setup
+    greedy = run_team(team, state, q)
+    one = run_team(team, state, Search(q_function(q), "beam:1"))
+    assert all(torch.equal(one[k], greedy[k]) for k in greedy)
+    for spec in ["beam:2", "sample:3"]:
+        assert _no_worse(greedy, run_team(team, state, Search(q.q_values, spec))), spec
+    with pytest.raises(ValueError, match="mirror: only the 2D world"):
+        Search(q.q_values, "beam:2,mirror").plan(team, state)
+
+
+def test_joint_expansion_is_the_best_sums():
+    """A team node expands the E best joint actions by the sum of the agents' Q: as full enumeration does."""
+    n, k, a, e = 5, 3, 6, 7
+    q = torch.randn(n, k, a, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+
+    class Team:
+        n_actions, action_shape = a, (k,)
+
+    best = Actions(Team()).best(q, e)  # [n, e] flat joint actions
+    joint = flat_to_joint(torch.arange(a**k), a, k)  # [A^K, K]
+    sums = q[:, torch.arange(k), joint].sum(-1)  # [n, A^K]
+    top = torch.sort(sums, -1, descending=True).values[:, :e]
+    got = sums.gather(1, best)
+    assert best.shape == (n, e) and torch.allclose(got, top)
+
+
+def test_planners_cannot_be_searched():
+    for planner in (GreedyPolicy(), GreedyNBV()):
+        with pytest.raises(ValueError, match="planners") as err:
+            q_function(planner)
+        assert "\n" not in str(err.value)
