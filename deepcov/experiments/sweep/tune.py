@@ -57,6 +57,7 @@ except ImportError:  # Ray is optional: import_tune() says how to install it
 INSTALL_HINT = 'deepcov sweep needs Ray Tune, rliable and pandas<3: pip install "deepcov[sweep]"'
 CONNECT_TIMEOUT_S = 5.0
 MAX_FAILURES = 3  # restarts of a trial after a lost node or worker (--max-failures)
+START_ATTEMPTS = 3  # tries at starting a local Ray instance (start_local_ray)
 FINAL_SKIP = ("checkpoints", ".lock")  # what a run directory's final Tune checkpoint leaves out
 
 
@@ -265,6 +266,69 @@ def match_authentication(address: str) -> None:
     _set_auth_mode("token" if tokens else "disabled")
 
 
+def _ray_processes() -> set[int]:
+    """The process ids of this process's descendants that run Ray's own programs (empty without psutil)."""
+    try:
+        import psutil
+    except ImportError:
+        return set()
+    import ray
+
+    home = str(Path(ray.__file__).parent)
+    found = set()
+    for child in psutil.Process().children(recursive=True):
+        with contextlib.suppress(psutil.Error):
+            if any(home in part for part in child.cmdline()[:3]):
+                found.add(child.pid)
+    return found
+
+
+def _stop_processes(pids: set[int]) -> None:
+    """Kill the processes ``pids`` (those a failed start left behind) and wait for them."""
+    if not pids:
+        return
+    import psutil
+
+    procs = []
+    for pid in pids:
+        with contextlib.suppress(psutil.Error):
+            proc = psutil.Process(pid)
+            proc.kill()
+            procs.append(proc)
+    psutil.wait_procs(procs, timeout=10)
+
+
+def retry_ray_start(start, attempts: int = START_ATTEMPTS, what: str = "Ray"):
+    """``start()`` (a Ray start-up: ``ray.init``, a ``ray.cluster_utils.Cluster``), tried up to ``attempts`` times.
+
+    On a machine whose cores are busy, Ray 2.60's start-up misses one of its fixed deadlines now and then: the
+    raylet gives the dashboard agent 15 s to write its port files and aborts after that, and the driver gives
+    the raylet 30 s to register; neither is a setting (``RAY_raylet_start_wait_time_s`` and
+    ``RAY_agent_register_timeout_ms`` change neither). A failed try's processes are stopped (a failed
+    ``ray.init`` leaves them running, out of ``ray.shutdown``'s reach) and the next try finds Ray's files in
+    the page cache. Returns what ``start`` returns; SweepError (one line) after the last try.
+    """
+    for attempt in range(1, attempts + 1):
+        before = _ray_processes()
+        try:
+            return start()
+        except Exception as err:  # noqa: BLE001  (Ray raises plain Exception on a start-up timeout)
+            with contextlib.suppress(Exception):
+                import ray
+
+                ray.shutdown()
+            _stop_processes(_ray_processes() - before)
+            if attempt == attempts:
+                lines = [line for line in str(err).splitlines() if line.strip()]
+                first = lines[0].strip() if lines else type(err).__name__
+                raise SweepError(f"{what} did not start on this machine ({attempts} tries): {first}") from None
+
+
+def start_local_ray(ray, **options) -> None:
+    """Start a new local Ray instance (``ray.init(address="local", ...)``), with retries (``retry_ray_start``)."""
+    retry_ray_start(lambda: ray.init(address="local", **options), what="a local Ray instance")
+
+
 def start_ray(ray, address: str | None) -> bool:
     """Join the cluster at ``address`` or start a local instance; True when this call started Ray."""
     if address is not None:
@@ -273,7 +337,7 @@ def start_ray(ray, address: str | None) -> bool:
         return False  # a session the caller started (tests share one)
     options = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     if address is None:
-        ray.init(address="local", num_cpus=os.cpu_count(), **options)  # a new instance, even beside `ray start`
+        start_local_ray(ray, num_cpus=os.cpu_count(), **options)  # a new instance, even beside `ray start`
         return True
     from ray.exceptions import AuthenticationError
 
