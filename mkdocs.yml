@@ -77,4 +77,5 @@ nav:
       - deepcov.figures: api/figures.md
       - deepcov.learners: api/learners.md
       - deepcov.experiments: api/experiments.md
+      - deepcov.worlds: api/worlds.md
       - deepcov.cli: api/cli.md

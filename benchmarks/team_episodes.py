@@ -19,7 +19,7 @@ import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from deepcov.cli.team import team_policy
+from deepcov.worlds.team import team_policy
 from deepcov.learners import policy_for_checkpoint
 from deepcov.runs import shipped
 from deepcov.sim.cases import read_cases

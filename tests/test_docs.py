@@ -100,3 +100,13 @@ def test_readme_links_point_at_files_that_exist():
         if not (ROOT / link.split("#")[0]).exists():
             bad.append(link)
     assert not bad, f"README links that do not resolve: {bad}"
+
+
+def test_the_options_by_kind_table_is_the_one_the_kinds_declare():
+    from deepcov.cli.parser import options_by_kind
+
+    page = (DOCS / "cli.md").read_text()
+    table = page.split("<!-- options-by-kind:start -->\n", 1)[1].split("\n<!-- options-by-kind:end -->", 1)[0]
+    assert table == options_by_kind(), (
+        "docs/cli.md's options table is stale: paste deepcov.cli.parser.options_by_kind()"
+    )

@@ -13,12 +13,15 @@ every ``OSError`` (missing or unwritable files, a full disk, a name too long), a
 ``RecursionError`` (deeply nested input), and an allocation that cannot be made
 (``MemoryError``, ``torch.OutOfMemoryError``, or torch's ``RuntimeError`` saying so). Ctrl-C
 ends with exit status 130 and a short message. Anything else is a bug and keeps its
-traceback.
+traceback. A warning the library gives (points left out of the targets, a skipped default checkpoint) is one
+line too, ``deepcov: warning: ...``, without Python's file and source line.
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
+import warnings
 
 from deepcov.cli.errors import UsageError
 from deepcov.util.errors import WorkFailed
@@ -59,7 +62,27 @@ def fail(message: str) -> int:
     return 2
 
 
+@contextlib.contextmanager
+def one_line_warnings():
+    """Warnings shown as ``deepcov: warning: <first line>`` on stderr while the command runs."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"deepcov: warning: {one_line(message) if isinstance(message, Exception) else message}", file=sys.stderr)
+
+    saved = warnings.showwarning
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = saved
+
+
 def main(argv: list[str] | None = None) -> int:
+    with one_line_warnings():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         from deepcov.util.interrupt import deferred_interrupt
 

@@ -15,6 +15,7 @@ one index in ``n_actions ** K`` (``flat_to_joint``).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from typing import Protocol, TypeVar, runtime_checkable
 
@@ -122,7 +123,11 @@ def state_fingerprints(state) -> list[bytes]:
             if dataclasses.is_dataclass(v):
                 collect(v)
             else:
-                v = v.detach().to("cpu").reshape(v.shape[0], -1).contiguous()
+                # copied into fresh row-major storage: .contiguous() keeps the odd strides of size-1 dimensions
+                # (a batch of one), which .view(uint8) refuses
+                v = torch.empty((v.shape[0], math.prod(v.shape[1:])), dtype=v.dtype).copy_(
+                    v.detach().reshape(v.shape[0], -1)
+                )
                 columns.append((v.to(torch.uint8) if v.dtype == torch.bool else v).view(torch.uint8))
 
     collect(state)

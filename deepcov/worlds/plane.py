@@ -6,7 +6,7 @@ exact oracle.
 - ``compare``: the tabular reference, the DQNs, the greedy heuristic, the random policy and the oracle on the same
   cases (``deepcov.experiments.compare``), or a sweep's checkpoints per group (``--sweep``);
 - ``render``: one episode of a checkpoint, the oracle's plan or the greedy heuristic (PNG, or GIF);
-- ``inspect``: one object's visibility (``deepcov.cli.inspect``).
+- ``inspect``: one object's points, visibility and optimum (``deepcov.worlds.plane_inspect``).
 
 The 2D world takes every input no other kind recognises (``deepcov.worlds.kinds``).
 """
@@ -270,11 +270,17 @@ def _num(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
+def _inspect(args) -> int:
+    from deepcov.worlds.plane_inspect import inspect
+
+    return inspect(args)
+
+
 KIND = WorldKind(
     name="2d",
     title="2D cases",
     recognises=lambda args: True,
-    commands={"evaluate": evaluate, "compare": compare, "render": render},
+    commands={"evaluate": evaluate, "compare": compare, "render": render, "inspect": _inspect},
     honours={
         "evaluate": frozenset({"checkpoint", "cases", "shape", "points", "all_starts", "start_cell", "search"})
         | _SCORING,
@@ -282,6 +288,7 @@ KIND = WorldKind(
         "render": frozenset(
             {"checkpoint", "optimal", "greedy", "a", "b", "c", "points", "start_cell", "out", "dpi", "search", "device"}
         ),
+        "inspect": frozenset({"a", "b", "c", "points", "json", "out", "cell", "camera", "kinematics"}),
     },
     hints={
         "policy": "it scores the planners of a 3D cases file or the greedy team of a team cases file",
@@ -290,5 +297,7 @@ KIND = WorldKind(
         "exact": "it adds the exact optimum on 3D cases",
         "case": "it picks a case of a 3D cases file",
         "start_cells": "it draws a team episode",
+        "pose": "it goes with --mesh",
+        "seed": "with inspect it goes with --mesh",
     },
 )

@@ -7,12 +7,14 @@ with ``--json`` one object ``{"workspace": [[x0, y0, z0], [x1, y1, z1]], "points
 frustum and range and facing the camera; visible: in view and not occluded). X Y Z in metres; PAN degrees
 counter-clockwise from +x about z, TILT degrees up from the horizontal (any angles); ZOOM a level index.
 
-``evaluate (--policy NAME | --checkpoint CKPT) --cases FILE [--json]``: per-case ``results`` (``case``,
-``success``, ``steps``, ``fraction_covered``, ``collisions``, ``seconds``, ``bound``, ``ratio_to_bound``) and a
-``summary``.
-``compare --cases FILE [--checkpoint CKPT ...] [--json]``: one row per learned checkpoint (named as given),
-per planner and random, and the bound (``deepcov.experiments.compare3d``).
-``render --policy NAME --cases FILE [--case I] --out FILE.png|gif``: one episode drawn.
+``evaluate (--policy NAME | --checkpoint CKPT [--search SPEC]) --cases FILE [--json]``: per-case ``results``
+(``case``, ``success``, ``steps``, ``fraction_covered``, ``collisions``, ``seconds``, ``bound``, ``ratio_to_bound``)
+and a ``summary`` (with ``--search``: ``search``, ``ms_per_case``, ``ms_per_decision``).
+``compare --cases FILE [--checkpoint CKPT ...] [--search SPEC ...] [--json]``: one row per learned checkpoint
+(named as given) and per (checkpoint, search), per planner and random, and the bound
+(``deepcov.experiments.compare3d``).
+``render (--policy NAME | --checkpoint CKPT [--search SPEC]) --cases FILE [--case I] --out FILE.png|gif``: one
+episode drawn.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import math
 from deepcov.util import jsonio
 from deepcov.util.errors import UsageError
 from deepcov.worlds.kind import WorldKind
+from deepcov.worlds.searching import search_fields, searched, searched_entrants
 
 POLICY_CHOICES = ("greedy", "cover-then-tour", "random")
 
@@ -61,7 +64,8 @@ def learned_policies(names, world) -> dict:
         try:
             out[name] = policy_for_checkpoint(load_checkpoint(path), world)
         except CheckpointError as err:
-            raise CheckpointError(f"{name}: {err}") from None
+            reason = str(err).removeprefix("not a valid deepcov checkpoint: ")
+            raise CheckpointError(f"{name}: {reason}") from None
     return out
 
 
@@ -79,8 +83,12 @@ def evaluate(args) -> int:
         name, policy = next(iter(learned_policies([args.checkpoint], built.world).items()))
     else:
         name, policy = args.policy, make_policy(args.policy)
+    if args.search is not None:
+        policy = searched(policy, args.search, built.world)
     out = run(built, policy)
     out["summary"].update(policy=name, cases=str(args.cases))
+    if args.search is not None:
+        out["summary"].update(search_fields(policy))
     if args.json:
         print(jsonio.dumps(out))
         return 0
@@ -94,6 +102,7 @@ def evaluate(args) -> int:
         f"{s['episodes']} episodes of {name}: success rate {s['success_rate']:.3f}, mean covered "
         f"{s['mean_fraction_covered']:.3f}, mean steps (successful) {_num(s['mean_steps'])}, "
         f"{s['seconds_per_case']:.2f} s per case"
+        + (f", search {s['search']}: {s['ms_per_decision']:.1f} ms per decision" if args.search is not None else "")
     )
     return 0
 
@@ -102,7 +111,13 @@ def compare(args) -> int:
     from deepcov.experiments.compare3d import compare as run
 
     built = load_cases(args)
-    rows = run(built, learned_policies(args.checkpoint, built.world), seed=args.seed, exact=args.exact)
+    if args.search and not args.checkpoint:
+        raise UsageError("compare --search: name the 3D checkpoints to search with --checkpoint")
+    entrants = searched_entrants(learned_policies(args.checkpoint, built.world), args.search, built.world)
+    rows = run(built, entrants, seed=args.seed, exact=args.exact)
+    if args.search:
+        for row in rows:
+            row.update(search_fields(entrants.get(row["policy"])))
     if args.json:
         print(jsonio.dumps({"rows": rows}))
         return 0
@@ -223,6 +238,8 @@ def render(args) -> int:
         name, policy = next(iter(learned_policies([args.checkpoint], built.world).items()))
     else:
         name, policy = args.policy, make_policy(args.policy, args.seed)
+    if args.search is not None:
+        name, policy = f"{name} + search {args.search}", searched(policy, args.search, built.world)
     start = built.start.index(torch.tensor([i], device=built.world.device))
     pose = [int(v[0]) for v in (start.cell, start.pan, start.tilt, start.zoom)]
     with torch.no_grad():
@@ -255,11 +272,10 @@ KIND = WorldKind(
     recognises=_recognises,
     commands={"evaluate": evaluate, "compare": compare, "render": render, "inspect": inspect},
     honours={
-        "evaluate": frozenset({"policy", "checkpoint"}) | _CASES,
-        "compare": frozenset({"checkpoint", "seed", "exact"}) | _CASES,
-        "render": frozenset({"policy", "checkpoint", "cases", "case", "seed", "device", "out", "dpi"}),
+        "evaluate": frozenset({"policy", "checkpoint", "search"}) | _CASES,
+        "compare": frozenset({"checkpoint", "seed", "exact", "search"}) | _CASES,
+        "render": frozenset({"policy", "checkpoint", "cases", "case", "seed", "device", "out", "dpi", "search"}),
         "inspect": frozenset({"mesh", "points", "seed", "pose", "json", "out"}),
     },
-    hints={k: "name 3D checkpoints with --checkpoint" for k in ("tabular", "dqn", "sweep", "team")}
-    | {"search": "search at decision time runs in the 2D world only for now"},
+    hints={k: "name 3D checkpoints with --checkpoint" for k in ("tabular", "dqn", "sweep", "team")},
 )

@@ -1,12 +1,13 @@
 """Teams of cameras as the commands see them (team.md): ``evaluate``, ``compare`` and ``render`` for several agents.
 
-- ``deepcov evaluate (--policy greedy | --checkpoint TEAM.pt) --cases TEAM.json [--json]``: a team cases file
-  (entries with ``"start_cells": [k1, ..., kK]``) scored with the greedy team baseline
+- ``deepcov evaluate (--policy greedy | --checkpoint TEAM.pt [--search SPEC]) --cases TEAM.json [--json]``: a
+  team cases file (entries with ``"start_cells": [k1, ..., kK]``) scored with the greedy team baseline
   (``deepcov.sim.team.TeamGreedy``) or a team learner's checkpoint (``learner: team``, its ``world.agents`` the
   cases' K), each result beside ``optimal_steps``, the joint optimum (``deepcov.sim.team_oracle``).
-- ``deepcov compare --cases TEAM.json [--team TEAM.pt ...] [--json]``: the team checkpoints, the greedy team and
-  a random team on the same cases, beside the joint optimum (one row each).
-- ``deepcov render (--greedy | --checkpoint TEAM.pt) --a A --b B --c C --start-cells K1 K2 ... --out
+- ``deepcov compare --cases TEAM.json [--team TEAM.pt ...] [--search SPEC ...] [--json]``: the team checkpoints
+  (and each one's searches), the greedy team and a random team on the same cases, beside the joint optimum (one
+  row each).
+- ``deepcov render (--greedy | --checkpoint TEAM.pt [--search SPEC]) --a A --b B --c C --start-cells K1 K2 ... --out
   FILE.png|.gif``: the team's episode, each agent's trajectory and views in its own colour
   (``deepcov.sim.team_draw``).
 """
@@ -18,6 +19,7 @@ import json
 from deepcov.util import jsonio
 from deepcov.util.errors import UsageError
 from deepcov.worlds.kind import WorldKind
+from deepcov.worlds.searching import search_fields, searched
 
 
 def is_team_cases(path: str | None) -> bool:
@@ -81,6 +83,8 @@ def evaluate(args) -> int:
             f"--checkpoint {args.checkpoint}: a team of {policy.n_agents}, the cases give {starts.shape[1]}"
         )
     team = TeamWorld(world, starts.shape[1])
+    if args.search is not None:
+        policy, label = searched(policy, args.search, team), f"{label} + search {args.search}"
     state = team.reset(shapes=world.as_objects(objects), start_cells=starts.to(world.device))
     run = run_team(team, state, policy)
     results = []
@@ -110,6 +114,8 @@ def evaluate(args) -> int:
         mean_optimal_steps=sum(best) / len(best) if best else None,
         policy=label,
     )
+    if args.search is not None:
+        summary.update(search_fields(policy))
     if args.json:
         print(jsonio.dumps({"results": results, "summary": summary}))
         return 0
@@ -123,6 +129,7 @@ def evaluate(args) -> int:
         f"{summary['episodes']} episodes of {summary['agents']} agents ({label}): success rate "
         f"{summary['success_rate']:.3f}, mean steps (successful) {_num(summary['mean_steps'], '.2f')}, ratio to the "
         f"joint optimum {_num(summary['ratio_to_optimal'], '.3f')}, collisions per episode {summary['collisions']:.2f}"
+        + (f", {summary['ms_per_decision']:.1f} ms per decision" if args.search is not None else "")
     )
     return 0
 
@@ -150,7 +157,10 @@ def render(args) -> int:
     free = world.objects(world.as_objects(torch.as_tensor(shape, dtype=torch.float64)))["free"][0]
     if len(set(starts)) != len(starts) or not all(0 <= s < free.numel() and bool(free[s]) for s in starts):
         raise UsageError(f"--start-cells {starts}: give distinct free cells")
-    episode = record(TeamWorld(world, len(starts)), shape, starts, policy)
+    team = TeamWorld(world, len(starts))
+    if args.search is not None:
+        policy, label = searched(policy, args.search, team), f"{label} + search {args.search}"
+    episode = record(team, shape, starts, policy)
     try:
         if str(args.out).lower().endswith(".gif"):
             n = save_team_gif(world, episode, args.out, title=label, dpi=min(args.dpi, 100))
@@ -196,6 +206,18 @@ def compare(args) -> int:
         n = team.config.n_actions
         return torch.randint(0, n, state.cell.shape, generator=gen, device=state.cell.device)
 
+    entrants = [
+        (
+            f"{name} + search {spec}" if spec else name,
+            path,
+            searched(policy, spec, TeamWorld(w, k)) if spec else policy,
+            w,
+        )
+        for name, path, policy, w in entrants
+        for spec in (None, *(args.search or ()))
+    ]
+    if args.search and not entrants:
+        raise UsageError(f"compare --search: no team checkpoint of {k} agents to search (name them with --team)")
     entrants += [("greedy team", None, TeamGreedy(), world), ("random team", None, random_team, world)]
     optimum = [joint_optimum(world, objects[i], starts[i].tolist()).steps for i in range(len(starts))]
     rows = []
@@ -210,6 +232,8 @@ def compare(args) -> int:
         ]
         summary = summarize(results, [o if o > 0 else None for o in optimum])
         rows.append(dict(learner=name, checkpoint=path, **{key: summary[key] for key in _ROW}))
+        if args.search:
+            rows[-1].update(search_fields(policy))
     solvable = [o for o in optimum if o >= 0]
     rows.append(
         dict(
@@ -259,9 +283,11 @@ KIND = WorldKind(
     recognises=_recognises,
     commands={"evaluate": evaluate, "compare": compare, "render": render},
     honours={
-        "evaluate": frozenset({"policy", "checkpoint", "cases", "json", "device"}),
-        "compare": frozenset({"cases", "team", "seed", "json", "device"}),
-        "render": frozenset({"greedy", "checkpoint", "a", "b", "c", "points", "start_cells", "out", "dpi", "device"}),
+        "evaluate": frozenset({"policy", "checkpoint", "cases", "json", "device", "search"}),
+        "compare": frozenset({"cases", "team", "seed", "json", "device", "search"}),
+        "render": frozenset(
+            {"greedy", "checkpoint", "a", "b", "c", "points", "start_cells", "out", "dpi", "device", "search"}
+        ),
     },
     hints={k: "team checkpoints go with --team" for k in ("tabular", "dqn", "sweep", "checkpoint")}
     | {"uncoverable": "a team's starts that cannot cover every point are always refused"},

@@ -113,7 +113,7 @@ def test_inspect_writes_png_and_summary(tmp_path, capsys):
 
 
 def test_inspect_default_view_choice():
-    from deepcov.cli.inspect import choose_view, make_world
+    from deepcov.worlds.plane_inspect import choose_view, make_world
 
     world = make_world(8.0, 8.0, 2.0)
     cell, camera = choose_view(world, None, None)

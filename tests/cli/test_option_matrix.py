@@ -76,6 +76,10 @@ BASES = {
         ["--greedy", "--a", "8", "--b", "8", "--c", "2", "--start-cell", "0", "--out", "{out}.png"],
         ["--checkpoint", "dqn_plain", "--points", "{points}", "--start-cell", "0", "--out", "{out}.png"],
     ],
+    ("2d", "inspect"): [
+        ["--a", "8", "--b", "8", "--c", "2"],
+        ["--points", "{points}", "--out", "{out}.png", "--cell", "54", "--camera", "2", "--kinematics", "continuous"],
+    ],
     ("3d", "evaluate"): [["--policy", "greedy", "--cases", "{cases3d}"]],
     ("3d", "compare"): [["--cases", "{cases3d}"]],
     ("3d", "render"): [["--policy", "random", "--cases", "{cases3d}", "--out", "{out}.png"]],

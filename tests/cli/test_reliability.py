@@ -186,7 +186,7 @@ def test_deeply_nested_input_is_one_line(tmp_path, capsys):
 
 
 def test_allocation_failures_are_one_line_and_bugs_keep_their_traceback(monkeypatch, capsys):
-    import deepcov.cli.inspect as inspect_command
+    import deepcov.worlds.plane_inspect as inspect_command
 
     def no_memory(*args, **kwargs):
         raise RuntimeError("[enforce fail at alloc_cpu.cpp:119] DefaultCPUAllocator: not enough memory: you tried")
@@ -535,3 +535,19 @@ def _flat(tree, prefix=""):
     if isinstance(tree, (list, tuple)):
         return {k: v for i, sub in enumerate(tree) for k, v in _flat(sub, f"{prefix}{i}.").items()}
     return {prefix: tree}
+
+
+def test_a_library_warning_reaches_the_user_as_one_line(monkeypatch, capsys):
+    import warnings
+
+    import deepcov.cli.configs as configs_command
+
+    shown = configs_command.run
+
+    def warn_then_run(args):
+        warnings.warn("3 cases left out\nthe details", UserWarning, stacklevel=1)
+        return shown(args)
+
+    monkeypatch.setattr(configs_command, "run", warn_then_run)
+    assert main(["configs"]) == 0
+    assert capsys.readouterr().err.strip() == "deepcov: warning: 3 cases left out"

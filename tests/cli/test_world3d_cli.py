@@ -70,7 +70,7 @@ def test_a_wall_hides_the_cube_face_behind_it(capsys, files):
         (["inspect", "--mesh", "{cube}", "--pose", "0", "0", "1", "0", "0", "7"], "ZOOM"),
         (
             ["inspect", "--a", "8", "--b", "8", "--c", "2", "--pose", "0", "0", "1", "0", "0", "0"],
-            "--pose goes with --mesh",
+            "--pose does not apply to 2D cases (it goes with --mesh)",
         ),
         (["evaluate", "--policy", "greedy", "--cases", "heldout"], "3D cases file or the greedy team"),
         (["render", "--policy", "greedy", "--out", "x.png"], "--cases"),
@@ -99,3 +99,41 @@ def test_evaluate_and_compare_score_the_planners_on_3d_cases(capsys, files, tmp_
     )
     assert code == 0, err
     assert (tmp_path / "e.gif").stat().st_size > 1000
+
+
+def test_3d_search_is_refused_for_a_planner_and_for_mirror(capsys, files):
+    cases = str(files / "cases.json")
+    one_line_error(capsys, ["evaluate", "--policy", "greedy", "--cases", cases, "--search", "beam:2"], "Q-values")
+    one_line_error(capsys, ["compare", "--cases", cases, "--search", "beam:2"], "--checkpoint")
+
+
+@pytest.mark.slow
+def test_3d_search_plans_with_the_3d_dqn(capsys, tmp_path):
+    """``--search`` on the shipped 3D DQN over a few held-out meshes: beam:1 is the DQN's greedy policy; beam:2
+    succeeds where it does, never returns less (more steps only with fewer collisions), and reports its planning
+    time; compare and render take it too."""
+    import json
+
+    from deepcov.runs import shipped
+
+    few = tmp_path / "few.json"
+    few.write_text(json.dumps(json.loads(shipped.resolve_cases("world3d/heldout").read_text())[:3]))
+    base = ["evaluate", "--checkpoint", "dqn3d", "--cases", str(few)]
+    plain = run_json(capsys, base)
+    one = run_json(capsys, [*base, "--search", "beam:1"])
+    beam = run_json(capsys, [*base, "--search", "beam:2"])
+    assert [r["steps"] for r in one["results"]] == [r["steps"] for r in plain["results"]]
+    assert beam["summary"]["search"] == "beam:2" and beam["summary"]["ms_per_decision"] > 0
+    for p, b in zip(plain["results"], beam["results"], strict=True):
+        assert b["success"] >= p["success"]
+        if p["success"] and b["collisions"] >= p["collisions"]:
+            assert b["steps"] <= p["steps"]
+    rows = run_json(capsys, ["compare", "--cases", str(few), "--checkpoint", "dqn3d", "--search", "beam:2"])["rows"]
+    searched = next(r for r in rows if r["policy"] == "dqn3d + search beam:2")
+    assert searched["search"] == "beam:2" and searched["mean_steps"] == pytest.approx(beam["summary"]["mean_steps"])
+    out = tmp_path / "searched.png"
+    code, _, err = run_cli(
+        capsys, ["render", "--checkpoint", "dqn3d", "--search", "beam:2", "--cases", str(few), "--out", str(out)]
+    )
+    assert code == 0, err
+    assert out.stat().st_size > 1000

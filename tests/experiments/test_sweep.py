@@ -197,7 +197,10 @@ def test_summary_schema_and_groups_on_known_numbers():
 def ray_session():
     """One local Ray instance for every sweep of this module (the sweeps join it)."""
     ray = pytest.importorskip("ray")
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    from deepcov.experiments.sweep.tune import start_local_ray
+
+    # Retried on a busy machine (Ray's own start-up deadlines are fixed); fails, not skips, after the last try.
+    start_local_ray(ray, num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     yield ray
     ray.shutdown()
 

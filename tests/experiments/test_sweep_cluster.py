@@ -47,18 +47,18 @@ def cluster():
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     try:
-        for attempt in range(2):  # on busy shared cores a node's agents may miss Ray's start-up deadline once
+        from deepcov.experiments.sweep.tune import retry_ray_start
+
+        def start():
+            c = Cluster(initialize_head=True, head_node_args=dict(num_cpus=1, include_dashboard=False, temp_dir=temp))
             try:
-                c = Cluster(
-                    initialize_head=True, head_node_args=dict(num_cpus=1, include_dashboard=False, temp_dir=temp)
-                )
-                worker = c.add_node(num_cpus=1)
-                break
+                return c, c.add_node(num_cpus=1)
             except Exception:
-                if attempt:
-                    raise
                 with contextlib.suppress(Exception):
                     c.shutdown()
+                raise
+
+        c, worker = retry_ray_start(start, what="a two-node Ray cluster")
     finally:
         for k, v in saved.items():
             if v is None:
