@@ -19,7 +19,6 @@ import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from deepcov.worlds.team import team_policy
 from deepcov.learners import policy_for_checkpoint
 from deepcov.runs import shipped
 from deepcov.sim.cases import read_cases
@@ -28,6 +27,7 @@ from deepcov.sim.team_draw import record, team_figure
 from deepcov.sim.team_oracle import joint_optimum
 from deepcov.sim.world import World
 from deepcov.util.files import save_figure
+from deepcov.worlds.team import team_policy
 
 HELDOUT = Path(__file__).resolve().parents[1] / "deepcov" / "cases" / "heldout.json"
 

@@ -69,13 +69,17 @@ def test_3d_notebook_has_a_parameter_cell_and_controls():
 
 # Run in a child process: the notebook's own kernel, plus a check that every code cell ran.
 EXECUTE = """
-import sys, jupytext
+import os, sys, tempfile, jupytext
+from jupyter_client import KernelManager
 from nbclient import NotebookClient
 
 nb = jupytext.read(sys.argv[1])
+# Kernels talk over Unix sockets in a directory of their own: over TCP, kernels started at once pick their
+# free ports independently and can collide ("Address already in use", the kernel dies before it answers).
+km = KernelManager(kernel_name="python3", transport="ipc", ip=os.path.join(tempfile.mkdtemp(), "kernel"))
 # startup_timeout: on a loaded 2-core CI machine, four kernels starting beside the test workers can take
 # longer than nbclient's default minute to answer
-client = NotebookClient(nb, timeout=600, startup_timeout=600, kernel_name="python3",
+client = NotebookClient(nb, km=km, timeout=600, startup_timeout=600, kernel_name="python3",
                         resources={"metadata": {"path": sys.argv[2]}})
 client.execute()
 assert all(c.execution_count for c in nb.cells if c.cell_type == "code"), "a code cell did not run"

@@ -336,7 +336,10 @@ class Search:
     # -------------------------------------------------------------- as a policy
     def __call__(self, world, state) -> torch.Tensor:
         keys = state_fingerprints(state)
-        missing = [i for i, k in enumerate(keys) if k not in self.memo]
+        # An episode already over (the 3D and team scorers step the whole batch on) has nothing to plan: without
+        # this every later step of a finished case planned again from its moved camera.
+        over = (world.fraction_covered(state) >= 1).tolist()
+        missing = [i for i, k in enumerate(keys) if k not in self.memo and not over[i]]
         if missing:
             t0 = time.perf_counter()
             idx = torch.tensor(missing, dtype=torch.long, device=world.device)
@@ -346,7 +349,9 @@ class Search:
             self.timing["seconds"] += time.perf_counter() - t0
             self.timing["cases"] += len(missing)
             self.timing["decisions"] += steps
-        flat = torch.tensor([self.memo[k] for k in keys], dtype=torch.long, device=world.device)
+        flat = torch.tensor(
+            [0 if o else self.memo[k] for k, o in zip(keys, over, strict=True)], dtype=torch.long, device=world.device
+        )
         return Actions(world).to_world(flat)
 
     def times(self) -> dict:

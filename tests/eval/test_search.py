@@ -235,6 +235,17 @@ def test_search_in_3d_beam_one_is_greedy_and_never_worse(built3d):
         Search(q.q_values, "beam:2,mirror").plan(world, start)
 
 
+def test_search_plans_each_3d_case_once():
+    # The 3D scorer steps finished episodes on with the rest of the batch: they are not planned again, so the
+    # planning time per case is per case.
+    built = build_cases([Case3D(family=f, seed=s) for f, s in [("house", 1), ("block", 3)]], tiny_3d(max_steps=40))
+    search = Search(q_function(NoisyNBV3D(built.world)), "beam:2")
+    results = scoring3d.run_episodes(built, search)
+    assert all(r["success"] for r in results) and len({r["steps"] for r in results}) > 1  # one finishes first
+    assert search.timing["cases"] == len(built)
+    assert search.timing["decisions"] == sum(r["steps"] for r in results)
+
+
 def test_search_for_a_3d_team(built3d):
     q = NoisyNBV3D(built3d.world, seed=1)
     team = TeamWorld3D(built3d.world, 2)
