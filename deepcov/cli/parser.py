@@ -5,10 +5,24 @@ from __future__ import annotations
 import argparse
 
 from deepcov import __version__
-from deepcov.cli import bench, cases, compare, configs, curve, evaluate, families, inspect, render, stats, sweep, train
+from deepcov.cli import (
+    bench,
+    cases,
+    compare,
+    configs,
+    curve,
+    evaluate,
+    families,
+    inspect,
+    plan,
+    render,
+    stats,
+    sweep,
+    train,
+)
 from deepcov.cli.errors import Parser
 
-COMMANDS = (configs, inspect, bench, train, evaluate, compare, stats, curve, families, cases, render, sweep)
+COMMANDS = (configs, inspect, bench, train, evaluate, compare, stats, curve, families, cases, render, plan, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:

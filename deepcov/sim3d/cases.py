@@ -171,7 +171,7 @@ def build_cases(
             for f in ("scene", "cell", "pan", "tilt", "zoom", "covered", "steps")
         )
     )
-    coverable = torch.tensor([_reaches_all(world, s) for s in starts])
+    coverable = torch.tensor([reaches_all(world, s) for s in starts])
     if uncoverable == "refuse" and not bool(coverable.all()):
         i = int((~coverable).nonzero()[0])
         raise ValueError(
@@ -224,7 +224,7 @@ def _start(world: World3D, case: Case3D, scene: int, i: int) -> State3D:
     return world.reset(sc, pose)
 
 
-def _reaches_all(world: World3D, start: State3D) -> bool:
+def reaches_all(world: World3D, start: State3D) -> bool:
     """Whether every target of the start's scene is seen from some free cell the start can reach."""
     scene, cell = int(start.scene[0]), int(start.cell[0])
     component = distances.components(world.next_cell, world.passable[scene])

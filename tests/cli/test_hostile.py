@@ -240,6 +240,7 @@ REQUIRED = {
     "families": ["dqn"],
     "cases": ["--shapes", "1", "--seed", "1", "--out", "x.json"],
     "render": ["--sensor", "--out", "x.png"],
+    "plan": ["--mesh", "m.obj", "--policy", "greedy", "--out", "p.json"],
     "sweep": ["paper_single", "--out", "s"],
 }
 
