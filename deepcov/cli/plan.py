@@ -1,10 +1,12 @@
 """``deepcov plan --mesh FILE [--units m|cm|mm] [--up z|y] [--fit] [--cell M] [--points N] [--seed S]
-[--start X Y Z] (--policy cover-then-tour|greedy | --checkpoint CKPT [--search SPEC]) --out PLAN.json|PLAN.csv``.
+[--start X Y Z] [--tracer auto|embree|torch] (--policy cover-then-tour|greedy | --checkpoint CKPT [--search SPEC])
+--out PLAN.json|PLAN.csv [--view VIEW.html]``.
 
 A plan a camera can fly around a mesh of one's own, in the file's frame and units (docs/plan.md): the mesh
 read (``deepcov.sim3d.frame``: units, up axis, ``--fit`` to scale and place it in the workspace; degenerate and
 repeated faces dropped and counted), its targets sampled and its visibility table traced, one episode of the
-policy from the start, and the plan written (``deepcov.eval.plan3d``). Prints one line: steps, coverage,
+policy from the start, and the plan written (``deepcov.eval.plan3d``), with ``--view`` also as a page
+(``deepcov.figures.plan_view``). Prints one line: steps, coverage,
 path length and seconds.
 """
 
@@ -44,7 +46,17 @@ def add_parser(subparsers) -> None:
     p.add_argument("--checkpoint", metavar="CKPT", help="a 3D checkpoint (a file or a shipped name, e.g. dqn3d)")
     p.add_argument("--search", metavar="SPEC", help="with --checkpoint: search at decision time (e.g. beam:4)")
     p.add_argument("--device", default="cpu", help="torch device of the world (default cpu)")
+    p.add_argument(
+        "--tracer",
+        choices=["auto", "embree", "torch"],
+        default="auto",
+        help="the visibility table's ray tracer: Embree on the CPU (auto, when installed: fast on large meshes) or "
+        "deepcov's torch tracer on --device",
+    )
     p.add_argument("--out", required=True, metavar="PLAN", help="the plan file: .json (everything) or .csv (steps)")
+    p.add_argument(
+        "--view", metavar="VIEW.html", help="also an interactive page of the plan (self-contained, opens offline)"
+    )
     p.set_defaults(run=run, _parser=p)
 
 
@@ -66,6 +78,12 @@ def run(args) -> int:
         raise UsageError("plan --search: searches a learned policy's Q-values; name it with --checkpoint")
     if not args.out.lower().endswith(PLAN_SUFFIXES):
         raise UsageError(f"plan --out {args.out}: a .json or .csv file")
+    if args.view is not None and not args.view.lower().endswith(".html"):
+        raise UsageError(f"plan --view {args.view}: an .html file")
+    if args.view is not None:
+        from deepcov.figures.plan_view import require_plotly
+
+        require_plotly()
     if not 1 <= args.points <= 4096:
         raise UsageError(f"plan --points {args.points}: between 1 and 4096")
     if args.cell is not None and not (math.isfinite(args.cell) and args.cell > 0):
@@ -82,7 +100,12 @@ def run(args) -> int:
             config = World3DConfig(**{**config.model_dump(), "cell": cell})
         except ValidationError as err:
             raise UsageError(f"plan --cell {args.cell:g}: {err.errors()[0]['msg']}") from None
-    scene = make_scene(mesh, config, seed=args.seed, device=device)
+    tracer = args.tracer
+    if tracer == "auto":
+        from deepcov.sim3d import embree
+
+        tracer = "embree" if embree.available() else "torch"
+    scene = make_scene(mesh, config, seed=args.seed, device=device, tracer_name=tracer)
     world = World3D(config, [scene], device, seed=args.seed)
     table_seconds = time.perf_counter() - tic
     start = _start(world, frame, args)
@@ -100,9 +123,14 @@ def run(args) -> int:
         policy=name,
         seconds=seconds,
         table_seconds=table_seconds,
+        tracer=tracer,
         mesh={"file": str(args.mesh), **report.__dict__},
     )
     write_plan(plan, args.out)
+    if args.view is not None:
+        from deepcov.figures.plan_view import write_plan_view
+
+        write_plan_view(plan, frame.from_world(mesh.vertices), mesh.faces, args.view)
     print(
         f"{args.out}: {len(plan['steps'])} steps of {name}, coverage {plan['coverage']:.3f} "
         f"({len(plan['unseeable'])} targets no pose sees), path {plan['path_length']:.3g} {frame.units}, "

@@ -26,8 +26,9 @@ import torch
 from deepcov.experiments.bench import _spread, _sync
 from deepcov.sim3d import camera, scene, tracer
 from deepcov.sim3d.config import World3DConfig
+from deepcov.sim3d.embree import embree_scene, embree_segments_blocked
 from deepcov.sim3d.families import FAMILIES, family_mesh
-from deepcov.sim3d.mesh import Mesh, MeshError, check_mesh
+from deepcov.sim3d.mesh import Mesh, check_mesh
 from deepcov.sim3d.world import State3D, World3D
 
 TRACER_MESHES = (("tower", 0), ("blob", 0), ("ring", 0))  # 62, 800 and 1 024 triangles, and torus_mesh's 2 016
@@ -48,29 +49,6 @@ def torus_mesh(seed: int = 0, config: World3DConfig | None = None) -> Mesh:
     mesh = shape.translate([0, 0, -shape.bounding_box()[2]]).to_mesh()  # standing on z = 0
     vertices = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
     return check_mesh(vertices, np.asarray(mesh.tri_verts, dtype=np.int64), config or World3DConfig(), f"torus:{seed}")
-
-
-def embree_segments_blocked(triangles: np.ndarray, starts: np.ndarray, ends: np.ndarray, scene=None) -> np.ndarray:
-    """Embree's answer for each segment start -> end ([S, 3] each): does it meet a triangle [T, 3, 3]?
-
-    An occlusion query along ``end - start`` with t in [0, 1] (Embree's ends are closed, deepcov's open).
-    ``scene``: an ``embree_scene`` of the triangles, to leave its build out of a timing. bool [S].
-    """
-    scene = scene or embree_scene(triangles)
-    o = np.ascontiguousarray(starts, dtype=np.float32)
-    d = np.ascontiguousarray(ends - starts, dtype=np.float32)
-    return scene.run(o, d, dists=np.ones(len(o), dtype=np.float32), query="OCCLUDED") != -1
-
-
-def embree_scene(triangles: np.ndarray):
-    """An Embree scene of triangles [T, 3, 3] (float32, as Embree stores them)."""
-    try:
-        from embreex import mesh_construction, rtcore_scene
-    except ImportError:
-        raise MeshError("Embree needs embreex: pip install 'deepcov[3d]'") from None
-    built = rtcore_scene.EmbreeScene()
-    mesh_construction.TriangleMesh(built, np.ascontiguousarray(triangles, dtype=np.float32))
-    return built
 
 
 def table_segments(mesh: Mesh, config: World3DConfig, n_points: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -146,6 +146,8 @@ def read_user_mesh(path: str | Path, config: World3DConfig, units: str = "m", up
     except MeshError as err:
         misplaced = "does not fit" in str(err) or "below the ground" in str(err)
         hint = " (--fit scales and places it in the workspace)" if misplaced and not fit else ""
+        if "triangles; at most" in str(err):
+            hint = " (simplify it first, e.g. trimesh's simplify_quadric_decimation)"
         raise MeshError(f"{err}{hint}") from None
     shells = len(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).split(only_watertight=False))
     return mesh, frame, MeshReport(len(faces), degenerate, duplicates, shells, mesh.closed)

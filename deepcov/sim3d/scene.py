@@ -36,13 +36,11 @@ def sample_targets(mesh: Mesh, n: int, seed: int) -> tuple[np.ndarray, np.ndarra
     return points, normals[faces]
 
 
-def free_cells(triangles: torch.Tensor, centres: torch.Tensor, clearance: float, closed: bool) -> torch.Tensor:
-    """bool [C]: cell centres [C, 3] outside the mesh and at least ``clearance`` from it (world3d.md §4).
-
-    An open (not watertight, ``closed`` False) mesh has no inside: only the clearance rule applies to it.
-    """
+def free_cells(triangles: torch.Tensor, centres: torch.Tensor, clearance: float) -> torch.Tensor:
+    """bool [C]: cell centres [C, 3] outside the mesh (``tracer.inside``: by the winding number, so overlapping
+    shells and open surfaces are handled) and at least ``clearance`` from it (world3d.md §4)."""
     free = tracer.distance_to_surface(centres, triangles) >= clearance
-    return free & ~tracer.inside(centres, triangles) if closed else free
+    return free & ~tracer.inside(centres, triangles)
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,10 +68,12 @@ def visibility_table(
     normals: torch.Tensor,
     cameras: torch.Tensor | None = None,
     grow: float = 0.0,
+    blocked=None,
 ) -> torch.Tensor:
     """visible [C, O, N] for cameras [C, 3] (the lattice's centres by default), targets [N, 3] with normals.
 
-    triangles [T, 3, 3]. Every tensor on one device; the result is on it too.
+    triangles [T, 3, 3]. Every tensor on one device; the result is on it too. ``blocked(starts, ends)``: the
+    segment tracer (default deepcov's, ``tracer.segments_blocked`` with ``grow``; ``embree.segment_tracer``).
     """
     device, dtype = points.device, points.dtype
     if cameras is None:
@@ -82,26 +82,43 @@ def visibility_table(
     seen = camera.in_view(cameras, frames, points, normals, config.max_incidence_deg)
     cell, target = seen.any(dim=1).nonzero(as_tuple=True)  # only pairs some orientation sees need a ray
     starts = points[target] + SURFACE_OFFSET * normals[target]
-    blocked = tracer.segments_blocked(starts, cameras[cell], triangles, grow=grow)
+    if blocked is None:
+        hit = tracer.segments_blocked(starts, cameras[cell], triangles, grow=grow)
+    else:
+        hit = blocked(starts, cameras[cell])
     clear = torch.zeros(seen.shape[0], seen.shape[2], dtype=torch.bool, device=device)
-    clear[cell[~blocked], target[~blocked]] = True
+    clear[cell[~hit], target[~hit]] = True
     return seen & clear[:, None]
 
 
-def make_scene(mesh: Mesh, config: World3DConfig, seed: int = 0, device=None, points=None) -> Scene:
-    """The scene of ``mesh``: ``points`` ([N, 3] and [N, 3] normals) or config.n_points drawn with ``seed``."""
+def make_scene(
+    mesh: Mesh, config: World3DConfig, seed: int = 0, device=None, points=None, tracer_name: str = "torch"
+) -> Scene:
+    """The scene of ``mesh``: ``points`` ([N, 3] and [N, 3] normals) or config.n_points drawn with ``seed``.
+
+    ``tracer_name``: ``torch`` (deepcov's tracer, on ``device``) or ``embree`` (Embree on the CPU, much faster
+    on large meshes; the two agree outside a band of rays grazing an edge, world3d.md §10)."""
     if points is None:
         points = sample_targets(mesh, config.n_points, seed)
     pts = torch.as_tensor(points[0], dtype=torch.float32, device=device)
     nrm = torch.as_tensor(points[1], dtype=torch.float32, device=device)
     centres = camera.cell_centres(config, torch.float32, device)
     triangles = torch.as_tensor(mesh.triangles, dtype=torch.float32, device=device)
-    free = free_cells(triangles, centres, config.clearance, mesh.closed)
-    table = visibility_table(config, triangles, pts, nrm, centres)
-    return Scene(mesh, pts, nrm, free, table, seed, passable_moves(config, triangles, centres, free))
+    free = free_cells(triangles, centres, config.clearance)
+    blocked = None
+    if tracer_name == "embree":
+        from deepcov.sim3d.embree import segment_tracer
+
+        blocked = segment_tracer(triangles)
+    elif tracer_name != "torch":
+        raise ValueError(f"tracer {tracer_name!r}: torch or embree")
+    table = visibility_table(config, triangles, pts, nrm, centres, blocked=blocked)
+    return Scene(mesh, pts, nrm, free, table, seed, passable_moves(config, triangles, centres, free, blocked))
 
 
-def passable_moves(config: World3DConfig, triangles: torch.Tensor, centres: torch.Tensor, free: torch.Tensor):
+def passable_moves(
+    config: World3DConfig, triangles: torch.Tensor, centres: torch.Tensor, free: torch.Tensor, blocked=None
+):
     """[C, 7] bool: a move can be made when it stays on the lattice, from a free cell to a free cell, and the
     segment between the two centres crosses no triangle (no walking through a wall thinner than a cell)."""
     nxt = camera.neighbours(config, centres.device)
@@ -110,7 +127,8 @@ def passable_moves(config: World3DConfig, triangles: torch.Tensor, centres: torc
     src, move = ok.nonzero(as_tuple=True)
     dst = to[src, move]
     crossing = src != dst  # "stay" crosses nothing
-    blocked = torch.zeros_like(crossing)
-    blocked[crossing] = tracer.segments_blocked(centres[src[crossing]], centres[dst[crossing]], triangles)
-    ok[src[blocked], move[blocked]] = False
+    trace = blocked or (lambda a, b: tracer.segments_blocked(a, b, triangles))
+    hit = torch.zeros_like(crossing)
+    hit[crossing] = trace(centres[src[crossing]], centres[dst[crossing]])
+    ok[src[hit], move[hit]] = False
     return ok

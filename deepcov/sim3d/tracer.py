@@ -16,6 +16,8 @@ per cluster: the tables are built once per mesh, so this is off the stepping pat
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 CHUNK = 1 << 22  # ray-triangle pairs per block (a few [S, T] float32 temporaries of 16 MB each)
@@ -141,19 +143,29 @@ def _culled_any_hit(origins, directions, t_max, triangles, grow):
     return hit
 
 
-def crossings(origins: torch.Tensor, directions: torch.Tensor, triangles: torch.Tensor) -> torch.Tensor:
-    """How many triangles [T, 3, 3] each unbounded ray (origins, directions [S, 3]) crosses: long [S]."""
-    count = torch.zeros(origins.shape[0], dtype=torch.long, device=origins.device)
-    if triangles.shape[0]:
-        for r0, hits in _hit_blocks(origins, directions, float("inf"), triangles, 0.0):
-            count[r0 : r0 + hits.shape[0]] += hits.sum(dim=1)
-    return count
+def winding_number(points: torch.Tensor, triangles: torch.Tensor) -> torch.Tensor:
+    """The generalized winding number of each point [S, 3] (Jacobson et al. 2013): the solid angle the
+    triangles [T, 3, 3] subtend there (signed by their winding, counter-clockwise seen from outside) over 4 pi:
+    [S] float. 1 inside a closed surface and 0 outside, 2 inside two overlapping shells, and in between near
+    the holes of an open one. Van Oosterom and Strackee's formula, per triangle, chunked."""
+    out = torch.zeros(points.shape[0], dtype=torch.float64, device=points.device)
+    tri = triangles.to(points.dtype)  # in the points' precision (float32 for cells), summed in float64
+    step = max(1, CHUNK // (4 * max(tri.shape[0], 1)))
+    for s0 in range(0, points.shape[0], step):
+        r = tri[None] - points[s0 : s0 + step, None, None]  # [S, T, 3 corners, 3]
+        a, b, c = r.unbind(2)
+        la, lb, lc = a.norm(dim=-1), b.norm(dim=-1), c.norm(dim=-1)
+        det = (a * torch.linalg.cross(b, c, dim=-1)).sum(-1)
+        div = la * lb * lc + (a * b).sum(-1) * lc + (a * c).sum(-1) * lb + (b * c).sum(-1) * la
+        out[s0 : s0 + step] = 2 * torch.atan2(det, div).double().sum(-1)
+    return out / (4 * math.pi)
 
 
 def inside(points: torch.Tensor, triangles: torch.Tensor) -> torch.Tensor:
-    """Whether each point [S, 3] is inside a closed mesh (an odd number of crossings upwards): bool [S]."""
-    skew = torch.tensor([0.0123, 0.0371, 1.0], dtype=points.dtype, device=points.device)  # misses edges
-    return crossings(points, skew.expand_as(points), triangles) % 2 == 1
+    """Whether each point [S, 3] is inside the mesh: its winding number is above 1/2 (``winding_number``):
+    bool [S]. Exactly the inside of a closed mesh, the union of overlapping closed shells, and for an open
+    surface what its near-closure holds (a lone sheet has no inside)."""
+    return winding_number(points, triangles) > 0.5
 
 
 def distance_to_surface(points: torch.Tensor, triangles: torch.Tensor) -> torch.Tensor:

@@ -9,7 +9,7 @@ import torch
 
 from deepcov.cli import main
 from deepcov.experiments import bench3d
-from deepcov.sim3d import scene
+from deepcov.sim3d import embree, scene
 from deepcov.sim3d.config import World3DConfig
 from deepcov.sim3d.mesh import check_mesh
 from deepcov.sim3d.world import World3D
@@ -29,7 +29,7 @@ def test_embree_answers_segments_like_the_tracer_on_a_wall():
     wall = np.array([[(0, -1, 0), (0, -1, 2), (0, 1, 2)], [(0, -1, 0), (0, 1, 2), (0, 1, 0)]], dtype=float)
     starts = np.array([(-1, 0, 1), (-1, 0, 1), (-1, 1.5, 1)], dtype=float)
     ends = np.array([(1, 0, 0.8), (-0.2, 0, 1), (1, 1.5, 1)], dtype=float)
-    assert bench3d.embree_segments_blocked(wall, starts, ends).tolist() == [True, False, False]
+    assert embree.embree_segments_blocked(wall, starts, ends).tolist() == [True, False, False]
     segments = bench3d.table_segments(bench3d.torus_mesh(0), World3DConfig(), 3, 0)
     assert segments[0].shape == segments[1].shape == (3 * 500, 3)
 

@@ -170,11 +170,13 @@ def test_free_cells_of_a_cube_counted_by_hand():
     centres = camera.cell_centres(CONFIG, torch.float64)
     assert len(centres) == 500  # 10 x 10 x 5 cells of 0.5 m
     # centres at +-0.25, +-0.75, ...: 8 lie inside the cube; every other is at least 0.25 m from it
-    assert int(scene.free_cells(tri, centres, 0.2, closed=True).sum()) == 492
+    assert int(scene.free_cells(tri, centres, 0.2).sum()) == 492
     # at 0.3 m, also the 4 centres above its top and the 16 beside its sides (0.25 m away); edges are 0.354 m
-    assert int(scene.free_cells(tri, centres, 0.3, closed=True).sum()) == 472
-    # an open surface has no inside: the 8 centres 0.25 m inside the faces count as free at 0.2 m
-    assert int(scene.free_cells(tri, centres, 0.2, closed=False).sum()) == 500
+    assert int(scene.free_cells(tri, centres, 0.3).sum()) == 472
+    # without its lid (faces 2 and 3) the winding number still holds the 8 centres inside; the lid alone, a
+    # lone sheet, has no inside: all 500 are free at 0.2 m
+    assert int(scene.free_cells(tri[[i for i in range(12) if i not in (2, 3)]], centres, 0.2).sum()) == 492
+    assert int(scene.free_cells(tri[[2, 3]], centres, 0.2).sum()) == 500
 
 
 # -------------------------------------------------------------------------------------------- targets
@@ -227,3 +229,15 @@ def test_a_cube_scene_sees_every_target_and_reports_the_uncoverable_one():
     points = (np.array([[0.0, 0.0, 1.0], [0.7, 0.0, 0.05]]), np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]))
     s2 = scene.make_scene(cube, CONFIG, points=points)
     assert s2.coverable.tolist() == [True, False]
+
+
+def test_embree_builds_the_scene_the_torch_tracer_builds():
+    pytest.importorskip("embreex")
+    cube = check_mesh(CUBE_V, CUBE_F, CONFIG, "cube")
+    config = CONFIG.model_copy(update={"n_points": 64})
+    ours, theirs = (scene.make_scene(cube, config, seed=3, tracer_name=name) for name in ("torch", "embree"))
+    assert torch.equal(ours.free, theirs.free) and torch.equal(ours.passable, theirs.passable)
+    differ = int((ours.visible != theirs.visible).sum())
+    assert differ <= 1e-4 * ours.visible.numel() and int(ours.visible.sum()) > 1000
+    with pytest.raises(ValueError, match="tracer 'optix': torch or embree"):
+        scene.make_scene(cube, config, tracer_name="optix")

@@ -115,11 +115,24 @@ def test_a_torus_family_mesh_is_seen_through_its_hole():
     assert through_hole.tolist() == [False] and through_tube.tolist() == [True]
 
 
-def test_crossings_count_each_triangle_a_ray_meets():
-    walls = wall(0.0, -1, 1, 0, 2) + wall(1.0, -1, 1, 0, 2) + wall(2.0, 0.5, 1, 0, 2)
-    o = t([(-1, 0, 0.6), (-1, 0.75, 0.6), (0.5, 0, 0.6), (3, 0, 0.6)])  # z = 0.6: clear of the quads' diagonals
-    d = t([(1, 0, 0), (1, 0, 0), (1, 0, 0), (1, 0, 0)])
-    assert tracer.crossings(o, d, t(walls)).tolist() == [2, 3, 1, 0]
+def test_winding_numbers_of_overlapping_shells_open_boxes_and_sheets():
+    """By hand: 1 inside a box and 0 outside, 2 where two boxes overlap (parity says outside there), 5/6 at the
+    centre of a cube without its lid (five faces each subtend a sixth of the sphere), and never above 1/2 beside
+    a lone square sheet (at most a hemisphere)."""
+    trimesh = pytest.importorskip("trimesh")
+    a = trimesh.creation.box((2.0, 2.0, 2.0))
+    b = trimesh.creation.box((2.0, 2.0, 2.0)).apply_translation((1.0, 0.0, 0.0))
+    two = torch.tensor(np.concatenate([a.triangles, b.triangles]))
+    probe = torch.tensor([(0.5, 0.0, 0.0), (-0.5, 0.0, 0.0), (1.5, 0.0, 0.0), (3.0, 0.0, 0.0)], dtype=torch.float64)
+    np.testing.assert_allclose(tracer.winding_number(probe, two), [2, 1, 1, 0], atol=1e-9)
+    assert tracer.inside(probe, two).tolist() == [True, True, True, False]
+    lid = np.isclose(a.triangles[:, :, 2], 1.0).all(axis=1)
+    open_box = torch.tensor(a.triangles[~lid])
+    centre = torch.zeros(1, 3, dtype=torch.float64)
+    np.testing.assert_allclose(tracer.winding_number(centre, open_box), [5 / 6], atol=1e-9)
+    sheet = torch.tensor(a.triangles[lid])
+    near = torch.tensor([(0.0, 0.0, 0.999), (0.0, 0.0, 1.001), (0.9, 0.9, 0.99)], dtype=torch.float64)
+    assert (tracer.winding_number(near, sheet).abs() <= 0.5).all() and not tracer.inside(near, sheet).any()
 
 
 # ------------------------------------------------------------------------------- scalar Moller-Trumbore
@@ -226,7 +239,7 @@ def test_the_same_answers_on_cuda_as_on_cpu(device):
 
 def embree_blocked(triangles: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """Embree's answer: does the segment start -> end meet a triangle (t in [0, 1] along end - start)."""
-    from deepcov.experiments.bench3d import embree_segments_blocked
+    from deepcov.sim3d.embree import embree_segments_blocked
 
     return embree_segments_blocked(triangles, starts, ends)
 
