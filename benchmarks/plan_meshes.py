@@ -1,11 +1,12 @@
 """``deepcov plan`` on real meshes from other packages: per mesh its triangles, shells and what was dropped, and
 per planner its steps, coverage, path length and seconds (docs/plan.md).
 
-    python benchmarks/plan_meshes.py MESH [MESH ...] [--policies greedy cover-then-tour dqn3d dqn3d:beam:4]
-        [--fit] [--up z|y] [--points 128] [--out docs/plan_meshes.json]
+    python benchmarks/plan_meshes.py MESH[@y] [MESH[@y] ...] [--policies greedy cover-then-tour dqn3d dqn3d:beam:4]
+        [--points 128] [--out docs/plan_meshes.json]
 
-Each mesh is planned with ``--fit`` (their units differ and most do not stand in a 5 m workspace as given);
-``dqn3d:SPEC`` is the shipped 3D DQN with ``--search SPEC``. Prints a markdown table and writes the JSON.
+Each mesh is planned with ``--fit`` (their units differ and most do not stand in a 5 m workspace as given),
+z up, or y up when given as ``FILE@y``; ``dqn3d:SPEC`` is the shipped 3D DQN with ``--search SPEC``. Prints a
+markdown table and writes the JSON.
 """
 
 from __future__ import annotations
@@ -28,9 +29,10 @@ def policy_args(name: str) -> list[str]:
 
 
 def plan(mesh: str, policy: str, args) -> dict:
+    path, _, up = mesh.partition("@")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "plan.json"
-        argv = ["plan", "--mesh", mesh, "--fit", "--up", args.up, "--points", str(args.points)]
+        argv = ["plan", "--mesh", path, "--fit", "--up", up or "z", "--points", str(args.points)]
         argv += [*policy_args(policy), "--out", str(out)]
         runner = "import sys; from deepcov.cli import main; sys.exit(main())"
         done = subprocess.run([sys.executable, "-c", runner, *argv], capture_output=True, text=True)
@@ -45,22 +47,24 @@ def plan(mesh: str, policy: str, args) -> dict:
         "path_length": p["path_length"],
         "seconds": p["seconds"],
         "table_seconds": p["table_seconds"],
+        "tracer": p["tracer"],
+        "up": p["up"],
         "mesh": p["mesh"],
     }
 
 
 def table(results: dict, policies: list[str]) -> str:
-    head = "| mesh | triangles | shells | closed | dropped (degenerate, repeated) | table s | "
+    head = "| mesh (up) | triangles | shells | closed | dropped (degenerate, repeated) | table s | "
     head += " | ".join(f"{p}: steps, s" for p in policies) + " | coverage (no pose sees) |"
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for mesh, rows in results.items():
         first = next((r for r in rows.values() if "mesh" in r), None)
         if first is None:
-            lines.append(f"| {Path(mesh).name} | {next(iter(rows.values()))['error']} |")
+            lines.append(f"| {Path(mesh.partition('@')[0]).name} | {next(iter(rows.values()))['error']} |")
             continue
         m = first["mesh"]
         cells = [
-            Path(mesh).name,
+            f"{Path(mesh.partition('@')[0]).name} ({first['up']})",
             str(m["triangles"]),
             str(m["shells"]),
             "yes" if m["closed"] else "no",
@@ -80,7 +84,6 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("meshes", nargs="+")
     p.add_argument("--policies", nargs="+", default=["greedy", "cover-then-tour", "dqn3d", "dqn3d:beam:4"])
-    p.add_argument("--up", default="z", choices=["z", "y"])
     p.add_argument("--points", type=int, default=128)
     p.add_argument("--out", default=str(ROOT / "docs" / "plan_meshes.json"))
     args = p.parse_args()
@@ -92,7 +95,7 @@ def main() -> None:
             json.dumps({k: {x: v.get(x) for x in ("steps", "seconds", "error")} for k, v in results[mesh].items()}),
             flush=True,
         )
-    Path(args.out).write_text(json.dumps({"points": args.points, "up": args.up, "results": results}, indent=1) + "\n")
+    Path(args.out).write_text(json.dumps({"points": args.points, "results": results}, indent=1) + "\n")
     print(table(results, args.policies))
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from deepcov.sim3d.config import World3DConfig
-from deepcov.sim3d.mesh import MESH_SUFFIXES, MIN_AREA, MeshError, check_mesh, require_trimesh
+from deepcov.sim3d.mesh import MIN_AREA, MeshError, check_mesh, read_mesh_file
 
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 UP_AXES = ("z", "y")
@@ -109,19 +109,7 @@ def read_user_mesh(path: str | Path, config: World3DConfig, units: str = "m", up
     Corners at the same place are joined, degenerate and repeated faces dropped (counted in the report); the
     rest is ``check_mesh``'s (MeshError, one line), with the hint to ``--fit`` when the mesh does not fit.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"{path}: no such mesh file")
-    if path.suffix.lower() not in MESH_SUFFIXES:
-        raise MeshError(f"{path}: not a mesh file (expected one of {', '.join(MESH_SUFFIXES)})")
-    trimesh = require_trimesh()
-    try:
-        loaded = trimesh.load(path, force="mesh", process=False)
-    except Exception as err:  # trimesh raises many types on a corrupt file
-        raise MeshError(f"{path}: cannot be read as a mesh ({type(err).__name__}: {str(err)[:120]})") from None
-    vertices, faces = getattr(loaded, "vertices", None), getattr(loaded, "faces", None)
-    if vertices is None or faces is None or len(faces) == 0:
-        raise MeshError(f"{path}: holds no triangles")
+    vertices, faces = read_mesh_file(path)
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     if not np.isfinite(vertices).all():
@@ -149,5 +137,5 @@ def read_user_mesh(path: str | Path, config: World3DConfig, units: str = "m", up
         if "triangles; at most" in str(err):
             hint = " (simplify it first, e.g. trimesh's simplify_quadric_decimation)"
         raise MeshError(f"{err}{hint}") from None
-    shells = len(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).split(only_watertight=False))
+    shells = len(mesh.to_trimesh().split(only_watertight=False))
     return mesh, frame, MeshReport(len(faces), degenerate, duplicates, shells, mesh.closed)

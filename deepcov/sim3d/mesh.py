@@ -105,8 +105,9 @@ def _bounds(lo, hi) -> str:
     return "[" + ", ".join(f"{a:.3g}..{b:.3g}" for a, b in zip(lo, hi, strict=True)) + "]"
 
 
-def load_mesh(path: str | Path, config: World3DConfig) -> Mesh:
-    """A mesh file (OBJ, STL, PLY, OFF, glTF through trimesh), used as given, checked by ``check_mesh``."""
+def read_mesh_file(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices [V, 3] and triangles [F, 3] of a mesh file (OBJ, STL, PLY, OFF, GLB, glTF through trimesh;
+    a scene joined into one mesh), as stored; MeshError (one line) for a missing, foreign or empty file."""
     path = Path(path)
     if not path.is_file():
         raise MeshError(f"{path}: no such mesh file")
@@ -121,8 +122,13 @@ def load_mesh(path: str | Path, config: World3DConfig) -> Mesh:
     faces = getattr(loaded, "faces", None)
     if vertices is None or faces is None or len(faces) == 0:
         raise MeshError(f"{path}: holds no triangles")
-    mesh = check_mesh(np.asarray(vertices), np.asarray(faces), config, name=str(path))
-    return _join_corners(mesh)
+    return np.asarray(vertices), np.asarray(faces)
+
+
+def load_mesh(path: str | Path, config: World3DConfig) -> Mesh:
+    """A mesh file, used as given, checked by ``check_mesh``."""
+    vertices, faces = read_mesh_file(path)
+    return _join_corners(check_mesh(vertices, faces, config, name=str(path)))
 
 
 def _join_corners(mesh: Mesh) -> Mesh:

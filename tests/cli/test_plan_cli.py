@@ -157,3 +157,17 @@ def test_what_plan_cannot_do_is_refused_in_one_line(tmp_path, capsys, extra, wor
     out = [] if "--out" in extra else ["--out", str(tmp_path / "p.json")]
     one_line_error(capsys, ["plan", "--mesh", path, "--points", "16", *extra, *out], words)
     assert not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".stl", ".ply"])
+def test_glb_stl_and_ply_plan_like_obj(tmp_path, capsys, suffix):
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0)).apply_translation((0.0, 0.0, 0.5))
+    plans = []
+    for name in ("box.obj", f"box{suffix}"):
+        box.export(tmp_path / name)
+        out = tmp_path / f"{name}.json"
+        argv = ["plan", "--mesh", str(tmp_path / name), "--points", "16", "--policy", "greedy", "--out", str(out)]
+        assert run_cli(capsys, argv)[0] == 0
+        plans.append(json.loads(out.read_text()))
+    assert plans[0]["mesh"]["triangles"] == plans[1]["mesh"]["triangles"] == 12
+    assert [s["position"] for s in plans[0]["steps"]] == [s["position"] for s in plans[1]["steps"]]
