@@ -29,6 +29,7 @@ import torch
 from deepcov.sim.oracle import seen_bits
 from deepcov.sim.team import TeamWorld
 from deepcov.sim.world import N_MOVES, World, coverable_points
+from deepcov.util.limits import check_memory
 
 
 @dataclass(frozen=True)
@@ -218,11 +219,18 @@ def joint_optimum(world: World, shape, starts, tries: int = 16, seed: int = 0, s
     return JointPlan(steps, actions, bound, "search" if steps >= 0 else "unreachable")
 
 
-def joint_search(team: TeamWorld, shape, starts, chunk: int = 1 << 16) -> tuple[int, torch.Tensor]:
+def joint_search(
+    team: TeamWorld, shape, starts, chunk: int = 1 << 16, merge_every: int = 1 << 23
+) -> tuple[int, torch.Tensor]:
     """Exact joint breadth-first search over (K cells, coverage mask) with ``TeamWorld.step``.
 
     Returns the fewest steps (-1 beyond max_steps) and an optimal plan [steps, K]. Its cost grows as
     (9 * n_cameras)**K per state: meant for small teams and as the fallback of ``joint_optimum``.
+
+    Memory is bounded by the states found, not by the children tried: each layer's children are expanded
+    ``chunk`` at a time and folded into the layer's set of new states (a state's earliest child kept) whenever
+    ``merge_every`` children are pending; a layer whose states would not fit in memory is refused
+    (``SizeLimitError``, one line) before it is stored.
     """
     team = TeamWorld(fixed_world(team.world, shape), team.n_agents)  # views by table lookup
     c = team.config
@@ -238,14 +246,18 @@ def joint_search(team: TeamWorld, shape, starts, chunk: int = 1 << 16) -> tuple[
     def key(cells: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return (cells * cells_base).sum(-1) * (1 << p) + mask
 
-    layer_cells, layer_mask = starts.clone(), torch.zeros(1, dtype=torch.long)
+    def unkey(keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        index = keys >> p
+        return (index[:, None] // cells_base) % c.n_cells, keys & ((1 << p) - 1)
+
     if target == 0:  # nothing to cover
         return 0, torch.zeros(0, k, dtype=torch.long)
+    layer_cells, layer_mask = starts.clone(), torch.zeros(1, dtype=torch.long)
     visited = key(layer_cells, layer_mask)  # sorted keys of every state found so far
     parents: list[tuple[torch.Tensor, torch.Tensor]] = []  # per layer: (parent index, joint action) of each state
-    layers = [(layer_cells, layer_mask)]
     for step in range(1, c.max_steps + 1):
-        new_cells, new_mask, par, act = [], [], [], []
+        found = (torch.zeros(0, dtype=torch.long),) * 3  # this layer's new states: sorted keys, parent, action
+        pending: list[tuple[torch.Tensor, ...]] = []
         n = layer_cells.shape[0]
         per = max(1, chunk // joint.shape[0])
         for s in range(0, n, per):
@@ -262,19 +274,19 @@ def joint_search(team: TeamWorld, shape, starts, chunk: int = 1 << 16) -> tuple[
                 t=torch.zeros(m * reps, dtype=torch.long),
             )
             out = team.step(state, joint.repeat(m, 1))
-            new_cells.append(out.state.cell)
-            new_mask.append((out.state.covered.long() * weights).sum(-1))
-            par.append(torch.arange(s, s + m).repeat_interleave(reps))
-            act.append(joint.repeat(m, 1))
-        cells, mask, par, act = (torch.cat(x) for x in (new_cells, new_mask, par, act))
-        keys = key(cells, mask)
-        uniq, first = _first_unique(keys)
-        fresh = ~torch.isin(uniq, visited)
-        idx = first[fresh]
-        visited = torch.sort(torch.cat([visited, uniq[fresh]])).values
-        layer_cells, layer_mask = cells[idx], mask[idx]
-        parents.append((par[idx], act[idx]))
-        layers.append((layer_cells, layer_mask))
+            keys = key(out.state.cell, (out.state.covered.long() * weights).sum(-1))
+            parent = torch.arange(s, s + m).repeat_interleave(reps)
+            action = torch.arange(reps).repeat(m)
+            fresh = ~torch.isin(keys, visited)
+            pending.append((keys[fresh], parent[fresh], action[fresh]))
+            if sum(x[0].numel() for x in pending) >= merge_every or s + per >= n:
+                found = _fold(found, pending)
+                pending = []
+                check_memory(found[0].numel() * 3 * 8 * 3, f"the joint search's layer {step}")
+        keys, par, act = found
+        visited = torch.sort(torch.cat([visited, keys])).values
+        layer_cells, layer_mask = unkey(keys)
+        parents.append((par, joint[act]))
         done = ((layer_mask & target) == target).nonzero()
         if done.numel():
             i = int(done[0, 0])
@@ -286,6 +298,14 @@ def joint_search(team: TeamWorld, shape, starts, chunk: int = 1 << 16) -> tuple[
         if layer_cells.shape[0] == 0:
             break
     return -1, torch.zeros(0, k, dtype=torch.long)
+
+
+def _fold(found: tuple[torch.Tensor, ...], pending: list[tuple[torch.Tensor, ...]]) -> tuple[torch.Tensor, ...]:
+    """``found`` (sorted unique keys, parent, action) with the ``pending`` children added in order: per key its
+    earliest child (the one found first, as one pass over all the layer's children would keep)."""
+    keys, par, act = (torch.cat([found[j], *(x[j] for x in pending)]) for j in range(3))
+    uniq, first = _first_unique(keys)
+    return uniq, par[first], act[first]
 
 
 def fixed_world(world: World, shape) -> World:

@@ -153,3 +153,14 @@ def test_greedy_team_of_one_is_the_greedy_policy():
     team = TeamWorld(world, 1)
     state = team.reset(batch_size=16)
     assert torch.equal(TeamGreedy()(team, state)[:, 0], GreedyPolicy()(world, state.agent(world, 0)))
+
+
+def test_the_joint_search_folded_chunk_by_chunk_finds_the_same_plan():
+    # the layer's children folded into its new states after every chunk (as a large case does once 8M are
+    # pending) keep each state's earliest child: the same optimum and the same plan as one fold per layer
+    world = World(WorldConfig(n_points=4, max_steps=12))
+    for shape, starts in [((8.0, 8.0, 2.0), [0, 9])]:
+        team = TeamWorld(world, 2)
+        whole = joint_search(team, shape, starts)
+        folded = joint_search(team, shape, starts, chunk=45 * 45 * 3, merge_every=1)
+        assert whole[0] == folded[0] > 0 and torch.equal(whole[1], folded[1])
