@@ -10,6 +10,7 @@ planner's. Writes a JSON file and a figure (steps / cover-then-tour against seco
     python benchmarks/search3d_budget.py [--checkpoint dqn3d] [--specs none beam:1 beam:2 beam:4 beam:8]
         [--cases world3d/heldout] [--per-family K] [--points N] [--exact] [--threads 1]
         [--out docs/search3d_budget.json] [--figure docs/search3d_budget.png] [--table]
+    python benchmarks/search3d_budget.py --seeds OUT_SEED0.json OUT_SEED1.json ...   # the mean over seeds
 
 The planners are run in this process before the learner (cover-then-tour takes about 2 s a case on 128
 targets), so their seconds are measured on the same machine under the same load as the searches'.
@@ -144,6 +145,30 @@ def table(out: dict) -> str:
     return "\n".join(lines)
 
 
+def seeds_table(paths: list[str]) -> str:
+    """Runs of several training seeds (``--out`` files of one spec list each) as one table: per policy the mean
+    over the seeds with its 95 % bootstrap interval over the seeds (``deepcov stats``' rule)."""
+    runs = [json.loads(Path(p).read_text()) for p in paths]
+
+    def key(policy: str) -> str:  # a learned row by its search, whichever checkpoint it came from
+        return policy if policy in (REFERENCE, "greedy") else policy.split(" + ")[-1] if " + " in policy else "none"
+
+    names = [[key(r["policy"]) for r in run["rows"]] for run in runs]
+    common = [n for n in names[0] if all(n in other for other in names[1:])]
+    lines = [
+        f"| policy ({len(runs)} seeds) | success | mean steps | / cover-then-tour | s per case |",
+        "|---|---|---|---|---|",
+    ]
+    for name in common:
+        rows = [run["rows"][names[i].index(name)] for i, run in enumerate(runs)]
+        cells = [aggregate([r[k] for r in rows]) for k in ("success_rate", "mean_steps")]
+        ratio = aggregate([r["ratio_to_reference"]["mean"] for r in rows])
+        seconds = sum(r["seconds_per_case"] for r in rows) / len(rows)
+        label = name if name in (REFERENCE, "greedy") else "learned" if name == "none" else f"learned + {name}"
+        lines.append(f"| {label} | {_ci(cells[0])} | {_ci(cells[1], '.2f')} | {_ci(ratio)} | {seconds:.3f} |")
+    return "\n".join(lines)
+
+
 def figure(out: dict, path: str) -> None:
     import matplotlib
 
@@ -186,7 +211,11 @@ def main() -> None:
     p.add_argument("--out", default=str(ROOT / "docs" / "search3d_budget.json"))
     p.add_argument("--figure", default=str(ROOT / "docs" / "search3d_budget.png"))
     p.add_argument("--table", action="store_true", help="only print --out's results as a markdown table")
+    p.add_argument("--seeds", nargs="+", metavar="OUT", help="only aggregate these --out files (one per seed)")
     args = p.parse_args()
+    if args.seeds:
+        print(seeds_table(args.seeds))
+        return
     if args.table:
         print(table(json.loads(Path(args.out).read_text())))
         return
