@@ -22,6 +22,7 @@ Grid kinematics; the targets are the coverable points (world.md §7).
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass
 
 import torch
@@ -34,8 +35,9 @@ from deepcov.util.limits import check_memory
 
 @dataclass(frozen=True)
 class JointPlan:
-    """A joint optimum: ``steps`` (-1: unreachable within max_steps), ``actions`` [steps, K] long (one optimal
-    joint plan), ``lower_bound`` (stage 1) and ``method`` ("witness", "search" or "unreachable")."""
+    """A joint optimum: ``steps`` (-1: unreachable within max_steps; -2, -3: unknown, the search skipped or too
+    large), ``actions`` [steps, K] long (one optimal joint plan), ``lower_bound`` (stage 1) and ``method``
+    ("witness", "search", "unreachable", "unknown" or "too large")."""
 
     steps: int
     actions: torch.Tensor
@@ -216,15 +218,35 @@ def joint_optimum(world: World, shape, starts, tries: int = 16, seed: int = 0, s
     if not search:
         return JointPlan(-2, torch.zeros(0, len(starts), dtype=torch.long), bound, "unknown")
     steps, actions = joint_search(team, shape, starts)
+    if steps == -3:
+        warnings.warn(
+            f"the joint optimum of {_describe(shape)} from cells {starts} needs a joint search past "
+            f"{SEARCH_CHILDREN} tries: left unknown (its lower bound is {bound} steps)",
+            stacklevel=2,
+        )
+        return JointPlan(-3, actions, bound, "too large")
     return JointPlan(steps, actions, bound, "search" if steps >= 0 else "unreachable")
 
 
+def _describe(shape) -> str:
+    values = torch.as_tensor(shape, dtype=torch.float64).reshape(-1).tolist()
+    return (
+        f"the bell {tuple(round(v, 3) for v in values)}"
+        if len(values) == 3
+        else f"an object of {len(values) // 2} points"
+    )
+
+
+SEARCH_CHILDREN = 1 << 30  # joint children the search tries before it gives up (5-10 minutes on one core)
+
+
 def joint_search(
-    team: TeamWorld, shape, starts, chunk: int = 1 << 16, merge_every: int = 1 << 23
+    team: TeamWorld, shape, starts, chunk: int = 1 << 16, merge_every: int = 1 << 23, max_children: int | None = None
 ) -> tuple[int, torch.Tensor]:
     """Exact joint breadth-first search over (K cells, coverage mask) with ``TeamWorld.step``.
 
-    Returns the fewest steps (-1 beyond max_steps) and an optimal plan [steps, K]. Its cost grows as
+    Returns the fewest steps (-1 beyond max_steps; -3 when a layer would take the children tried past
+    ``max_children``, default ``SEARCH_CHILDREN``: unknown) and an optimal plan [steps, K]. Its cost grows as
     (9 * n_cameras)**K per state: meant for small teams and as the fallback of ``joint_optimum``.
 
     Memory is bounded by the states found, not by the children tried: each layer's children are expanded
@@ -255,10 +277,14 @@ def joint_search(
     layer_cells, layer_mask = starts.clone(), torch.zeros(1, dtype=torch.long)
     visited = key(layer_cells, layer_mask)  # sorted keys of every state found so far
     parents: list[tuple[torch.Tensor, torch.Tensor]] = []  # per layer: (parent index, joint action) of each state
+    tried, limit = 0, SEARCH_CHILDREN if max_children is None else max_children
     for step in range(1, c.max_steps + 1):
         found = (torch.zeros(0, dtype=torch.long),) * 3  # this layer's new states: sorted keys, parent, action
         pending: list[tuple[torch.Tensor, ...]] = []
         n = layer_cells.shape[0]
+        tried += n * joint.shape[0]
+        if tried > limit:
+            return -3, torch.zeros(0, k, dtype=torch.long)
         per = max(1, chunk // joint.shape[0])
         for s in range(0, n, per):
             cells = layer_cells[s : s + per]

@@ -164,3 +164,25 @@ def test_the_joint_search_folded_chunk_by_chunk_finds_the_same_plan():
         whole = joint_search(team, shape, starts)
         folded = joint_search(team, shape, starts, chunk=45 * 45 * 3, merge_every=1)
         assert whole[0] == folded[0] > 0 and torch.equal(whole[1], folded[1])
+
+
+def test_a_joint_search_past_its_budget_is_left_unknown_with_one_warning(monkeypatch):
+    from deepcov.sim import team_oracle
+
+    world = World(WorldConfig(n_points=4, max_steps=12))
+    assert joint_search(TeamWorld(world, 2), (8.0, 8.0, 2.0), [0, 9], max_children=45 * 45)[0] == -3
+    monkeypatch.setattr(team_oracle, "SEARCH_CHILDREN", 45 * 45)
+    with pytest.warns(UserWarning, match=r"bell \(8.0, 8.0, 2.0\) from cells \[0, 9\].*lower bound is \d+ steps"):
+        plan = joint_optimum(world, (8.0, 8.0, 2.0), [0, 9], tries=0)
+    assert (plan.steps, plan.method) == (-3, "too large") and plan.lower_bound > 0
+
+
+def test_the_case_that_took_the_machine_down_ends_with_one_line(monkeypatch):
+    # a held-out bell whose search once grew past 24 GB before its first answer: with the budget lowered, the
+    # same path ends quickly with the lower bound and one warning
+    from deepcov.sim import team_oracle
+
+    monkeypatch.setattr(team_oracle, "SEARCH_CHILDREN", 1 << 20)
+    with pytest.warns(UserWarning, match=r"bell \(17.106, 9.883, 1.969\) from cells \[11, 10\].*lower bound is 10"):
+        plan = joint_optimum(World(WorldConfig()), (17.106, 9.883, 1.969), [11, 10])
+    assert (plan.steps, plan.lower_bound, plan.method) == (-3, 10, "too large")
