@@ -35,6 +35,19 @@ ROOT = Path(__file__).resolve().parents[1]
 PLANNERS = ("greedy", "cover-then-tour", "random")
 
 
+def built_cases(name: str, per_family: int | None = None, points: int | None = None):
+    """The 3D cases file ``name`` (only the first ``per_family`` of each family, ``points`` targets a mesh when
+    given) and its built world, family scenes through the disk cache: (cases, built)."""
+    config, cases = read_cases(shipped.resolve_cases(name))
+    if per_family:
+        cases = [c for c in cases if sum(d.family == c.family for d in cases[: cases.index(c)]) < per_family]
+    if points:
+        cases = [c.model_copy(update={"points": points}) for c in cases]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return cases, build_cases(cases, config, "score", cache=True)
+
+
 def planner_results(built, path: Path) -> dict:
     """Per planner its per-case results, and the bounds; read from ``path`` when it holds them."""
     if path.exists():
@@ -92,14 +105,7 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
-    config, cases = read_cases(shipped.resolve_cases(args.cases))
-    if args.per_family:
-        cases = [c for c in cases if sum(d.family == c.family for d in cases[: cases.index(c)]) < args.per_family]
-    if args.points:
-        cases = [c.model_copy(update={"points": args.points}) for c in cases]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        built = build_cases(cases, config, "score", cache=True)
+    cases, built = built_cases(args.cases, args.per_family, args.points)
     planners = planner_results(built, args.planners)
     families = [c.family for c in cases]
     everything = list(range(len(cases)))

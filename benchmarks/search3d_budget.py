@@ -22,7 +22,6 @@ import argparse
 import json
 import math
 import time
-import warnings
 from pathlib import Path
 
 import torch
@@ -30,7 +29,6 @@ import torch
 from deepcov.eval import scoring3d
 from deepcov.experiments.stats import aggregate
 from deepcov.runs import shipped
-from deepcov.sim3d.cases import build_cases, read_cases
 from deepcov.worlds.searching import searched
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,17 +67,12 @@ def row(name: str, results: list[dict], seconds: float, reference: list[dict], b
 
 
 def measure(args) -> dict:
+    from dqn3d_heldout import built_cases  # benchmarks/, beside this script
+
     from deepcov.learners import policy_for_checkpoint
     from deepcov.runs.checkpoints import load_checkpoint
 
-    config, cases = read_cases(shipped.resolve_cases(args.cases))
-    if args.per_family:
-        cases = [c for c in cases if sum(d.family == c.family for d in cases[: cases.index(c)]) < args.per_family]
-    if args.points:
-        cases = [c.model_copy(update={"points": args.points}) for c in cases]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        built = build_cases(cases, config, "score", cache=True)
+    _, built = built_cases(args.cases, args.per_family, args.points)
     bounds = [b["bound"] for b in scoring3d.bounds(built)]
     planners = {name: episodes(built, scoring3d.make_policy(name)) for name in (REFERENCE, "greedy")}
     print(f"planners: {', '.join(f'{n} {s:.2f} s a case' for n, (_, s) in planners.items())}", flush=True)
