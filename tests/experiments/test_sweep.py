@@ -205,6 +205,17 @@ def ray_session():
     ray.shutdown()
 
 
+def test_trials_run_at_the_drivers_priority(ray_session):
+    # Ray's default worker niceness, 15, starved the sweep's trials beside busy processes (a stalled suite)
+    import os
+
+    @ray_session.remote
+    def niceness():
+        return os.nice(0)
+
+    assert ray_session.get(niceness.remote()) == os.nice(0)
+
+
 @pytest.fixture(scope="module")
 def swept(ray_session, tmp_path_factory):
     """A tiny tabular sweep, 2 seeds x alpha in {0.1, 0.5}, through the command line; the last trial's run

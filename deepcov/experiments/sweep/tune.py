@@ -306,8 +306,13 @@ def retry_ray_start(start, attempts: int = START_ATTEMPTS, what: str = "Ray"):
     the raylet 30 s to register; neither is a setting (``RAY_raylet_start_wait_time_s`` and
     ``RAY_agent_register_timeout_ms`` change neither). A failed try's processes are stopped (a failed
     ``ray.init`` leaves them running, out of ``ray.shutdown``'s reach) and the next try finds Ray's files in
-    the page cache. Returns what ``start`` returns; SweepError (one line) after the last try.
+    the page cache. Returns what ``start`` returns; SweepError (one line) after the last try. The workers it
+    starts run at the driver's priority (``RAY_worker_niceness=0`` unless set).
     """
+    # Trials at the driver's priority, as Ray's own job manager runs them: Ray's default worker niceness (15)
+    # starves them beside any busy process (seen: sweep trials at 5 % of a core beside two CPU-bound jobs, a
+    # test suite stalled). Set RAY_worker_niceness yourself to keep Ray's default.
+    os.environ.setdefault("RAY_worker_niceness", "0")
     for attempt in range(1, attempts + 1):
         before = _ray_processes()
         try:
