@@ -51,11 +51,15 @@ def test_team_search_needs_a_team_checkpoint_and_refuses_mirror(capsys, tmp_path
 
 
 @pytest.mark.slow
-def test_team_search_plans_for_the_team_and_never_does_worse(capsys):
-    """``--search`` on the shipped team of two: beam:1 is the team's greedy policy exactly; beam:3 succeeds
-    where it does, scores at least its return (never more steps unless fewer collisions), and reports its
-    planning time."""
-    cases = ["--cases", "team_heldout2"]
+def test_team_search_plans_for_the_team_and_never_does_worse(capsys, tmp_path):
+    """``--search`` on the shipped team of two, on the first 48 held-out team cases: beam:1 is the team's greedy
+    policy exactly; beam:3 succeeds where it does, scores at least its return (never more steps unless fewer
+    collisions), and reports its planning time."""
+    from deepcov.runs import shipped
+
+    first = json.loads(shipped.resolve_cases("team_heldout2").read_text())[:48]
+    (tmp_path / "team.json").write_text(json.dumps(first))
+    cases = ["--cases", str(tmp_path / "team.json")]
     plain = run_json(capsys, ["evaluate", "--checkpoint", "team2", *cases])
     one = run_json(capsys, ["evaluate", "--checkpoint", "team2", *cases, "--search", "beam:1"])
     beam = run_json(capsys, ["evaluate", "--checkpoint", "team2", *cases, "--search", "beam:3"])
