@@ -79,6 +79,29 @@ class CoverageWorld(Protocol):
     def return_bound(self, state) -> torch.Tensor: ...
 
 
+class ConfiguredWorld:
+    """``n_actions`` and ``max_steps`` read from ``self.config`` (every world's config names both), and one agent
+    (``action_shape`` ()): the base of every world class of this interface."""
+
+    action_shape: tuple[int, ...] = ()
+
+    @property
+    def n_actions(self) -> int:
+        return self.config.n_actions
+
+    @property
+    def max_steps(self) -> int:
+        return self.config.max_steps
+
+
+class ConfiguredTeam(ConfiguredWorld):
+    """A ``ConfiguredWorld`` of ``self.n_agents`` agents: actions [B, K]."""
+
+    @property
+    def action_shape(self) -> tuple[int, ...]:
+        return (self.n_agents,)
+
+
 S = TypeVar("S")
 
 

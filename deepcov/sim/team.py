@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import torch
 
-from deepcov.sim.interface import return_bound
+from deepcov.sim.interface import ConfiguredTeam, return_bound
 from deepcov.sim.observations import plain, plain_bounds, plain_size
 from deepcov.sim.policies import GreedyPolicy
 from deepcov.sim.world import N_MOVES, State, World
@@ -114,7 +114,7 @@ def resolve_moves(cell: torch.Tensor, dest: torch.Tensor) -> tuple[torch.Tensor,
     return dest, bumped
 
 
-class TeamWorld:
+class TeamWorld(ConfiguredTeam):
     """K agents in ``world`` (grid kinematics): batched reset and step over ``TeamState``.
 
     world: the single-agent world whose geometry, tables and generator are used; n_agents: K >= 1 (default: the
@@ -131,19 +131,6 @@ class TeamWorld:
         self.config = world.config
         self.n_agents = n_agents
         self.device = world.device
-
-    # the world interface (sim.interface): per-agent actions [B, K]
-    @property
-    def n_actions(self) -> int:
-        return self.config.n_actions
-
-    @property
-    def action_shape(self) -> tuple[int, ...]:
-        return (self.n_agents,)
-
-    @property
-    def max_steps(self) -> int:
-        return self.config.max_steps
 
     def reset(
         self,

@@ -18,7 +18,7 @@ import torch
 
 from deepcov.sim import geometry, objects
 from deepcov.sim.config import WorldConfig
-from deepcov.sim.interface import return_bound
+from deepcov.sim.interface import ConfiguredWorld, return_bound
 from deepcov.util.limits import check_memory
 
 # world.md §4: move 0 stays, move m = 1..8 heads (m - 1) * 45 degrees; grid offsets in cells.
@@ -130,7 +130,7 @@ class Step:
         return self.terminated | self.truncated
 
 
-class World:
+class World(ConfiguredWorld):
     """Constants of the coverage world and its pure batched dynamics.
 
     config: the world settings; device: where every tensor lives; seed: seeds the
@@ -288,17 +288,6 @@ class World:
         (they keep the [chunk, R, P] temporaries in cache), compiled with ``compile=True``."""
         chunks = range(0, lx.shape[0], TRACE_CHUNK)
         return torch.cat([self._visible(lx[i : i + TRACE_CHUNK], ly[i : i + TRACE_CHUNK], *args) for i in chunks])
-
-    # ------------------------------------------------------------------ the world interface (sim.interface)
-    @property
-    def n_actions(self) -> int:
-        return self.config.n_actions
-
-    action_shape: tuple[int, ...] = ()
-
-    @property
-    def max_steps(self) -> int:
-        return self.config.max_steps
 
     # ------------------------------------------------------------------ reset
     def reset(

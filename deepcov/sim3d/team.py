@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import torch
 
-from deepcov.sim.interface import return_bound
+from deepcov.sim.interface import ConfiguredTeam, return_bound
 from deepcov.sim.team import resolve_moves
 from deepcov.sim3d import distances
 from deepcov.sim3d.planners import GreedyNBV
@@ -102,7 +102,7 @@ def _as_team_pose(world: World3D, start, b: int, k: int) -> Pose | torch.Tensor:
     return Pose(*fields) if isinstance(start, Pose) else fields[0]
 
 
-class TeamWorld3D:
+class TeamWorld3D(ConfiguredTeam):
     """K cameras in ``world`` (module docstring): batched reset and step over ``TeamState3D``.
 
     world: the single-camera world whose tables and generator are used; n_agents: K >= 1.
@@ -115,19 +115,6 @@ class TeamWorld3D:
         self.config = world.config
         self.n_agents = int(n_agents)
         self.device = world.device
-
-    # the world interface (sim.interface): per-agent actions [B, K]
-    @property
-    def n_actions(self) -> int:
-        return self.config.n_actions
-
-    @property
-    def action_shape(self) -> tuple[int, ...]:
-        return (self.n_agents,)
-
-    @property
-    def max_steps(self) -> int:
-        return self.config.max_steps
 
     def reset(self, scene: torch.Tensor, starts: Pose | torch.Tensor | None = None) -> TeamState3D:
         """Fresh episodes on the scenes [B]. ``starts``: a ``Pose`` of [B, K] fields, or cells long [B, K] (each

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
-from deepcov.sim.interface import return_bound
+from deepcov.sim.interface import ConfiguredWorld, return_bound
 from deepcov.sim3d import camera
 from deepcov.sim3d.config import PAN_CHANGES, TILT_CHANGES, World3DConfig
 from deepcov.sim3d.scene import Scene
@@ -94,7 +94,7 @@ class Step3D:
         return self.terminated | self.truncated
 
 
-class World3D:
+class World3D(ConfiguredWorld):
     """A library of scenes on one lattice and camera (world3d.md); all tensors on ``device``."""
 
     def __init__(self, config: World3DConfig, scenes: list[Scene], device=None, seed: int | None = None):
@@ -133,17 +133,6 @@ class World3D:
     @property
     def n_scenes(self) -> int:
         return len(self.scenes)
-
-    # ------------------------------------------------------------------ the world interface (sim.interface)
-    @property
-    def n_actions(self) -> int:
-        return self.config.n_actions
-
-    action_shape: tuple[int, ...] = ()
-
-    @property
-    def max_steps(self) -> int:
-        return self.config.max_steps
 
     def orientation(self, pan, tilt, zoom) -> torch.Tensor:
         """The orientation index of (pan, tilt, zoom) (camera.py's order)."""
