@@ -25,7 +25,7 @@ from __future__ import annotations
 from deepcov.cli.errors import UsageError
 from deepcov.cli.options import add_scoring_options
 from deepcov.util import jsonio
-from deepcov.util.files import save_figure
+from deepcov.util.files import save_figure, writing
 
 TARGETS = (1.15, 1.05)  # deepcov.experiments.curve's defaults, not imported: --help stays light
 MIN_SUCCESS = 0.99
@@ -113,7 +113,5 @@ def _draw(result: dict, labels: dict, args) -> None:
     curves = {labels.get(c["run"], c["run"]): c["points"] for c in result["runs"]}
     what = "validation" if args.history else "held-out"
     fig = quality_figure(curves, args.targets, what)
-    try:
+    with writing(args.out):
         save_figure(fig, args.out, dpi=120)
-    except (OSError, ValueError) as err:
-        raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None

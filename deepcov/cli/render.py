@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from deepcov.cli.errors import UsageError
 from deepcov.cli.options import add_search_option
-from deepcov.util.files import save_figure
+from deepcov.util.files import save_figure, writing
 
 MIN_DPI, MAX_DPI = 10, 1200  # above it, a figure of a few inches is an image too large to allocate
 
@@ -131,9 +131,7 @@ def run(args) -> int:
     else:
         shape = shape_of(args, default=(8.0, 8.0, 2.0))
         fig = draw.sensor_figure(evaluation_world(WorldConfig(dtype="float64")), shape)
-    try:
+    with writing(args.out):
         save_figure(fig, args.out, dpi=args.dpi)
-    except (OSError, ValueError) as err:
-        raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     print(f"wrote {args.out}")
     return 0

@@ -43,3 +43,15 @@ def save_figure(fig, path: str | Path, **kwargs) -> None:
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format=kwargs.pop("format", path.suffix.lstrip(".") or "png"), **kwargs)
+
+
+@contextmanager
+def writing(path):
+    """A failed write of ``path`` in the block (OSError, or the ValueError of a format matplotlib lacks) as a
+    one-line ``UsageError`` naming the file."""
+    from deepcov.util.errors import UsageError
+
+    try:
+        yield
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot write {path}: {str(err).splitlines()[0]}") from None

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from deepcov.util import jsonio
 from deepcov.util.errors import UsageError
-from deepcov.util.files import save_figure
+from deepcov.util.files import save_figure, writing
 from deepcov.worlds.kind import WorldKind
 
 _SCORING = frozenset({"uncoverable", "json", "device"})
@@ -246,10 +246,8 @@ def render(args) -> int:
     if str(args.out).lower().endswith(".gif"):
         return _gif(args, world, shape, label, policy)
     fig = figures.render_episode(world, shape, args.start_cell, label, policy)
-    try:
+    with writing(args.out):
         save_figure(fig, args.out, dpi=args.dpi)
-    except (OSError, ValueError) as err:
-        raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     print(f"wrote {args.out}")
     return 0
 
@@ -258,10 +256,8 @@ def _gif(args, world, shape, label, policy) -> int:
     from deepcov.sim import episodes, frames
 
     episode = episodes.record(world, shape, args.start_cell, policy)
-    try:
+    with writing(args.out):
         n = frames.save_gif(world, episode, args.out, title=label, dpi=min(args.dpi, 100))
-    except (OSError, ValueError) as err:
-        raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     print(f"wrote {args.out} ({n} frames: the start and {n - 1} steps)")
     return 0
 

@@ -21,7 +21,7 @@ from deepcov.sim.config import WorldConfig, check_shape
 from deepcov.sim.world import World
 from deepcov.util import jsonio
 from deepcov.util.errors import UsageError
-from deepcov.util.files import save_figure
+from deepcov.util.files import save_figure, writing
 
 
 def make_world(a: float, b: float, c: float, kinematics: str = "grid") -> World:
@@ -119,10 +119,8 @@ def inspect(args) -> int:
         from deepcov.sim import draw
 
         fig = draw.scene_figure(world, world.fixed_inputs[0], cell, camera)
-        try:
+        with writing(args.out):
             save_figure(fig, args.out, dpi=130)
-        except (OSError, ValueError) as err:
-            raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     if args.json:
         print(jsonio.dumps(report))
     else:

@@ -142,7 +142,7 @@ def render(args) -> int:
     from deepcov.sim.team_draw import record, save_team_gif, team_figure
     from deepcov.sim.world import World
     from deepcov.util.devices import resolve_device
-    from deepcov.util.files import save_figure
+    from deepcov.util.files import save_figure, writing
     from deepcov.worlds.plane import shape_of
 
     if not (args.greedy or args.checkpoint):
@@ -161,14 +161,12 @@ def render(args) -> int:
     if args.search is not None:
         policy, label = searched(policy, args.search, team), f"{label} + search {args.search}"
     episode = record(team, shape, starts, policy)
-    try:
+    with writing(args.out):
         if str(args.out).lower().endswith(".gif"):
             n = save_team_gif(world, episode, args.out, title=label, dpi=min(args.dpi, 100))
             print(f"wrote {args.out} ({n} frames: the start and {n - 1} steps)")
             return 0
         save_figure(team_figure(world, episode, label), args.out, dpi=args.dpi)
-    except (OSError, ValueError) as err:
-        raise UsageError(f"cannot write {args.out}: {str(err).splitlines()[0]}") from None
     print(f"wrote {args.out}")
     return 0
 
