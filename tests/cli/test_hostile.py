@@ -309,3 +309,11 @@ def test_forty_evaluations_keep_file_descriptors_and_memory_flat(tmp_path, capsy
     capsys.readouterr()
     assert _open_fds() <= fds
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss < 64 * 1024  # kB: under 64 MB of growth
+
+
+@pytest.mark.parametrize("suffix", ["png", "xyz"])
+def test_a_figure_that_cannot_be_written_is_refused_in_one_line(capsys, tmp_path, suffix):
+    # a folder that does not exist (OSError) and a format matplotlib lacks (ValueError): one line naming the file
+    out = tmp_path / ("missing/s.png" if suffix == "png" else "s.xyz")
+    one_line_error(capsys, ["render", "--sensor", "--out", str(out)], f"cannot write {out}")
+    assert not out.exists()
