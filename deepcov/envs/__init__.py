@@ -5,6 +5,9 @@
   ``gymnasium.make_vec("deepcov/Coverage-v0", num_envs=N)`` gives the vector env.
 - ``CoverageVectorEnv``: a ``gymnasium.vector.VectorEnv`` driven by one World of batch N.
 - ``CoverageTorchRLEnv``: a TorchRL ``EnvBase``.
+- ``ContinuousCoverageEnv``: the continuous-action world (docs/continuous.md), registered as
+  ``deepcov/CoverageContinuous-v0`` (``ENV_CONTINUOUS_ID``), ``Box`` actions; ``ContinuousCoverageVectorEnv`` its
+  vector env (``make_vec``); ``ContinuousTorchRLEnv`` its TorchRL ``EnvBase``.
 - ``Coverage3DEnv``: the 3D world (docs/world3d.md) as a ``gymnasium.Env``, registered as
   ``deepcov/Coverage3D-v0`` (``ENV3D_ID``): ``gymnasium.make("deepcov/Coverage3D-v0", families=["house"])``.
 - ``Coverage3DTorchRLEnv``: a TorchRL ``EnvBase`` over a ``World3D`` (a library of scenes).
@@ -15,10 +18,15 @@ The classes are imported when first asked for (torch and TorchRL are slow to imp
 
 ENV_ID = "deepcov/Coverage-v0"
 ENV3D_ID = "deepcov/Coverage3D-v0"
+ENV_CONTINUOUS_ID = "deepcov/CoverageContinuous-v0"
 
 __all__ = [
     "ENV_ID",
     "ENV3D_ID",
+    "ENV_CONTINUOUS_ID",
+    "ContinuousCoverageEnv",
+    "ContinuousCoverageVectorEnv",
+    "ContinuousTorchRLEnv",
     "CoverageEnv",
     "CoverageVectorEnv",
     "CoverageTorchRLEnv",
@@ -40,6 +48,14 @@ def __getattr__(name: str):
         from deepcov.envs.torchrl_env import CoverageTorchRLEnv
 
         return CoverageTorchRLEnv
+    if name in ("ContinuousCoverageEnv", "ContinuousCoverageVectorEnv"):
+        from deepcov.envs import gym_continuous
+
+        return getattr(gym_continuous, name)
+    if name == "ContinuousTorchRLEnv":
+        from deepcov.envs.torchrl_continuous import ContinuousTorchRLEnv
+
+        return ContinuousTorchRLEnv
     if name == "Coverage3DEnv":
         from deepcov.envs.gym_env3d import Coverage3DEnv
 

@@ -184,6 +184,7 @@ class CoverageEnv(gymnasium.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+    world_class = World  # the continuous-action env (``deepcov.envs.gym_continuous``) steps its own world
 
     def __init__(
         self,
@@ -196,12 +197,23 @@ class CoverageEnv(gymnasium.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode {render_mode!r} is not offered (only 'rgb_array')")
         self.render_mode = render_mode
-        self.world = World(world_config(config, caller=type(self).__name__, **overrides), device=device)
+        self.world = self.world_class(world_config(config, caller=type(self).__name__, **overrides), device=device)
         self.observation = observation
         self._build = get_builder(observation)
         self.observation_space = observation_space(self.world, observation)
-        self.action_space = spaces.Discrete(self.world.config.n_actions)
+        self.action_space = self.action_space_of(self.world)
         self.state: State | None = None
+
+    @staticmethod
+    def action_space_of(world: World) -> spaces.Space:
+        """``Discrete(45)``: move * 5 + camera (world.md §4)."""
+        return spaces.Discrete(world.config.n_actions)
+
+    def world_action(self, action) -> torch.Tensor:
+        """One action of ``action_space`` as the world's actions [1]; ValueError (one line) outside it."""
+        if not self.action_space.contains(action):
+            raise ValueError(f"action {action!r} is not in 0 .. {self.action_space.n - 1}")
+        return torch.tensor([int(action)], device=self.world.device)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -220,9 +232,7 @@ class CoverageEnv(gymnasium.Env):
     def step(self, action):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(action):
-            raise ValueError(f"action {action!r} is not in 0 .. {self.action_space.n - 1}")
-        out = self.world.step(self.state, torch.tensor([int(action)], device=self.world.device))
+        out = self.world.step(self.state, self.world_action(action))
         self.state = out.state
         facts = {**step_info(out), **tabular_info(self.world, out.state)}
         info = {k: v[0].item() for k, v in facts.items()}

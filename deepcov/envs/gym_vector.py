@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 import torch
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from deepcov.envs.gym_env import (
+    CoverageEnv,
     check_in_bounds,
     observation_space,
     observe,
@@ -63,6 +63,7 @@ class CoverageVectorEnv(VectorEnv):
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    world_class = World  # the continuous-action env (``deepcov.envs.gym_continuous``) steps its own world
 
     def __init__(
         self,
@@ -78,10 +79,10 @@ class CoverageVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not offered (none is); use `deepcov render`")
         self.num_envs = int(num_envs)
-        self.world = World(world_config(config, caller=type(self).__name__, **overrides), device=device)
+        self.world = self.world_class(world_config(config, caller=type(self).__name__, **overrides), device=device)
         self._build = get_builder(observation)
         self.single_observation_space = observation_space(self.world, observation)
-        self.single_action_space = spaces.Discrete(self.world.config.n_actions)
+        self.single_action_space = self.action_space_of(self.world)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.state: State | None = None
@@ -111,6 +112,17 @@ class CoverageVectorEnv(VectorEnv):
         self._autoreset[torch.as_tensor(mask, device=self.world.device)] = False
         return obs, _masked({**reset_info(state), **tabular_info(self.world, state)}, mask)
 
+    action_space_of = staticmethod(CoverageEnv.action_space_of)  # one sub-environment's
+
+    def world_actions(self, actions: np.ndarray) -> torch.Tensor:
+        """A batch of ``action_space`` as the world's actions [N]; ValueError (one line) outside it."""
+        n_actions = self.single_action_space.n
+        if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
+            raise ValueError(f"actions must be {self.num_envs} integers, got an array of shape {actions.shape}")
+        if ((actions < 0) | (actions >= n_actions)).any():
+            raise ValueError(f"actions must lie in 0 .. {n_actions - 1}")
+        return torch.as_tensor(actions, device=self.world.device)
+
     def _reset_mask(self, mask) -> np.ndarray:
         if mask is None:
             return np.ones(self.num_envs, dtype=np.bool_)
@@ -124,13 +136,7 @@ class CoverageVectorEnv(VectorEnv):
     def step(self, actions):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions)
-        n_actions = self.single_action_space.n
-        if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
-            raise ValueError(f"actions must be {self.num_envs} integers, got an array of shape {actions.shape}")
-        if ((actions < 0) | (actions >= n_actions)).any():
-            raise ValueError(f"actions must lie in 0 .. {n_actions - 1}")
-        out = self.world.step(self.state, torch.as_tensor(actions, device=self.world.device))
+        out = self.world.step(self.state, self.world_actions(np.asarray(actions)))
         restart = self._autoreset  # [N] entries whose episode ended on the previous step
         self.state = self.world.reset(out.state, restart)
         terminated = out.terminated & ~restart

@@ -118,8 +118,12 @@ class CoverageTorchRLEnv(EnvBase):
         cells = None if cells is None else cells.reshape(-1).long()
         return (None if shapes is None else self.world.as_objects(shapes)), cells
 
+    def world_action(self, action: torch.Tensor) -> torch.Tensor:
+        """The ``action`` entry as the world's actions (the lattice's are its own; ``torchrl_continuous`` scales)."""
+        return action
+
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        step = self.world.step(self.state, tensordict.get("action"))
+        step = self.world.step(self.state, self.world_action(tensordict.get("action")))
         self.state = step.state
         out = self._observation()
         out.update(

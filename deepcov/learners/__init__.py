@@ -7,6 +7,7 @@ from deepcov.learners.base import TrainResult
 from deepcov.learners.registry import (
     LEARNERS,
     checkpoint_config,
+    checkpoint_world,
     get_learner,
     load_run_config,
     policy_for_checkpoint,
@@ -17,6 +18,7 @@ __all__ = [
     "LEARNERS",
     "TrainResult",
     "checkpoint_config",
+    "checkpoint_world",
     "get_learner",
     "load_run_config",
     "policy_for_checkpoint",

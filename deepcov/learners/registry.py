@@ -47,6 +47,7 @@ class LearnerParts(NamedTuple):
     check_run: Callable[[RunConfig], None] = _runs_anywhere
     world: str = "2d"  # the world its policies act in: "2d" (sim.World) or "3d" (sim3d.World3D)
     teams: bool = False  # trains K agents (world.agents); the others train one
+    continuous: bool = False  # acts in the continuous-action world (sim.continuous.ContinuousWorld)
 
 
 def _tabular() -> LearnerParts:
@@ -81,12 +82,28 @@ def _team() -> LearnerParts:
     return LearnerParts(team.TeamSettings, team.train, team.policy_from_checkpoint, team.check_run, teams=True)
 
 
+def _sac() -> LearnerParts:
+    from deepcov.learners import continuous
+
+    parts = continuous.policy_from_checkpoint, continuous.check_run
+    return LearnerParts(continuous.SACSettings, continuous.train_sac, *parts, continuous=True)
+
+
+def _td3() -> LearnerParts:
+    from deepcov.learners import continuous
+
+    parts = continuous.policy_from_checkpoint, continuous.check_run
+    return LearnerParts(continuous.TD3Settings, continuous.train_td3, *parts, continuous=True)
+
+
 LEARNERS: dict[str, Callable[[], LearnerParts]] = {
     "tabular": _tabular,
     "tabular3d": _tabular3d,
     "dqn": _dqn,
     "dqn3d": _dqn3d,
     "team": _team,
+    "sac": _sac,
+    "td3": _td3,
 }
 
 
@@ -100,6 +117,19 @@ def get_learner(name: str) -> LearnerParts:
 def learner_world(name: str) -> str | None:
     """The world ("2d" or "3d") learner ``name``'s policies act in; None for a name the table does not hold."""
     return get_learner(name).world if name in LEARNERS else None
+
+
+def checkpoint_world(data: dict, device="cpu"):
+    """The world a checkpoint's policy acts in, in random-object mode (any object at reset): the 2D world, or the
+    continuous-action world for a continuous learner's. CheckpointError (one line) for an unusable checkpoint."""
+    from deepcov.eval.scoring import evaluation_world
+
+    config = checkpoint_config(data)
+    if get_learner(config.learner).continuous:
+        from deepcov.sim.continuous import ContinuousWorld
+
+        return ContinuousWorld(config.world.random_objects(), device=device, seed=0)
+    return evaluation_world(config.world, device)
 
 
 # ----------------------------------------------------------------- run configs

@@ -138,6 +138,27 @@ def collides(position: torch.Tensor, normals: torch.Tensor, offsets: torch.Tenso
     return inside.reshape(position.shape[:-1])
 
 
+def segment_crosses(
+    start: torch.Tensor, end: torch.Tensor, normals: torch.Tensor, offsets: torch.Tensor, tol: float = TOL
+) -> torch.Tensor:
+    """True where the segment ``start`` -> ``end`` [B, 2] meets the hull, boundary included (continuous.md §3).
+
+    Clipping (Cyrus-Beck): the segment's points ``start + t (end - start)``, t in [0, 1], inside half-plane h
+    satisfy ``a_h + t b_h <= tol`` with ``a_h = n_h . start - o_h`` and ``b_h = n_h . (end - start)``; the segment
+    meets the hull when one t satisfies every h. normals [B, H, 2], offsets [B, H] (``hull_halfplanes``: unused
+    slots ``0 . x <= 1`` hold for every t). Returns bool [B]; an end inside the hull is a crossing, like
+    ``collides``.
+    """
+    a = (normals * start[:, None]).sum(-1) - offsets  # [B, H]
+    b = (normals * (end - start)[:, None]).sum(-1)
+    bound = (tol - a) / torch.where(b == 0, torch.ones_like(b), b)  # the t where the segment meets line h
+    inf = torch.full_like(a, torch.inf)
+    t_low = torch.where(b < 0, bound, -inf).amax(-1).clamp_min(0.0)
+    t_high = torch.where(b > 0, bound, inf).amin(-1).clamp_max(1.0)
+    parallel_outside = ((b == 0) & (a > tol)).any(-1)
+    return (t_low <= t_high) & ~parallel_outside
+
+
 def object_geometry(
     shape: torch.Tensor, cells: torch.Tensor, n_points: int, n_samples: int, workspace: float
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:

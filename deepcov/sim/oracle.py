@@ -38,42 +38,57 @@ def seen_bits(table: torch.Tensor) -> torch.Tensor:
     return (table.long() << torch.arange(p, device=table.device)).sum(-1)
 
 
-def solve(world: World, table: torch.Tensor, free: torch.Tensor, targets: torch.Tensor, chunk: int = 8) -> torch.Tensor:
+def solve(
+    world: World,
+    table: torch.Tensor,
+    free: torch.Tensor,
+    targets: torch.Tensor,
+    chunk: int = 8,
+    next_cells: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Fewest steps to go from every (cell, coverage mask) until every target is covered.
 
     table: bool [n, C, K, P] (``World.visibility_table``); free: bool [n, C]; targets:
     bool [n, P]. Returns int16 [n, C, 2**P]: the distance D (0 where the mask covers the
     targets), -1 where the targets cannot all be covered within ``max_steps`` steps and for
     colliding cells. chunk: objects per batch (memory ~ 12 MB per object for P = 11).
+    next_cells: long [n, C, 9], the cell each move leads to (default: the grid's, ``World.next_cells``;
+    the continuous-action world's lattice moves give theirs, ``ContinuousWorld.lattice_moves``).
     """
-    _grid_only(world)
+    if next_cells is None:
+        _grid_only(world)
+        next_cells = world.next_cells(free)
     n = table.shape[0]
     if n == 0:
         return torch.zeros(0, table.shape[1], 1 << table.shape[-1], dtype=torch.int16, device=table.device)
-    out = [
-        _solve_chunk(world, table[s : s + chunk], free[s : s + chunk], targets[s : s + chunk])
-        for s in range(0, n, chunk)  # chunks bound the memory, not a loop over objects
-    ]
+    horizon = world.config.max_steps
+    parts = [slice(s, s + chunk) for s in range(0, n, chunk)]  # chunks bound the memory, not a loop over objects
+    out = [backward_dp(table[c], free[c], targets[c], next_cells[c], horizon) for c in parts]
     return torch.cat(out)
 
 
-def _solve_chunk(world: World, table: torch.Tensor, free: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+def backward_dp(
+    table: torch.Tensor, free: torch.Tensor, targets: torch.Tensor, next_cells: torch.Tensor, horizon: int
+) -> torch.Tensor:
+    """The dynamic program of the module docstring on any lattice: poses c of ``table`` bool [n, C, K, P],
+    ``free`` [n, C], ``targets`` [n, P] and the pose each of M moves leads to, ``next_cells`` long [n, C, M]
+    (a move that is not made leads to its own pose). Returns int16 [n, C, 2**P] as ``solve`` does."""
     n, cells, cams, p = table.shape
     device = table.device
-    horizon = world.config.max_steps
     # Small integers: uint8 is the fastest gather on CPU; a wider type only for long horizons.
     dtype, inf = (torch.uint8, 255) if horizon < 255 else (torch.int32, 2**30)
     masks = torch.arange(1 << p, device=device)  # [M]
     after = masks | seen_bits(table)[..., None]  # [n, C, K, M] mask after looking from (c, k)
     goal = (masks | seen_bits(~targets)[:, None]) == masks[-1]  # [n, M]
-    flat_next = (torch.arange(n, device=device)[:, None, None] * cells + world.next_cells(free)).reshape(-1)
+    moves = next_cells.shape[-1]
+    flat_next = (torch.arange(n, device=device)[:, None, None] * cells + next_cells).reshape(-1)
     settled = goal[:, None, :] | ~free[:, :, None]  # goals stay 0, colliding cells stay unreachable
     fixed = torch.where(goal[:, None, :] & free[:, :, None], 0, inf).to(dtype)
     dist = torch.where(settled, fixed, inf).to(dtype)
     for _ in range(horizon):  # one Bellman backup per iteration
         # Arriving in c' with mask m and looking with camera k leaves mask m | seen(c', k).
         arrive = torch.gather(dist[:, :, None, :].expand(-1, -1, cams, -1), 3, after).amin(2)  # [n, C, M]
-        best = arrive.reshape(n * cells, -1).index_select(0, flat_next).reshape(n, cells, 9, -1).amin(2)
+        best = arrive.reshape(n * cells, -1).index_select(0, flat_next).reshape(n, cells, moves, -1).amin(2)
         new = torch.where(settled, fixed, (best.to(torch.int32) + 1).clamp_max(inf).to(dtype))
         if torch.equal(new, dist):
             break

@@ -101,16 +101,16 @@ class State:
 
     def index(self, idx: torch.Tensor) -> State:
         """The sub-batch at indices ``idx`` [n]."""
-        return State(**{f.name: getattr(self, f.name)[idx] for f in dataclasses.fields(self)})
+        return type(self)(**{f.name: getattr(self, f.name)[idx] for f in dataclasses.fields(self)})
 
     def scatter(self, idx: torch.Tensor, sub: State, skip: frozenset[str] = frozenset()) -> State:
         """A copy with entries ``idx`` replaced by the sub-batch ``sub``; fields named in
         ``skip`` (equal in both by construction) are shared with ``self``, not copied."""
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        return State(**{k: v if k in skip else v.index_copy(0, idx, getattr(sub, k)) for k, v in fields.items()})
+        return type(self)(**{k: v if k in skip else v.index_copy(0, idx, getattr(sub, k)) for k, v in fields.items()})
 
     def to(self, device) -> State:
-        return State(**{f.name: getattr(self, f.name).to(device) for f in dataclasses.fields(self)})
+        return type(self)(**{f.name: getattr(self, f.name).to(device) for f in dataclasses.fields(self)})
 
 
 @dataclass(frozen=True)
@@ -423,6 +423,13 @@ class World(ConfiguredWorld):
         dest = self.move_dest[cell]  # [n, M, 9], off the grid: the own cell
         collided = ~free.gather(1, dest.flatten(1)).view_as(dest)
         return collided, torch.where(collided, cell[..., None], dest)
+
+    def lattice_moves(self, obj: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """Every move from every cell of objects ``obj`` (``objects``' dict): collided [n, C, 9] and the cell each
+        ends in [n, C, 9] (``grid_moves`` of all cells; the continuous-action world checks the moves' segments)."""
+        free = obj["free"]
+        cells = torch.arange(free.shape[1], device=free.device).expand(free.shape[0], -1)
+        return self.grid_moves(free, cells)
 
     def next_cells(self, free: torch.Tensor) -> torch.Tensor:
         """The cell each move leads to from every cell (``grid_moves`` of all cells). free [n, C] -> long [n, C, 9]."""

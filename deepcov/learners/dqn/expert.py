@@ -23,7 +23,9 @@ UNREACHABLE = 255  # D stored as uint8; solve's -1 (not coverable within max_ste
 
 
 class OracleTables:
-    """The oracle's tables for a batch of objects: what ``state_q_values`` needs, in memory ~0.2 MB per object."""
+    """The oracle's tables for a batch of objects: what ``state_q_values`` needs, in memory ~0.2 MB per object.
+    The moves are the world's lattice moves (``World.lattice_moves``): the grid's, or in the continuous-action world
+    the lattice moves whose segments keep off the object (continuous.md §3)."""
 
     def __init__(self, world: World, shapes: torch.Tensor):
         self.shapes = shapes
@@ -31,12 +33,11 @@ class OracleTables:
         table = world.visibility_table(obj["points"])  # [n, C, K, P]
         free = obj["free"]
         targets = coverable_points(table, free)  # world.md §7: the coverable points must be covered
-        dist = solve(world, table, free, targets)  # int16 [n, C, M], -1 where out of reach
+        self.collided, self.next_cell = world.lattice_moves(obj)  # [n, C, 9] each
+        dist = solve(world, table, free, targets, next_cells=self.next_cell)  # int16 [n, C, M], -1: out of reach
         self.dist = dist.masked_fill(dist < 0, UNREACHABLE).to(torch.uint8)
         self.bits = seen_bits(table)  # [n, C, K]
         self.targets = seen_bits(targets)  # [n]
-        cells = torch.arange(free.shape[1], device=free.device).expand(len(shapes), -1)
-        self.collided, self.next_cell = world.grid_moves(free, cells)  # [n, C, 9] each
 
 
 def state_q_values(world: World, tables: OracleTables, obj: torch.Tensor, cell: torch.Tensor, mask: torch.Tensor):

@@ -59,8 +59,6 @@ def continue_run(data: dict, world: World, env, collector, multistep, target, va
     where the checkpoint holds them, the episodes in flight, so the run goes on as if never stopped."""
     from tensordict import TensorDict
 
-    from deepcov.sim.world import State
-
     try:
         torch.set_rng_state(data["rng"]["torch"])
         world.generator.set_state(data["rng"]["world"])
@@ -68,7 +66,8 @@ def continue_run(data: dict, world: World, env, collector, multistep, target, va
         if state is None:  # a checkpoint without it: the env starts fresh episodes
             return
         device = world.device
-        env.base_env.state = State(**{k: v.to(device) for k, v in state["episodes"].items()})
+        kind = type(env.base_env.state)  # State, or the continuous world's ContinuousState
+        env.base_env.state = kind(**{k: v.to(device) for k, v in state["episodes"].items()})
         carrier = collector._carrier
         collector._carrier = TensorDict(state["carrier"], batch_size=carrier.batch_size, device=carrier.device)
         if multistep is not None and state["window"] is not None:

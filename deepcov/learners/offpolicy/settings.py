@@ -1,5 +1,6 @@
 """The settings groups of the off-policy learners, once: where the environments run (``EnvSettings``), the frames
-and their exploration (``CollectorSettings``), the replay buffer (``BufferSettings``) and Adam (``OptimSettings``).
+(``FrameSettings``) and their ε-greedy exploration (``CollectorSettings``), the replay buffer (``BufferSettings``)
+and Adam (``OptimSettings``).
 A learner subclasses a group for its own defaults or an extra field (the 2D DQN's observation, lr decay)."""
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ class EnvSettings(Strict):
     threads: int = Field(1, ge=1, le=256, description="torch.set_num_threads during training")
 
 
-class CollectorSettings(Strict):
-    """How many frames, in which batches, with which exploration."""
+class FrameSettings(Strict):
+    """How many frames, in which batches."""
 
     total_frames: int = Field(2_000_000, ge=1, description="environment steps of the whole run")
     time_limit_s: float | None = Field(
@@ -26,6 +27,11 @@ class CollectorSettings(Strict):
     )
     frames_per_batch: int = Field(256, ge=1, description="frames per collector batch (a multiple of env.num_envs)")
     init_random_frames: int = Field(10_000, ge=0, description="uniformly random frames before learning starts")
+
+
+class CollectorSettings(FrameSettings):
+    """How many frames, in which batches, with which exploration (ε-greedy)."""
+
     eps_init: float = Field(1.0, ge=0, le=1, description="initial ε of ε-greedy")
     eps_end: float = Field(0.02, ge=0, le=1, description="final ε")
     eps_frames: int = Field(500_000, ge=1, description="frames over which ε is annealed linearly")

@@ -1,0 +1,150 @@
+"""Every hyper-parameter of the continuous-action learners, grouped as TorchRL's own configs are: ``SACSettings``
+and ``TD3Settings`` share every group but ``loss``. ``check_run`` refuses what the continuous world cannot run."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from deepcov.learners.offpolicy import settings as base
+from deepcov.runs.config import RunConfig
+from deepcov.sim.world import bytes_per_env
+from deepcov.util import seeding
+from deepcov.util.limits import check_memory
+from deepcov.util.settings import Strict
+
+
+class EnvSettings(base.EnvSettings):
+    """The batched continuous-action env (``deepcov.envs.torchrl_continuous``) and where everything runs."""
+
+    num_envs: int = Field(32, ge=1, description="environments stepped together by the batched env")
+    observation: Literal["plain", "points", "rich", "after", "after_points"] = Field(
+        "after", description="observation builder (deepcov.sim.observations), read by the actor and the critics"
+    )
+
+
+class FrameSettings(base.FrameSettings):
+    """How many frames, in which batches (exploration is the actor's own: SAC samples, TD3 adds noise)."""
+
+    total_frames: int = Field(300_000, ge=1, description="environment steps of the whole run")
+    frames_per_batch: int = Field(128, ge=1, description="frames per collector batch (a multiple of env.num_envs)")
+    init_random_frames: int = Field(5_000, ge=0, description="uniformly random actions before learning starts")
+
+
+class BufferSettings(base.BufferSettings):
+    """The replay buffer (uniform sampling)."""
+
+    buffer_size: int = Field(300_000, ge=1, description="replay capacity in transitions")
+    checkpoint_buffer: bool = Field(False, description="store the replay buffer in periodic checkpoints")
+
+
+class OptimSettings(base.OptimSettings):
+    """Adam for the actor, the critics (and SAC's temperature)."""
+
+    lr: float = Field(3e-4, gt=0, description="Adam learning rate of the critics")
+    actor_lr: float = Field(3e-4, gt=0, description="Adam learning rate of the actor (and SAC's temperature)")
+    updates_per_batch: int = Field(32, ge=1, description="gradient steps per collector batch")
+
+
+class ModelSettings(Strict):
+    """The actor and the two critics: MLPs over the observation (the critics read the action beside it)."""
+
+    hidden: list[int] = Field([256, 256], min_length=1, description="hidden widths of the actor and the critics")
+
+
+class SACLossSettings(Strict):
+    """TorchRL's ``SACLoss`` (two critics, target critics by ``SoftUpdate``, learned temperature)."""
+
+    gamma: float = Field(0.99, gt=0, le=1, description="discount")
+    reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
+    tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate of the target critics per gradient step")
+    loss_function: Literal["l2", "smooth_l1"] = Field("l2", description="critic loss")
+    alpha_init: float = Field(0.1, gt=0, description="initial temperature")
+    fixed_alpha: bool = Field(False, description="keep the temperature at alpha_init")
+    target_entropy: float | Literal["auto"] = Field("auto", description="target entropy ('auto': -action dims)")
+
+
+class TD3LossSettings(Strict):
+    """TorchRL's ``TD3Loss`` (two critics, target actor and critics by ``SoftUpdate``, delayed actor)."""
+
+    gamma: float = Field(0.99, gt=0, le=1, description="discount")
+    reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
+    tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate of the target networks per gradient step")
+    loss_function: Literal["l2", "smooth_l1"] = Field("l2", description="critic loss")
+    policy_noise: float = Field(0.2, ge=0, description="std of the target policy's smoothing noise (unit box)")
+    noise_clip: float = Field(0.5, ge=0, description="the smoothing noise is clipped to +- this")
+    policy_delay: int = Field(2, ge=1, description="critic steps per actor step")
+    exploration_std: float = Field(0.2, ge=0, description="std of the Gaussian noise on the acting actions")
+    exploration_std_end: float = Field(0.05, ge=0, description="the noise std at the end of total_frames (linear)")
+
+
+class LoggerSettings(Strict):
+    """Scalar logs, validations and checkpoints."""
+
+    log_every_frames: int = Field(5_000, ge=1, description="frames between scalar logs")
+    val_every_frames: int = Field(25_000, ge=1, description="frames between deterministic validations")
+    val_cases: int = Field(128, ge=1, description="validation (object, start cell) cases")
+    val_seed: int = Field(seeding.DQN_VALIDATION, description="seed of the validation cases (held-out uses another)")
+    checkpoint_every_frames: int = Field(50_000, ge=1, description="frames between periodic checkpoints")
+    keep_best: bool = Field(
+        True, description="the final checkpoint's model is the best-validated one (model_last: the last weights)"
+    )
+
+
+class ExpertSettings(Strict):
+    """The grid oracle as a demonstrator (continuous.md §7): before learning, the oracle plays ``episodes_per_object``
+    episodes on each of ``objects`` random bells in the continuous world (its lattice actions are continuous ones), and
+    every actor step adds ``weight`` times a behaviour-cloning loss on ``batch_size`` of those states: the squared
+    distance, in the unit box, from the actor's deterministic action to the nearest of the oracle's optimal actions
+    (TD3+BC, Fujimoto and Gu, 2021). ``pretrain_steps`` actor steps on it alone come first."""
+
+    objects: int = Field(0, ge=0, description="bells the oracle demonstrates on (0: no demonstrations)")
+    episodes_per_object: int = Field(4, ge=1, description="oracle episodes per object, each from a random start")
+    eps: float = Field(0.2, ge=0, le=1, description="fraction of random lattice actions in them")
+    horizon: int = Field(40, ge=1, description="steps per demonstration episode at most")
+    weight: float = Field(1.0, gt=0, description="weight of the behaviour-cloning loss beside the actor loss")
+    batch_size: int = Field(256, ge=1, description="demonstrated states per actor step")
+    pretrain_steps: int = Field(0, ge=0, description="actor steps on the behaviour-cloning loss alone, first")
+
+
+class _Common(Strict):
+    env: EnvSettings = EnvSettings()
+    collector: FrameSettings = FrameSettings()
+    buffer: BufferSettings = BufferSettings()
+    optim: OptimSettings = OptimSettings()
+    model: ModelSettings = ModelSettings()
+    logger: LoggerSettings = LoggerSettings()
+    expert: ExpertSettings = ExpertSettings()
+
+    @model_validator(mode="after")
+    def _batches(self):
+        per_batch, n = self.collector.frames_per_batch, self.env.num_envs
+        if per_batch % n:
+            raise ValueError(f"collector.frames_per_batch {per_batch} is not a multiple of env.num_envs {n}")
+        return self
+
+
+class SACSettings(_Common):
+    """Soft actor-critic (Haarnoja et al., 2018) with TorchRL's ``SACLoss``."""
+
+    loss: SACLossSettings = SACLossSettings()
+
+
+class TD3Settings(_Common):
+    """TD3 (Fujimoto et al., 2018) with TorchRL's ``TD3Loss``."""
+
+    loss: TD3LossSettings = TD3LossSettings()
+
+
+def check_run(config: RunConfig) -> None:
+    """ValueError (one line) for a world the continuous learners cannot run: one camera, continuous kinematics
+    (the config says so: a grid world is refused, not silently changed), bells or fixed objects for the oracle's
+    demonstrations; SizeLimitError for more environments than this machine's memory holds."""
+    w = config.world
+    n = config.settings.env.num_envs
+    check_memory(n * bytes_per_env(w), f"settings.env.num_envs={n}", config.settings.env.device)
+    if w.kinematics != "continuous":
+        raise ValueError(f"world.kinematics: learner {config.learner} acts in continuous space (set it continuous)")
+    if config.settings.expert.objects and not (w.fixed or w.bells_only):
+        raise ValueError("expert.objects needs bells or fixed objects (world.families mixes other families)")
