@@ -92,9 +92,6 @@ def _solve(world: World3D, scene: int, time_limit: float) -> Cover:
 def step_bound(world: World3D, state: State3D, cover: Cover, geometry, time_limit: float = 10.0) -> int:
     """A lower bound on the steps to see every target from ``state`` (batch 1, at its start): the module
     docstring's integer program, never below the plain cover's proven bound."""
-    from scipy.optimize import Bounds, LinearConstraint, milp
-    from scipy.sparse import csr_matrix, hstack, vstack
-
     scene = int(state.scene[0])
     orient = int(world.orientation(state.pan, state.tilt, state.zoom)[0])
     steps = geometry.steps_from(scene, int(state.cell[0]), orient).clamp(min=1)  # [C * O]
@@ -105,21 +102,62 @@ def step_bound(world: World3D, state: State3D, cover: Cover, geometry, time_limi
     targets = world.targets[scene].cpu().numpy()
     if not targets.any():
         return 0
-    n = len(poses)
-    cover_rows = csr_matrix(sees[:, targets].T.astype(np.float64))  # [targets, views]
-    levels = np.arange(1, int(reach.max()) + 1)
-    late = csr_matrix((reach[None, :] >= levels[:, None]).astype(np.float64))  # [t, views]
-    a = vstack([hstack([cover_rows, csr_matrix((cover_rows.shape[0], 1))]), hstack([late, -np.ones((len(levels), 1))])])
-    lower = np.concatenate([np.ones(cover_rows.shape[0]), np.full(len(levels), -np.inf)])
-    upper = np.concatenate([np.full(cover_rows.shape[0], np.inf), -(levels - 1.0)])
-    cost = np.zeros(n + 1)
-    cost[-1] = 1.0  # minimise T
+    program, _ = reach_program(sees[:, targets], reach, np.zeros(len(reach), dtype=np.int64), 1, time_limit)
+    return max(cover.lower, program)
+
+
+def reach_program(
+    sees: np.ndarray, reach: np.ndarray, camera: np.ndarray, k: int, time_limit: float
+) -> tuple[int, bool]:
+    """The smallest T for which views, each taken by one of ``k`` cameras, see every target with at most
+    T - t + 1 of camera j's views at ``reach`` t or more, for every t and j (the module docstring; team_bound's
+    for K cameras): (HiGHS's proven bound on T, solved to optimality).
+
+    sees [V, targets] bool, reach [V] (>= 1) and camera [V] per candidate view. T is the sum of binaries
+    y_1 >= y_2 >= ... (step t is taken), so the rows read "camera j's views at reach >= t <= y_t + y_{t+1} + ...",
+    which holds for t > T too (no view beyond T); written as "<= T - t + 1" it would force T >= t - 1 for every
+    level t of the farthest candidate, chosen or not. Horizon: the farthest reach plus the views of a greedy
+    cover, less one (that cover taken one view a step once every view is in reach meets every row), so the
+    optimum is never cut off.
+    """
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import csr_matrix, hstack, vstack
+
+    n = len(reach)
+    top = int(reach.max())
+    horizon = top + len(_greedy_cover(sees)) - 1
+    levels = np.arange(1, top + 1)
+    cover_rows = hstack([csr_matrix(sees.T.astype(np.float64)), csr_matrix((sees.shape[1], horizon))])
+    # camera j, level t: sum of its views at reach >= t - sum_{tau >= t} y_tau <= 0
+    tail = csr_matrix(np.triu(np.ones((top, horizon))))  # [levels, horizon]: tau >= t
+    late = [
+        hstack([csr_matrix(((reach[None, :] >= levels[:, None]) & (camera[None, :] == j)).astype(np.float64)), -tail])
+        for j in range(k)
+    ]
+    order = csr_matrix(np.eye(horizon - 1, horizon, 1) - np.eye(horizon - 1, horizon))  # y_{t+1} - y_t <= 0
+    a = vstack([cover_rows, *late, hstack([csr_matrix((horizon - 1, n)), order])]).tocsr()
+    rows_late = k * top + horizon - 1
+    lower = np.concatenate([np.ones(sees.shape[1]), np.full(rows_late, -np.inf)])
+    upper = np.concatenate([np.full(sees.shape[1], np.inf), np.zeros(rows_late)])
+    cost = np.concatenate([np.zeros(n), np.ones(horizon)])  # minimise T = sum of y
     result = milp(
         cost,
-        constraints=LinearConstraint(a.tocsr(), lower, upper),
-        integrality=np.ones(n + 1),
-        bounds=Bounds(np.zeros(n + 1), np.concatenate([np.ones(n), [np.inf]])),
+        constraints=LinearConstraint(a, lower, upper),
+        integrality=np.ones(n + horizon),
+        bounds=Bounds(0, 1),
         options={"time_limit": time_limit, "disp": False},
     )
     proven = result.fun if result.status == 0 else getattr(result, "mip_dual_bound", None)
-    return max(cover.lower, int(np.ceil((proven or 0) - 1e-6)))
+    program = int(np.ceil(proven - 1e-6)) if proven is not None and np.isfinite(proven) else 0
+    return program, result.status == 0
+
+
+def _greedy_cover(sees: np.ndarray) -> list[int]:
+    """Views (rows of ``sees`` [V, targets]) picked one after another, each seeing most targets not yet seen."""
+    left = sees.any(0)
+    picked = []
+    while left.any():
+        best = int((sees & left).sum(1).argmax())
+        picked.append(best)
+        left &= ~sees[best]
+    return picked
