@@ -216,9 +216,12 @@ class CoverThenTour:
         cost = torch.maximum(cells[idx // o][:, idx // o], self.geometry.orients[idx % o][:, idx % o]).clamp(min=1)
         return cost.cpu().numpy().astype(np.float64)
 
-    def substitute(self, world: World3D, scene: int, here: int, order: list[int]) -> list[int]:
+    def substitute(
+        self, world: World3D, scene: int, here: int, order: list[int], fixed: list[int] | None = None
+    ) -> list[int]:
         """Replace each view by the pose nearest its neighbours in the tour that still sees the targets no
-        other view of the tour sees, until no replacement shortens the tour."""
+        other view of the tour (nor of ``fixed``: a teammate's views) sees, until no replacement shortens the
+        tour."""
         sees = unpack(world.visible[scene], world.n_points)  # [P, N]
         usable = world.free[scene].repeat_interleave(world.config.n_orientations)
         o = world.config.n_orientations
@@ -226,7 +229,7 @@ class CoverThenTour:
         for _ in range(4):
             changed = False
             for i, view in enumerate(order):
-                others = order[:i] + order[i + 1 :]
+                others = order[:i] + order[i + 1 :] + list(fixed or [])
                 own = sees[view] & ~(sees[others].any(0) if others else torch.zeros_like(sees[view]))
                 fits = sees[:, own].all(1) & usable
                 prev = order[i - 1] if i else here
