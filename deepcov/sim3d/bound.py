@@ -102,16 +102,16 @@ def step_bound(world: World3D, state: State3D, cover: Cover, geometry, time_limi
     targets = world.targets[scene].cpu().numpy()
     if not targets.any():
         return 0
-    program, _ = reach_program(sees[:, targets], reach, np.zeros(len(reach), dtype=np.int64), 1, time_limit)
+    program, _, _ = reach_program(sees[:, targets], reach, np.zeros(len(reach), dtype=np.int64), 1, time_limit)
     return max(cover.lower, program)
 
 
 def reach_program(
     sees: np.ndarray, reach: np.ndarray, camera: np.ndarray, k: int, time_limit: float
-) -> tuple[int, bool]:
+) -> tuple[int, bool, np.ndarray]:
     """The smallest T for which views, each taken by one of ``k`` cameras, see every target with at most
     T - t + 1 of camera j's views at ``reach`` t or more, for every t and j (the module docstring; team_bound's
-    for K cameras): (HiGHS's proven bound on T, solved to optimality).
+    for K cameras): (HiGHS's proven bound on T, solved to optimality, the views of its best solution).
 
     sees [V, targets] bool, reach [V] (>= 1) and camera [V] per candidate view. T is the sum of binaries
     y_1 >= y_2 >= ... (step t is taken), so the rows read "camera j's views at reach >= t <= y_t + y_{t+1} + ...",
@@ -149,7 +149,8 @@ def reach_program(
     )
     proven = result.fun if result.status == 0 else getattr(result, "mip_dual_bound", None)
     program = int(np.ceil(proven - 1e-6)) if proven is not None and np.isfinite(proven) else 0
-    return program, result.status == 0
+    chosen = np.flatnonzero(result.x[:n] > 0.5) if result.x is not None else np.zeros(0, dtype=np.int64)
+    return program, result.status == 0, chosen
 
 
 def _greedy_cover(sees: np.ndarray) -> list[int]:

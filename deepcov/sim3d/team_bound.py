@@ -26,6 +26,7 @@ never below the cheap bounds (t = 1 summed over the cameras gives the first, t =
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -48,6 +49,7 @@ class TeamBound:
     reach: int  # the farthest target's nearest view from the nearest camera
     optimal: bool  # the integer program was solved to optimality
     seconds: float
+    views_of: list[list[int]] = dataclasses.field(default_factory=list)  # per camera: the program's views (poses)
 
 
 def reaches(world, geometry, state) -> list[torch.Tensor]:
@@ -70,7 +72,7 @@ def team_bound(world, state, geometry, cover: Cover | None = None, time_limit: f
         return TeamBound(0, 0, 0, 0, True, time.perf_counter() - start)
     cover = cover or min_views(world, scene, time_limit)
     k = state.n_agents
-    sees_cols, reach_cols, camera_of = [], [], []
+    sees_cols, reach_cols, camera_of, pose_cols = [], [], [], []
     for j, steps in enumerate(reaches(world, geometry, state)):
         poses, sees = candidate_views(world, scene, order=torch.argsort(steps, stable=True))
         reach = steps[torch.as_tensor(poses, device=steps.device)].cpu().numpy()
@@ -78,6 +80,7 @@ def team_bound(world, state, geometry, cover: Cover | None = None, time_limit: f
         sees_cols.append(sees[near][:, targets])
         reach_cols.append(reach[near])
         camera_of.append(np.full(int(near.sum()), j))
+        pose_cols.append(poses[near])
     sees, reach, camera = np.concatenate(sees_cols), np.concatenate(reach_cols), np.concatenate(camera_of)
     # the cheap bounds: views per step, and the farthest target's nearest view
     views = math.ceil(cover.lower / k)
@@ -85,6 +88,8 @@ def team_bound(world, state, geometry, cover: Cover | None = None, time_limit: f
     far = int(nearest.max())
     if far >= UNREACHED:
         raise ValueError(f"scene {scene}: some target is seen from no pose the cameras reach")
-    program, optimal = reach_program(sees, reach, camera, k, time_limit)
+    program, optimal, chosen = reach_program(sees, reach, camera, k, time_limit)
+    poses = np.concatenate(pose_cols)
+    views_of = [[int(poses[c]) for c in chosen if camera[c] == j] for j in range(k)]
     steps = max(program, views, far)
-    return TeamBound(steps, program, views, far, optimal, time.perf_counter() - start)
+    return TeamBound(steps, program, views, far, optimal, time.perf_counter() - start, views_of)

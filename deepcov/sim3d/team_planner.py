@@ -1,19 +1,24 @@
 """Team cover-then-tour: the single camera's cover-then-tour (world3d.md §8) split among K cameras (§13).
 
-At the first step of an episode the team plans on a copy of the episode and keeps the shorter of two walks:
+At the first step of an episode the team plans on a copy of the episode and keeps the shortest of its walks:
 
-- The plan: the fewest views that see every target (``bound.min_views``'s integer program, the single camera's
-  cover), split among the cameras and ordered by OR-Tools' vehicle routing: one vehicle per camera from its own
-  start pose, open routes (every vehicle ends at a dummy node at 0 steps from everything), arc costs the pose
-  steps between views (``CoverThenTour.cost_matrix``: at least 1, a view is taken after a step), the makespan
-  minimised (a "steps" dimension with a global span cost; the total steps break ties), within ``ROUTE_SECONDS``.
-  Each route is then improved by the single camera's view substitution, a view's own targets being those no view
-  of any route sees. Walking, the cameras in agent order each step: a camera takes the step towards its next view
-  that sees most new targets (the single camera's walking), drops a view whose targets are seen (or claimed this
-  step by a teammate's chosen view), and never moves into a cell a teammate holds or has chosen (as the greedy
-  team does), so the team never collides with itself. A camera with no views left acts as greedy next-best-view
-  on the coverage its teammates claim. If the team makes no progress (nothing new seen, no camera nearer its next
-  view) for ``PATIENCE`` steps, every camera turns greedy for the rest of the walk, so no deadlock lasts.
+- Routes of two view sets. "cover": the fewest views that see every target (``bound.min_views``'s integer
+  program, the single camera's cover). "bound": the views of the team bound's integer program
+  (``team_bound``: a cover in which each camera has few views far from its own start, so spread among the
+  cameras). Each set is split among the cameras and ordered by OR-Tools' vehicle routing: one vehicle per camera
+  from its own start pose, open routes (every vehicle ends at a dummy node at 0 steps from everything), arc costs
+  the pose steps between views (``CoverThenTour.cost_matrix``: at least 1, a view is taken after a step), the
+  makespan minimised (a "steps" dimension with a global span cost; the total steps break ties), within
+  ``ROUTE_SECONDS``. "bound-own": the bound's views as the program assigned them, each camera's in its shortest
+  open tour (``planners.open_tour``). Each route is then improved by the single camera's view substitution, a
+  view's own targets being those no view of any route sees.
+- Walking, the cameras in agent order each step: a camera takes the step towards its next view that sees most
+  new targets (the single camera's walking), drops a view whose targets are seen (or claimed this step by a
+  teammate's chosen view), and never moves into a cell a teammate holds or has chosen (as the greedy team does),
+  so the team never collides with itself. A camera with no views left acts as greedy next-best-view on the
+  coverage its teammates claim. If the team makes no progress (nothing new seen, no view reached, no camera
+  nearer its next view) for ``PATIENCE`` steps, every camera turns greedy for the rest of the walk, so no
+  deadlock lasts.
 - The greedy team's own walk (``TeamGreedy3D``), so the planner is never worse than the greedy team.
 
 The kept walk's actions are then replayed (the team world is deterministic). A row whose replay runs out before
@@ -32,14 +37,17 @@ from deepcov.sim3d.planners import (
     CoverThenTour,
     Geometry,
     nearest_useful_pose,
+    open_tour,
     orientation_of,
     step_towards,
     try_actions,
 )
 from deepcov.sim3d.team import TeamGreedy3D, TeamState3D, TeamWorld3D
+from deepcov.sim3d.team_bound import team_bound
 
 STATE_FIELDS = tuple(f.name for f in dataclasses.fields(TeamState3D))
-ROUTE_SECONDS = 0.5  # OR-Tools' time per team routing
+ROUTE_SECONDS = 0.3  # OR-Tools' time per team routing
+BOUND_SECONDS = 2.0  # HiGHS's time for the team bound's program, whose views the planner also routes
 PATIENCE = 3  # steps without progress before the plan gives way to greedy
 SPAN_COST = 100  # the makespan's weight against the total steps in the routing objective
 
@@ -94,14 +102,22 @@ class TeamCoverThenTour:
     """Team cover-then-tour (module docstring): ``policy(team, state) -> LongTensor [B, K]``, planning each
     episode at its first step, then replaying the plan.
 
-    time_limit: the set cover's (``min_views``); route_seconds: OR-Tools'; keep_greedy: keep the greedy team's
+    time_limit: the set cover's (``min_views``); route_seconds: OR-Tools' per routing; bound_seconds: the team
+    bound's program's (its views are the second view set; 0: the cover only); keep_greedy: keep the greedy team's
     walk when it is shorter."""
 
     name = "team-cover-then-tour"
 
-    def __init__(self, time_limit: float = 10.0, route_seconds: float = ROUTE_SECONDS, keep_greedy: bool = True):
+    def __init__(
+        self,
+        time_limit: float = 10.0,
+        route_seconds: float = ROUTE_SECONDS,
+        bound_seconds: float = BOUND_SECONDS,
+        keep_greedy: bool = True,
+    ):
         self.time_limit = time_limit
         self.route_seconds = route_seconds
+        self.bound_seconds = bound_seconds
         self.keep_greedy = keep_greedy
         self.single: CoverThenTour | None = None  # its cost matrix and substitution, on this world's geometry
         self.plans: dict[int, list[list[int]]] = {}
@@ -132,33 +148,46 @@ class TeamCoverThenTour:
         return action
 
     def plan(self, team: TeamWorld3D, start: TeamState3D) -> list[list[int]]:
-        """The joint actions [steps][K] that see every target from ``start`` (batch 1): the shorter of the team
-        plan's walk and the greedy team's (module docstring)."""
-        routes = self.routes(team, start)
-        walks = {"plan": self.walk(team, start, routes)}
+        """The joint actions [steps][K] that see every target from ``start`` (batch 1): the shortest of the
+        candidate routes' walks and the greedy team's (module docstring)."""
+        walks = {name: self.walk(team, start, routes) for name, routes in self.candidates(team, start).items()}
         if self.keep_greedy:
             walks["greedy"] = greedy_team_walk(team, start)
         self.last = min(walks, key=lambda n: len(walks[n]))
         return walks[self.last]
 
-    def routes(self, team: TeamWorld3D, start: TeamState3D) -> list[list[int]]:
-        """The cover's views split among the cameras and ordered (module docstring): per camera, poses."""
-        w, k = team.world, start.n_agents
-        scene = int(start.scene[0])
-        views = min_views(w, scene, time_limit=self.time_limit).views
+    def candidates(self, team: TeamWorld3D, start: TeamState3D) -> dict[str, list[list[int]]]:
+        """Per camera, the poses to visit in order, from two view sets (module docstring): "cover", the fewest
+        views routed; "bound", the team bound's views routed; "bound-own", the bound's views as it assigned
+        them, each camera's in its shortest open tour."""
+        w, scene = team.world, int(start.scene[0])
+        cover = min_views(w, scene, time_limit=self.time_limit)
         here = team_poses(team, start)
-        nodes = here + views
-        order = route(self.single.cost_matrix(scene, nodes), k, self.route_seconds)
-        routes = [[nodes[i] for i in r] for r in order]
-        return self.substitute(team, scene, here, routes)
+        out = {"cover": self.routes(scene, here, cover.views)}
+        if self.bound_seconds > 0:
+            views_of = team_bound(w, start, self.single.geometry, cover, self.bound_seconds).views_of
+            if any(views_of):
+                out["bound"] = self.routes(scene, here, [v for vs in views_of for v in vs])
+                own = []
+                for j, views in enumerate(views_of):
+                    nodes = [here[j], *views]
+                    own.append([nodes[i] for i in open_tour(self.single.cost_matrix(scene, nodes))])
+                out["bound-own"] = self.substitute(w, scene, here, own)
+        return out
 
-    def substitute(self, team: TeamWorld3D, scene: int, here: list[int], routes: list[list[int]]) -> list[list[int]]:
+    def routes(self, scene: int, here: list[int], views: list[int]) -> list[list[int]]:
+        """``views`` split among the cameras at poses ``here`` and ordered (module docstring): per camera, poses."""
+        nodes = here + views
+        order = route(self.single.cost_matrix(scene, nodes), len(here), self.route_seconds)
+        return self.substitute(self.single.geometry.world, scene, here, [[nodes[i] for i in r] for r in order])
+
+    def substitute(self, world, scene: int, here: list[int], routes: list[list[int]]) -> list[list[int]]:
         """Each route improved by ``CoverThenTour.substitute``, the other routes' views counting as seen."""
         routes = [list(r) for r in routes]
         for j, r in enumerate(routes):
             if r:
                 others = [v for i, o in enumerate(routes) if i != j for v in o]
-                routes[j] = self.single.substitute(team.world, scene, here[j], r, fixed=others)
+                routes[j] = self.single.substitute(world, scene, here[j], r, fixed=others)
         return routes
 
     def walk(self, team: TeamWorld3D, state: TeamState3D, routes: list[list[int]]) -> list[list[int]]:

@@ -56,7 +56,7 @@ def test_the_planner_sees_every_target_without_colliding_and_never_loses_to_the_
         assert plan["success"].all(), k
         assert not plan["collisions"].any(), k
         assert (plan["steps"] <= greedy["steps"]).all(), k
-    assert any(c == "plan" for run in runs.values() for c in run["chosen"].values())  # the routes do win some
+    assert any(c != "greedy" for run in runs.values() for c in run["chosen"].values())  # the routes do win some
 
 
 def test_the_plan_alone_succeeds_too(built, runs):
@@ -101,8 +101,8 @@ def test_levels_beyond_the_episode_ask_for_nothing():
     # one camera, two targets: a view at reach 1 sees both, a useless-looking far view at reach 9 sees one.
     # The episode takes 1 step; the far candidate's levels 2..9 must not force T >= 8.
     sees = np.array([[True, True], [True, False]])
-    program, optimal = reach_program(sees, np.array([1, 9]), np.zeros(2, dtype=np.int64), 1, 5.0)
-    assert (program, optimal) == (1, True)
+    program, optimal, chosen = reach_program(sees, np.array([1, 9]), np.zeros(2, dtype=np.int64), 1, 5.0)
+    assert (program, optimal, chosen.tolist()) == (1, True, [0])
     # two views needed at reach 3 and 3 for one camera: 4 steps (3 to the first, 1 more); two cameras: 3
     sees = np.array([[True, False], [False, True]])
     for k, camera, expected in ((1, [0, 0], 4), (2, [0, 1], 3)):
