@@ -148,8 +148,8 @@ class TeamCoverThenTour:
         return action
 
     def plan(self, team: TeamWorld3D, start: TeamState3D) -> list[list[int]]:
-        """The joint actions (one list of K per step) that see every target from ``start`` (batch 1): the shortest of the
-        candidate routes' walks and the greedy team's (module docstring)."""
+        """The joint actions (a list of K per step) that see every target from ``start`` (batch 1): the shortest
+        of the candidate routes' walks and the greedy team's (module docstring)."""
         walks = {name: self.walk(team, start, routes) for name, routes in self.candidates(team, start).items()}
         if self.keep_greedy:
             walks["greedy"] = greedy_team_walk(team, start)
