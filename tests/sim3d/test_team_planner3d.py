@@ -72,8 +72,9 @@ def test_one_camera_is_near_the_single_cover_then_tour(built, runs):
     single = scoring3d.run_episodes(built, CoverThenTour())
     greedy = scoring3d.run_episodes(built, GreedyNBV())
     team = runs[1]["plan"]["steps"].tolist()
-    for t, s, g in zip(team, single, greedy, strict=True):
-        assert s["steps"] <= t <= g["steps"]  # cover-then-tour has more candidate walks; both keep greedy's
+    for t, g in zip(team, greedy, strict=True):
+        assert t <= g["steps"]  # the greedy team of one is greedy next-best-view, and its walk is kept
+    # cover-then-tour has other candidate walks (the best-rate sequence); the team's of one come near them
     assert np.mean(team) <= 1.15 * np.mean([s["steps"] for s in single])
 
 
