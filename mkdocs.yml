@@ -55,6 +55,7 @@ nav:
       - The world: world.md
       - The 3D world: world3d.md
       - Several cameras: team.md
+      - Continuous actions: continuous.md
       - Plan my mesh: plan.md
       - Objects and cases: objects.md
       - Observations: observations.md

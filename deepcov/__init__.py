@@ -46,15 +46,14 @@ class LoadedPolicy:
 def load_policy(checkpoint: str = "dqn", device: str = "cpu") -> LoadedPolicy:
     """The greedy policy of a checkpoint: a shipped name (``"dqn"``, ``"tabular_single"``; ``deepcov
     configs`` lists them) or a path. Raises CheckpointError (one line) for a missing or invalid one."""
-    from deepcov.eval.scoring import evaluation_world
-    from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.learners import checkpoint_config, checkpoint_world, policy_for_checkpoint
     from deepcov.runs import shipped
     from deepcov.runs.checkpoints import load_checkpoint
 
     path = shipped.resolve_checkpoint(checkpoint)
     data = load_checkpoint(path)
     config = checkpoint_config(data)
-    world = evaluation_world(config.world, device)
+    world = checkpoint_world(data, device)  # the continuous-action world for a sac or td3 checkpoint
     return LoadedPolicy(policy_for_checkpoint(data, world), world, config, str(path))
 
 

@@ -38,6 +38,21 @@ TINY_DQN = {
     },
 }
 
+TINY_SAC = {
+    "learner": "sac",
+    "seed": 2,
+    "world": {"kinematics": "continuous", "max_steps": 30},
+    "settings": {
+        "env": {"observation": "rich", "num_envs": 8},
+        "collector": {"total_frames": 1024, "frames_per_batch": 64, "init_random_frames": 128},
+        "buffer": {"buffer_size": 4096, "batch_size": 32, "checkpoint_buffer": True},
+        "optim": {"updates_per_batch": 2},
+        "model": {"hidden": [32]},
+        "logger": {"val_every_frames": 512, "val_cases": 4, "checkpoint_every_frames": 256, "log_every_frames": 256},
+    },
+}
+TINY_TD3 = {**TINY_SAC, "learner": "td3"}
+
 
 def _merge(base: dict, changes: dict) -> dict:
     out = copy.deepcopy(base)

@@ -34,10 +34,11 @@ def render_episode(
     world: World, shape: Sequence, start_cell: int, label: str, policy: Callable | None = None
 ) -> Figure:
     """The Fig. 6 drawing of ``record``'s episode, titled with ``label``, its result and the optimum."""
+    from deepcov.eval.scoring import reference_world
     from deepcov.sim.oracle import case_optimal_steps
 
     episode = episodes.record(world, shape, start_cell, policy)
-    best = int(case_optimal_steps(world, world.as_objects(shape), torch.tensor([start_cell]))[0])
+    best = int(case_optimal_steps(reference_world(world), world.as_objects(shape), torch.tensor([start_cell]))[0])
     covered = int((episode.first_covered > 0).sum())
     steps = len(episode.cameras)
     title = (

@@ -146,18 +146,21 @@ def draw_rays(ax: Axes, world: World, points, position, camera_deg: float, colou
     return seen.any(0)
 
 
-def draw_view(ax: Axes, world: World, points, position, camera: int, colour=FOV_COLOUR, covered=None) -> np.ndarray:
+def draw_view(
+    ax: Axes, world: World, points, position, camera: int, colour=FOV_COLOUR, covered=None, angle: float | None = None
+) -> np.ndarray:
     """One view: FOV triangle, rays, visible segments thickened and covered points ringed.
 
-    camera: index into the world's cameras. covered [P] bool: the points it covers (computed by
-    ``World.trace`` when None). Returns covered [P] bool.
+    camera: index into the world's cameras; angle: the view's angle in degrees instead (any angle, the
+    continuous-action world's). covered [P] bool: the points it covers (traced when None). Returns covered [P] bool.
     """
-    deg = float(world.camera_deg[camera])
+    deg = float(world.camera_deg[camera]) if angle is None else float(angle)
     pts = torch.as_tensor(_np(points), dtype=world.dtype, device=world.device)
     if covered is None:
-        pos = torch.as_tensor(_np(position), dtype=world.dtype, device=world.device)
-        cam = torch.tensor([camera], device=world.device)
-        covered = world.trace(pts[None], pos[None], cam)[0]
+        pos, theta = _view(world, position, deg)
+        covered = geometry.covered_points(
+            pts[None], pos, theta, world.config.fov_deg, world.config.range_m, world.ray_offsets
+        )[0]
     covered = _np(covered).astype(bool)
     draw_fov(ax, world, position, deg, colour)
     seen_segments = draw_rays(ax, world, points, position, deg, colour)
@@ -235,8 +238,8 @@ def episode_figure(world: World, episode: Episode, ax: Axes | None = None, title
     first = episode.first_covered
     for t in sorted(set(first[first > 0].tolist())):
         colour = TIME_CMAP(norm(t))
-        draw_fov(ax, world, episode.positions[t], float(world.camera_deg[episode.cameras[t - 1]]), colour, alpha=0.08)
-        draw_rays(ax, world, points, episode.positions[t], float(world.camera_deg[episode.cameras[t - 1]]), colour)
+        draw_fov(ax, world, episode.positions[t], float(episode.angles[t - 1]), colour, alpha=0.08)
+        draw_rays(ax, world, points, episode.positions[t], float(episode.angles[t - 1]), colour)
     pos = episode.positions
     ax.plot(pos[:, 0], pos[:, 1], color="#808080", lw=0.8, zorder=3)
     ax.scatter(pos[:, 0], pos[:, 1], c=[TIME_CMAP(norm(t)) for t in range(len(pos))], marker="s", s=70, zorder=4)

@@ -27,7 +27,8 @@ class Episode:
     """One recorded episode of a single environment, for ``episode_figure``.
 
     positions: [T + 1, 2] metres, x_0 (start) .. x_T; cameras: [T] camera index of step t = 1..T;
-    seen: [T, P] bool, points covered from the view of step t; collided: [T] bool.
+    seen: [T, P] bool, points covered from the view of step t; collided: [T] bool; angles: [T] the view's angle,
+    degrees (the camera's, or in the continuous-action world any angle: ``cameras`` then holds the nearest camera).
     """
 
     shape: np.ndarray
@@ -35,6 +36,7 @@ class Episode:
     cameras: np.ndarray
     seen: np.ndarray
     collided: np.ndarray
+    angles: np.ndarray
 
     @property
     def first_covered(self) -> np.ndarray:
@@ -57,7 +59,7 @@ def record_episode(
     state = world.reset(shapes=shape_t, start_cell=torch.tensor([start_cell], device=world.device))
     if covered is not None:
         state = state.replace(covered=torch.as_tensor(covered).to(world.device).reshape(1, -1) & state.targets)
-    positions, cameras, seen, collided = [state.position[0]], [], [], []
+    positions, cameras, seen, collided, angles = [state.position[0]], [], [], [], []
     limit = len(actions) if actions is not None else (max_steps or world.config.max_steps)
     for t in range(limit):  # one environment, one step at a time: drawing, not a hot path
         if covered is not None and bool((state.covered | ~state.targets).all()):
@@ -67,6 +69,7 @@ def record_episode(
         state = step.state
         positions.append(state.position[0])
         cameras.append(int(state.camera[0]))
+        angles.append(float(state.angle[0]) if hasattr(state, "angle") else float(world.camera_deg[state.camera[0]]))
         seen.append(step.seen[0])
         collided.append(bool(step.collided[0]))
         if policy is not None and bool(step.done[0]):
@@ -77,6 +80,7 @@ def record_episode(
         cameras=np.array(cameras, dtype=int),
         seen=np.array([to_numpy(s).astype(bool) for s in seen]).reshape(len(seen), -1),
         collided=np.array(collided, dtype=bool),
+        angles=np.array(angles, dtype=float),
     )
 
 

@@ -26,13 +26,13 @@ COVERED_COLOUR = "tab:green"
 
 
 def draw_state(
-    ax: Axes, world: World, shape, position, camera: int, covered, path=None, title: str | None = None
+    ax: Axes, world: World, shape, position, camera: int, covered, path=None, title: str | None = None, angle=None
 ) -> None:
     """One moment of an episode on ``ax``.
 
     shape: (a, b, c) or points [P, 2]; position [2] metres; camera: index of the last camera (-1: none yet, as
-    after reset: no FOV drawn); covered [P] bool: points covered so far; path [T, 2]: the
-    positions visited so far (drawn as a line).
+    after reset: no FOV drawn); angle: its angle in degrees where it is not the camera's (the continuous-action
+    world); covered [P] bool: points covered so far; path [T, 2]: the positions visited so far (drawn as a line).
     """
     obj = world.objects(world.as_objects(to_numpy(shape)))
     points = obj["points"][0]
@@ -46,7 +46,7 @@ def draw_state(
         Line2D([], [], color=draw.OBJECT_COLOUR, lw=1.4, label="object segments"),
     ]
     if camera >= 0:
-        draw.draw_view(ax, world, points, position, int(camera))
+        draw.draw_view(ax, world, points, position, int(camera), angle=angle)
         handles += [
             Line2D([], [], color=draw.FOV_COLOUR, lw=6, alpha=0.3, label="field of view"),
             Line2D([], [], color=draw.FOV_COLOUR, lw=1.0, marker="D", ms=4, label="ray to its last hit"),
@@ -117,6 +117,7 @@ def save_gif(world: World, episode: Episode, path: str | Path, title: str = "", 
             covered[t],
             path=episode.positions[: t + 1],
             title=f"{title}\n{heading}" if title else heading,
+            angle=float(episode.angles[t - 1]) if t > 0 else None,
         )
         return []
 

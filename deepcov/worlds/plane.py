@@ -36,8 +36,8 @@ def evaluate(args) -> int:
 
     import torch
 
-    from deepcov.eval.scoring import Validation, evaluation_world
-    from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.eval.scoring import Validation
+    from deepcov.learners import checkpoint_config, checkpoint_world, policy_for_checkpoint
     from deepcov.learners.registry import learner_world
     from deepcov.runs import shipped
     from deepcov.runs.checkpoints import load_checkpoint
@@ -57,7 +57,7 @@ def evaluate(args) -> int:
         raise UsageError(f"{args.checkpoint} is a 3D checkpoint: give it a 3D cases file with --cases")
     if checkpoint_config(data).world.agents > 1:
         raise UsageError(f"--checkpoint {args.checkpoint}: a team's checkpoint plays a team cases file (start_cells)")
-    world = evaluation_world(checkpoint_config(data).world, device)
+    world = checkpoint_world(data, device)  # the continuous-action world for a sac or td3 checkpoint
     if args.points is not None:
         from deepcov.sim.objects import read_points
 
@@ -216,7 +216,7 @@ def render(args) -> int:
     the greedy heuristic, on ``--a --b --c`` or ``--points`` from ``--start-cell``."""
     from deepcov.eval.scoring import evaluation_world
     from deepcov.figures import render as figures
-    from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.learners import checkpoint_world, policy_for_checkpoint
     from deepcov.runs import shipped
     from deepcov.runs.checkpoints import load_checkpoint
     from deepcov.sim.config import WorldConfig
@@ -232,7 +232,7 @@ def render(args) -> int:
     device = resolve_device(args.device)
     if args.checkpoint:
         data = load_checkpoint(shipped.resolve_checkpoint(args.checkpoint))
-        world = evaluation_world(checkpoint_config(data).world, device)
+        world = checkpoint_world(data, device)
         policy, label = policy_for_checkpoint(data, world), f"{data['learner']} ({args.checkpoint})"
         if args.search is not None:
             from deepcov.eval.search import Search, q_function

@@ -45,12 +45,38 @@ class OptimSettings(base.OptimSettings):
     lr: float = Field(3e-4, gt=0, description="Adam learning rate of the critics")
     actor_lr: float = Field(3e-4, gt=0, description="Adam learning rate of the actor (and SAC's temperature)")
     updates_per_batch: int = Field(32, ge=1, description="gradient steps per collector batch")
+    scorer_lr: float = Field(
+        3e-4, ge=0, description="anchored: Adam learning rate of the lattice scorer (0: frozen; the residual learns)"
+    )
+    actor_delay_frames: int = Field(
+        0, ge=0, description="frames before the actor's first step: the critics learn first (a pretrained actor)"
+    )
 
 
 class ModelSettings(Strict):
-    """The actor and the two critics: MLPs over the observation (the critics read the action beside it)."""
+    """The actor and the two critics (MLPs over the observation and the action)."""
 
     hidden: list[int] = Field([256, 256], min_length=1, description="hidden widths of the actor and the critics")
+    actor: Literal["mlp", "anchored"] = Field(
+        "mlp",
+        description="mlp over the observation, or anchored: the softmax of the 45 lattice actions' scores (the DQN's "
+        "action_in network) over their actions, plus a learned residual (networks.AnchoredActor)",
+    )
+    scorer_hidden: list[int] = Field([256, 256], min_length=1, description="anchored: the action_in trunk's widths")
+    scorer_head: int = Field(32, ge=1, description="anchored: the action_in per-action head's width")
+    temperature: float = Field(0.02, gt=0, description="anchored: softmax temperature over the lattice scores")
+    residual: float = Field(0.25, ge=0, le=2, description="anchored: the residual's largest size in the unit box")
+    init_from: str | None = Field(
+        None,
+        description="anchored: a DQN checkpoint (a shipped name or a path) whose Q-network starts the scorer; its "
+        "observation, network (action_in), hidden and head must be the scorer's",
+    )
+
+    @model_validator(mode="after")
+    def _anchored_only(self):
+        if self.actor == "mlp" and self.init_from is not None:
+            raise ValueError("model.init_from needs model.actor anchored (it starts the lattice scorer)")
+        return self
 
 
 class SACLossSettings(Strict):
@@ -93,11 +119,12 @@ class LoggerSettings(Strict):
 
 
 class ExpertSettings(Strict):
-    """The grid oracle as a demonstrator (continuous.md §7): before learning, the oracle plays ``episodes_per_object``
-    episodes on each of ``objects`` random bells in the continuous world (its lattice actions are continuous ones), and
-    every actor step adds ``weight`` times a behaviour-cloning loss on ``batch_size`` of those states: the squared
-    distance, in the unit box, from the actor's deterministic action to the nearest of the oracle's optimal actions
-    (TD3+BC, Fujimoto and Gu, 2021). ``pretrain_steps`` actor steps on it alone come first."""
+    """The lattice oracle as a demonstrator (continuous.md §7): before learning, the oracle of the continuous world's
+    lattice plans plays ``episodes_per_object`` episodes on each of ``objects`` random bells, and every actor step adds
+    ``weight`` times a behaviour-cloning loss on ``batch_size`` of those states (TD3+BC, Fujimoto and Gu, 2021): for
+    an mlp actor the squared distance, in the unit box, from its deterministic action to the nearest of the oracle's
+    optimal actions; for an anchored actor the cross-entropy of its lattice softmax against them. ``pretrain_steps``
+    actor steps on it alone come first."""
 
     objects: int = Field(0, ge=0, description="bells the oracle demonstrates on (0: no demonstrations)")
     episodes_per_object: int = Field(4, ge=1, description="oracle episodes per object, each from a random start")
@@ -118,10 +145,12 @@ class _Common(Strict):
     expert: ExpertSettings = ExpertSettings()
 
     @model_validator(mode="after")
-    def _batches(self):
+    def _consistent(self):
         per_batch, n = self.collector.frames_per_batch, self.env.num_envs
         if per_batch % n:
             raise ValueError(f"collector.frames_per_batch {per_batch} is not a multiple of env.num_envs {n}")
+        if self.model.actor == "anchored" and self.env.observation not in ("rich", "after", "after_points"):
+            raise ValueError("model.actor anchored scores the lattice actions: use env.observation rich or after")
         return self
 
 
@@ -148,3 +177,7 @@ def check_run(config: RunConfig) -> None:
         raise ValueError(f"world.kinematics: learner {config.learner} acts in continuous space (set it continuous)")
     if config.settings.expert.objects and not (w.fixed or w.bells_only):
         raise ValueError("expert.objects needs bells or fixed objects (world.families mixes other families)")
+    if config.settings.model.init_from is not None:
+        from deepcov.learners.continuous.scorer import dqn_scorer_weights
+
+        dqn_scorer_weights(config.settings.model.init_from, config.settings)  # refused before the run starts

@@ -28,6 +28,7 @@ from tqdm import tqdm
 from deepcov.envs.torchrl_continuous import ContinuousTorchRLEnv
 from deepcov.eval.scoring import Validation, reference_world
 from deepcov.learners.continuous import networks as N
+from deepcov.learners.continuous.scorer import anchored_network, dqn_scorer_weights
 from deepcov.learners.continuous.settings import ExpertSettings
 from deepcov.learners.dqn import resume as R
 from deepcov.learners.dqn.expert import Demonstrations
@@ -70,16 +71,19 @@ class ActorCriticLearner(OffPolicyLearner):
         self.env = TransformedEnv(ContinuousTorchRLEnv(self.world, s.env.num_envs, s.env.observation), RewardSum())
         spec = self.env.action_spec_unbatched
         obs_dim = self.env.observation_spec["observation"].shape[-1]
-        self.actor = N.make_actor(algorithm, obs_dim, spec, s.model.hidden).to(device)
+        self.anchors = self.world.to_unit(self.world.lattice_action(torch.arange(self.world.n_actions)))  # [A, 3]
+        anchored = anchored_network(self.world, s, algorithm, obs_dim)
+        if anchored is not None and s.model.init_from is not None and not resume:
+            load_state(anchored.scorer, dqn_scorer_weights(s.model.init_from, s), "model.init_from")
+        self.actor = N.make_actor(algorithm, obs_dim, spec, s.model.hidden, anchored).to(device)
+        self.anchored = anchored
         critic = N.make_critic(obs_dim, spec.shape[-1], s.model.hidden).to(device)
         self.loss, self.noise = self._loss(spec, critic, device)
         self.policy = self.actor if self.noise is None else TensorDictSequential(self.actor, self.noise)
         self.target = SoftUpdate(self.loss, tau=s.loss.tau)
         o = s.optim
-        groups = [
-            dict(params=list(self.loss.qvalue_network_params.flatten_keys().values()), lr=o.lr),
-            dict(params=list(self.loss.actor_network_params.flatten_keys().values()), lr=o.actor_lr),
-        ]
+        groups = [dict(params=list(self.loss.qvalue_network_params.flatten_keys().values()), lr=o.lr)]
+        groups += actor_groups(self.loss, anchored, o)
         if algorithm == "sac":
             groups.append(dict(params=[self.loss.log_alpha], lr=o.actor_lr))
         self.optim = torch.optim.Adam(groups)
@@ -89,7 +93,6 @@ class ActorCriticLearner(OffPolicyLearner):
             batch_size=s.buffer.batch_size,
         )
         self.demos, self.setup_s = _demonstrations(config, device)
-        self.bc_targets = self.world.to_unit(self.world.lattice_action(torch.arange(self.world.n_actions)))  # [A, 3]
         if self.demos is not None and not resume:
             self.setup_s += self._pretrain(s.expert)
         self.validate_first = self.demos is not None and s.expert.pretrain_steps > 0  # the pretrained actor's row
@@ -189,17 +192,20 @@ class ActorCriticLearner(OffPolicyLearner):
 
     def update(self, sample, frames: int) -> dict[str, torch.Tensor]:
         self.updates += 1
+        learn_actor = frames >= self.s.optim.actor_delay_frames  # before, the critics learn the actor's values
         if self.algorithm == "sac":
             out = self.loss(sample)
-            actor_loss = out["loss_actor"] + self._bc()
-            total = out["loss_qvalue"] + actor_loss + out["loss_alpha"]
             logged = dict(critic_loss=out["loss_qvalue"], actor_loss=out["loss_actor"], alpha=out["alpha"])
+            if not learn_actor:
+                self._step(out["loss_qvalue"], target=True)
+                return logged
+            total = out["loss_qvalue"] + out["loss_actor"] + self._bc() + out["loss_alpha"]
             self._step(total, target=True)
             return dict(logged, **self.last_bc)
         critic_loss, _ = self.loss.value_loss(sample)
         logged = dict(critic_loss=critic_loss)
-        if self.updates % self.s.loss.policy_delay:
-            self._step(critic_loss, target=False)
+        if self.updates % self.s.loss.policy_delay or not learn_actor:
+            self._step(critic_loss, target=not learn_actor)
             return logged
         actor_loss, _ = self.loss.actor_loss(sample)
         self._step(critic_loss + actor_loss + self._bc(), target=True)
@@ -225,13 +231,17 @@ class ActorCriticLearner(OffPolicyLearner):
         return self.s.expert.weight * bc
 
     def _bc_loss(self, batch_size: int, gen: torch.Generator | None = None) -> torch.Tensor:
-        """Mean squared distance (unit box) from the actor's deterministic action to the nearest optimal one."""
+        """An mlp actor: the mean squared distance (unit box) from its deterministic action to the nearest optimal
+        one. An anchored actor: the cross-entropy of its lattice softmax against the optimal actions."""
         obs, optimal = self.demos.states()
         pick = torch.randint(0, len(obs), (batch_size,), generator=gen, device=gen.device if gen else obs.device)
-        pick = pick.to(obs.device)
-        action = N.deterministic_action(self.actor, obs[pick])  # [b, 3]
-        gap = (action[:, None] - self.bc_targets[None]).pow(2).sum(-1)  # [b, A]
-        return gap.masked_fill(~optimal[pick], torch.inf).amin(-1).mean()
+        obs, optimal = obs[pick.to(obs.device)], optimal[pick.to(obs.device)]
+        if self.anchored is not None:
+            logits = self.anchored.anchor_logits(obs)  # [b, A]
+            return (logits.logsumexp(-1) - logits.masked_fill(~optimal, -torch.inf).logsumexp(-1)).mean()
+        action = N.deterministic_action(self.actor, obs)  # [b, 3]
+        gap = (action[:, None] - self.anchors[None]).pow(2).sum(-1)  # [b, A]
+        return gap.masked_fill(~optimal, torch.inf).amin(-1).mean()
 
     def _pretrain(self, e: ExpertSettings) -> float:
         """``pretrain_steps`` Adam steps of the actor on the behaviour-cloning loss alone; the seconds taken."""
@@ -304,10 +314,26 @@ def policy_from_checkpoint(data: dict, config: RunConfig, world) -> Deterministi
     s = config.settings
     env = ContinuousTorchRLEnv(world, 1, s.env.observation)
     obs_dim = env.observation_spec["observation"].shape[-1]
-    actor = N.make_actor(data["learner"], obs_dim, env.action_spec_unbatched, s.model.hidden)
+    anchored = anchored_network(world, s, data["learner"], obs_dim)
+    actor = N.make_actor(data["learner"], obs_dim, env.action_spec_unbatched, s.model.hidden, anchored)
     load_state(actor, data.get("model"), "model")
     actor.to(world.device).eval()
     return DeterministicPolicy(actor, s.env.observation)
+
+
+def actor_groups(loss, anchored: N.AnchoredActor | None, o) -> list[dict]:
+    """Adam's groups of the actor's parameters: the anchored actor's scorer at ``o.scorer_lr`` (left out at 0:
+    frozen), the rest at ``o.actor_lr``. The loss holds the actor's parameters as its own copies."""
+    params = loss.actor_network_params.flatten_keys()
+    if anchored is None:
+        return [dict(params=list(params.values()), lr=o.actor_lr)]
+    scorer = {k: v for k, v in params.items() if ".scorer." in f".{k}."}
+    rest = [v for k, v in params.items() if k not in scorer]
+    if o.scorer_lr == 0:
+        for v in scorer.values():
+            v.requires_grad_(False)
+        return [dict(params=rest, lr=o.actor_lr)]
+    return [dict(params=list(scorer.values()), lr=o.scorer_lr), dict(params=rest, lr=o.actor_lr)]
 
 
 def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, float]:

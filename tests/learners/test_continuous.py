@@ -1,0 +1,125 @@
+"""SAC and TD3 on tiny configs: training end to end, exact resume, the anchored actor, config errors."""
+
+import pytest
+import torch
+from tiny import TINY_SAC, TINY_TD3, tiny
+
+from deepcov.cli import main
+from deepcov.learners import checkpoint_world, get_learner, policy_for_checkpoint, validate_run_config
+from deepcov.learners.continuous import networks
+from deepcov.learners.continuous.training import ActorCriticLearner
+from deepcov.runs import shipped
+from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
+from deepcov.runs.rundir import Budget, RunDir
+from deepcov.sim.continuous import ContinuousWorld
+from deepcov.sim.world import World
+from deepcov.util.settings import ConfigError
+
+pytestmark = pytest.mark.xdist_group("test_continuous")
+AFTER = {"env": {"observation": "after"}}
+
+
+def train(base: dict, run, **changes):
+    config = validate_run_config(tiny(base, **changes))
+    get_learner(config.learner).check_run(config)
+    return get_learner(config.learner).train(config, run)
+
+
+@pytest.mark.parametrize("base", [TINY_SAC, TINY_TD3], ids=["sac", "td3"])
+def test_a_tiny_run_trains_validates_and_its_checkpoint_plays_in_the_continuous_world(base, tmp_path, capsys):
+    run = RunDir(tmp_path / "run")
+    result = train(base, run)
+    assert result.steps == 1024
+    data = load_checkpoint(run.final_checkpoint)
+    assert data["learner"] == base["learner"] and [h["frames"] for h in data["history"]] == [512, 1024]
+    world = checkpoint_world(data)
+    assert isinstance(world, ContinuousWorld) and world.config.max_steps == 30
+    policy = policy_for_checkpoint(data, world)
+    state = world.reset(batch_size=3)
+    action = policy(world, state)
+    assert action.shape == (3, 3) and action.dtype == world.dtype
+    assert ((action >= world.action_low) & (action <= world.action_high)).all()
+    with pytest.raises(CheckpointError, match="continuous-action world"):
+        policy_for_checkpoint(data, World())
+    one = ["evaluate", "--checkpoint", str(run.final_checkpoint), "--shape", "8", "8", "2", "--start-cell", "0"]
+    assert main(one) == 0
+    assert "1 episodes: success rate" in capsys.readouterr().out
+    code = main(["evaluate", "--checkpoint", str(run.final_checkpoint), "--cases", "heldout", "--search", "beam:2"])
+    assert code != 0 and "search needs a policy with Q-values" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base", [TINY_SAC, TINY_TD3], ids=["sac", "td3"])
+def test_a_resumed_run_ends_with_the_uninterrupted_runs_weights(base, tmp_path):
+    whole = RunDir(tmp_path / "whole")
+    train(base, whole)
+    cut = RunDir(tmp_path / "cut")
+    config = validate_run_config(tiny(base))
+    learner = get_learner(config.learner)
+    learner.train(config, cut, budget=Budget(frames=640))  # stopped early: its last periodic checkpoint is at 512
+    cut.final_checkpoint.unlink()
+    learner.train(config, cut, resume=True)
+    a, b = load_checkpoint(whole.final_checkpoint), load_checkpoint(cut.final_checkpoint)
+    assert a["frames"] == b["frames"] == 1024
+    for key in a["model_last"]:
+        assert torch.equal(a["model_last"][key], b["model_last"][key]), key
+
+
+def test_an_anchored_actor_started_from_the_dqn_acts_as_the_dqns_greedy_policy():
+    """Zero residual and a cold softmax: the deterministic action is the lattice action of the DQN's argmax."""
+    config = validate_run_config(
+        tiny(
+            TINY_TD3,
+            settings={
+                "env": {"observation": "after"},
+                "model": {"actor": "anchored", "init_from": "dqn", "temperature": 1e-4, "hidden": [32]},
+            },
+        )
+    )
+    learner = ActorCriticLearner(config, "cpu", False, "td3")
+    from deepcov.learners import checkpoint_config
+    from deepcov.learners.dqn.training import policy_from_checkpoint as dqn_policy
+
+    dqn = load_checkpoint(shipped.resolve_checkpoint("dqn"))
+    greedy = dqn_policy(dqn, checkpoint_config(dqn), World(seed=0))
+    world = learner.world
+    state = world.reset(batch_size=16)
+    for _ in range(3):  # a few states along the DQN's own episodes
+        want = world.to_unit(world.lattice_action(greedy(world, state)))
+        got = networks.deterministic_action(learner.actor, greedy.build(world, state))
+        assert torch.allclose(got, want, atol=1e-4)
+        state = world.step(state, greedy(world, state)).state
+
+
+@pytest.mark.slow
+def test_a_frozen_scorer_keeps_the_dqns_weights_while_the_residual_learns(tmp_path):
+    changes = {"env": {"observation": "after"}, "model": {"actor": "anchored", "init_from": "dqn", "hidden": [32]}}
+    run = RunDir(tmp_path / "run")
+    train(TINY_TD3, run, settings={**changes, "optim": {"scorer_lr": 0.0}})
+    last = load_checkpoint(run.final_checkpoint)["model_last"]
+    dqn = load_checkpoint(shipped.resolve_checkpoint("dqn"))["model"]
+    scorer = {k.split(".scorer.", 1)[1]: v for k, v in last.items() if ".scorer." in k}
+    assert scorer.keys() == dqn.keys() and all(torch.equal(scorer[k], dqn[k]) for k in dqn)
+    residual = [v for k, v in last.items() if ".correction." in k]
+    assert any(v.abs().sum() > 0 for v in residual[-2:])  # the last layer starts at zero and has learned
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"world": {"kinematics": "grid"}}, "acts in continuous space"),
+        ({"settings": {"model": {"init_from": "dqn"}}}, "needs model.actor anchored"),
+        ({"settings": {"model": {"actor": "anchored"}, "env": {"observation": "plain"}}}, "scores the lattice"),
+        ({"settings": {**AFTER, "model": {"actor": "anchored", "init_from": "tabular_single"}}}, "a dqn checkpoint"),
+        (
+            {"settings": {**AFTER, "model": {"actor": "anchored", "init_from": "dqn", "scorer_head": 8}}},
+            "not the scorer's",
+        ),
+        ({"settings": {"loss": {"policy_noise": 0.1}}}, "policy_noise"),  # a TD3 setting in a SAC config
+    ],
+)
+def test_bad_settings_are_refused_in_one_line(changes, message):
+    with pytest.raises((ConfigError, ValueError)) as err:
+        config = validate_run_config(tiny(TINY_SAC, **changes))
+        get_learner(config.learner).check_run(config)
+    assert message in str(err.value) and "\n" not in str(err.value)
