@@ -15,8 +15,9 @@ the new per-case bounds, computed on the same cases as the benchmarks that wrote
   with the earlier bound is kept as ``ratio_to_bound_before_0a0d05b``. One exception: seed 0 of
   ``docs/dqn3d.json`` is the shipped ``dqn3d``, whose per-case steps on the same 210 meshes
   ``docs/search3d_budget.json`` holds (its ``dqn3d`` row, no search); that seed's ratio and its per-family
-  ones are recomputed from them, once they are checked to give every stored ratio with the earlier bounds.
-  The mean over the three seeds stays null;
+  ones are recomputed from them, once they are checked to give every stored ratio with the earlier bounds,
+  and kept as ``ratio_to_bound_seed_alone`` (its ``ratio_to_bound`` stays null like the other seeds', so that
+  ``dqn3d_heldout.markdown`` does not show one seed as the mean over three);
 - ``docs/search3d_budget.json``, ``_s1``, ``_s2``: every row's ``ratio_to_bound`` (bootstrap ``aggregate``
   over the cases solved of steps / bound, ``search3d_budget.row``) from its per-case ``steps``, and
   ``mean_bound``.
@@ -49,6 +50,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 BEFORE = "bound_before_0a0d05b"
 RATIO_BEFORE = "ratio_to_bound_before_0a0d05b"
+ALONE = "ratio_to_bound_seed_alone"
 NOTE = (
     "bound re-measured by benchmarks/bound_remeasure.py after 0a0d05b (the earlier step bound was not a valid "
     "lower bound); learners' ratio_to_bound without per-case steps: null, the earlier value in " + RATIO_BEFORE
@@ -106,7 +108,8 @@ def rewrite_heldout(out_path: Path, planners: dict, seed_steps: dict[int, list] 
         if not _close(_ratio([steps[i] for i in pick], [planners[BEFORE][i] for i in pick]), before):
             raise SystemExit(f"{out_path}: the per-case steps given do not give the stored ratio")
         summary[RATIO_BEFORE] = before
-        summary["ratio_to_bound"] = _ratio([steps[i] for i in pick], [bounds[i] for i in pick])
+        summary["ratio_to_bound"] = None
+        summary[ALONE] = _ratio([steps[i] for i in pick], [bounds[i] for i in pick])
 
     for group in out["groups"].values():
         for i, seed in enumerate(group["seeds"]):
@@ -122,8 +125,7 @@ def rewrite_heldout(out_path: Path, planners: dict, seed_steps: dict[int, list] 
                     recompute(family, steps, [j for j in everything if families[j] == name])
         if RATIO_BEFORE not in group:
             group[RATIO_BEFORE] = group["ratio_to_bound"]
-        ratios = [s["ratio_to_bound"] for s in group["seeds"]]
-        group["ratio_to_bound"] = aggregate(ratios if None not in ratios else [])
+        group["ratio_to_bound"] = aggregate([s["ratio_to_bound"] for s in group["seeds"]])
         assert set(KEYS) <= set(group)
     for lofo in out["lofo"].values():
         mark(lofo)
