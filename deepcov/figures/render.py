@@ -31,9 +31,10 @@ CAMERA_COLOURS = ("tab:red", "tab:orange", "tab:green", "tab:blue", "tab:purple"
 
 # --------------------------------------------------------------------------- episodes (Fig. 6)
 def render_episode(
-    world: World, shape: Sequence, start_cell: int, label: str, policy: Callable | None = None
-) -> Figure:
-    """The Fig. 6 drawing of ``record``'s episode, titled with ``label``, its result and the optimum."""
+    world: World, shape: Sequence, start_cell: int, label: str, policy: Callable | None = None, ax: Axes | None = None
+) -> Figure | None:
+    """The Fig. 6 drawing of ``record``'s episode, titled with ``label``, its result and the optimum (into ``ax``
+    when given: then None)."""
     from deepcov.eval.scoring import reference_world
     from deepcov.sim.oracle import case_optimal_steps
 
@@ -46,7 +47,7 @@ def render_episode(
         f"{steps} steps, {covered}/{len(episode.first_covered)} points covered, "
         f"{int(episode.collided.sum())} collisions; optimum {best if best >= 0 else 'unreachable'} steps"
     )
-    return draw.episode_figure(world, episode, title=title)
+    return draw.episode_figure(world, episode, ax=ax, title=title)
 
 
 # --------------------------------------------------------------------------- value maps

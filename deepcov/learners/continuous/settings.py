@@ -10,7 +10,6 @@ from pydantic import Field, model_validator
 from deepcov.learners.offpolicy import settings as base
 from deepcov.runs.config import RunConfig
 from deepcov.sim.world import bytes_per_env
-from deepcov.util import seeding
 from deepcov.util.limits import check_memory
 from deepcov.util.settings import Strict
 
@@ -79,25 +78,26 @@ class ModelSettings(Strict):
         return self
 
 
-class SACLossSettings(Strict):
-    """TorchRL's ``SACLoss`` (two critics, target critics by ``SoftUpdate``, learned temperature)."""
-
-    gamma: float = Field(0.99, gt=0, le=1, description="discount")
-    reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
-    tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate of the target critics per gradient step")
-    loss_function: Literal["l2", "smooth_l1"] = Field("l2", description="critic loss")
-    alpha_init: float = Field(0.1, gt=0, description="initial temperature")
-    fixed_alpha: bool = Field(False, description="keep the temperature at alpha_init")
-    target_entropy: float | Literal["auto"] = Field("auto", description="target entropy ('auto': -action dims)")
-
-
-class TD3LossSettings(Strict):
-    """TorchRL's ``TD3Loss`` (two critics, target actor and critics by ``SoftUpdate``, delayed actor)."""
+class CriticLossSettings(Strict):
+    """What SAC's and TD3's losses share: the discount, the reward scale, the target networks' rate, the critic loss."""
 
     gamma: float = Field(0.99, gt=0, le=1, description="discount")
     reward_scale: float = Field(0.1, gt=0, description="rewards are multiplied by this before learning")
     tau: float = Field(0.005, gt=0, le=1, description="SoftUpdate rate of the target networks per gradient step")
     loss_function: Literal["l2", "smooth_l1"] = Field("l2", description="critic loss")
+
+
+class SACLossSettings(CriticLossSettings):
+    """TorchRL's ``SACLoss`` (two critics, target critics by ``SoftUpdate``, learned temperature)."""
+
+    alpha_init: float = Field(0.1, gt=0, description="initial temperature")
+    fixed_alpha: bool = Field(False, description="keep the temperature at alpha_init")
+    target_entropy: float | Literal["auto"] = Field("auto", description="target entropy ('auto': -action dims)")
+
+
+class TD3LossSettings(CriticLossSettings):
+    """TorchRL's ``TD3Loss`` (two critics, target actor and critics by ``SoftUpdate``, delayed actor)."""
+
     policy_noise: float = Field(0.2, ge=0, description="std of the target policy's smoothing noise (unit box)")
     noise_clip: float = Field(0.5, ge=0, description="the smoothing noise is clipped to +- this")
     policy_delay: int = Field(2, ge=1, description="critic steps per actor step")
@@ -105,17 +105,12 @@ class TD3LossSettings(Strict):
     exploration_std_end: float = Field(0.05, ge=0, description="the noise std at the end of total_frames (linear)")
 
 
-class LoggerSettings(Strict):
-    """Scalar logs, validations and checkpoints."""
+class LoggerSettings(base.LoggerSettings):
+    """Scalar logs, deterministic validations on (object, start cell) cases, and checkpoints."""
 
     log_every_frames: int = Field(5_000, ge=1, description="frames between scalar logs")
     val_every_frames: int = Field(25_000, ge=1, description="frames between deterministic validations")
-    val_cases: int = Field(128, ge=1, description="validation (object, start cell) cases")
-    val_seed: int = Field(seeding.DQN_VALIDATION, description="seed of the validation cases (held-out uses another)")
     checkpoint_every_frames: int = Field(50_000, ge=1, description="frames between periodic checkpoints")
-    keep_best: bool = Field(
-        True, description="the final checkpoint's model is the best-validated one (model_last: the last weights)"
-    )
 
 
 class ExpertSettings(Strict):
@@ -146,9 +141,7 @@ class _Common(Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
-        per_batch, n = self.collector.frames_per_batch, self.env.num_envs
-        if per_batch % n:
-            raise ValueError(f"collector.frames_per_batch {per_batch} is not a multiple of env.num_envs {n}")
+        base.check_batches(self)
         if self.model.actor == "anchored" and self.env.observation not in ("rich", "after", "after_points"):
             raise ValueError("model.actor anchored scores the lattice actions: use env.observation rich or after")
         return self

@@ -31,7 +31,7 @@ from deepcov.learners.continuous import networks as N
 from deepcov.learners.continuous.scorer import anchored_network, dqn_scorer_weights
 from deepcov.learners.continuous.settings import ExpertSettings
 from deepcov.learners.dqn import resume as R
-from deepcov.learners.dqn.expert import Demonstrations
+from deepcov.learners.dqn.expert import oracle_demonstrations
 from deepcov.learners.offpolicy import loop
 from deepcov.learners.offpolicy.loop import Collected, OffPolicyLearner, Warmup
 from deepcov.learners.offpolicy.steps import collector
@@ -92,7 +92,7 @@ class ActorCriticLearner(OffPolicyLearner):
             sampler=RandomSampler(),
             batch_size=s.buffer.batch_size,
         )
-        self.demos, self.setup_s = _demonstrations(config, device)
+        self.demos, self.setup_s = oracle_demonstrations(config, device, ContinuousWorld)
         if self.demos is not None and not resume:
             self.setup_s += self._pretrain(s.expert)
         self.validate_first = self.demos is not None and s.expert.pretrain_steps > 0  # the pretrained actor's row
@@ -179,12 +179,7 @@ class ActorCriticLearner(OffPolicyLearner):
 
     def collect(self, frames: int) -> Collected:
         batch = next(self.batches)
-        done = batch["next", "done"].squeeze(-1)
-        got = Collected(
-            batch.numel(),
-            returns=[batch["next", "episode_reward"].squeeze(-1)[done]],
-            lengths=[batch["next", "steps"].squeeze(-1)[done]],
-        )
+        got = Collected.of_batch(batch)
         batch = batch.exclude("collector", "loc", "scale", "param")
         batch["next", "reward"] = batch["next", "reward"] * self.s.loss.reward_scale
         got.transitions.append(batch.reshape(-1))
@@ -336,16 +331,40 @@ def actor_groups(loss, anchored: N.AnchoredActor | None, o) -> list[dict]:
     return [dict(params=list(scorer.values()), lr=o.scorer_lr), dict(params=rest, lr=o.actor_lr)]
 
 
-def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, float]:
-    """The grid oracle's demonstrations in the continuous world (or None) and the seconds they took; their objects
-    and starts come from a world of their own, seeded from the run's seed (a resumed run rebuilds the same)."""
-    e: ExpertSettings = config.settings.expert
-    if not e.objects:
-        return None, 0.0
-    t0 = time.perf_counter()
-    world = ContinuousWorld(config.world, device, seed=stream_seed(config.seed, "demonstrations"))
-    gen = torch.Generator().manual_seed(stream_seed(config.seed, "pretraining"))
-    with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc="oracle demonstrations") as bar:
-        demos = Demonstrations(world, config.settings.env.observation, e.objects, gen, progress=bar.update)
-    demos.demonstrate(e.episodes_per_object, e.eps, e.horizon)
-    return demos, time.perf_counter() - t0
+class CriticValues:
+    """A SAC or TD3 checkpoint's critics as a function: ``q(world, state, actions)`` with unit-box actions [B, N, 3]
+    -> Q [B, N], the smaller of the two critics (the value the losses bootstrap with), in reward units (the
+    learner's ``reward_scale`` undone). For reading what the critic learned, e.g. over the camera angle."""
+
+    def __init__(self, critics: list, observation: str, reward_scale: float):
+        self.critics, self.build, self.scale = critics, get_builder(observation), reward_scale
+
+    @torch.no_grad()
+    def __call__(self, world: ContinuousWorld, state, actions: torch.Tensor) -> torch.Tensor:
+        from tensordict import TensorDict
+
+        obs = self.build(world, state)  # [B, D]
+        b, n = actions.shape[:2]
+        td = TensorDict(
+            observation=obs[:, None].expand(b, n, -1).reshape(b * n, -1),
+            action=actions.reshape(b * n, -1).to(obs.dtype),
+            batch_size=[b * n],
+        )
+        values = [critic(td.clone())["state_action_value"].reshape(b, n) for critic in self.critics]
+        return torch.stack(values).amin(0) / self.scale
+
+
+def critic_from_checkpoint(data: dict, config: RunConfig, world: ContinuousWorld) -> CriticValues:
+    """The critics of a SAC or TD3 checkpoint (its ``loss`` part); CheckpointError (one line) when they do not fit."""
+    s = config.settings
+    obs_dim = ContinuousTorchRLEnv(world, 1, s.env.observation).observation_spec["observation"].shape[-1]
+    prefix = "qvalue_network_params."
+    stacked = {k[len(prefix) :]: v for k, v in (data.get("loss") or {}).items() if k.startswith(prefix)}
+    if not stacked:
+        raise CheckpointError("it holds no critics (its loss module's state is missing)")
+    critics = []
+    for i in range(next(iter(stacked.values())).shape[0]):
+        critic = N.make_critic(obs_dim, 3, s.model.hidden)
+        load_state(critic, {k: v[i] for k, v in stacked.items()}, "critic")
+        critics.append(critic.to(world.device).eval())
+    return CriticValues(critics, s.env.observation, s.loss.reward_scale)

@@ -18,6 +18,7 @@ from tqdm import tqdm
 from deepcov.sim.observations import get_builder
 from deepcov.sim.oracle import seen_bits, solve
 from deepcov.sim.world import World, coverable_points
+from deepcov.util.seeding import stream_seed
 
 UNREACHABLE = 255  # D stored as uint8; solve's -1 (not coverable within max_steps) becomes this
 
@@ -198,6 +199,29 @@ class Demonstrations:
         self.learner_plays = int(state["learner_plays"])
         self.world.generator.set_state(state["world_rng"])
         self.gen.set_state(state["gen"])
+
+
+def oracle_demonstrations(config, device, world_class=World) -> tuple[Demonstrations | None, float]:
+    """The oracle's demonstrations of a run's ``expert`` settings (or None) and the seconds they took. Their objects
+    and starts come from a world of their own (``world_class``: the grid ``World``, or the continuous-action world),
+    seeded from the run's seed, so a resumed run rebuilds the same ones and the training world's stream is untouched."""
+    e = config.settings.expert
+    if not e.objects:
+        return None, 0.0
+    t0 = time.perf_counter()
+    world = world_class(config.world, device, seed=stream_seed(config.seed, "demonstrations"))
+    gen = torch.Generator().manual_seed(stream_seed(config.seed, "pretraining"))
+    with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc="oracle demonstrations") as bar:
+        demos = Demonstrations(
+            world,
+            config.settings.env.observation,
+            e.objects,
+            gen,
+            progress=bar.update,
+            max_learner_states=getattr(e, "max_learner_states", None),
+        )
+    demos.demonstrate(e.episodes_per_object, e.eps, e.horizon)
+    return demos, time.perf_counter() - t0
 
 
 def margin_loss(q: torch.Tensor, optimal: torch.Tensor, margin: float) -> torch.Tensor:

@@ -139,9 +139,7 @@ class DQNSettings(Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
-        per_batch, n = self.collector.frames_per_batch, self.env.num_envs
-        if per_batch % n:
-            raise ValueError(f"collector.frames_per_batch {per_batch} is not a multiple of env.num_envs {n}")
+        base.check_batches(self)
         if self.model.network == "action_in" and self.env.observation in ("plain", "points"):
             need = "use env.observation rich, rich2 or after"
             raise ValueError(f"model.network action_in needs per-action features: {need}")

@@ -20,23 +20,20 @@ before learning again and samples other transitions, so its weights differ (READ
 
 from __future__ import annotations
 
-import time
-
 import torch
 import torch.nn.functional as F
 from tensordict.nn import TensorDictSequential
 from torchrl.envs import MultiStepTransform
 from torchrl.modules import EGreedyModule
 from torchrl.objectives import HardUpdate, SoftUpdate
-from tqdm import tqdm
 
 from deepcov.eval.scoring import Validation, reference_world
 from deepcov.learners.base import TrainResult
 from deepcov.learners.dqn import builders as U
 from deepcov.learners.dqn import resume as R
 from deepcov.learners.dqn.egreedy import EGreedyCollectorLearner, anneal
-from deepcov.learners.dqn.expert import Demonstrations, pretrain
-from deepcov.learners.dqn.settings import DQNSettings, ExpertSettings
+from deepcov.learners.dqn.expert import oracle_demonstrations, pretrain
+from deepcov.learners.dqn.settings import DQNSettings
 from deepcov.learners.offpolicy import loop
 from deepcov.learners.offpolicy.loop import Collected, Warmup
 from deepcov.learners.offpolicy.steps import gradient_step
@@ -77,7 +74,7 @@ class DQNLearner(EGreedyCollectorLearner):
             self.world, s.env.num_envs, s.env.observation, gain=self.aux, collision=self.aux_collision
         )
         self.net = net = _network(self.world, s).to(device)
-        self.demos, demos_s = _demonstrations(config, device)
+        self.demos, demos_s = oracle_demonstrations(config, device, World)
         if self.demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
             demos_s += pretrain(net, self.demos, s.expert, s.optim.lr, stream_seed(config.seed, "pretraining"))
         self.setup_s = demos_s  # the oracle's demonstrations count against the time limit
@@ -140,12 +137,7 @@ class DQNLearner(EGreedyCollectorLearner):
 
     def collect(self, frames: int) -> Collected:
         batch = next(self.batches)
-        done = batch["next", "done"].squeeze(-1)
-        got = Collected(
-            batch.numel(),
-            returns=[batch["next", "episode_reward"].squeeze(-1)[done]],
-            lengths=[batch["next", "steps"].squeeze(-1)[done]],
-        )
+        got = Collected.of_batch(batch)
         batch = batch.exclude("collector", "action_value")  # the acting policy's Q-values are not replayed
         batch["next", "reward"] = batch["next", "reward"] * self.s.loss.reward_scale
         if self.multistep is not None:
@@ -210,29 +202,6 @@ def _network(world: World, s: DQNSettings):
     return U.make_network(
         world, s.env.observation, m.network, m.hidden, m.head, m.normalize, gain_head, collision_head, m.collision_gate
     )
-
-
-def _demonstrations(config: RunConfig, device) -> tuple[Demonstrations | None, float]:
-    """The oracle's demonstrations of the ``expert`` settings (or None) and the seconds they took. Their objects and
-    starts come from a world of their own, seeded from the run's seed, so a resumed run rebuilds the same ones and
-    the training world's random stream is untouched."""
-    e: ExpertSettings = config.settings.expert
-    if not e.objects:
-        return None, 0.0
-    t0 = time.perf_counter()
-    world = World(config.world, device, seed=stream_seed(config.seed, "demonstrations"))
-    gen = torch.Generator().manual_seed(stream_seed(config.seed, "pretraining"))
-    with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc="oracle demonstrations") as bar:
-        demos = Demonstrations(
-            world,
-            config.settings.env.observation,
-            e.objects,
-            gen,
-            progress=bar.update,
-            max_learner_states=e.max_learner_states,
-        )
-    demos.demonstrate(e.episodes_per_object, e.eps, e.horizon)
-    return demos, time.perf_counter() - t0
 
 
 def episode_figure(world: World, policy, validation: Validation, frames: int):

@@ -44,6 +44,14 @@ class Collected:
     returns: list[torch.Tensor] = field(default_factory=list)
     lengths: list[torch.Tensor] = field(default_factory=list)
 
+    @classmethod
+    def of_batch(cls, batch) -> Collected:
+        """A Collector's batch: its frames and the returns and lengths of the episodes that ended in it (the env
+        sums ``episode_reward`` and counts ``steps``); the caller adds the transitions."""
+        done = batch["next", "done"].squeeze(-1)
+        returns = [batch["next", "episode_reward"].squeeze(-1)[done]]
+        return cls(batch.numel(), returns=returns, lengths=[batch["next", "steps"].squeeze(-1)[done]])
+
 
 @dataclass(frozen=True)
 class Warmup:

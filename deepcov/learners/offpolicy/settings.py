@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
+from deepcov.util import seeding
 from deepcov.util.settings import Strict
 
 
@@ -48,6 +49,26 @@ class BufferSettings(Strict):
 
     buffer_size: int = Field(200_000, ge=1, description="replay capacity in transitions")
     batch_size: int = Field(256, ge=1, description="transitions per gradient step")
+
+
+class LoggerSettings(Strict):
+    """Scalar logs, validations and checkpoints (what the loop's schedule reads)."""
+
+    log_every_frames: int = Field(10_000, ge=1, description="frames between scalar logs")
+    val_every_frames: int = Field(100_000, ge=1, description="frames between greedy validations")
+    val_cases: int = Field(128, ge=1, description="validation cases")
+    val_seed: int = Field(seeding.DQN_VALIDATION, description="seed of the validation cases (held-out uses another)")
+    checkpoint_every_frames: int = Field(200_000, ge=1, description="frames between periodic checkpoints")
+    keep_best: bool = Field(
+        True, description="the final checkpoint's model is the best-validated one (model_last: the last weights)"
+    )
+
+
+def check_batches(s) -> None:
+    """ValueError (one line) when ``collector.frames_per_batch`` is not a multiple of ``env.num_envs``."""
+    per_batch, n = s.collector.frames_per_batch, s.env.num_envs
+    if per_batch % n:
+        raise ValueError(f"collector.frames_per_batch {per_batch} is not a multiple of env.num_envs {n}")
 
 
 class OptimSettings(Strict):

@@ -11,7 +11,6 @@ from deepcov.learners.dqn.settings import ExpertSettings
 from deepcov.learners.offpolicy import settings as base
 from deepcov.runs.config import RunConfig
 from deepcov.sim.world import bytes_per_env
-from deepcov.util import seeding
 from deepcov.util.limits import check_memory
 from deepcov.util.settings import Strict
 
@@ -82,17 +81,11 @@ class ModelSettings(Strict):
     )
 
 
-class LoggerSettings(Strict):
-    """Scalar logs, validations against the joint optimum and checkpoints."""
+class LoggerSettings(base.LoggerSettings):
+    """Scalar logs, validations against the joint optimum on (object, K start cells) cases, and checkpoints."""
 
-    log_every_frames: int = Field(10_000, ge=1, description="frames between scalar logs")
     val_every_frames: int = Field(50_000, ge=1, description="frames between greedy validations")
-    val_cases: int = Field(128, ge=1, description="validation cases (object, K start cells)")
-    val_seed: int = Field(seeding.DQN_VALIDATION, description="seed of the validation cases (held-out uses another)")
     checkpoint_every_frames: int = Field(100_000, ge=1, description="frames between periodic checkpoints")
-    keep_best: bool = Field(
-        True, description="the final checkpoint's model is the best-validated one (model_last: the last weights)"
-    )
 
 
 class TeamSettings(Strict):
@@ -113,9 +106,7 @@ class TeamSettings(Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
-        per_batch, n = self.collector.frames_per_batch, self.env.num_envs
-        if per_batch % n:
-            raise ValueError(f"collector.frames_per_batch {per_batch} is not a multiple of env.num_envs {n}")
+        base.check_batches(self)
         if self.model.network == "action_in" and self.env.observation == "plain":
             raise ValueError("model.network action_in needs per-action features: use env.observation rich or after")
         if self.model.init_from is not None and self.model.network != "action_in":
