@@ -93,6 +93,7 @@ def main() -> None:
     parser.add_argument("--cases", default="heldout")
     parser.add_argument("--references", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--curves", type=Path, default=None, help="a PNG of the groups' validation histories")
     args = parser.parse_args()
     torch.set_num_threads(1)
     world = ContinuousWorld(seed=0)
@@ -106,11 +107,13 @@ def main() -> None:
     )
     rows[f"dqn ({args.dqn}) in the grid world"] = row(*play(grid, policy_for_checkpoint(dqn, grid), cases), refs)
     rows["greedy heuristic, lattice actions in the continuous world"] = row(*play(world, GreedyPolicy(), cases), refs)
+    histories: dict[str, list[list[dict]]] = {}
     for spec in args.group:
         name, _, paths = spec.partition("=")
         per_seed = []
         for path in paths.split(","):
             data = load_checkpoint(shipped.resolve_checkpoint(path))
+            histories.setdefault(name, []).append(data["history"])
             r = row(*play(world, policy_for_checkpoint(data, world), cases), refs)
             r.update(frames=data["frames"], wall_s=data.get("wall_s"), checkpoint=path)
             per_seed.append(r)
@@ -121,8 +124,30 @@ def main() -> None:
         steps = [s for s in refs[name] if s >= 0]
         rows[lattice] = {"success_rate": len(steps) / len(refs[name]), "mean_steps": sum(steps) / len(steps)}
     print(format_table(rows))
+    if args.curves is not None:
+        curves(histories, args.curves)
     if args.out is not None:
         args.out.write_text(jsonio.dumps({"cases": args.cases, "rows": rows}))
+
+
+def curves(histories: dict[str, list[list[dict]]], path: Path) -> None:
+    """Validation success and ratio to the grid oracle against frames, one line per seed of each group."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    success, ratio = fig.subplots(1, 2)
+    colours = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+    for colour, (name, runs) in zip(colours, histories.items(), strict=False):  # up to five groups
+        for i, history in enumerate(runs):
+            frames = [h["frames"] for h in history]
+            label = name if i == 0 else None
+            success.plot(frames, [h["success_rate"] for h in history], color=colour, label=label, alpha=0.8)
+            ratio.plot(frames, [h["ratio_to_optimal"] for h in history], color=colour, label=label, alpha=0.8)
+    success.set(xlabel="frames", ylabel="validation success", ylim=(0, 1.02))
+    ratio.set(xlabel="frames", ylabel="steps / grid oracle (validation)")
+    ratio.axhline(1.0, color="grey", ls=":")
+    success.legend()
+    fig.savefig(path, dpi=110)
 
 
 def format_table(rows: dict[str, dict]) -> str:

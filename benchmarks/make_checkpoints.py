@@ -24,7 +24,9 @@ commands the README shows), copied into the shipped ``deepcov/checkpoints/`` ato
 - ``tabular3d_small.pt``: ``configs/tabular3d_small.yaml`` (the 3D tabular reference on one small 3D case,
   about 40 s on one core). Only when named;
 - ``team2.pt``: ``configs/team2.yaml`` (two cameras, VDN, started from the shipped ``dqn.pt``, the joint optimum as
-  demonstrator; 30 minutes on one core, docs/team.md §6). Only when named.
+  demonstrator; 30 minutes on one core, docs/team.md §6). Only when named;
+- ``td3.pt``: ``configs/td3.yaml`` (TD3 with the anchored actor in the continuous-action world, the lattice oracle as
+  demonstrator, 10 minutes on one thread; docs/continuous.md). Only when named.
 
 Run directories go under ``--runs`` (default ``runs/make_checkpoints``); an existing one is replaced.
 """
@@ -50,6 +52,7 @@ CHECKPOINTS = {  # shipped file -> its config
     "dqn3d": "configs/dqn3d.yaml",
     "tabular3d_small": "configs/tabular3d_small.yaml",
     "team2": "configs/team2.yaml",
+    "td3": "configs/td3.yaml",
 }
 DEFAULT = ("tabular_single", "tabular_random")  # the DQNs take up to 30 minutes each: only when asked for
 

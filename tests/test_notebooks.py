@@ -3,7 +3,7 @@ are stored executed, with their outputs, and in sync with the scripts; every scr
 
 Each notebook is executed top to bottom in a fresh kernel (nbclient) from its jupytext source, all at once in
 their own processes; any cell error fails the test. Notebooks 02 and 03 read the shipped checkpoints, 05 the
-shipped 3D DQN and the 3D held-out cases; 04 starts two small training runs.
+shipped 3D DQN and the 3D held-out cases, 06 the shipped TD3; 04 starts two small training runs.
 Rebuild a stored notebook after editing its script (or the checkpoints):
 ``jupytext --set-formats ipynb,py:percent --execute notebooks/NAME.py``.
 """
@@ -30,7 +30,14 @@ def _sources(nb) -> list[tuple[str, str]]:
 
 
 def test_every_notebook_has_its_jupytext_source():
-    assert NAMES == ["01_world", "02_tabular_q_values", "03_dqn_q_values", "04_learning_curves", "05_dqn3d_q_values"]
+    assert NAMES == [
+        "01_world",
+        "02_tabular_q_values",
+        "03_dqn_q_values",
+        "04_learning_curves",
+        "05_dqn3d_q_values",
+        "06_continuous",
+    ]
     assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == NAMES
 
 

@@ -54,6 +54,7 @@ def test_every_live_config_says_what_it_makes_as_make_checkpoints_does():
             "dqn",
             "dqn3d",
             "team",
+            "td3",
         )
 
 

@@ -1,5 +1,5 @@
-# Makes: runs/td3_s{0,1,2} (the continuous-action table of docs/results.md: python benchmarks/continuous_heldout.py)
-# Train: deepcov train configs/experiments/td3.yaml --run-dir runs/td3_s0 seed=0
+# Makes: runs/td3_s{0,1,2} (the TD3 rows with an MLP actor in the continuous-action table of docs/results.md)
+# Train: deepcov train configs/experiments/td3_mlp.yaml --run-dir runs/td3_s0 seed=0
 # TD3 (TorchRL's TD3Loss) in the continuous-action world (docs/continuous.md): an MLP actor over the `after`
 # observation, the lattice oracle's plans as demonstrations (5 000 pretraining steps, then a behaviour-cloning
 # term beside the actor loss), 10 minutes of wall time on one thread.

@@ -1,5 +1,5 @@
-# Makes: runs/td3_anchored (a row of the continuous-action table of docs/results.md)
-# Train: deepcov train configs/experiments/td3_anchored.yaml --run-dir runs/td3_anchored
+# Makes: deepcov/checkpoints/td3.pt (python benchmarks/make_checkpoints.py --only td3); seeds 1, 2: runs/td3_anchored_s1, s2
+# Train: deepcov train configs/td3.yaml --run-dir runs/td3 [seed=1]
 # TD3 with the anchored actor (docs/continuous.md §8): the DQN's action_in network scores the 45 lattice actions,
 # their softmax over the lattice actions plus a learned residual is the action; the scorer is pretrained on the
 # lattice oracle's demonstrations (cross-entropy, 5 000 steps), then TD3 with the behaviour-cloning term, the
