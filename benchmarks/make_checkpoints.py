@@ -54,6 +54,9 @@ CHECKPOINTS = {  # shipped file -> its config
     "team2": "configs/team2.yaml",
     "td3": "configs/td3.yaml",
 }
+# Parts of a final checkpoint only training needs, left out of the shipped copy (the wheel stays small):
+# td3's optimizer and last weights (the best-validated actor, its critics and the config stay).
+TRAINING_ONLY = {"td3": ("optimizer", "model_last")}
 DEFAULT = ("tabular_single", "tabular_random")  # the DQNs take up to 30 minutes each: only when asked for
 
 
@@ -75,10 +78,21 @@ def make(name: str, runs: Path, out_dir: Path, dry_run: bool = False) -> Path:
         shutil.rmtree(run_dir)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     subprocess.run(cmd, cwd=ROOT, env=env, check=True)
-    tmp = target.with_suffix(".pt.tmp")
-    shutil.copyfile(run_dir / "checkpoint.pt", tmp)
-    os.replace(tmp, target)  # atomic: a reader never sees half a checkpoint
+    ship(name, run_dir / "checkpoint.pt", target)
     return target
+
+
+def ship(name: str, final: Path, target: Path) -> None:
+    """Copy the run's final checkpoint to ``target`` atomically, without ``name``'s training-only parts."""
+    tmp = target.with_suffix(".pt.tmp")
+    if name in TRAINING_ONLY:
+        import torch
+
+        data = torch.load(final, map_location="cpu", weights_only=False)
+        torch.save({k: v for k, v in data.items() if k not in TRAINING_ONLY[name]}, tmp)
+    else:
+        shutil.copyfile(final, tmp)
+    os.replace(tmp, target)  # atomic: a reader never sees half a checkpoint
 
 
 def main(argv: list[str] | None = None) -> int:
