@@ -44,11 +44,11 @@ TINY_SAC = {
     "world": {"kinematics": "continuous", "max_steps": 30},
     "settings": {
         "env": {"observation": "rich", "num_envs": 8},
-        "collector": {"total_frames": 1024, "frames_per_batch": 64, "init_random_frames": 128},
+        "collector": {"total_frames": 512, "frames_per_batch": 64, "init_random_frames": 128},
         "buffer": {"buffer_size": 4096, "batch_size": 32, "checkpoint_buffer": True},
         "optim": {"updates_per_batch": 2},
         "model": {"hidden": [32]},
-        "logger": {"val_every_frames": 512, "val_cases": 4, "checkpoint_every_frames": 256, "log_every_frames": 256},
+        "logger": {"val_every_frames": 256, "val_cases": 4, "checkpoint_every_frames": 128, "log_every_frames": 128},
     },
 }
 TINY_TD3 = {**TINY_SAC, "learner": "td3"}

@@ -73,16 +73,16 @@ def evaluate(args) -> int:
             world, torch.tensor([obj], dtype=torch.float64), torch.tensor([args.start_cell]), args.uncoverable
         )
     shapes, cells, coverable = cases.objects, cases.start_cells, cases.coverable
+    policy = policy_for_checkpoint(data, world)
+    if args.search is not None:  # refused (a policy without Q-values) before the oracle's work
+        from deepcov.eval.search import Search, q_function
+
+        policy = Search(q_function(policy), args.search)
     validation = Validation(world, cases)
     t0 = time.perf_counter()
     validation.solve(torch.arange(len(validation)))  # every case's optimum, reported beside its result
     oracle_s = time.perf_counter() - t0
     validation.optimum[~coverable] = -1  # no plan covers all P points there
-    policy = policy_for_checkpoint(data, world)
-    if args.search is not None:
-        from deepcov.eval.search import Search, q_function
-
-        policy = Search(q_function(policy), args.search)
     results, summary = validation.run(policy)
     optimum = validation.optimum.tolist()
     for r, best in zip(results, optimum, strict=True):

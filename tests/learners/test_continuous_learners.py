@@ -29,9 +29,9 @@ def train(base: dict, run, **changes):
 def test_a_tiny_run_trains_validates_and_its_checkpoint_plays_in_the_continuous_world(base, tmp_path, capsys):
     run = RunDir(tmp_path / "run")
     result = train(base, run)
-    assert result.steps == 1024
+    assert result.steps == 512
     data = load_checkpoint(run.final_checkpoint)
-    assert data["learner"] == base["learner"] and [h["frames"] for h in data["history"]] == [512, 1024]
+    assert data["learner"] == base["learner"] and [h["frames"] for h in data["history"]] == [256, 512]
     world = checkpoint_world(data)
     assert isinstance(world, ContinuousWorld) and world.config.max_steps == 30
     policy = policy_for_checkpoint(data, world)
@@ -56,11 +56,11 @@ def test_a_resumed_run_ends_with_the_uninterrupted_runs_weights(base, tmp_path):
     cut = RunDir(tmp_path / "cut")
     config = validate_run_config(tiny(base))
     learner = get_learner(config.learner)
-    learner.train(config, cut, budget=Budget(frames=640))  # stopped early: its last periodic checkpoint is at 512
+    learner.train(config, cut, budget=Budget(frames=320))  # stopped early: its last periodic checkpoint is at 256
     cut.final_checkpoint.unlink()
     learner.train(config, cut, resume=True)
     a, b = load_checkpoint(whole.final_checkpoint), load_checkpoint(cut.final_checkpoint)
-    assert a["frames"] == b["frames"] == 1024
+    assert a["frames"] == b["frames"] == 512
     for key in a["model_last"]:
         assert torch.equal(a["model_last"][key], b["model_last"][key]), key
 
