@@ -54,9 +54,11 @@ CHECKPOINTS = {  # shipped file -> its config
     "team2": "configs/team2.yaml",
     "td3": "configs/td3.yaml",
 }
-# Parts of a final checkpoint only training needs, left out of the shipped copy (the wheel stays small):
-# td3's optimizer and last weights (the best-validated actor, its critics and the config stay).
+# Parts of a final checkpoint only training needs, left out of the shipped copy (the wheel stays small): td3's
+# optimizer, last weights and its loss module's copies of the actor and the target networks (the best-validated
+# actor, the two critics, which notebook 06 reads, and the config stay).
 TRAINING_ONLY = {"td3": ("optimizer", "model_last")}
+KEPT_LOSS_PARTS = {"td3": "qvalue_network_params."}
 DEFAULT = ("tabular_single", "tabular_random")  # the DQNs take up to 30 minutes each: only when asked for
 
 
@@ -89,7 +91,9 @@ def ship(name: str, final: Path, target: Path) -> None:
         import torch
 
         data = torch.load(final, map_location="cpu", weights_only=False)
-        torch.save({k: v for k, v in data.items() if k not in TRAINING_ONLY[name]}, tmp)
+        data = {k: v for k, v in data.items() if k not in TRAINING_ONLY[name]}
+        data["loss"] = {k: v for k, v in data["loss"].items() if k.startswith(KEPT_LOSS_PARTS[name])}
+        torch.save(data, tmp)
     else:
         shutil.copyfile(final, tmp)
     os.replace(tmp, target)  # atomic: a reader never sees half a checkpoint

@@ -59,13 +59,13 @@ print(f"{CHECKPOINT}: learner {data['learner']}, {data['frames']} frames, actor 
 # %% [markdown]
 # ## Its moves over the workspace
 #
-# The object (8, 8, 2) with nothing covered yet; at every free point of a 1 m grid, the arrow is the actor's
+# The object (8, 8, 2) with nothing covered yet; at every free point of a 1.5 m grid, the arrow is the actor's
 # displacement from there and its colour the camera angle it chooses. Lattice moves would all have length 2 or
 # 2.83 m and one of 8 headings.
 
 # %%
 shape = torch.tensor([8.0, 8.0, 2.0])
-xs = torch.arange(1.0, 20.0, 1.0)
+xs = torch.arange(1.0, 20.0, 1.5)
 grid = torch.stack(torch.meshgrid(xs, xs, indexing="xy"), -1).reshape(-1, 2).to(world.dtype)
 obj = world.objects(shape[None])
 free = ~geometry.collides(grid[None], obj["normals"], obj["offsets"])[0]  # [N] outside the hull
@@ -105,7 +105,7 @@ print(f"move lengths: min {lengths.min():.2f} m, median {lengths.median():.2f} m
 # %%
 start = world.reset(shapes=shape[None], start_cell=torch.tensor([95]))
 own = world.to_unit(policy(world, start))[0]
-angles = torch.linspace(-85, 85, 69, dtype=world.dtype)
+angles = torch.linspace(-85, 85, 35, dtype=world.dtype)
 unit = own.expand(len(angles), 3).clone()
 unit[:, 2] = world.to_unit(torch.stack([torch.zeros_like(angles), torch.zeros_like(angles), angles], -1))[:, 2]
 q = critic(world, start, unit[None])[0]

@@ -50,7 +50,7 @@ def test_a_tiny_run_trains_validates_and_its_checkpoint_plays_in_the_continuous_
 
 @pytest.mark.slow
 @pytest.mark.parametrize("base", [TINY_SAC, TINY_TD3], ids=["sac", "td3"])
-def test_a_resumed_run_ends_with_the_uninterrupted_runs_weights(base, tmp_path):
+def test_a_resumed_run_ends_with_the_uninterrupted_runs_weights(base, tmp_path):  # SAC samples; TD3 adds noise
     whole = RunDir(tmp_path / "whole")
     train(base, whole)
     cut = RunDir(tmp_path / "cut")
