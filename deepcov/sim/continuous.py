@@ -65,8 +65,8 @@ class ContinuousWorld(World):
         return 2 * (action - self.action_low) / (self.action_high - self.action_low) - 1
 
     def from_unit(self, unit: torch.Tensor) -> torch.Tensor:
-        """The environments' box [-1, 1]^3 [B, 3] -> actions in metres and degrees (clipped to the box)."""
-        unit = unit.to(device=self.device, dtype=self.dtype).clamp(-1, 1)
+        """The environments' box [-1, 1]^3 [B, 3] -> actions in metres and degrees (``step`` clips them to the box)."""
+        unit = unit.to(device=self.device, dtype=self.dtype)
         return self.action_low + (unit + 1) / 2 * (self.action_high - self.action_low)
 
     def lattice_action(self, action: torch.Tensor) -> torch.Tensor:
@@ -85,29 +85,34 @@ class ContinuousWorld(World):
             raise ValueError("a continuous action is NaN")
         return torch.maximum(torch.minimum(action, self.action_high), self.action_low)
 
-    def trace_at(self, points: torch.Tensor, position: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
-        """Points covered from views at any angle: points [B, P, 2], position [B, 2], theta [B] radians -> [B, P]."""
-        c = self.config
-        return geometry.covered_points(
-            points, position, theta, c.fov_deg, c.range_m, self.ray_offsets, visible=self._visible_chunked
-        )
+    def unit_lattice(self) -> torch.Tensor:
+        """Every lattice action in the unit box [A, 3] (row a: action a): the anchors of an anchored actor."""
+        return self.to_unit(self.lattice_action(torch.arange(self.n_actions, device=self.device)))
+
+    def lattice_transitions(self, obj: dict[str, torch.Tensor], positions: torch.Tensor, moves: torch.Tensor):
+        """Every move of ``moves`` [M, 2] from every lattice point ``positions`` [L, 2] of objects ``obj``
+        (``objects``' dict) under this world's rules (continuous.md §3): collided [n, L, M] (the segment meets the
+        hull) and the point each ends at [n, L, M], its own where the move is not made (collided, or leaving the
+        workspace). The moves must lead from lattice points to lattice points."""
+        n, points, m = obj["normals"].shape[0], positions.shape[0], moves.shape[0]
+        dest = positions[:, None] + moves[None]  # [L, M, 2]
+        start = positions[:, None].expand(-1, m, -1)
+        collided = geometry.segment_crosses(
+            start.reshape(1, -1, 2).expand(n, -1, -1).reshape(-1, 2),
+            dest.reshape(1, -1, 2).expand(n, -1, -1).reshape(-1, 2),
+            obj["normals"].repeat_interleave(points * m, 0),
+            obj["offsets"].repeat_interleave(points * m, 0),
+        ).reshape(n, points, m)
+        eps = 1e-6 * self.config.workspace
+        outside = ((dest < -eps) | (dest > self.config.workspace + eps)).any(-1)  # [L, M]
+        target = torch.cdist(dest.reshape(-1, 2).double(), positions.double()).argmin(-1).reshape(points, m)
+        own = torch.arange(points, device=self.device)[:, None].expand(-1, m)
+        return collided, torch.where(collided | outside, own, target)
 
     def lattice_moves(self, obj: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        """The lattice moves from every cell centre of objects ``obj`` under this world's rules: collided [n, C, 9]
-        (the move's segment meets the hull) and the cell each ends in [n, C, 9] (its own when not made)."""
-        n, cells = obj["free"].shape
-        start = self.cell_centres[None, :, None].expand(n, -1, 9, -1)  # [n, C, 9, 2]
-        dest = start + self.lattice_moves_m
-        flat = n * cells * 9
-        collided = geometry.segment_crosses(
-            start.reshape(flat, 2),
-            dest.reshape(flat, 2),
-            obj["normals"].repeat_interleave(cells * 9, 0),
-            obj["offsets"].repeat_interleave(cells * 9, 0),
-        ).reshape(n, cells, 9)
-        blocked = self.move_blocked[None].expand(n, -1, -1)
-        own = torch.arange(cells, device=self.device)[None, :, None]
-        return collided, torch.where(collided | blocked, own, self.move_dest[None])
+        """``lattice_transitions`` of the 9 grid moves between the cell centres: collided [n, C, 9] and the cell
+        each move ends in [n, C, 9] (``World.lattice_moves`` with this world's segment rule)."""
+        return self.lattice_transitions(obj, self.cell_centres, self.lattice_moves_m)
 
     # ------------------------------------------------------------------ reset and step
     def _fresh(self, n: int, shapes, start_cell) -> ContinuousState:
@@ -125,21 +130,6 @@ class ContinuousWorld(World):
         position = torch.where((collided | blocked)[:, None], state.position, dest)
         angle = action[:, 2]
         seen = self.trace_at(state.points, position, torch.deg2rad(angle))
-        newly = seen & ~state.covered
-        covered = state.covered | seen
-        n_new = newly.view(torch.uint8).sum(-1)
-        reward = c.w3 * n_new.to(self.dtype) - c.w2 * collided.to(self.dtype) - c.w1
-        t = state.t + 1
-        terminated = (covered >= state.targets).view(torch.uint8).amin(-1).bool()
-        truncated = (t >= c.max_steps) & ~terminated
         camera = (angle[:, None] - self.camera_deg).abs().argmin(-1)  # the nearest lattice camera
-        new = state.replace(
-            position=position,
-            cell=self.cell_of(position),
-            camera=camera,
-            angle=angle,
-            covered=covered,
-            n_new=n_new,
-            t=t,
-        )
-        return Step(new, reward, terminated, truncated, collided, blocked, seen)
+        pose = dict(position=position, cell=self.cell_of(position), camera=camera, angle=angle)
+        return self.scored(state, seen, collided, blocked, **pose)

@@ -75,30 +75,18 @@ def lattice_optimal_steps(
     pos = lattice.positions(world)  # [L, 2]
     angles = torch.deg2rad(lattice.angles(world))  # [K]
     moves = lattice.offsets(world)  # [M, 2]
-    n_pos, k, m = pos.shape[0], angles.shape[0], moves.shape[0]
+    n_pos, k = pos.shape[0], angles.shape[0]
     starts = world.cell_centres[torch.as_tensor(start_cells, device=world.device).long()]  # [n, 2]
     start_index = (torch.cdist(starts.double(), pos.double()).argmin(-1)).tolist()
     out = []
     for i in range(shapes.shape[0]):  # one object's tables at a time
         obj = world.objects(shapes[i : i + 1])
         targets = coverable_points(world.visibility_table(obj["points"]), obj["free"])  # [1, P]
-        normals, offsets = obj["normals"], obj["offsets"]
-        free = ~geometry.collides(pos[None], normals, offsets)  # [1, L]
+        free = ~geometry.collides(pos[None], obj["normals"], obj["offsets"])  # [1, L]
         views = pos.repeat_interleave(k, 0)  # [L * K, 2]
         seen = world.trace_at(obj["points"].expand(n_pos * k, -1, -1), views, angles.repeat(n_pos))
         table = seen.reshape(1, n_pos, k, -1)
-        dest = pos[:, None] + moves[None]  # [L, M, 2]
-        starts_rep = pos[:, None].expand(-1, m, -1).reshape(-1, 2)
-        crosses = geometry.segment_crosses(
-            starts_rep,
-            dest.reshape(-1, 2),
-            normals.expand(n_pos * m, -1, -1),
-            offsets.expand(n_pos * m, -1),
-        ).reshape(n_pos, m)
-        outside = ((dest < -1e-6) | (dest > world.config.workspace + 1e-6)).any(-1)
-        target = torch.cdist(dest.reshape(-1, 2).double(), pos.double()).argmin(-1).reshape(n_pos, m)
-        own = torch.arange(n_pos, device=world.device)[:, None].expand(-1, m)
-        nxt = torch.where(crosses | outside, own, target)[None]  # [1, L, M]
+        _, nxt = world.lattice_transitions(obj, pos, moves)  # [1, L, M]
         dist = backward_dp(table, free, targets, nxt, world.config.max_steps)
         out.append(int(dist[0, start_index[i], 0]))
     return torch.tensor(out, dtype=torch.long)

@@ -158,9 +158,7 @@ def draw_view(
     pts = torch.as_tensor(_np(points), dtype=world.dtype, device=world.device)
     if covered is None:
         pos, theta = _view(world, position, deg)
-        covered = geometry.covered_points(
-            pts[None], pos, theta, world.config.fov_deg, world.config.range_m, world.ray_offsets
-        )[0]
+        covered = world.trace_at(pts[None], pos, theta)[0]
     covered = _np(covered).astype(bool)
     draw_fov(ax, world, position, deg, colour)
     seen_segments = draw_rays(ax, world, points, position, deg, colour)

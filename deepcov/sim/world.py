@@ -277,8 +277,11 @@ class World(ConfiguredWorld):
 
     def trace(self, points: torch.Tensor, position: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:
         """Points covered from one view per entry. points [B, P, 2], position [B, 2], camera [B] -> bool [B, P]."""
+        return self.trace_at(points, position, self.camera_theta[camera])
+
+    def trace_at(self, points: torch.Tensor, position: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
+        """``trace`` at any camera angle ``theta`` [B] (radians), not only the world's cameras'."""
         c = self.config
-        theta = self.camera_theta[camera]
         return geometry.covered_points(
             points, position, theta, c.fov_deg, c.range_m, self.ray_offsets, visible=self._visible_chunked
         )
@@ -397,6 +400,13 @@ class World(ConfiguredWorld):
             position = torch.where(collided[:, None], state.position, dest)
             cell = self.cell_of(position)
         seen = self._seen(state, position, cell, camera)
+        return self.scored(state, seen, collided, blocked, position=position, cell=cell, camera=camera)
+
+    def scored(self, state: State, seen, collided, blocked, **pose) -> Step:
+        """A step's outcome from what its move did (``collided``, ``blocked`` [B]) and what its view saw (``seen``
+        [B, P]): the coverage, the reward and the flags of world.md §7; ``pose``: the state's new fields (position,
+        cell, camera, and any a world adds). Every world of this module scores its steps here."""
+        c = self.config
         newly = seen & ~state.covered
         covered = state.covered | seen
         # Reductions over P as uint8 views of the bool masks: faster than bool reductions.
@@ -405,7 +415,7 @@ class World(ConfiguredWorld):
         t = state.t + 1
         terminated = (covered >= state.targets).view(torch.uint8).amin(-1).bool()  # every target covered
         truncated = (t >= c.max_steps) & ~terminated
-        new = state.replace(position=position, cell=cell, camera=camera, covered=covered, n_new=n_new, t=t)
+        new = state.replace(covered=covered, n_new=n_new, t=t, **pose)
         return Step(new, reward, terminated, truncated, collided, blocked, seen)
 
     def _seen(self, state: State, position: torch.Tensor, cell: torch.Tensor, camera: torch.Tensor) -> torch.Tensor:

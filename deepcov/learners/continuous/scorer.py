@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import torch
-
 from deepcov.learners.continuous import networks as N
 from deepcov.sim.continuous import ContinuousWorld
 
@@ -16,8 +14,8 @@ def anchored_network(world: ContinuousWorld, s, algorithm: str, obs_dim: int) ->
     from deepcov.learners.dqn.builders import make_network
 
     scorer = make_network(world, s.env.observation, "action_in", m.scorer_hidden, m.scorer_head)
-    anchors = world.to_unit(world.lattice_action(torch.arange(world.n_actions)))
-    return N.AnchoredActor(scorer, anchors, obs_dim, m.hidden, m.temperature, m.residual, algorithm == "sac")
+    sac = algorithm == "sac"
+    return N.AnchoredActor(scorer, world.unit_lattice(), obs_dim, m.hidden, m.temperature, m.residual, sac)
 
 
 def dqn_scorer_weights(name: str, s) -> dict:

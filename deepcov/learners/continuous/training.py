@@ -71,7 +71,7 @@ class ActorCriticLearner(OffPolicyLearner):
         self.env = TransformedEnv(ContinuousTorchRLEnv(self.world, s.env.num_envs, s.env.observation), RewardSum())
         spec = self.env.action_spec_unbatched
         obs_dim = self.env.observation_spec["observation"].shape[-1]
-        self.anchors = self.world.to_unit(self.world.lattice_action(torch.arange(self.world.n_actions)))  # [A, 3]
+        self.anchors = self.world.unit_lattice()  # [A, 3] the BC targets of an mlp actor
         anchored = anchored_network(self.world, s, algorithm, obs_dim)
         if anchored is not None and s.model.init_from is not None and not resume:
             load_state(anchored.scorer, dqn_scorer_weights(s.model.init_from, s), "model.init_from")
@@ -136,6 +136,7 @@ class ActorCriticLearner(OffPolicyLearner):
                 sigma_end=ls.exploration_std_end / max(ls.exploration_std, 1e-12),
                 annealing_num_steps=self.s.collector.total_frames,
                 std=ls.exploration_std,
+                safe=True,  # noisy actions projected into the box: the replay buffer holds the actions taken
                 device=device,
             )
         loss.make_value_estimator(gamma=ls.gamma)
@@ -170,10 +171,7 @@ class ActorCriticLearner(OffPolicyLearner):
         self.batches = iter(self.collector)
         if self.resumed is not None:
             R.continue_run(self.resumed, self.world, self.env, self.collector, None, self.target, self.val_world, None)
-        learn_after = s.collector.init_random_frames
-        if self.resumed is not None and "buffer" not in self.resumed:
-            learn_after = min(len(self.buffer) + s.collector.frames_per_batch, learn_after)
-        self.warmup = Warmup(transitions=max(learn_after, s.buffer.batch_size))
+        self.warmup = Warmup.of(s, self.resumed, self.buffer)
         if self.noise is not None:
             self._anneal(frames)
 
@@ -262,11 +260,6 @@ class ActorCriticLearner(OffPolicyLearner):
         n = self.noise
         done = min(frames / n.annealing_num_steps, 1.0)
         n.sigma.fill_(n.sigma_init.item() + (n.sigma_end.item() - n.sigma_init.item()) * done)
-
-    def exploration(self) -> float | None:
-        if self.noise is not None:
-            return self.noise.sigma.item() * self.s.loss.exploration_std
-        return self.loss.log_alpha.exp().item()
 
     def validate(self) -> dict:
         with set_exploration_type(ExplorationType.DETERMINISTIC):

@@ -128,11 +128,7 @@ class DQNLearner(EGreedyCollectorLearner):
                 self.val_world,
                 self.demos,
             )
-        # without its replay buffer, a resumed run learns again once a batch has refilled it
-        learn_after = s.collector.init_random_frames
-        if self.resumed is not None and "buffer" not in self.resumed:
-            learn_after = min(len(self.buffer) + s.collector.frames_per_batch, learn_after)
-        self.warmup = Warmup(transitions=max(learn_after, s.buffer.batch_size))
+        self.warmup = Warmup.of(s, self.resumed, self.buffer)
         self.next_fig = loop.after(frames, s.logger.figure_every_frames)
 
     def collect(self, frames: int) -> Collected:

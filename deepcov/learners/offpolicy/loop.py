@@ -60,6 +60,16 @@ class Warmup:
     frames: int = 0
     transitions: int = 0
 
+    @classmethod
+    def of(cls, s, resumed: dict | None, buffer) -> Warmup:
+        """A collector learner's warmup from its settings ``s``: ``collector.init_random_frames`` transitions (at
+        least a ``buffer.batch_size``); a run resumed without its replay buffer (``resumed``: the checkpoint)
+        learns again once a batch has refilled it."""
+        learn_after = s.collector.init_random_frames
+        if resumed is not None and "buffer" not in resumed:
+            learn_after = min(len(buffer) + s.collector.frames_per_batch, learn_after)
+        return cls(transitions=max(learn_after, s.buffer.batch_size))
+
 
 class OffPolicyLearner:
     """The hooks ``train`` calls, with do-nothing defaults: a learner overrides what it has.
