@@ -57,6 +57,9 @@ class CoverageWorld(Protocol):
     - ``return_bound(state)``: float64 [B], an upper bound on the return still to come in each unfinished episode
       (``return_bound``'s rule below; +inf when the reward weights give none): search at decision time prunes by it.
 
+    The continuous-action world (``deepcov.sim.continuous.ContinuousWorld``) has ``action_shape`` (3,): float actions
+    [B, 3] between its ``action_low`` and ``action_high`` (its lattice's long actions [B] are accepted too).
+
     Starting states come from a world kind's cases (``deepcov.worlds``), since what a case is differs
     (an object and a start cell, a mesh and a pose, K starts).
     """
