@@ -11,6 +11,7 @@ import time
 
 import torch
 
+from deepcov.sim.play import play
 from deepcov.sim3d.bound import min_views, step_bound
 from deepcov.sim3d.cases import Built
 from deepcov.sim3d.planners import PLANNERS, Geometry
@@ -45,37 +46,21 @@ def run_episodes(built: Built, policy) -> list[dict]:
     ``seconds`` is the case's share of the policy's decision time (the batch's time over its cases); a case
     whose start cannot reach every target (``built.coverable`` False) is never a success.
     """
-    world, state = built.world, built.start
-    n = state.batch_size
-    steps = torch.zeros(n, dtype=torch.long)
-    collisions = torch.zeros(n, dtype=torch.long)
-    done = torch.zeros(n, dtype=torch.bool)
-    success = torch.zeros(n, dtype=torch.bool)
-    thinking = 0.0
-    for _ in range(world.config.max_steps):
-        tic = time.perf_counter()
-        action = policy(world, state)
-        thinking += time.perf_counter() - tic
-        out = world.step(state, action)
-        live = ~done
-        steps += live
-        collisions += (out.collided.cpu() & live).long()
-        success |= live & out.terminated.cpu()
-        done |= out.done.cpu()
-        state = out.state
-        if bool(done.all()):
-            break
-    fraction = world.fraction_covered(state).cpu()
-    success &= built.coverable
+    played = play(built.world, policy, built.start)
+    fraction = built.world.fraction_covered(played.state).cpu()
+    success = played.success.cpu() & built.coverable
+    per_case = played.seconds / built.start.batch_size
     return [
         {
             "steps": int(s),
             "success": bool(ok),
             "fraction_covered": float(f),
             "collisions": int(c),
-            "seconds": thinking / n,
+            "seconds": per_case,
         }
-        for s, ok, f, c in zip(steps.tolist(), success.tolist(), fraction.tolist(), collisions.tolist(), strict=True)
+        for s, ok, f, c in zip(
+            played.steps.tolist(), success.tolist(), fraction.tolist(), played.collisions.tolist(), strict=True
+        )
     ]
 
 

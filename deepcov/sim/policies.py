@@ -12,6 +12,7 @@ import math
 import torch
 
 from deepcov.sim import geometry
+from deepcov.sim.play import play
 from deepcov.sim.world import N_MOVES, State, World
 
 
@@ -79,31 +80,17 @@ class GreedyPolicy:
 
 
 def rollout(world: World, policy, state: State) -> dict[str, torch.Tensor]:
-    """Run every episode of ``state`` to termination or truncation (loop over time only).
+    """Run every episode of ``state`` to termination or truncation (``deepcov.sim.play.play``).
 
-    Finished environments are no longer stepped. Returns tensors [B]: ``steps`` (long,
-    steps taken), ``success`` (bool, every target covered), ``collisions`` (long),
-    ``covered`` (long, target points covered at the end), ``return`` (float, summed reward).
+    Returns tensors [B]: ``steps`` (long, steps taken), ``success`` (bool, every target covered), ``collisions``
+    (long), ``covered`` (long, target points covered at the end), ``return`` (float, summed reward).
     """
-    b = state.batch_size
-    device = world.device
-    done = torch.zeros(b, dtype=torch.bool, device=device)
-    success = torch.zeros_like(done)
-    collisions = torch.zeros(b, dtype=torch.long, device=device)
-    total = torch.zeros(b, dtype=world.dtype, device=device)
-    while not bool(done.all()):  # one iteration per time step
-        active = (~done).nonzero().squeeze(1)
-        sub = state.index(active)
-        out = world.step(sub, policy(world, sub))
-        state = state.scatter(active, out.state)
-        collisions.index_add_(0, active, out.collided.long())
-        total.index_add_(0, active, out.reward)
-        success[active] = out.terminated
-        done[active] = out.done
+    played = play(world, policy, state)
+    end = played.state
     return {
-        "steps": state.t,
-        "success": success,
-        "collisions": collisions,
-        "covered": (state.covered & state.targets).sum(-1),
-        "return": total,
+        "steps": played.steps,
+        "success": played.success,
+        "collisions": played.collisions,
+        "covered": (end.covered & end.targets).sum(-1),
+        "return": played.reward,
     }

@@ -29,6 +29,7 @@ import torch
 
 from deepcov.sim.interface import ConfiguredTeam, return_bound
 from deepcov.sim.observations import plain, plain_bounds, plain_size
+from deepcov.sim.play import play
 from deepcov.sim.policies import GreedyPolicy
 from deepcov.sim.world import N_MOVES, State, World
 
@@ -320,33 +321,20 @@ class TeamGreedy:
 
 
 def run_team(team: TeamWorld, state: TeamState, policy) -> dict[str, torch.Tensor]:
-    """Run ``policy(team, state) -> [B, K]`` until every episode ends; returns "steps" [B] (steps taken),
-    "success" [B], "return" [B] (the team's), "collisions" [B], "covered" [B] (targets covered when it ended) and
-    "cells" [T + 1, B, K], "cameras" [T, B, K]."""
-    b = state.batch_size
-    done = torch.zeros(b, dtype=torch.bool, device=team.device)
-    steps = torch.zeros(b, dtype=torch.long, device=team.device)
-    success = torch.zeros_like(done)
-    ret = torch.zeros(b, dtype=team.world.dtype, device=team.device)
-    hits = torch.zeros(b, dtype=torch.long, device=team.device)
-    covered = (state.covered & state.object.targets).sum(-1)
-    cells, cams = [state.cell], []
-    while not bool(done.all()):
-        out = team.step(state, policy(team, state))
-        live = ~done
-        ret = ret + torch.where(live, out.reward, 0)
-        hits = hits + torch.where(live, out.collided.sum(-1), 0)
-        steps = steps + live.long()
-        success = success | (live & out.terminated)
-        ended = live & out.done
-        covered = torch.where(ended, (out.state.covered & out.state.object.targets).sum(-1), covered)
-        done = done | out.done
-        state = out.state
-        cells.append(state.cell)
-        cams.append(state.camera)
-    out = dict(steps=steps, success=success, collisions=hits, covered=covered)
-    out.update(cells=torch.stack(cells), cameras=torch.stack(cams))
-    return {**out, "return": ret}
+    """Run ``policy(team, state) -> [B, K]`` until every episode ends (``deepcov.sim.play.play``); returns "steps"
+    [B] (steps taken), "success" [B], "return" [B] (the team's), "collisions" [B], "covered" [B] (targets covered
+    when it ended) and "cells" [T + 1, B, K], "cameras" [T, B, K]."""
+    played = play(team, policy, state, keep_states=True)
+    end = played.state
+    return {
+        "steps": played.steps,
+        "success": played.success,
+        "collisions": played.collisions,
+        "covered": (end.covered & end.object.targets).sum(-1),
+        "cells": torch.stack([s.cell for s in played.states]),
+        "cameras": torch.stack([s.camera for s in played.states[1:]]),
+        "return": played.reward,
+    }
 
 
 def read_team_cases(path, world: World) -> tuple[torch.Tensor, torch.Tensor]:

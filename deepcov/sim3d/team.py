@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import torch
 
 from deepcov.sim.interface import ConfiguredTeam, return_bound
+from deepcov.sim.play import play
 from deepcov.sim.team import resolve_moves
 from deepcov.sim3d import distances
 from deepcov.sim3d.planners import GreedyNBV
@@ -281,24 +282,14 @@ class TeamGreedy3D:
 
 
 def run_team3d(team: TeamWorld3D, state: TeamState3D, policy) -> dict[str, torch.Tensor]:
-    """Run ``policy(team, state) -> [B, K]`` until every episode ends; returns, each [B]: "steps" (steps taken),
-    "success" (every target seen), "collisions" (cameras that collided, summed over the steps), "return" (the
-    team's) and "fraction_covered" (the share of the targets seen when the episode ended)."""
-    b = state.batch_size
-    done = torch.zeros(b, dtype=torch.bool, device=team.device)
-    steps = torch.zeros(b, dtype=torch.long, device=team.device)
-    success = torch.zeros_like(done)
-    hits = torch.zeros_like(steps)
-    ret = torch.zeros(b, device=team.device)
-    fraction = team.fraction_covered(state)
-    while not bool(done.all()):
-        out = team.step(state, policy(team, state))
-        live = ~done
-        steps += live.long()
-        hits += torch.where(live, out.collided.sum(-1), 0)
-        ret += torch.where(live, out.reward, 0.0)
-        success |= live & out.terminated
-        fraction = torch.where(live & out.done, team.fraction_covered(out.state), fraction)
-        done |= out.done
-        state = out.state
-    return {"steps": steps, "success": success, "collisions": hits, "return": ret, "fraction_covered": fraction}
+    """Run ``policy(team, state) -> [B, K]`` until every episode ends (``deepcov.sim.play.play``); returns, each
+    [B]: "steps" (steps taken), "success" (every target seen), "collisions" (cameras that collided, summed over
+    the steps), "return" (the team's) and "fraction_covered" (the share of the targets seen when it ended)."""
+    played = play(team, policy, state)
+    return {
+        "steps": played.steps,
+        "success": played.success,
+        "collisions": played.collisions,
+        "return": played.reward,
+        "fraction_covered": team.fraction_covered(played.state),
+    }
