@@ -58,7 +58,7 @@ def add_parser(subparsers) -> None:
         "--policy", choices=["greedy", "cover-then-tour", "random"], help="draw a 3D planner's episode (with --cases)"
     )
     what.add_argument("--families3d", action="store_true", help="draw a mesh of every 3D family (see --seed)")
-    p.add_argument("--cases", help="with --policy: a 3D cases file (or shipped name)")
+    p.add_argument("--cases", help="with --policy or a 3D checkpoint: a 3D (team) cases file (or shipped name)")
     p.add_argument("--case", type=int, help="with --policy: which case of --cases (default 0)")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device (default cpu)")
     p.add_argument("--a", type=float, help="height a (m)")

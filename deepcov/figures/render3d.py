@@ -150,7 +150,7 @@ def scene_figure(
     draw.setup_axes(ax, config)
     draw.draw_mesh(ax, scene.mesh, edges=True)
     targets = draw.to_numpy(scene.coverable).astype(bool)
-    _draw_outcome(ax, scene.points, covered, targets)
+    draw_outcome(ax, scene.points, covered, targets)
     if pose is not None:
         cell, pan, tilt, zoom = (int(v) for v in pose)
         draw.draw_camera(ax, config, draw.cell_position(config, cell), *draw.pose_angles(config, pan, tilt), zoom)
@@ -161,11 +161,12 @@ def scene_figure(
         "targets seen from some pose",
         fontsize=8,
     )
-    ax.legend(handles=_outcome_handles(covered is not None), loc="upper right", fontsize=6, framealpha=0.85)
+    ax.legend(handles=outcome_handles(covered is not None), loc="upper right", fontsize=6, framealpha=0.85)
     return fig
 
 
-def _draw_outcome(ax, points, covered, targets) -> None:
+def draw_outcome(ax, points, covered, targets) -> None:
+    """The targets: covered [N] green and missed red (white without ``covered``); no pose's grey crosses."""
     if covered is None:
         draw.draw_targets(ax, points, None, targets)
         return
@@ -187,7 +188,8 @@ def _draw_outcome(ax, points, covered, targets) -> None:
         )
 
 
-def _outcome_handles(outcome: bool) -> list[Line2D]:
+def outcome_handles(outcome: bool) -> list[Line2D]:
+    """The legend of ``draw_outcome``'s marks."""
     handles = [
         Line2D(
             [],
@@ -231,7 +233,7 @@ def episode_figure(
             reach = min(c.ranges_m[zoom], 1.1 * far.max()) if len(far) else None
             corners = draw.frustum(c, episode.positions[t], *draw.pose_angles(c, pan, tilt), zoom, reach)
             draw.draw_frustum(ax, corners, cmap(norm(t)), alpha=0.035, lw=0.6, box=box)
-    _draw_outcome(ax, scene.points, episode.covered[-1], episode.targets)
+    draw_outcome(ax, scene.points, episode.covered[-1], episode.targets)
     p = episode.positions
     for t in range(episode.steps):
         ax.plot(*zip(p[t], p[t + 1], strict=True), color=cmap(norm(t + 1)), lw=1.6, zorder=3)
@@ -252,7 +254,7 @@ def episode_figure(
         "" if episode.terminated else ", not finished"
     )
     ax.set_title(f"{title}\n{result}" if title else f"{episode.name}: {result}", fontsize=8)
-    handles = _outcome_handles(True) + [
+    handles = outcome_handles(True) + [
         Line2D([], [], ls="", marker="s", color="black", label="start"),
         Line2D([], [], color=cmap(0.6), lw=1.6, label="trajectory (by time)"),
     ]

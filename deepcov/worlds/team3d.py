@@ -9,6 +9,8 @@
 - ``deepcov compare --cases TEAM3D.json [--team TEAM3D.pt ...] [--search SPEC ...] [--json]``: the team
   checkpoints (and each one's searches), the greedy team, team cover-then-tour, a random team and the team lower
   bound, one row each (``deepcov.experiments.compare_team3d``).
+- ``deepcov render --cases TEAM3D.json [--case I] (--policy NAME | --checkpoint TEAM3D.pt [--search SPEC]) --out
+  FILE.png``: one case's episode drawn, each camera's path in its own colour (``deepcov.figures.team3d_render``).
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ def load(args):
     from deepcov.util.devices import resolve_device
 
     try:
-        return build_team_cases(shipped.resolve_cases(args.cases), args.uncoverable, resolve_device(args.device))
+        uncoverable = getattr(args, "uncoverable", "refuse")  # render has no --uncoverable
+        return build_team_cases(shipped.resolve_cases(args.cases), uncoverable, resolve_device(args.device))
     except ValueError as err:
         raise UsageError(str(err)) from None
 
@@ -116,11 +119,37 @@ def compare(args) -> int:
     return 0
 
 
+def render(args) -> int:
+    from deepcov.experiments.compare_team3d import team_policy
+    from deepcov.figures.render3d import save_figure
+    from deepcov.figures.team3d_render import record_case, team_episode_figure
+
+    if (args.policy is None) == (args.checkpoint is None):
+        raise UsageError("3D team cases: name --policy (greedy, cover-then-tour, random) or a 3D team --checkpoint")
+    if str(args.out).lower().endswith(".gif"):
+        raise UsageError(f"--out {args.out}: a 3D team episode is drawn as a still image (.png, .svg, .pdf)")
+    bt = load(args)
+    i = args.case or 0
+    if not 0 <= i < len(bt):
+        raise UsageError(f"--case {i}: the cases file has {len(bt)} cases")
+    if args.checkpoint is not None:
+        name, policy = args.checkpoint, team_checkpoint(args.checkpoint, bt)
+    else:
+        name, policy = f"{args.policy} (team)", team_policy(args.policy)
+    if args.search is not None:
+        name, policy = f"{name} + search {args.search}", searched(policy, args.search, bt.team)
+    episode = record_case(bt, i, policy)
+    title = f"{bt.team.n_agents} cameras, {name}, on {bt.built.names[i]}"
+    save_figure(team_episode_figure(bt.team, episode, title=title), args.out, dpi=args.dpi)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _recognises(args) -> bool:
     from deepcov.runs import shipped
     from deepcov.sim3d.team_cases import is_team3d_file
 
-    if args.command not in ("evaluate", "compare") or getattr(args, "cases", None) is None:
+    if args.command not in ("evaluate", "compare", "render") or getattr(args, "cases", None) is None:
         return False
     try:
         return is_team3d_file(shipped.resolve_cases(args.cases))
@@ -133,10 +162,11 @@ KIND = WorldKind(
     name="team3d",
     title="3D team cases",
     recognises=_recognises,
-    commands={"evaluate": evaluate, "compare": compare},
+    commands={"evaluate": evaluate, "compare": compare, "render": render},
     honours={
         "evaluate": frozenset({"policy", "checkpoint", "search"}) | _CASES,
         "compare": frozenset({"team", "seed", "search"}) | _CASES,
+        "render": frozenset({"policy", "checkpoint", "search", "case", "out", "dpi", "cases", "device"}),
     },
     hints={k: "name 3D team checkpoints with --team" for k in ("tabular", "dqn", "sweep", "checkpoint")},
 )

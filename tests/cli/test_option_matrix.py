@@ -88,6 +88,7 @@ BASES = {
     ("3d", "inspect"): [["--mesh", "{cube}", "--points", "32", "--pose", "-2", "0", "0.5", "0", "0", "0"]],
     ("team3d", "evaluate"): [["--policy", "greedy", "--cases", "{team3d}"]],
     ("team3d", "compare"): [["--cases", "{team3d}"]],
+    ("team3d", "render"): [["--policy", "greedy", "--cases", "{team3d}", "--out", "{out}.png"]],
     ("team", "evaluate"): [["--policy", "greedy", "--cases", "{team}"]],
     ("team", "compare"): [["--cases", "{team}"]],
     ("team", "render"): [
