@@ -53,19 +53,30 @@ def team_checkpoint(name: str, bt, option: str = "--checkpoint"):
     return policy
 
 
-def evaluate(args) -> int:
-    from deepcov.experiments.compare_team3d import evaluate as run
+def chosen_policy(args, bt):
+    """(name, policy) of ``--policy`` or ``--checkpoint`` (exactly one is given), searched with ``--search``."""
     from deepcov.experiments.compare_team3d import team_policy
 
-    if (args.policy is None) == (args.checkpoint is None):
-        raise UsageError("3D team cases: name --policy (greedy, cover-then-tour, random) or a 3D team --checkpoint")
-    bt = load(args)
     if args.checkpoint is not None:
         name, policy = args.checkpoint, team_checkpoint(args.checkpoint, bt)
     else:
         name, policy = f"{args.policy} (team)", team_policy(args.policy)
     if args.search is not None:
         name, policy = f"{name} + search {args.search}", searched(policy, args.search, bt.team)
+    return name, policy
+
+
+def _one_policy(args) -> None:
+    if (args.policy is None) == (args.checkpoint is None):
+        raise UsageError("3D team cases: name --policy (greedy, cover-then-tour, random) or a 3D team --checkpoint")
+
+
+def evaluate(args) -> int:
+    from deepcov.experiments.compare_team3d import evaluate as run
+
+    _one_policy(args)
+    bt = load(args)
+    name, policy = chosen_policy(args, bt)
     out = run(bt, policy)
     out["summary"].update(policy=name, agents=bt.team.n_agents, cases=str(args.cases))
     if args.search is not None:
@@ -120,24 +131,17 @@ def compare(args) -> int:
 
 
 def render(args) -> int:
-    from deepcov.experiments.compare_team3d import team_policy
     from deepcov.figures.render3d import save_figure
     from deepcov.figures.team3d_render import record_case, team_episode_figure
 
-    if (args.policy is None) == (args.checkpoint is None):
-        raise UsageError("3D team cases: name --policy (greedy, cover-then-tour, random) or a 3D team --checkpoint")
+    _one_policy(args)
     if str(args.out).lower().endswith(".gif"):
         raise UsageError(f"--out {args.out}: a 3D team episode is drawn as a still image (.png, .svg, .pdf)")
     bt = load(args)
     i = args.case or 0
     if not 0 <= i < len(bt):
         raise UsageError(f"--case {i}: the cases file has {len(bt)} cases")
-    if args.checkpoint is not None:
-        name, policy = args.checkpoint, team_checkpoint(args.checkpoint, bt)
-    else:
-        name, policy = f"{args.policy} (team)", team_policy(args.policy)
-    if args.search is not None:
-        name, policy = f"{name} + search {args.search}", searched(policy, args.search, bt.team)
+    name, policy = chosen_policy(args, bt)
     episode = record_case(bt, i, policy)
     title = f"{bt.team.n_agents} cameras, {name}, on {bt.built.names[i]}"
     save_figure(team_episode_figure(bt.team, episode, title=title), args.out, dpi=args.dpi)
