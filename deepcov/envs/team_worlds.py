@@ -30,23 +30,23 @@ from deepcov.sim3d.world import Pose, World3D
 class PlaneTeam:
     """K cameras around a 2D object (team.md): reset entries ``shapes`` ([B, 3] or points [B, P, 2]) and
     ``start_cells`` [B, K]; each agent's observation ``deepcov.sim.team.observe`` with the single-agent builder
-    ``observation``."""
+    ``observation`` and the teammates encoded as ``teammates`` says ("ordered" or "nearest")."""
 
     reset_keys = ("shapes", "start_cells")
 
-    def __init__(self, world: World, n_agents: int, observation: str = "plain"):
+    def __init__(self, world: World, n_agents: int, observation: str = "plain", teammates: str = "ordered"):
         self.world, self.team, self.n_agents = world, TeamWorld(world, n_agents), n_agents
-        self.observation, self.build = observation, get_builder(observation)
-        self.observation_size = observation_size(world, n_agents, observation)
+        self.observation, self.build, self.teammates = observation, get_builder(observation), teammates
+        self.observation_size = observation_size(world, n_agents, observation, teammates)
         self.dtype = world.dtype
 
     def observe(self, state) -> torch.Tensor:
-        return observe(self.world, state, self.build)
+        return observe(self.world, state, self.build, self.teammates)
 
     def bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
         if self.observation != "plain":
             raise ValueError(f"observation bounds are known for plain observations only (not {self.observation})")
-        return observation_bounds(self.world, self.n_agents)
+        return observation_bounds(self.world, self.n_agents, self.teammates)
 
     def reset(self, n: int, given: dict):
         return self.team.reset(batch_size=n, **given)

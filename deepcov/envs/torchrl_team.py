@@ -118,14 +118,16 @@ class CoverageTeamTorchRLEnv(TeamTorchRLEnv):
 
     ``reset(TensorDict(shape=[N, 3], start_cells=[N, K]))`` fixes the objects and starts. ``observation``: the
     single-agent observation builder each agent's vector starts with (``deepcov.sim.observations``; ``plain`` by
-    default, the team learner's ``after``).
+    default, the team learner's ``after``); ``teammates``: how the teammates follow it (``deepcov.sim.team.observe``).
     """
 
     reset_names = {"shapes": ("shape", "points"), "start_cells": ("start_cells",)}
 
-    def __init__(self, world: World, n_agents: int = 2, num_envs: int = 1, observation: str = "plain"):
+    def __init__(
+        self, world: World, n_agents: int = 2, num_envs: int = 1, observation: str = "plain", teammates: str = "ordered"
+    ):
         self.world, self.observation_kind = world, observation
-        super().__init__(PlaneTeam(world, n_agents, observation), num_envs)
+        super().__init__(PlaneTeam(world, n_agents, observation, teammates), num_envs)
         self.build = self.adapter.build
 
 

@@ -239,26 +239,54 @@ class TeamWorld(ConfiguredTeam):
         return return_bound(self.config, (state.object.targets & ~state.covered).sum(-1))
 
 
-def observation_size(world: World, n_agents: int, kind: str = "plain") -> int:
-    """Length of ``observe``'s per-agent vector: the single-agent observation ``kind`` and 2 (K - 1) others'
-    positions."""
+NEAREST = 3  # "nearest": how many teammates an agent reads
+
+
+def teammate_size(n_agents: int, teammates: str = "ordered") -> int:
+    """Numbers ``observe`` gives about the teammates: 2 (K - 1) ("ordered"), or 3 per nearest teammate
+    ("nearest", whatever K is)."""
+    return 2 * (n_agents - 1) if teammates == "ordered" else 3 * NEAREST
+
+
+def observation_size(world: World, n_agents: int, kind: str = "plain", teammates: str = "ordered") -> int:
+    """Length of ``observe``'s per-agent vector: the single-agent observation ``kind`` and the teammates'
+    (``teammate_size``)."""
     from deepcov.sim.observations import observation_size as single_size
 
     base = plain_size(world.config) if kind == "plain" else single_size(world, kind)
-    return base + 2 * (n_agents - 1)
+    return base + teammate_size(n_agents, teammates)
 
 
-def observe(world: World, state: TeamState, builder=plain) -> torch.Tensor:
+def nearest_teammates(pos: torch.Tensor, m: int = NEAREST) -> torch.Tensor:
+    """Each agent's ``m`` nearest teammates [B, K, 3 m] from positions / workspace [B, K, 2]: (dx, dy, 1) of each,
+    relative to the agent and nearest first (ties in agent order), then (0, 0, 0) for every absent one, so the
+    length does not depend on K (K = 1: all absent)."""
+    b, k, _ = pos.shape
+    rel = pos[:, None, :, :] - pos[:, :, None, :]  # [B, K (self), K (other), 2]
+    dist = rel.square().sum(-1).masked_fill(torch.eye(k, dtype=torch.bool, device=pos.device), float("inf"))
+    order = dist.argsort(dim=-1, stable=True)[..., : min(m, k - 1)]  # itself last: never among the k - 1
+    near = rel.gather(2, order[..., None].expand(-1, -1, -1, 2))
+    feats = torch.cat([near, torch.ones_like(near[..., :1])], -1).flatten(2)
+    return torch.nn.functional.pad(feats, (0, 3 * m - feats.shape[-1]))
+
+
+def observe(world: World, state: TeamState, builder=plain, teammates: str = "ordered") -> torch.Tensor:
     """Each agent's observation [B, K, D]: its single-agent observation (``builder``, a builder of
     ``deepcov.sim.observations``, ``plain`` by default: own position and camera, the team's coverage, the object;
-    the look-ahead builders add what each of its actions would newly cover for the team) and the other agents'
-    positions / workspace, in agent order (itself left out)."""
+    the look-ahead builders add what each of its actions would newly cover for the team), then its teammates:
+    "ordered", the other agents' positions / workspace in agent order (itself left out); "nearest", its
+    ``NEAREST`` nearest teammates relative to it (``nearest_teammates``; the same length for every K)."""
     k = state.n_agents
     pos = world.cell_centres.index_select(0, state.cell.reshape(-1)).reshape(-1, k, 2) / world.config.workspace
+    pos = pos.to(world.dtype)
+    near = nearest_teammates(pos) if teammates == "nearest" else None
     out = []
     for j in range(k):
-        others = torch.cat([pos[:, i] for i in range(k) if i != j], -1) if k > 1 else pos[:, :0].flatten(1)
-        out.append(torch.cat([builder(world, state.agent(world, j)), others.to(world.dtype)], -1))
+        if near is not None:
+            others = near[:, j]
+        else:
+            others = torch.cat([pos[:, i] for i in range(k) if i != j], -1) if k > 1 else pos[:, :0].flatten(1)
+        out.append(torch.cat([builder(world, state.agent(world, j)), others], -1))
     return torch.stack(out, 1)
 
 
@@ -283,11 +311,14 @@ def team_cases(world: World, objects: torch.Tensor, start_cells: torch.Tensor, k
     )
 
 
-def observation_bounds(world: World, n_agents: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """(low, high) [D] of ``observe``."""
+def observation_bounds(world: World, n_agents: int, teammates: str = "ordered") -> tuple[torch.Tensor, torch.Tensor]:
+    """(low, high) [D] of ``observe`` (plain)."""
     low, high = plain_bounds(world)
-    extra = 2 * (n_agents - 1)
-    return torch.cat([low, low.new_zeros(extra)]), torch.cat([high, high.new_ones(extra)])
+    extra = teammate_size(n_agents, teammates)
+    if teammates == "ordered":
+        return torch.cat([low, low.new_zeros(extra)]), torch.cat([high, high.new_ones(extra)])
+    mate_low = low.new_tensor([-1.0, -1.0, 0.0]).repeat(NEAREST)  # relative positions, then the present flag
+    return torch.cat([low, mate_low]), torch.cat([high, high.new_ones(extra)])
 
 
 class TeamGreedy:

@@ -40,6 +40,7 @@ def evaluate(args) -> int:
     from deepcov.eval.scoring import Validation
     from deepcov.learners import checkpoint_config, checkpoint_world, policy_for_checkpoint
     from deepcov.learners.registry import learner_world
+    from deepcov.learners.team.settings import plays_every_size
     from deepcov.runs import shipped
     from deepcov.runs.checkpoints import load_checkpoint
     from deepcov.sim.cases import all_start_cases, check_cases, read_cases
@@ -56,7 +57,8 @@ def evaluate(args) -> int:
     data = load_checkpoint(shipped.resolve_checkpoint(args.checkpoint))
     if isinstance(data.get("learner"), str) and learner_world(data["learner"]) == "3d":
         raise UsageError(f"{args.checkpoint} is a 3D checkpoint: give it a 3D cases file with --cases")
-    if checkpoint_config(data).world.agents > 1:
+    config = checkpoint_config(data)
+    if config.world.agents > 1 and not plays_every_size(config):  # a team of any size plays one camera too
         raise UsageError(f"--checkpoint {args.checkpoint}: a team's checkpoint plays a team cases file (start_cells)")
     world = checkpoint_world(data, device)  # the continuous-action world for a sac, td3 or ppo checkpoint
     if args.points is not None:

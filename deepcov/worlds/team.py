@@ -37,7 +37,8 @@ def is_team_cases(path: str | None) -> bool:
 
 def team_policy(path: str, agents: int | None = None, option: str = "--checkpoint", device="cpu"):
     """A team checkpoint's greedy team, its world (random objects) and its label; UsageError (one line) for a
-    checkpoint that is not a team learner's or whose ``world.agents`` is not ``agents`` (when given)."""
+    checkpoint that is not a team learner's or that does not play teams of ``agents`` (when given): its own
+    ``world.agents``, or any size for a network reading its nearest teammates (``env.teammates: nearest``)."""
     from deepcov.eval.scoring import evaluation_world
     from deepcov.learners import checkpoint_config, policy_for_checkpoint
     from deepcov.runs import shipped
@@ -48,10 +49,12 @@ def team_policy(path: str, agents: int | None = None, option: str = "--checkpoin
         raise UsageError(f"{option} {path}: a team of cameras needs a team learner's checkpoint (learner: team)")
     config = checkpoint_config(data)
     k = config.world.agents
-    if agents is not None and k != agents:
-        raise UsageError(f"{option} {path}: trained for {k} agents, the cases give {agents} start cells")
     world = evaluation_world(config.world, device)
-    return policy_for_checkpoint(data, world), world, f"team of {k} ({config.settings.loss.mixer}, {path})"
+    policy = policy_for_checkpoint(data, world)
+    if agents is not None and not policy.plays(agents):
+        raise UsageError(f"{option} {path}: trained for {k} agents, the cases give {agents} start cells")
+    size = "any size" if policy.plays(k + 1) else f"{k}"
+    return policy, world, f"team of {size} ({config.settings.loss.mixer}, {path})"
 
 
 def _read(args, world):
@@ -79,7 +82,7 @@ def evaluate(args) -> int:
     if args.checkpoint is not None:  # the cases are read in the checkpoint's world
         policy, world, label = team_policy(args.checkpoint, device=device)
     objects, starts = _read(args, world)
-    if args.checkpoint is not None and policy.n_agents != starts.shape[1]:
+    if args.checkpoint is not None and not policy.plays(starts.shape[1]):
         raise UsageError(
             f"--checkpoint {args.checkpoint}: a team of {policy.n_agents}, the cases give {starts.shape[1]}"
         )
@@ -195,10 +198,10 @@ def compare(args) -> int:
     world = entrants[0][3] if entrants else evaluation_world(WorldConfig(), device=device)  # the cases' world
     objects, starts = _read(args, world)
     k = starts.shape[1]
-    if not args.team and entrants and entrants[0][2].n_agents != k:
+    if not args.team and entrants and not entrants[0][2].plays(k):
         entrants = []  # the shipped team2 plays teams of two only
     for name, _, policy, w in entrants:
-        if policy.n_agents != k or w.config.random_objects() != world.config.random_objects():
+        if not policy.plays(k) or w.config.random_objects() != world.config.random_objects():
             raise UsageError(f"--team {name}: not a team of {k} in the world of the first checkpoint")
     gen = torch.Generator(device=device).manual_seed(args.seed)
 

@@ -110,7 +110,8 @@ class Demonstrations:
     chunk of objects (DAgger: the states its own mistakes lead to, labelled by the oracle). ``gen`` (a CPU
     generator) draws the episodes' objects and random actions; ``progress(n)`` is called after each chunk is solved
     with its number of objects. At most ``max_learner_states`` of the learners' states are kept (the oldest go
-    first, as in a replay buffer; None: all); the oracle's own always stay."""
+    first, as in a replay buffer; None: all); the oracle's own always stay. ``tables``: another pool's solved
+    tables to share (``objects`` is then not read)."""
 
     def __init__(
         self,
@@ -121,11 +122,12 @@ class Demonstrations:
         chunk: int = 256,
         progress=None,
         max_learner_states: int | None = None,
+        tables: list[OracleTables] | None = None,
     ):
         self.world, self.observation, self.gen = world, observation, gen
         self.max_learner_states = max_learner_states
-        self.tables = []
-        for start in range(0, objects, chunk):
+        self.tables = [] if tables is None else tables  # given: another team size's, on the same objects
+        for start in range(0, objects if tables is None else 0, chunk):
             self.tables.append(OracleTables(world, draw_objects(world, min(chunk, objects - start))))
             if progress is not None:
                 progress(len(self.tables[-1].shapes))

@@ -17,28 +17,29 @@ from deepcov.learners.dqn.builders import ActionInNet
 from deepcov.learners.dqn.replay import CompactObservations, ObservationCodec
 from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
 from deepcov.sim.observations import get_builder
-from deepcov.sim.team import TeamState, TeamWorld, observation_size, observe, run_team
+from deepcov.sim.team import TeamState, TeamWorld, observation_size, observe, run_team, teammate_size
 from deepcov.sim.world import State, World
 
 AGENT_KEYS = dict(obs=("agents", "observation"), value=("agents", "action_value"), action=("agents", "action"))
 
 
-def make_network(world: World, k: int, observation: str, network: str, hidden: list[int], head: int) -> nn.Module:
+def make_network(
+    world: World, k: int, observation: str, network: str, hidden: list[int], head: int, teammates: str = "ordered"
+) -> nn.Module:
     """One agent's Q-network, obs [..., K, D] -> Q [..., K, A], its parameters shared by the K agents.
 
     action_in: ``ActionInNet`` (the 2D DQN's) on the single-agent look-ahead part of each agent's observation,
-    the others' positions (its last 2 (K - 1) entries) joining the state-wide features; mlp: TorchRL's
-    ``MultiAgentMLP`` with ``share_params=True`` and ``centralized=False``."""
-    d = observation_size(world, k, observation)
+    the teammates' entries (its last ``teammate_size``: 2 (K - 1) "ordered", 9 "nearest", for any K) joining the
+    state-wide features; mlp: TorchRL's ``MultiAgentMLP`` with ``share_params=True`` and ``centralized=False``."""
+    d = observation_size(world, k, observation, teammates)
     if network == "mlp":
         n_actions = world.config.n_actions
         return MultiAgentMLP(
             d, n_actions, n_agents=k, centralized=False, share_params=True, depth=len(hidden), num_cells=hidden
         )
     layout = {name: index.to(world.device) for name, index in get_builder(observation).layout(world).items()}
-    base = d - 2 * (k - 1)
-    others = torch.arange(base, d, device=world.device)
-    layout["glob"] = torch.cat([layout["glob"], others])  # the others' positions: state-wide features
+    others = torch.arange(d - teammate_size(k, teammates), d, device=world.device)
+    layout["glob"] = torch.cat([layout["glob"], others])  # the teammates: state-wide features
     return ActionInNet(layout, hidden, head)
 
 
@@ -154,10 +155,13 @@ class CompactTeamObservations(CompactObservations):
     KEYS = (("agents", "observation"), ("next", "agents", "observation"))
 
 
-def make_buffer(world: World, k: int, observation: str, size: int, batch_size: int, device) -> ReplayBuffer:
+def make_buffer(
+    world: World, k: int, observation: str, size: int, batch_size: int, device, teammates: str = "ordered"
+) -> ReplayBuffer:
     """Uniform replay over a ``LazyTensorStorage``; the agents' observations stored exactly and compactly (the 2D
-    DQN's codec; the others' positions are stored as they are)."""
-    codec = ObservationCodec.for_observation(world, observation, observation_size(world, k, observation)).to(device)
+    DQN's codec; the teammates' entries are stored as they are)."""
+    dim = observation_size(world, k, observation, teammates)
+    codec = ObservationCodec.for_observation(world, observation, dim).to(device)
     return ReplayBuffer(
         storage=LazyTensorStorage(size, device=device),
         sampler=RandomSampler(),
@@ -169,11 +173,21 @@ def make_buffer(world: World, k: int, observation: str, size: int, batch_size: i
 class TeamQPolicy:
     """The greedy team of a shared Q-network: ``policy(team, state)`` -> actions [B, K] for a ``TeamState``
     (every agent argmax of its own Q, ties to the lowest action); for K = 1 also ``policy(world, state)`` ->
-    [B] on the single-agent world, the same actions (team.md: K = 1 is that world)."""
+    [B] on the single-agent world, the same actions (team.md: K = 1 is that world). ``teammates`` "nearest":
+    the network reads every team size (``plays``), and ``n_agents`` is the size it was trained for."""
 
-    def __init__(self, net: nn.Module, observation: str, n_agents: int):
-        self.net, self.observation, self.n_agents = net, observation, n_agents
+    def __init__(self, net: nn.Module, observation: str, n_agents: int, teammates: str = "ordered"):
+        self.net, self.observation, self.n_agents, self.teammates = net, observation, n_agents, teammates
         self.build = get_builder(observation)
+
+    def plays(self, k: int) -> bool:
+        """Whether this team's network acts in teams of ``k``: its own K, or any with the "nearest" teammates."""
+        return self.teammates == "nearest" or k == self.n_agents
+
+    def _single(self, world: World, state: State) -> torch.Tensor:
+        if not self.plays(1):
+            raise ValueError(f"a team of {self.n_agents} agents acts in a team world (give start_cells)")
+        return self.net(self.build(world, state)[:, None])[:, 0]
 
     @torch.no_grad()
     def q_values(self, world: TeamWorld | World, state: TeamState | State) -> torch.Tensor:
@@ -182,17 +196,13 @@ class TeamQPolicy:
         (``deepcov.eval.search``) ranks joint actions by the sum over agents (VDN's team Q)."""
         world = world.world if isinstance(world, TeamWorld) else world
         if isinstance(state, State):
-            if self.n_agents != 1:
-                raise ValueError(f"a team of {self.n_agents} agents acts in a team world (give start_cells)")
-            return self.net(self.build(world, state)[:, None])[:, 0]
-        return self.net(observe(world, state, self.build))
+            return self._single(world, state)
+        return self.net(observe(world, state, self.build, self.teammates))
 
     @torch.no_grad()
     def __call__(self, team, state) -> torch.Tensor:
         if isinstance(state, State):
-            if self.n_agents != 1:
-                raise ValueError(f"a team of {self.n_agents} agents acts in a team world (give start_cells)")
-            return self.net(self.build(team, state)[:, None])[:, 0].argmax(-1)
+            return self._single(team, state).argmax(-1)
         return self.q_values(team.world, state).argmax(-1)
 
 

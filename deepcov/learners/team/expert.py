@@ -95,13 +95,15 @@ def play_labelled(
     gen,
     label,
     demonstrate,
+    teammates: str = "ordered",
 ):
     """The demonstrators' episode loop: team episodes on the tables' objects (random starts), every step
     ``label(obj, state, live)`` -> (labels [B, ...], has [B] bool: the state has some, aux) and the demonstrator's
     actions ``demonstrate(obj, state, aux, keep)`` -> [B, K] (``net`` None) or the greedy team of ``net``
     (obs [B, K, D] -> Q [B, K, A]), each agent's action random with probability ``eps``, for at most ``horizon``
     steps or until a state has no labels (nothing can finish from it in time). Returns the observations [N, K, D]
-    and labels of every visited state that has some (``gen``: a CPU generator)."""
+    and labels of every visited state that has some (``gen``: a CPU generator); ``teammates``: the observation's
+    teammate encoding (``deepcov.sim.team.observe``)."""
     world = team.world
     build, device, a = get_builder(observation), world.device, world.config.n_actions
     obj = torch.randint(0, len(tables.shapes), (episodes,), generator=gen).to(device)
@@ -110,7 +112,7 @@ def play_labelled(
     xs, ys = [], []
     for _ in range(min(horizon, world.config.max_steps)):
         labels, has, aux = label(obj, state, alive.nonzero().squeeze(1))
-        obs = observe(world, state, build)
+        obs = observe(world, state, build, teammates)
         keep = alive & has
         xs.append(obs[keep])
         ys.append(labels[keep])
@@ -125,7 +127,17 @@ def play_labelled(
     return torch.cat(xs), torch.cat(ys)
 
 
-def play(team: TeamWorld, tables: OracleTables, net, observation: str, episodes: int, eps: float, horizon: int, gen):
+def play(
+    team: TeamWorld,
+    tables: OracleTables,
+    net,
+    observation: str,
+    episodes: int,
+    eps: float,
+    horizon: int,
+    gen,
+    teammates: str = "ordered",
+):
     """``play_labelled`` with the joint optimum's labels: optimal joint actions bool [N, A, A]; the demonstrator
     draws one uniformly among them."""
     world = team.world
@@ -142,7 +154,7 @@ def play(team: TeamWorld, tables: OracleTables, net, observation: str, episodes:
         pick = torch.multinomial(weights.cpu(), 1, generator=gen).squeeze(1).to(device)
         return torch.stack([pick // a, pick % a], 1)
 
-    return play_labelled(team, tables, net, observation, episodes, eps, horizon, gen, label, demonstrate)
+    return play_labelled(team, tables, net, observation, episodes, eps, horizon, gen, label, demonstrate, teammates)
 
 
 class TeamDemonstrations(Demonstrations):
@@ -151,14 +163,23 @@ class TeamDemonstrations(Demonstrations):
     ``demonstrate`` labels the joint optimum's own episodes, ``play_learner(net)`` a network's greedy team on the
     next chunk of objects (DAgger), at most ``max_learner_states`` of those kept (the oldest go first)."""
 
-    def __init__(self, world: World, n_agents: int, observation: str, objects: int, gen: torch.Generator, **kw):
+    def __init__(
+        self,
+        world: World,
+        n_agents: int,
+        observation: str,
+        objects: int,
+        gen: torch.Generator,
+        teammates: str = "ordered",
+        **kw,
+    ):
         if n_agents != MAX_AGENTS:
             raise ValueError(f"expert demonstrations label teams of {MAX_AGENTS} agents (world.agents: {n_agents})")
-        self.team = TeamWorld(world, n_agents)
+        self.team, self.teammates = TeamWorld(world, n_agents), teammates
         super().__init__(world, observation, objects, gen, **kw)
 
     def _label(self, tables: OracleTables, net, episodes: int, eps: float, horizon: int):
-        return play(self.team, tables, net, self.observation, episodes, eps, horizon, self.gen)
+        return play(self.team, tables, net, self.observation, episodes, eps, horizon, self.gen, self.teammates)
 
     def loss(self, net, batch_size: int, margin: float, gen: torch.Generator | None = None) -> torch.Tensor:
         """The large-margin loss on ``batch_size`` labelled states drawn uniformly (by ``gen``, a CPU generator):

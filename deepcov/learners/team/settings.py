@@ -31,6 +31,20 @@ class EnvSettings(base.EnvSettings):
         description="each agent's single-agent observation builder (deepcov.sim.observations), on the team's "
         "coverage; the other agents' positions follow it",
     )
+    teammates: Literal["ordered", "nearest"] = Field(
+        "ordered",
+        description="how each agent reads its teammates (deepcov.sim.team.observe): ordered, the others' positions "
+        "in agent order (2 (K - 1) numbers: the network plays its own K only); nearest, its 3 nearest teammates' "
+        "relative positions, nearest first, each with a present flag (9 numbers for every K: one network plays "
+        "every team size)",
+    )
+    team_sizes: list[int] | None = Field(
+        None,
+        min_length=1,
+        description="teammates nearest: the team sizes the split demonstrator labels (DAgger plays them in turn) "
+        "and validation scores (the mean over them picks the kept weights); the TD env plays world.agents "
+        "(null: world.agents only)",
+    )
 
 
 class CollectorSettings(base.CollectorSettings):
@@ -146,7 +160,20 @@ class TeamSettings(Strict):
             raise ValueError("model.network action_in needs per-action features: use env.observation rich or after")
         if self.model.init_from is not None and self.model.network != "action_in":
             raise ValueError("model.init_from starts an action_in network from a DQN's")
+        if self.env.teammates == "nearest" and self.model.network != "action_in":
+            raise ValueError("env.teammates nearest: one network for every team size is model.network action_in")
+        if self.env.team_sizes is not None:
+            if self.env.teammates != "nearest":
+                raise ValueError("env.team_sizes: teams of several sizes share one network with env.teammates nearest")
+            if min(self.env.team_sizes) < 1 or len(set(self.env.team_sizes)) != len(self.env.team_sizes):
+                raise ValueError(f"env.team_sizes {self.env.team_sizes}: give distinct sizes of at least 1")
         return self
+
+
+def plays_every_size(config: RunConfig) -> bool:
+    """Whether a run's network plays teams of every size, one camera included: a team learner's reading its
+    nearest teammates (``env.teammates: nearest``, whose length does not depend on K)."""
+    return isinstance(config.settings, TeamSettings) and config.settings.env.teammates == "nearest"
 
 
 def check_run(config: RunConfig) -> None:
@@ -162,6 +189,8 @@ def check_run(config: RunConfig) -> None:
     if s.expert.objects:
         from deepcov.learners.team.expert import MAX_AGENTS
 
+        if s.expert.labeller == "joint" and s.env.team_sizes is not None:
+            raise ValueError("env.team_sizes: teams of several sizes are labelled by expert.labeller split")
         if s.expert.labeller == "joint" and k != MAX_AGENTS:
             raise ValueError(
                 f"expert.labeller joint demonstrates teams of {MAX_AGENTS} agents, not world.agents={k} "

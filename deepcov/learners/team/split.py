@@ -229,7 +229,17 @@ class SplitPolicy:
         return pick_actions(state.cell, dest, cost, self.gen)
 
 
-def play(team: TeamWorld, tables: OracleTables, net, observation: str, episodes: int, eps: float, horizon: int, gen):
+def play(
+    team: TeamWorld,
+    tables: OracleTables,
+    net,
+    observation: str,
+    episodes: int,
+    eps: float,
+    horizon: int,
+    gen,
+    teammates: str = "ordered",
+):
     """``deepcov.learners.team.expert.play_labelled`` with the split labels: each agent's best responses bool
     [N, K, A] (a state has labels when every agent has one); the demonstrator is ``pick_actions``."""
     world = team.world
@@ -245,7 +255,7 @@ def play(team: TeamWorld, tables: OracleTables, net, observation: str, episodes:
         dest = tables.next_cell[obj[:, None], state.cell].repeat_interleave(world.config.n_cameras, -1)
         return pick_actions(state.cell, dest, cost, gen)
 
-    return play_labelled(team, tables, net, observation, episodes, eps, horizon, gen, label, demonstrate)
+    return play_labelled(team, tables, net, observation, episodes, eps, horizon, gen, label, demonstrate, teammates)
 
 
 def split_margin_loss(q: torch.Tensor, labels: torch.Tensor, margin: float) -> torch.Tensor:
@@ -259,12 +269,21 @@ class SplitDemonstrations(Demonstrations):
     """``deepcov.learners.dqn.expert.Demonstrations`` for a team of any size, labelled by the split demonstrator
     (observations [N, K, D], labels bool [N, K, A]); as ``deepcov.learners.team.expert.TeamDemonstrations``."""
 
-    def __init__(self, world: World, n_agents: int, observation: str, objects: int, gen: torch.Generator, **kw):
-        self.team = TeamWorld(world, n_agents)
+    def __init__(
+        self,
+        world: World,
+        n_agents: int,
+        observation: str,
+        objects: int,
+        gen: torch.Generator,
+        teammates: str = "ordered",
+        **kw,
+    ):
+        self.team, self.teammates = TeamWorld(world, n_agents), teammates
         super().__init__(world, observation, objects, gen, **kw)
 
     def _label(self, tables: OracleTables, net, episodes: int, eps: float, horizon: int):
-        return play(self.team, tables, net, self.observation, episodes, eps, horizon, self.gen)
+        return play(self.team, tables, net, self.observation, episodes, eps, horizon, self.gen, self.teammates)
 
     def loss(self, net, batch_size: int, margin: float, gen: torch.Generator | None = None) -> torch.Tensor:
         obs, labels = self.states()

@@ -40,6 +40,7 @@ from deepcov.learners.team import builders as U
 from deepcov.learners.team import space as S
 from deepcov.learners.team.expert import TeamDemonstrations
 from deepcov.learners.team.settings import TeamExpertSettings, TeamSettings
+from deepcov.learners.team.sizes import SizedDemonstrations, SizedValidation
 from deepcov.learners.team.split import SplitDemonstrations
 from deepcov.runs.checkpoints import CheckpointError, expect_learner, load_state
 from deepcov.runs.config import RunConfig
@@ -58,14 +59,19 @@ def train(
     return loop.train(config, run, TeamLearner, resume=resume, device=device, budget=budget)
 
 
-def validation_cases(config: RunConfig, device) -> U.TeamValidation:
+def validation_cases(config: RunConfig, device) -> U.TeamValidation | SizedValidation:
     """The team's validation: ``logger.val_cases`` cases of ``validation_set`` (seed ``logger.val_seed``), agent 0
-    at the case's start and the others drawn by ``team_cases`` (seed ``val_seed`` + the case's index)."""
+    at the case's start and the others drawn by ``team_cases`` (seed ``val_seed`` + the case's index); with
+    ``env.team_sizes``, the same cases for every size (``SizedValidation``)."""
     s: TeamSettings = config.settings
     world = World(config.world, device, seed=0)
     cases = validation_set(world, s.logger.val_cases, s.logger.val_seed)
-    starts = team_cases(world, cases.objects, cases.start_cells, config.world.agents, s.logger.val_seed)
-    return U.TeamValidation(world, cases.objects, starts)
+    sizes = s.env.team_sizes
+    k = config.world.agents if sizes is None else max(sizes)
+    starts = team_cases(world, cases.objects, cases.start_cells, k, s.logger.val_seed)
+    if sizes is None:
+        return U.TeamValidation(world, cases.objects, starts)
+    return SizedValidation(world, cases.objects, starts, sizes)
 
 
 class TeamLearner(EGreedyCollectorLearner):
@@ -117,7 +123,10 @@ class TeamLearner(EGreedyCollectorLearner):
         s, k = self.s, self.k
         self.demos3d = None
         self.world = world = World(config.world, device, seed=stream_seed(config.seed, "world"))
-        self.env = CoverageTeamTorchRLEnv(world, n_agents=k, num_envs=s.env.num_envs, observation=s.env.observation)
+        mates = s.env.teammates
+        self.env = CoverageTeamTorchRLEnv(
+            world, n_agents=k, num_envs=s.env.num_envs, observation=s.env.observation, teammates=mates
+        )
         self.net = net = _network(world, s, k).to(device)
         if s.model.init_from is not None and not resume:
             U.init_from_dqn(net, s.model.init_from)
@@ -125,10 +134,11 @@ class TeamLearner(EGreedyCollectorLearner):
         if self.demos is not None and not resume:  # before the loss, whose target network starts as a copy of net
             demos_s += pretrain(net, self.demos, s.expert, s.optim.lr, stream_seed(config.seed, "pretraining"))
         self.setup_s = demos_s  # the joint optimum's demonstrations count against the time limit
-        self.state_dim = k * observation_size(world, k, s.env.observation)
-        self.buffer = U.make_buffer(world, k, s.env.observation, s.buffer.buffer_size, s.buffer.batch_size, device)
+        self.state_dim = k * observation_size(world, k, s.env.observation, mates)
+        b = s.buffer
+        self.buffer = U.make_buffer(world, k, s.env.observation, b.buffer_size, b.batch_size, device, mates)
         self.validation = validation_cases(config, device)
-        self.greedy = U.TeamQPolicy(net, s.env.observation, k)
+        self.greedy = U.TeamQPolicy(net, s.env.observation, k, mates)
 
     def _world_3d(self, config: RunConfig, device, resume: bool) -> None:
         """The 3D team (``deepcov.learners.team.space``): the training meshes, compact replay, the greedy team as
@@ -276,30 +286,35 @@ def policy_from_checkpoint(data: dict, config: RunConfig, world: World) -> U.Tea
     net = _network(world, s, k)
     load_state(net, data.get("model"), "model")
     net.to(world.device).eval()
-    return U.TeamQPolicy(net, s.env.observation, k)
+    return U.TeamQPolicy(net, s.env.observation, k, s.env.teammates)
 
 
 # ----------------------------------------------------------------- helpers
 def _network(world: World, s: TeamSettings, k: int):
     m = s.model
-    return U.make_network(world, k, s.env.observation, m.network, m.hidden, m.head)
+    return U.make_network(world, k, s.env.observation, m.network, m.hidden, m.head, s.env.teammates)
 
 
-def _demonstrations(config: RunConfig, device) -> tuple[TeamDemonstrations | SplitDemonstrations | None, float]:
-    """The demonstrations of the ``expert`` settings (``expert.labeller``: the joint optimum's or the split's; or
-    None) and the seconds they took, on a world of their own seeded from the run's seed (a resumed run rebuilds the
-    same ones)."""
+def _demonstrations(
+    config: RunConfig, device
+) -> tuple[TeamDemonstrations | SplitDemonstrations | SizedDemonstrations | None, float]:
+    """The demonstrations of the ``expert`` settings (``expert.labeller``: the joint optimum's or the split's, of
+    every ``env.team_sizes`` where given; or None) and the seconds they took, on a world of their own seeded from
+    the run's seed (a resumed run rebuilds the same ones)."""
     e: TeamExpertSettings = config.settings.expert
     if not e.objects:
         return None, 0.0
     t0 = time.perf_counter()
     world = World(config.world, device, seed=stream_seed(config.seed, "demonstrations"))
     gen = torch.Generator().manual_seed(stream_seed(config.seed, "pretraining"))
-    observation, k = config.settings.env.observation, config.world.agents
+    env = config.settings.env
+    observation, k, mates = env.observation, config.world.agents, env.teammates
     kind = TeamDemonstrations if e.labeller == "joint" else SplitDemonstrations
+    if env.team_sizes is not None:  # the split's, of every size (settings: joint labels two agents only)
+        kind, k = SizedDemonstrations, env.team_sizes
     with tqdm(total=e.objects, unit="object", dynamic_ncols=True, desc=f"{e.labeller} demonstrations") as bar:
         demos = kind(
-            world, k, observation, e.objects, gen, progress=bar.update, max_learner_states=e.max_learner_states
+            world, k, observation, e.objects, gen, mates, progress=bar.update, max_learner_states=e.max_learner_states
         )
     demos.demonstrate(e.episodes_per_object, e.eps, e.horizon)
     return demos, time.perf_counter() - t0
