@@ -187,7 +187,9 @@ class TeamQPolicy:
     def _single(self, world: World, state: State) -> torch.Tensor:
         if not self.plays(1):
             raise ValueError(f"a team of {self.n_agents} agents acts in a team world (give start_cells)")
-        return self.net(self.build(world, state)[:, None])[:, 0]
+        obs = self.build(world, state)  # then a team of one's teammates: none (all absent: zeros)
+        obs = torch.nn.functional.pad(obs, (0, teammate_size(1, self.teammates)))
+        return self.net(obs[:, None])[:, 0]
 
     @torch.no_grad()
     def q_values(self, world: TeamWorld | World, state: TeamState | State) -> torch.Tensor:
