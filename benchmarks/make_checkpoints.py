@@ -25,6 +25,9 @@ commands the README shows), copied into the shipped ``deepcov/checkpoints/`` ato
   about 40 s on one core). Only when named;
 - ``team2.pt``: ``configs/team2.yaml`` (two cameras, VDN, started from the shipped ``dqn.pt``, the joint optimum as
   demonstrator; 30 minutes on one core, docs/team.md §6). Only when named;
+- ``teams.pt``: ``configs/teams.yaml`` (one network for teams of every size: the nearest teammates' encoding, the
+  split demonstrator on teams of 2, 3 and 4, VDN on teams of 3; 20 minutes on one core, docs/team.md §6, "One
+  network for every K"). Only when named;
 - ``td3.pt``: ``configs/td3.yaml`` (TD3 with the anchored actor in the continuous-action world, the lattice oracle as
   demonstrator, 10 minutes on one thread; docs/continuous.md). Only when named.
 
@@ -52,6 +55,7 @@ CHECKPOINTS = {  # shipped file -> its config
     "dqn3d": "configs/dqn3d.yaml",
     "tabular3d_small": "configs/tabular3d_small.yaml",
     "team2": "configs/team2.yaml",
+    "teams": "configs/teams.yaml",
     "td3": "configs/td3.yaml",
 }
 # Parts of a final checkpoint only training needs, left out of the shipped copy (the wheel stays small): td3's

@@ -3,7 +3,8 @@
 The cases are those of benchmarks/team_value.py: the first ``--cases`` of the shipped ``deepcov/cases/heldout.json``
 (seed ``HELDOUT_BELLS``, which no training run uses), agent 0 at the case's ``start_cell`` and the others drawn by
 ``deepcov.sim.team.team_starts`` seeded with ``--seed`` + the case's index (31 by default, as team_value.py). Every
-checkpoint (a file or a shipped name; its ``world.agents`` must be ``--agents``) plays one greedy episode per
+checkpoint (a file or a shipped name; its ``world.agents`` must be ``--agents``, unless it reads its nearest
+teammates, ``env.teammates: nearest``, and plays every K) plays one greedy episode per
 case; so do the greedy team (``TeamGreedy``) and a random team. Prints a markdown table (success rate with its
 95 % Wilson interval, mean steps of the successful episodes, their mean ratio to the joint optimum of the same
 case with a 95 % bootstrap interval, collisions per episode) and writes ``--out`` as JSON.
@@ -115,11 +116,12 @@ def main() -> None:
     def entrant(path: str):
         data = load_checkpoint(shipped.resolve_checkpoint(path))
         config = checkpoint_config(data)
-        if config.world.agents != args.agents:
-            raise SystemExit(f"{path}: a team of {config.world.agents}, not {args.agents}")
         w = evaluation_world(config.world)
+        policy = policy_for_checkpoint(data, w)
+        if not policy.plays(args.agents):  # its own K, or any with the nearest-teammates encoding
+            raise SystemExit(f"{path}: a team of {config.world.agents}, not {args.agents}")
         label = f"{config.settings.loss.mixer} ({path}, {data['frames']} frames)"
-        return label, policy_for_checkpoint(data, w), w, dict(frames=data["frames"], wall_s=data.get("wall_s"))
+        return label, policy, w, dict(frames=data["frames"], wall_s=data.get("wall_s"))
 
     entrants = [entrant(path)[:3] for path in args.checkpoints]
     gen = torch.Generator().manual_seed(0)
