@@ -27,7 +27,8 @@ commands the README shows), copied into the shipped ``deepcov/checkpoints/`` ato
   demonstrator; 30 minutes on one core, docs/team.md §6). Only when named;
 - ``teams.pt``: ``configs/teams.yaml`` (one network for teams of every size: the nearest teammates' encoding, the
   split demonstrator on teams of 2, 3 and 4, VDN on teams of 3; 20 minutes on one core, docs/team.md §6, "One
-  network for every K"). Only when named;
+  network for every K"). Trained with ``seed=1`` (``SEEDS``: the best of the three seeds measured). Only when
+  named;
 - ``td3.pt``: ``configs/td3.yaml`` (TD3 with the anchored actor in the continuous-action world, the lattice oracle as
   demonstrator, 10 minutes on one thread; docs/continuous.md). Only when named.
 
@@ -63,11 +64,13 @@ CHECKPOINTS = {  # shipped file -> its config
 # actor, the two critics, which notebook 06 reads, and the config stay).
 TRAINING_ONLY = {"td3": ("optimizer", "model_last")}
 KEPT_LOSS_PARTS = {"td3": "qvalue_network_params."}
+SEEDS = {"teams": 1}  # the shipped one is this training seed's run (the best of three, docs/team.md), not seed 0
 DEFAULT = ("tabular_single", "tabular_random")  # the DQNs take up to 30 minutes each: only when asked for
 
 
 def command(name: str, run_dir: Path) -> list[str]:
-    return [sys.executable, "-m", "deepcov.cli", "train", CHECKPOINTS[name], "--run-dir", str(run_dir)]
+    seed = [f"seed={SEEDS[name]}"] if name in SEEDS else []
+    return [sys.executable, "-m", "deepcov.cli", "train", CHECKPOINTS[name], "--run-dir", str(run_dir), *seed]
 
 
 def make(name: str, runs: Path, out_dir: Path, dry_run: bool = False) -> Path:

@@ -1,4 +1,4 @@
-# Makes: deepcov/checkpoints/teams.pt (python benchmarks/make_checkpoints.py --only teams)
+# Makes: deepcov/checkpoints/teams.pt from seed=1, the best of 3 (python benchmarks/make_checkpoints.py --only teams)
 # Train: deepcov train configs/teams.yaml --run-dir runs/teams (seed=1, seed=2: the other seeds)
 # One network for teams of every size (docs/team.md §6, "One network for every K"): each camera reads its nearest 3
 # teammates' relative positions with a present flag (env.teammates: nearest), so its observation does not depend

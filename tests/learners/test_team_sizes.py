@@ -98,3 +98,14 @@ def test_settings_that_cannot_mix_sizes_are_refused():
     joint = config(settings={"env": {"teammates": "nearest", "team_sizes": [2]}, "expert": {"objects": 1}})
     with pytest.raises(ValueError, match="labelled by expert.labeller split"):
         team.check_run(joint)
+
+
+def test_the_shipped_teams_loads_weights_only_and_plays_every_size():
+    from deepcov.learners import checkpoint_config, policy_for_checkpoint
+    from deepcov.runs import shipped
+
+    data = torch.load(shipped.checkpoint("teams"), map_location="cpu", weights_only=True)
+    config = checkpoint_config(data)
+    assert config.settings.env.teammates == "nearest" and config.settings.env.team_sizes == [2, 3, 4]
+    policy = policy_for_checkpoint(data, World(config.world, seed=0))
+    assert all(policy.plays(k) for k in (1, 2, 3, 4))
