@@ -28,7 +28,7 @@ def merge(state: State3D, mask: torch.Tensor, fresh: State3D) -> State3D:
         value = getattr(state, f.name).clone()
         value[mask] = getattr(fresh, f.name)
         out[f.name] = value
-    return State3D(**out)
+    return type(state)(**out)
 
 
 class Coverage3DTorchRLEnv(EnvBase):

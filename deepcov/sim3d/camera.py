@@ -56,38 +56,56 @@ class Orientations:
 
 def orientation_frames(config: World3DConfig, pans_deg, tilts_deg, dtype=torch.float32, device=None) -> Orientations:
     """The frames of every (pan, tilt, zoom) in pans_deg x tilts_deg x the config's zooms, in that order."""
-    rows = []
-    for pan in pans_deg:
-        for tilt in tilts_deg:
-            for fov, reach in zip(config.fovs_deg, config.ranges_m, strict=True):
-                rows.append((math.radians(pan), math.radians(tilt), math.tan(math.radians(fov) / 2), reach))
-    t = torch.tensor(rows, dtype=torch.float64)
-    psi, tau = t[:, 0], t[:, 1]
+    pan, tilt, zoom = torch.meshgrid(
+        torch.tensor(list(pans_deg), dtype=torch.float64),
+        torch.tensor(list(tilts_deg), dtype=torch.float64),
+        torch.arange(config.n_zooms, dtype=torch.float64),
+        indexing="ij",
+    )
+    return pose_frames(config, pan.reshape(-1), tilt.reshape(-1), zoom.reshape(-1).long(), dtype, device)
+
+
+def pose_frames(config: World3DConfig, pan_deg, tilt_deg, zoom, dtype=torch.float32, device=None) -> Orientations:
+    """The frames of any poses: pan and tilt in degrees (float [O]) and zoom levels (long [O]), one frame each
+    (world3d.md §5); computed in float64, then cast. The lattice's orientations are ``orientation_frames``'."""
+    psi = torch.deg2rad(pan_deg.to(torch.float64))
+    tau = torch.deg2rad(tilt_deg.to(torch.float64))
+    zoom = zoom.to(device=psi.device, dtype=torch.long)
+    tan_half = torch.deg2rad(torch.tensor(config.fovs_deg, dtype=torch.float64, device=psi.device)).div(2).tan()[zoom]
+    reach = torch.tensor(config.ranges_m, dtype=torch.float64, device=psi.device)[zoom]
     forward = torch.stack([tau.cos() * psi.cos(), tau.cos() * psi.sin(), tau.sin()], dim=-1)
     right = torch.stack([psi.sin(), -psi.cos(), torch.zeros_like(psi)], dim=-1)
     up = torch.linalg.cross(right, forward, dim=-1)
-    return Orientations(*(x.to(dtype=dtype, device=device) for x in (forward, right, up, t[:, 2], t[:, 3])))
+    return Orientations(*(x.to(dtype=dtype, device=device) for x in (forward, right, up, tan_half, reach)))
 
 
 def in_view(
-    cameras: torch.Tensor, frames: Orientations, points: torch.Tensor, normals: torch.Tensor, max_incidence_deg: float
+    cameras: torch.Tensor,
+    frames: Orientations,
+    points: torch.Tensor,
+    normals: torch.Tensor,
+    max_incidence_deg: float,
+    paired: bool = False,
 ) -> torch.Tensor:
     """Inside the frustum and range and facing the camera (world3d.md §6), before occlusion.
 
-    cameras [C, 3], points and normals [N, 3] -> bool [C, O, N]. The frustum is closed; a point on a
+    cameras [C, 3], points and normals [N, 3] -> bool [C, O, N], every camera in every orientation; with
+    ``paired`` (O = C) camera c in orientation c only -> bool [C, N]. The frustum is closed; a point on a
     camera's own position is never in view.
     """
     d = points[None] - cameras[:, None]  # [C, N, 3] camera -> point
     dist = d.norm(dim=-1)
     facing = -(d * normals[None]).sum(-1) >= math.cos(math.radians(max_incidence_deg)) * dist
-    depth = torch.einsum("cnk,ok->con", d, frames.forward)
-    side = torch.einsum("cnk,ok->con", d, frames.right).abs()
-    rise = torch.einsum("cnk,ok->con", d, frames.up).abs()
-    limit = depth * frames.tan_half[None, :, None]
+    spec, per_frame = ("cnk,ck->cn", (slice(None), None)) if paired else ("cnk,ok->con", (None, slice(None), None))
+    per_camera = (Ellipsis,) if paired else (slice(None), None)
+    depth = torch.einsum(spec, d, frames.forward)
+    side = torch.einsum(spec, d, frames.right).abs()
+    rise = torch.einsum(spec, d, frames.up).abs()
+    limit = depth * frames.tan_half[per_frame]
     return (
         (depth > 0)
         & (side <= limit)
         & (rise <= limit)
-        & (dist[:, None] <= frames.reach[None, :, None])
-        & (facing & (dist > 0))[:, None]
+        & (dist[per_camera] <= frames.reach[per_frame])
+        & (facing & (dist > 0))[per_camera]
     )

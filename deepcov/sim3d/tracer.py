@@ -76,15 +76,17 @@ def any_hit(
     t_max: torch.Tensor | float,
     triangles: torch.Tensor,
     grow: float = 0.0,
+    clustered: bool = False,
 ) -> torch.Tensor:
     """Whether each ray meets a triangle with t in (0, t_max).
 
     origins, directions [S, 3]; t_max [S] or a float (``inf`` for unbounded rays); triangles [T, 3, 3];
     ``grow`` widens every triangle by that much in barycentric coordinates (negative shrinks it), which is
-    how the tests bound the rays that graze an edge. Returns bool [S].
+    how the tests bound the rays that graze an edge. ``clustered``: the triangles are already in ``clusters``'
+    order (a caller tracing one mesh many times sorts it once). Returns bool [S].
     """
     if triangles.shape[0] > CULL_ABOVE:
-        return _culled_any_hit(origins, directions, t_max, triangles, grow)
+        return _culled_any_hit(origins, directions, t_max, triangles, grow, clustered)
     return _dense_any_hit(origins, directions, t_max, triangles, grow)
 
 
@@ -110,13 +112,20 @@ def clusters(triangles: torch.Tensor) -> torch.Tensor:
     return code.argsort()
 
 
-def _culled_any_hit(origins, directions, t_max, triangles, grow):
+def in_clusters(triangles: torch.Tensor) -> torch.Tensor:
+    """triangles [T, 3, 3] in ``clusters``' order (what ``any_hit(..., clustered=True)`` reads)."""
+    return triangles[clusters(triangles)]
+
+
+def _culled_any_hit(origins, directions, t_max, triangles, grow, clustered=False):
     """``any_hit`` through bounding boxes of Morton clusters (module docstring); the same answer as the
     dense test (the boxes only drop pairs that cannot meet)."""
     s = origins.shape[0]
     dtype = origins.dtype
     t_max = torch.as_tensor(t_max, dtype=dtype, device=origins.device).expand(s)
-    triangles = triangles.to(dtype)[clusters(triangles)]
+    triangles = triangles.to(dtype)
+    if not clustered:
+        triangles = in_clusters(triangles)
     n_tri = triangles.shape[0]
     k = -(-n_tri // CLUSTER)
     padded = torch.cat([triangles, triangles[-1:].expand(k * CLUSTER - n_tri, 3, 3)])  # repeats: boxes only
@@ -203,6 +212,9 @@ def _segment_distance(p, a, b):
     return (p - a - t[..., None] * ab).norm(dim=-1)
 
 
-def segments_blocked(starts: torch.Tensor, ends: torch.Tensor, triangles: torch.Tensor, grow: float = 0.0):
-    """Whether the open segment from each start [S, 3] to its end [S, 3] crosses a triangle [T, 3, 3]: bool [S]."""
-    return any_hit(starts, ends - starts, 1.0, triangles, grow=grow)
+def segments_blocked(
+    starts: torch.Tensor, ends: torch.Tensor, triangles: torch.Tensor, grow: float = 0.0, clustered: bool = False
+):
+    """Whether the open segment from each start [S, 3] to its end [S, 3] crosses a triangle [T, 3, 3]: bool [S]
+    (``clustered`` as ``any_hit``'s)."""
+    return any_hit(starts, ends - starts, 1.0, triangles, grow=grow, clustered=clustered)

@@ -71,7 +71,7 @@ class State3D:
         return dataclasses.replace(self, **changes)
 
     def index(self, idx: torch.Tensor) -> State3D:
-        return State3D(*(getattr(self, f.name)[idx] for f in dataclasses.fields(self)))
+        return type(self)(*(getattr(self, f.name)[idx] for f in dataclasses.fields(self)))
 
 
 STATE_FIELDS = tuple(f.name for f in dataclasses.fields(State3D))  # in State3D's order
@@ -119,6 +119,7 @@ class World3D(ConfiguredWorld):
         self.free = torch.stack([s.free.to(self.device) for s in scenes])  # [M, C]
         self.passable = torch.stack([s.passable.to(self.device) for s in scenes])  # [M, C, 7]
         self.next_cell = camera.neighbours(config, self.device)  # [C, 7]
+        self.centres = camera.cell_centres(config, torch.float32, self.device)  # [C, 3]
         self.pan_change = torch.tensor(PAN_CHANGES, device=self.device)
         self.tilt_change = torch.tensor(TILT_CHANGES, device=self.device)
         self.generator = torch.Generator(device=self.device)
@@ -176,6 +177,7 @@ class World3D(ConfiguredWorld):
 
     def move(self, state: State3D, action: torch.Tensor) -> tuple[State3D, torch.Tensor, torch.Tensor]:
         """The pose after ``action`` (no sensing): (state with the new pose, collided [B], blocked [B])."""
+        action = torch.as_tensor(action, dtype=torch.long, device=self.device)
         move, dpan, dtilt, zoom = self.decode_action(action)
         target = self.next_cell[state.cell, move]
         blocked = target < 0
@@ -193,9 +195,12 @@ class World3D(ConfiguredWorld):
 
     def step(self, state: State3D, action: torch.Tensor) -> Step3D:
         """One step of every environment (world3d.md §7); ``state`` is not modified."""
-        action = torch.as_tensor(action, dtype=torch.long, device=self.device)
         moved, collided, blocked = self.move(state, action)
-        seen = self.seen(moved)
+        return self.scored(state, moved, self.seen(moved), collided, blocked)
+
+    def scored(self, state: State3D, moved: State3D, seen: torch.Tensor, collided, blocked) -> Step3D:
+        """The step from ``state`` to the pose ``moved`` that sees ``seen`` (packed [B, W]): coverage, reward,
+        termination and truncation (world3d.md §7)."""
         new_bits = seen & ~state.covered
         covered = state.covered | seen
         new = count(new_bits)
@@ -207,6 +212,10 @@ class World3D(ConfiguredWorld):
         return Step3D(
             moved.replace(covered=covered, steps=steps), reward, terminated, truncated, collided, blocked, new
         )
+
+    def position(self, state: State3D) -> torch.Tensor:
+        """float32 [B, 3]: where each camera stands, metres (its cell's centre)."""
+        return self.centres[state.cell]
 
     def covered_mask(self, state: State3D) -> torch.Tensor:
         """bool [B, N]: the targets seen so far."""
