@@ -1,7 +1,7 @@
 """deepcov: camera coverage planning with ray tracing and reinforcement learning.
 
 Importing the package registers the gymnasium environments ``deepcov/Coverage-v0``,
-``deepcov/CoverageContinuous-v0`` and ``deepcov/Coverage3D-v0`` (by entry-point
+``deepcov/CoverageContinuous-v0``, ``deepcov/Coverage3D-v0`` and ``deepcov/Coverage3DContinuous-v0`` (by entry-point
 strings: nothing heavy is imported until ``gymnasium.make``). ``load_policy`` loads a shipped or
 saved checkpoint's greedy policy.
 
@@ -20,10 +20,18 @@ from importlib.machinery import ModuleSpec
 from types import ModuleType
 from typing import Any
 
-from deepcov.envs import ENV3D_ID, ENV_CONTINUOUS_ID, ENV_ID
+from deepcov.envs import ENV3D_CONTINUOUS_ID, ENV3D_ID, ENV_CONTINUOUS_ID, ENV_ID
 
 __version__ = "0.1.0"
-__all__ = ["ENV3D_ID", "ENV_CONTINUOUS_ID", "ENV_ID", "LoadedPolicy", "__version__", "load_policy"]
+__all__ = [
+    "ENV3D_CONTINUOUS_ID",
+    "ENV3D_ID",
+    "ENV_CONTINUOUS_ID",
+    "ENV_ID",
+    "LoadedPolicy",
+    "__version__",
+    "load_policy",
+]
 
 
 @dataclass(frozen=True)
@@ -121,6 +129,8 @@ def _register() -> None:
     if ENV3D_ID not in gymnasium.registry:
         # The 3D world truncates at its config's max_steps too.
         gymnasium.register(id=ENV3D_ID, entry_point="deepcov.envs.gym_env3d:Coverage3DEnv")
+    if ENV3D_CONTINUOUS_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV3D_CONTINUOUS_ID, entry_point="deepcov.envs.gym_continuous:Continuous3DCoverageEnv")
 
 
 def _is_the_command() -> bool:

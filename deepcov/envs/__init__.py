@@ -11,6 +11,9 @@
 - ``Coverage3DEnv``: the 3D world (docs/world3d.md) as a ``gymnasium.Env``, registered as
   ``deepcov/Coverage3D-v0`` (``ENV3D_ID``): ``gymnasium.make("deepcov/Coverage3D-v0", families=["house"])``.
 - ``Coverage3DTorchRLEnv``: a TorchRL ``EnvBase`` over a ``World3D`` (a library of scenes).
+- ``Continuous3DCoverageEnv``: the continuous-action 3D world (docs/continuous3d.md), registered as
+  ``deepcov/Coverage3DContinuous-v0`` (``ENV3D_CONTINUOUS_ID``), ``Box`` actions; ``Continuous3DTorchRLEnv`` its
+  TorchRL ``EnvBase``.
 
 The classes are imported when first asked for (torch and TorchRL are slow to import), so
 ``import deepcov`` can register the environment by name alone.
@@ -19,11 +22,15 @@ The classes are imported when first asked for (torch and TorchRL are slow to imp
 ENV_ID = "deepcov/Coverage-v0"
 ENV3D_ID = "deepcov/Coverage3D-v0"
 ENV_CONTINUOUS_ID = "deepcov/CoverageContinuous-v0"
+ENV3D_CONTINUOUS_ID = "deepcov/Coverage3DContinuous-v0"
 
 __all__ = [
     "ENV_ID",
     "ENV3D_ID",
     "ENV_CONTINUOUS_ID",
+    "ENV3D_CONTINUOUS_ID",
+    "Continuous3DCoverageEnv",
+    "Continuous3DTorchRLEnv",
     "ContinuousCoverageEnv",
     "ContinuousCoverageVectorEnv",
     "ContinuousTorchRLEnv",
@@ -48,14 +55,14 @@ def __getattr__(name: str):
         from deepcov.envs.torchrl_env import CoverageTorchRLEnv
 
         return CoverageTorchRLEnv
-    if name in ("ContinuousCoverageEnv", "ContinuousCoverageVectorEnv"):
+    if name in ("ContinuousCoverageEnv", "ContinuousCoverageVectorEnv", "Continuous3DCoverageEnv"):
         from deepcov.envs import gym_continuous
 
         return getattr(gym_continuous, name)
-    if name == "ContinuousTorchRLEnv":
-        from deepcov.envs.torchrl_continuous import ContinuousTorchRLEnv
+    if name in ("ContinuousTorchRLEnv", "Continuous3DTorchRLEnv"):
+        from deepcov.envs import torchrl_continuous
 
-        return ContinuousTorchRLEnv
+        return getattr(torchrl_continuous, name)
     if name == "Coverage3DEnv":
         from deepcov.envs.gym_env3d import Coverage3DEnv
 

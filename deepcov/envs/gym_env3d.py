@@ -124,11 +124,8 @@ def observation_space(config: World3DConfig) -> spaces.Dict:
     )
 
 
-def observe(world: World3D, state: State3D, centres: torch.Tensor) -> dict[str, np.ndarray]:
-    """The observations of every entry of ``state``: the Dict's keys, each with a leading batch dimension B.
-
-    centres [C, 3]: the lattice's cell centres (``camera.cell_centres``).
-    """
+def observe(world: World3D, state: State3D) -> dict[str, np.ndarray]:
+    """The observations of every entry of ``state``: the Dict's keys, each with a leading batch dimension B."""
     n = world.config.n_points
     scenes = state.scene.tolist()
     points = np.stack([world.scenes[s].points.cpu().numpy() for s in scenes]).astype(np.float32)
@@ -136,7 +133,7 @@ def observe(world: World3D, state: State3D, centres: torch.Tensor) -> dict[str, 
     pose = torch.stack([state.cell, state.pan, state.tilt, state.zoom], dim=-1)
     return {
         "pose": pose.cpu().numpy().astype(np.int64),
-        "position": centres[state.cell].cpu().numpy().astype(np.float32),
+        "position": world.position(state).cpu().numpy().astype(np.float32),
         "covered": world.covered_mask(state)[:, :n].cpu().numpy().astype(np.int8),
         "targets": world.targets[state.scene][:, :n].cpu().numpy().astype(np.int8),
         "points": points,
@@ -239,14 +236,34 @@ class Coverage3DEnv(gymnasium.Env):
             raise ValueError("seeds: give at least one mesh seed (or None for any)")
         self.render_mode = render_mode
         self.device = torch.device(device)
-        self.observation_space = observation_space(self.config)
-        self.action_space = spaces.Discrete(self.config.n_actions)
+        self.observation_space = self.observation_space_of(self.config)
+        self.action_space = self.action_space_of(self.config)
         from deepcov.sim3d.camera import cell_centres
 
-        self.centres = cell_centres(self.config, torch.float32, self.device)
+        self.centres = cell_centres(self.config, torch.float32, self.device)  # the lattice's cell centres [C, 3]
         self.world: World3D | None = None
         self.state: State3D | None = None
-        self.path: list[int] = []
+        self.path: list[np.ndarray] = []  # the camera's positions, metres
+
+    # the continuous-action env (``deepcov.envs.gym_continuous3d``) overrides these four
+    observation_space_of = staticmethod(observation_space)
+
+    @staticmethod
+    def action_space_of(config: World3DConfig) -> spaces.Space:
+        return spaces.Discrete(config.n_actions)
+
+    def world_of(self, world: World3D) -> World3D:
+        """The world an episode steps, from the scene's cached ``World3D``."""
+        return world
+
+    def world_action(self, action) -> torch.Tensor:
+        """One action of ``action_space`` as the world's actions [1]; ValueError (one line) outside it."""
+        if not self.action_space.contains(action):
+            raise ValueError(f"action {action!r} is not in 0 .. {self.action_space.n - 1}")
+        return torch.tensor([int(action)], device=self.device)
+
+    def _position(self) -> np.ndarray:
+        return self.world.position(self.state)[0].cpu().numpy()
 
     def _choose(self, opts: dict[str, Any]) -> tuple[str | None, int]:
         """The family (None for a mesh file) and the mesh seed of this reset."""
@@ -268,7 +285,7 @@ class Coverage3DEnv(gymnasium.Env):
         opts = parse_reset_options(options)
         drawn_seed = opts["seed"] is None
         family, mesh_seed = self._choose(opts)
-        world = scene_world(self.config, mesh_seed, family=family, mesh=opts["mesh"], device=self.device)
+        world = self.world_of(scene_world(self.config, mesh_seed, family=family, mesh=opts["mesh"], device=self.device))
         start = None
         if opts["start"] is not None:
             start = start_pose(world, opts["start"])
@@ -276,7 +293,7 @@ class Coverage3DEnv(gymnasium.Env):
             world.seed(int(self.np_random.integers(SEED_BOUND)) if drawn_seed else mesh_seed)
         self.world = world
         self.state = world.reset(torch.zeros(1, dtype=torch.long, device=self.device), start)
-        self.path = [int(self.state.cell[0])]
+        self.path = [self._position()]
         info = {
             "mesh": world.scenes[0].mesh.name,
             "family": family,
@@ -287,17 +304,15 @@ class Coverage3DEnv(gymnasium.Env):
         return self._obs(), info
 
     def _obs(self) -> dict[str, Any]:
-        obs = observe(self.world, self.state, self.centres)
+        obs = observe(self.world, self.state)
         return {k: (v[0] if k != "steps" else int(v[0])) for k, v in obs.items()}
 
     def step(self, action):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(action):
-            raise ValueError(f"action {action!r} is not in 0 .. {self.action_space.n - 1}")
-        out = self.world.step(self.state, torch.tensor([int(action)], device=self.device))
+        out = self.world.step(self.state, self.world_action(action))
         self.state = out.state
-        self.path.append(int(out.state.cell[0]))
+        self.path.append(self._position())
         info = {
             "collided": bool(out.collided[0]),
             "blocked": bool(out.blocked[0]),
@@ -315,5 +330,4 @@ class Coverage3DEnv(gymnasium.Env):
             raise RuntimeError("call reset() before render()")
         from deepcov.sim3d.draw import state_frame
 
-        path = self.centres[self.path].cpu().numpy()
-        return state_frame(self.world, self.state, path=path)
+        return state_frame(self.world, self.state, path=np.stack(self.path))

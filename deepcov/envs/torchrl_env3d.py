@@ -82,7 +82,7 @@ class Coverage3DTorchRLEnv(EnvBase):
         s = self.state
         return TensorDict(
             pose=torch.stack([s.cell, s.pan, s.tilt, s.zoom], dim=-1),
-            position=self.centres[s.cell],
+            position=self.world.position(s),
             covered=self.world.covered_mask(s),
             targets=self.world.targets[s.scene],
             points=self.points[s.scene],
@@ -91,6 +91,10 @@ class Coverage3DTorchRLEnv(EnvBase):
             batch_size=self.batch_size,
             device=self.device,
         )
+
+    def world_action(self, action: torch.Tensor) -> torch.Tensor:
+        """The ``action`` entry as the world's actions (the continuous env scales its box)."""
+        return action
 
     def _draw(self, k: int, scene: torch.Tensor | None, start: torch.Tensor | None) -> State3D:
         if scene is None:
@@ -120,7 +124,7 @@ class Coverage3DTorchRLEnv(EnvBase):
         return out
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        step = self.world.step(self.state, tensordict.get("action"))
+        step = self.world.step(self.state, self.world_action(tensordict.get("action")))
         self.state = step.state
         out = self._observation()
         out.update(

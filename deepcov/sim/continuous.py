@@ -50,6 +50,7 @@ class ContinuousWorld(World):
     kinematics is set to continuous (a grid config is read as its continuous twin)."""
 
     action_shape = (3,)
+    action_names = ACTION_NAMES
     lattice_action_shape = ()  # its lattice's long actions [B]: what search at decision time plans in
 
     def __init__(self, config: WorldConfig | None = None, device="cpu", seed=None, compile: bool = False):

@@ -5,7 +5,8 @@ action set. An action is six floats: a displacement (dx, dy, dz) in [-s, s]^3 me
 change in [-p, p] degrees (p = 360 / pan_steps, one lattice pan step), a tilt change in [-t, t] degrees (t the
 spacing of the tilt levels), and a zoom coordinate in [0, n_zooms - 1] whose nearest level is the zoom used.
 A move whose segment crosses a triangle, or whose end is nearer the mesh than the clearance or inside it, is
-not made and costs w2; one that would leave the workspace is not made (world3d.md §4's rules at any point).
+not made and costs w2; one that would leave the box the lattice's cells fill (the workspace) is not made
+(world3d.md §4's rules at any point).
 What the new pose sees is traced there (``camera.in_view`` and ``tracer.segments_blocked``, the functions the
 visibility tables are built from), not read from the tables.
 
@@ -55,18 +56,20 @@ class ContinuousWorld3D(World3D):
     """``World3D`` with continuous actions (module docstring); the same constructor."""
 
     action_shape = (6,)
+    action_names = ACTION_NAMES
     lattice_action_shape = ()  # its lattice's long actions [B]
 
     def __init__(self, config: World3DConfig, scenes: list[Scene], device=None, seed: int | None = None):
+        self.pan_step, self.tilt_step = 360.0 / config.pan_steps, tilt_step(config)  # refused before any table
         super().__init__(config, scenes, device, seed)
-        c, kw = config, dict(dtype=torch.float32, device=self.device)
-        self.pan_step, self.tilt_step = 360.0 / c.pan_steps, tilt_step(c)
-        s = c.cell
+        c, s, kw = config, config.cell, dict(dtype=torch.float32, device=self.device)
         self.action_low = torch.tensor([-s, -s, -s, -self.pan_step, -self.tilt_step, 0.0], **kw)
         self.action_high = torch.tensor([s, s, s, self.pan_step, self.tilt_step, c.n_zooms - 1.0], **kw)
         self.tilts = torch.tensor(c.tilts_deg, **kw)
-        self.workspace_low = torch.tensor([-c.half_width, -c.half_width, 0.0], **kw) - EPS
-        self.workspace_high = torch.tensor([c.half_width, c.half_width, c.height], **kw) + EPS
+        # the box the lattice's cells fill (the workspace, less what is left of a cell at its far faces)
+        low = torch.tensor([-c.half_width, -c.half_width, 0.0], **kw)
+        self.workspace_low = low - EPS
+        self.workspace_high = low + torch.tensor(c.lattice, **kw) * s + EPS
         # each mesh's triangles in the tracer's cluster order, sorted once (the culling reads them every step)
         self.triangles = [tracer.in_clusters(torch.as_tensor(sc.mesh.triangles, **kw)) for sc in self.scenes]
         self.scene_points = [sc.points.to(**kw) for sc in self.scenes]

@@ -170,3 +170,19 @@ class Lookahead:
         total = world.targets[scene].sum(-1).clamp(min=1).float()
         glob = torch.stack([remaining / total, state.steps.float() / config.max_steps, gain.amax(-1) / remaining], -1)
         return torch.cat([glob, per_action_features.flatten(1)], -1)
+
+
+class ContinuousLookahead(Lookahead):
+    """The observation of a ``ContinuousWorld3D``'s states (continuous3d.md §6): ``Lookahead``'s features at the
+    nearest lattice pose, with the true coverage, then the true pose's offset from that lattice pose
+    (``ContinuousWorld3D.pose_offset``, ``OFFSET_FEATURES``): float [B, G + A * F + 5]. The first G + A * F
+    columns are laid out as ``layout`` says, so the 3D DQN's network reads them unchanged."""
+
+    def __call__(self, state) -> torch.Tensor:
+        return torch.cat([super().__call__(state), self.world.pose_offset(state)], -1)
+
+
+def continuous_observation_size(config: World3DConfig) -> int:
+    from deepcov.sim3d.continuous import OFFSET_FEATURES
+
+    return observation_size(config) + len(OFFSET_FEATURES)
