@@ -139,11 +139,18 @@ def plot_training(
     return written
 
 
-def plot_dqn_history(history: list[dict], out_dir: str | Path, title: str = "") -> Path:
+def plot_dqn_history(
+    history: list[dict],
+    out_dir: str | Path,
+    title: str = "",
+    ratio_key: str = "ratio_to_optimal",
+    reference: str = "oracle's optimum",
+) -> Path:
     """``learning_curve.png`` of a DQN run from its validation history (one entry per validation).
 
     Top: validation mean steps / the oracle's optimum on the same cases (1 is optimal: the dashed
-    line); bottom: validation success rate; both against environment frames.
+    line; ``ratio_key`` and ``reference`` name another reference, e.g. greedy's steps in 3D); bottom:
+    validation success rate; both against environment frames.
     """
     import matplotlib
 
@@ -152,7 +159,7 @@ def plot_dqn_history(history: list[dict], out_dir: str | Path, title: str = "") 
 
     x = [h["frames"] for h in history]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True, layout="constrained")
-    ratio = [h["ratio_to_optimal"] for h in history]  # None while no validation episode succeeds
+    ratio = [h[ratio_key] for h in history]  # None while no validation episode succeeds
     top.plot(
         x,
         [float("nan") if r is None else r for r in ratio],
@@ -161,9 +168,9 @@ def plot_dqn_history(history: list[dict], out_dir: str | Path, title: str = "") 
         color="tab:blue",
         label="DQN, validation cases",
     )
-    top.axhline(1.0, color="black", ls="--", lw=1.0, label="oracle's optimum (ratio 1)")
+    top.axhline(1.0, color="black", ls="--", lw=1.0, label=f"{reference} (ratio 1)")
     top.set_yscale("log")
-    top.set_ylabel("steps / optimum per case (log scale)")
+    top.set_ylabel(f"steps / {reference} per case (log scale)")
     top.legend(fontsize=8)
     bottom.plot(x, [h["success_rate"] for h in history], "-o", ms=3, color="tab:green", label="DQN, validation cases")
     bottom.set_ylim(-0.02, 1.02)

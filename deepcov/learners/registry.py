@@ -47,7 +47,7 @@ class LearnerParts(NamedTuple):
     check_run: Callable[[RunConfig], None] = _runs_anywhere
     world: str = "2d"  # the world its policies act in: "2d" (sim.World) or "3d" (sim3d.World3D)
     teams: bool = False  # trains K agents (world.agents); the others train one
-    continuous: bool = False  # acts in the continuous-action world (sim.continuous.ContinuousWorld)
+    continuous: bool = False  # acts in a continuous-action world (sim.continuous / sim3d.continuous, by ``world``)
 
 
 def _tabular() -> LearnerParts:
@@ -104,6 +104,18 @@ def _ppo() -> LearnerParts:
     return LearnerParts(continuous.PPOSettings, train_ppo, *parts, continuous=True)
 
 
+def _continuous3d(name: str) -> Callable[[], LearnerParts]:
+    def parts() -> LearnerParts:
+        from deepcov.learners import continuous3d as c
+
+        settings, train = {"td3_3d": (c.TD33DSettings, c.train_td3_3d), "sac_3d": (c.SAC3DSettings, c.train_sac_3d)}[
+            name
+        ]
+        return LearnerParts(settings, train, c.policy_from_checkpoint, c.check_run, "3d", continuous=True)
+
+    return parts
+
+
 LEARNERS: dict[str, Callable[[], LearnerParts]] = {
     "tabular": _tabular,
     "tabular3d": _tabular3d,
@@ -113,6 +125,8 @@ LEARNERS: dict[str, Callable[[], LearnerParts]] = {
     "sac": _sac,
     "td3": _td3,
     "ppo": _ppo,
+    "td3_3d": _continuous3d("td3_3d"),
+    "sac_3d": _continuous3d("sac_3d"),
 }
 
 
@@ -134,7 +148,7 @@ def checkpoint_world(data: dict, device="cpu"):
     from deepcov.eval.scoring import evaluation_world
 
     config = checkpoint_config(data)
-    if get_learner(config.learner).continuous:
+    if get_learner(config.learner).continuous and get_learner(config.learner).world == "2d":
         from deepcov.sim.continuous import ContinuousWorld
 
         return ContinuousWorld(config.world.random_objects(), device=device, seed=0)

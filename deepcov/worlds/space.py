@@ -37,7 +37,36 @@ def load_cases(args):
     from deepcov.util.devices import resolve_device
 
     config, cases = read_cases(shipped.resolve_cases(args.cases))
-    return build_cases(cases, config, getattr(args, "uncoverable", "refuse"), resolve_device(args.device))
+    built = build_cases(cases, config, getattr(args, "uncoverable", "refuse"), resolve_device(args.device))
+    names = getattr(args, "checkpoint", None)
+    return continuous_cases(built) if _any_continuous([names] if isinstance(names, str) else names) else built
+
+
+def _any_continuous(names) -> bool:
+    """Whether a named checkpoint is a continuous-action 3D learner's (its cases are then played in that world)."""
+    from deepcov.learners.registry import LEARNERS, get_learner
+    from deepcov.runs import shipped
+    from deepcov.runs.checkpoints import CheckpointError, load_checkpoint
+
+    for name in names or ():
+        try:
+            learner = load_checkpoint(shipped.resolve_checkpoint(name)).get("learner")
+        except CheckpointError:
+            continue  # reported in one line where the policy is loaded
+        if learner in LEARNERS and get_learner(learner).continuous:
+            return True
+    return False
+
+
+def continuous_cases(built):
+    """The cases in the continuous-action 3D world (continuous3d.md): the same scenes and starts; the planners and
+    the lattice checkpoints play there unchanged (their lattice actions are its actions)."""
+    from deepcov.sim3d.cases import Built
+    from deepcov.sim3d.continuous import ContinuousWorld3D
+
+    w = built.world
+    world = ContinuousWorld3D(w.config, w.scenes, w.device)
+    return Built(world, world.continuous(built.start), built.coverable, built.names)
 
 
 def is_3d_cases(name) -> bool:
