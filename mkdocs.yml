@@ -56,6 +56,7 @@ nav:
       - The 3D world: world3d.md
       - Several cameras: team.md
       - Continuous actions: continuous.md
+      - Continuous actions in 3D: continuous3d.md
       - Plan my mesh: plan.md
       - Objects and cases: objects.md
       - Observations: observations.md

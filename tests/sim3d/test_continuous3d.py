@@ -168,3 +168,25 @@ def test_the_observation_is_the_lattice_one_and_the_offset(small):
     assert torch.equal(obs[:, : observation_size(SMALL)], Lookahead(world)(state))
     assert torch.equal(obs[:, -5:], world.pose_offset(state))
     assert isinstance(world, World3D)
+
+
+def test_greedys_plan_on_a_held_out_case_replays_step_for_step():
+    from deepcov.runs import shipped
+    from deepcov.sim3d.cases import read_cases
+
+    config, cases = read_cases(shipped.resolve_cases("world3d/heldout"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        built = build_cases(cases[:1], config, "score")
+    world = ContinuousWorld3D(config, built.world.scenes)
+    lattice, ours, planner, steps = built.start, world.continuous(built.start), GreedyNBV(), 0
+    while True:
+        action = planner(built.world, lattice)
+        theirs, mine = built.world.step(lattice, action), world.step(ours, action)
+        for f in ("cell", "pan", "tilt", "zoom", "covered"):
+            assert torch.equal(getattr(theirs.state, f), getattr(mine.state, f)), f
+        assert torch.equal(theirs.reward, mine.reward) and torch.equal(theirs.terminated, mine.terminated)
+        lattice, ours, steps = theirs.state, mine.state, steps + 1
+        if bool(theirs.done.all()):
+            break
+    assert bool(mine.terminated.all()) and steps == 25  # greedy's 25 steps on block:30013610, as in World3D
