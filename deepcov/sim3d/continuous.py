@@ -57,7 +57,7 @@ class ContinuousWorld3D(World3D):
 
     action_shape = (6,)
     action_names = ACTION_NAMES
-    lattice_action_shape = ()  # its lattice's long actions [B]
+    lattice_action_shape = ()  # its lattice's long actions [B]: what search at decision time plans in
 
     def __init__(self, config: World3DConfig, scenes: list[Scene], device=None, seed: int | None = None):
         self.pan_step, self.tilt_step = 360.0 / config.pan_steps, tilt_step(config)  # refused before any table

@@ -66,17 +66,23 @@ def anchored_network3d(world: ContinuousWorld3D, s, algorithm: str, obs_dim: int
 def dqn3d_scorer_weights(name: str, config: RunConfig) -> dict:
     """The Q-network of the dqn3d checkpoint ``name`` (shipped or a path) for the scorer; ValueError (one line) when
     its lattice, camera or network widths are not the scorer's."""
-    from deepcov.learners import checkpoint_config
+    from deepcov.learners.dqn3d.settings import Model3DSettings
     from deepcov.runs import shipped
+    from deepcov.sim3d.config import World3DConfig
 
     data = load_checkpoint(shipped.resolve_checkpoint(name))
     if data.get("learner") != "dqn3d":
         raise ValueError(f"model.init_from {name}: a dqn3d checkpoint starts the scorer, not a {data.get('learner')}'s")
-    theirs = checkpoint_config(data)
+    try:  # the stored config as saved (the registry's typed reading would import every learner)
+        stored = data["config"]
+        world = World3DConfig.from_data(stored.get("world3d") or {})
+        t = Model3DSettings.from_data((stored.get("settings") or {}).get("model") or {})
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"model.init_from {name}: its stored config has no 3D DQN settings") from None
     ignore = {"n_points": None, "max_steps": None}
-    if world_config(theirs).model_copy(update=ignore) != world_config(config).model_copy(update=ignore):
+    if world.model_copy(update=ignore) != world_config(config).model_copy(update=ignore):
         raise ValueError(f"model.init_from {name}: it was trained on another 3D lattice or camera")
-    m, t = config.settings.model, theirs.settings.model
+    m = config.settings.model
     if (list(t.hidden), t.head) != (list(m.scorer_hidden), m.scorer_head):
         raise ValueError(
             f"model.init_from {name}: its (hidden, head) {list(t.hidden), t.head} are not the scorer's "
