@@ -15,7 +15,7 @@ from deepcov.sim.play import play
 from deepcov.sim3d.bound import min_views, step_bound
 from deepcov.sim3d.cases import Built
 from deepcov.sim3d.planners import PLANNERS, Geometry
-from deepcov.sim3d.world import World3D
+from deepcov.sim3d.world import STATE_FIELDS, State3D, World3D
 
 POLICIES = ("greedy", "cover-then-tour", "random")
 
@@ -64,8 +64,22 @@ def run_episodes(built: Built, policy) -> list[dict]:
     ]
 
 
+def on_lattice(built: Built) -> Built:
+    """``built``'s cases in the lattice ``World3D`` of the same scenes and starts (``built`` itself when it is one).
+
+    The planners and the bound read the lattice's tables; in the continuous-action world (continuous3d.md) the
+    same calls would trace every pose they try, and a lattice plan's episode is the same in both worlds."""
+    world = built.world
+    if type(world) is World3D:
+        return built
+    start = State3D(*(getattr(built.start, name) for name in STATE_FIELDS))
+    return Built(World3D(world.config, world.scenes, world.device), start, built.coverable, built.names)
+
+
 def bounds(built: Built, time_limit: float = 10.0) -> list[dict]:
-    """Per case the lower bound on steps: ``{"bound", "views", "views_lower", "gap", "seconds"}``."""
+    """Per case the lower bound on steps: ``{"bound", "views", "views_lower", "gap", "seconds"}`` (the lattice
+    world's bound, ``on_lattice``: for continuous-action plans a reference, not a proven bound)."""
+    built = on_lattice(built)
     world = built.world
     geometry = Geometry(world)
     out = []

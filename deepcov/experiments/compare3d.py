@@ -41,9 +41,13 @@ def compare(built: Built, policies: dict, seed: int = 0, exact: bool = False) ->
     """One row per policy (``policies``: name -> policy; the classical ones are added), then the bound's
     (and the optimum's, with ``exact``)."""
     named = dict(policies)
-    for name in (*PLANNER_NAMES, "random"):
-        named.setdefault(name, scoring3d.make_policy(name, seed))
-    runs = {name: scoring3d.run_episodes(built, policy) for name, policy in named.items()}
+    classical = [name for name in (*PLANNER_NAMES, "random") if name not in named]
+    for name in classical:
+        named[name] = scoring3d.make_policy(name, seed)
+    lattice = scoring3d.on_lattice(built)  # the planners' episodes are the same there, and cost lookups, not rays
+    runs = {
+        name: scoring3d.run_episodes(lattice if name in classical else built, policy) for name, policy in named.items()
+    }
     bounds = scoring3d.bounds(built)
     best = [
         min((runs[p][i]["steps"] for p in PLANNER_NAMES if runs[p][i]["success"]), default=None)
@@ -60,7 +64,7 @@ def compare(built: Built, policies: dict, seed: int = 0, exact: bool = False) ->
         )
         rows.append(row)
     if exact:
-        optimum, seconds = optimal_steps(built, best)
+        optimum, seconds = optimal_steps(lattice, best)  # the lattice's optimum (a reference for continuous plans)
         for row, results in zip(rows, runs.values(), strict=True):
             row["ratio_to_optimal"] = mean_or_none(
                 r["steps"] / o for r, o in zip(results, optimum, strict=True) if r["success"] and o

@@ -160,6 +160,19 @@ def test_greedy_plans_replay_with_the_same_coverage_and_steps(small):
     assert [[r[k] for k in keys] for r in ours] == [[r[k] for k in keys] for r in theirs]
 
 
+def test_the_bound_and_the_planners_of_continuous_cases_are_the_lattices(small):
+    from deepcov.eval.scoring3d import bounds, on_lattice
+
+    assert on_lattice(small) is small
+    world = ContinuousWorld3D(SMALL, small.world.scenes)
+    continuous = Built(world, world.continuous(small.start), small.coverable, small.names)
+    lattice = on_lattice(continuous)
+    assert type(lattice.world) is World3D and type(lattice.start) is State3D
+    for f in ("scene", "cell", "pan", "tilt", "zoom", "covered", "steps"):
+        assert torch.equal(getattr(lattice.start, f), getattr(small.start, f)), f
+    assert [b["bound"] for b in bounds(continuous)] == [b["bound"] for b in bounds(small)]
+
+
 def test_the_observation_is_the_lattice_one_and_the_offset(small):
     world = ContinuousWorld3D(SMALL, small.world.scenes)
     state = world.step(world.continuous(small.start), world.from_unit(torch.full((len(small), 6), 0.3))).state
