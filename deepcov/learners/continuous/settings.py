@@ -114,7 +114,19 @@ class LoggerSettings(base.LoggerSettings):
     checkpoint_every_frames: int = Field(50_000, ge=1, description="frames between periodic checkpoints")
 
 
-class ExpertSettings(Strict):
+class CloningSettings(Strict):
+    """The behaviour-cloning term of every continuous learner's demonstrator (continuous.md §7): its demonstration
+    episodes' random actions and horizon, and each actor step's ``weight`` times the loss on ``batch_size``
+    demonstrated states, after ``pretrain_steps`` actor steps on it alone."""
+
+    eps: float = Field(0.2, ge=0, le=1, description="fraction of random lattice actions in them")
+    horizon: int = Field(40, ge=1, description="steps per demonstration episode at most")
+    weight: float = Field(1.0, gt=0, description="weight of the behaviour-cloning loss beside the actor loss")
+    batch_size: int = Field(256, ge=1, description="demonstrated states per actor step")
+    pretrain_steps: int = Field(0, ge=0, description="actor steps on the behaviour-cloning loss alone, first")
+
+
+class ExpertSettings(CloningSettings):
     """The lattice oracle as a demonstrator (continuous.md §7): before learning, the oracle of the continuous world's
     lattice plans plays ``episodes_per_object`` episodes on each of ``objects`` random bells, and every actor step adds
     ``weight`` times a behaviour-cloning loss on ``batch_size`` of those states (TD3+BC, Fujimoto and Gu, 2021): for
@@ -124,11 +136,6 @@ class ExpertSettings(Strict):
 
     objects: int = Field(0, ge=0, description="bells the oracle demonstrates on (0: no demonstrations)")
     episodes_per_object: int = Field(4, ge=1, description="oracle episodes per object, each from a random start")
-    eps: float = Field(0.2, ge=0, le=1, description="fraction of random lattice actions in them")
-    horizon: int = Field(40, ge=1, description="steps per demonstration episode at most")
-    weight: float = Field(1.0, gt=0, description="weight of the behaviour-cloning loss beside the actor loss")
-    batch_size: int = Field(256, ge=1, description="demonstrated states per actor step")
-    pretrain_steps: int = Field(0, ge=0, description="actor steps on the behaviour-cloning loss alone, first")
 
 
 class _Common(Strict):

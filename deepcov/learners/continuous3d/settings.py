@@ -30,7 +30,7 @@ class Model3DSettings(c.ModelSettings):
     )
 
 
-class Expert3DSettings(Strict):
+class Expert3DSettings(c.CloningSettings):
     """A 3D planner as a demonstrator: ``episodes`` of it from random starts on the training meshes (a fraction
     ``eps`` of random actions), every state labelled with its actions (``dqn3d.expert.Demonstrations3D``); every
     actor step adds ``weight`` times the behaviour-cloning loss of continuous.md §7 on ``batch_size`` of them, after
@@ -38,11 +38,7 @@ class Expert3DSettings(Strict):
 
     planner: Literal["greedy", "cover-then-tour"] = Field("greedy", description="the demonstrating planner")
     episodes: int = Field(0, ge=0, description="demonstration episodes (0: no demonstrations)")
-    eps: float = Field(0.2, ge=0, le=1, description="fraction of random actions in them")
     horizon: int = Field(100, ge=1, description="steps per demonstration episode at most")
-    weight: float = Field(1.0, gt=0, description="weight of the behaviour-cloning loss beside the actor loss")
-    batch_size: int = Field(256, ge=1, description="demonstrated states per actor step")
-    pretrain_steps: int = Field(0, ge=0, description="actor steps on the behaviour-cloning loss alone, first")
 
 
 class _Common3D(Strict):
